@@ -1,0 +1,11 @@
+"""The body layer: SMPL-X-layout models (real SMPL-X files, the bundled default body, a test fixture)."""
+
+from .data import BodyData, load_body_npz, load_default_body, load_smplx, save_body_npz
+from .fixture import make_fixture_body
+from .markers import FOOT_CONTACT, RIGHT_FINGERTIPS, RIGHT_PALM, marker_names
+from .model import BodyModel, BodyOutput
+from .skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
+
+__all__ = ["BodyData", "BodyModel", "BodyOutput", "JOINT_NAMES", "NUM_JOINTS", "PARENTS",
+           "FOOT_CONTACT", "RIGHT_FINGERTIPS", "RIGHT_PALM", "marker_names", "load_body_npz",
+           "load_default_body", "load_smplx", "save_body_npz", "make_fixture_body"]

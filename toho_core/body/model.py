@@ -1,0 +1,205 @@
+"""BodyModel: SMPL-X-layout linear blend skinning with 6D poses, and a markers-only fast path.
+
+The buffers come from the ``smplx`` package's ``SMPLX`` class (real files are loaded by it; our own
+bodies are handed to it as a ``data_struct``); the forward pass is smplx's ``lbs`` split in two so a
+training loss can skin only the vertices it needs (99 markers instead of 10k vertices).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from dataclasses import dataclass
+
+import numpy as np
+import smplx
+import torch
+from smplx.lbs import batch_rigid_transform
+from torch import nn
+
+from ..errors import InputError
+from ..geometry.rotations import rot6d_to_matrix
+from .data import NUM_BETAS, BodyData
+from .markers import FOOT_CONTACT, RIGHT_FINGERTIPS, RIGHT_PALM, marker_names
+from .skeleton import NUM_JOINTS
+
+Tensor = torch.Tensor
+
+
+@dataclass
+class BodyOutput:
+    vertices: Tensor   # (B, V, 3)
+    joints: Tensor     # (B, 55, 3) posed joint positions
+    markers: Tensor    # (B, 99, 3)
+    transforms: Tensor  # (B, 55, 4, 4) world transform of each joint (rest joint -> posed)
+
+
+def _smplx_module(data: BodyData) -> smplx.SMPLX:
+    """Build the smplx ``SMPLX`` module over our (already validated, pickle-free) arrays.
+
+    smplx 0.1.28's SMPLX always reads a file (with ``allow_pickle=True``) and ignores
+    ``data_struct``; so we hand it a sanitized copy we wrote ourselves: plain numeric arrays only,
+    never the user's original file.
+    """
+    import os
+    import tempfile
+    v = data.num_vertices
+    posedirs = data.posedirs if data.posedirs is not None else np.zeros((v, 3, 486), np.float32)
+    shapedirs = np.concatenate([data.shapedirs, np.zeros((v, 3, 10), np.float32)], 2)  # + 10 expr
+    arrays = dict(
+        v_template=data.v_template, f=data.faces, shapedirs=shapedirs, posedirs=posedirs,
+        J_regressor=data.J_regressor, weights=data.weights,
+        kintree_table=np.stack([data.parents, np.arange(NUM_JOINTS)]),
+        hands_componentsl=np.eye(45, dtype=np.float32), hands_componentsr=np.eye(45, dtype=np.float32),
+        hands_meanl=np.zeros(45, np.float32), hands_meanr=np.zeros(45, np.float32),
+        lmk_faces_idx=np.zeros(0, np.int64), lmk_bary_coords=np.zeros((0, 3), np.float32))
+    with tempfile.TemporaryDirectory(prefix="toho-body-") as tmp:
+        path = os.path.join(tmp, "SMPLX_NEUTRAL.npz")
+        np.savez(path, **arrays)
+        with contextlib.redirect_stdout(io.StringIO()):  # smplx prints a note about 10 expr dims
+            m = smplx.SMPLX(path, ext="npz", num_betas=NUM_BETAS, num_expression_coeffs=10,
+                            use_pca=False, flat_hand_mean=True, use_face_contour=False)
+    sel = m.vertex_joint_selector  # smplx's extra joints (nose, toes, ...) are SMPL-X vertex ids
+    if int(sel.extra_joints_idxs.max()) >= v:  # another topology: point them at vertex 0
+        sel.extra_joints_idxs = torch.zeros_like(sel.extra_joints_idxs)
+    return m
+
+
+class BodyModel(nn.Module):
+    """An SMPL-X-layout body. Poses are 6D per joint in SMPL-X order.
+
+    forward(betas (B,10), pose (B,55,6) or (B,55,3,3), transl (B,3)) -> BodyOutput.
+    """
+
+    def __init__(self, data: BodyData):
+        super().__init__()
+        self.data = data
+        self.name = data.name
+        self.smplx = _smplx_module(data)
+        s = self.smplx
+        self.has_posedirs = data.posedirs is not None and bool(np.any(data.posedirs))
+        # joints as a linear function of betas: J = J_template + J_dirs . betas
+        jr = s.J_regressor
+        self.register_buffer("j_template", jr @ s.v_template)                    # (55, 3)
+        self.register_buffer("j_dirs", torch.einsum("jv,vkl->jkl", jr, s.shapedirs))  # (55, 3, 10)
+        self.register_buffer("marker_ids", torch.as_tensor(data.marker_vertices, dtype=torch.long))
+        self.register_buffer("sample_ids", torch.as_tensor(data.sample_vertices, dtype=torch.long))
+        self.register_buffer("rhand_ids", torch.as_tensor(data.rhand_vertices, dtype=torch.long))
+        names = marker_names()
+        self.marker_index = {n: i for i, n in enumerate(names)}
+        self.foot_marker_idx = [self.marker_index[n] for n in FOOT_CONTACT]
+        self.fingertip_marker_idx = [self.marker_index[n] for n in RIGHT_FINGERTIPS]
+        self.palm_marker_idx = self.marker_index[RIGHT_PALM]
+
+    # ------------------------------------------------------------------ factory
+    @classmethod
+    def load(cls, smplx_dir: str | None = None, gender: str = "neutral",
+             trust_pickle: bool = False) -> "BodyModel":
+        """Real SMPL-X if a directory is given (or in TOHO_SMPLX_DIR), else the bundled default body."""
+        import os
+        from .data import load_default_body, load_smplx
+        smplx_dir = smplx_dir or os.environ.get("TOHO_SMPLX_DIR") or None
+        if smplx_dir:
+            return cls(load_smplx(smplx_dir, gender, trust_pickle))
+        return cls(load_default_body())
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def faces(self) -> np.ndarray:
+        return self.data.faces
+
+    @property
+    def parents(self) -> Tensor:
+        return self.smplx.parents
+
+    @property
+    def num_vertices(self) -> int:
+        return self.data.num_vertices
+
+    def model_id(self) -> str:
+        return self.data.model_id()
+
+    # ------------------------------------------------------------------ pieces
+    @staticmethod
+    def _check(betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
+        if betas.dim() != 2 or betas.shape[-1] != NUM_BETAS:
+            raise InputError(f"betas must be (B, {NUM_BETAS}), got {tuple(betas.shape)}")
+        if pose.shape[-1] == 6 and pose.dim() == 3 and pose.shape[1] == NUM_JOINTS:
+            rot = rot6d_to_matrix(pose)
+        elif pose.dim() == 4 and pose.shape[1:] == (NUM_JOINTS, 3, 3):
+            rot = pose
+        else:
+            raise InputError(f"pose must be (B, 55, 6) 6D or (B, 55, 3, 3), got {tuple(pose.shape)}")
+        if transl.dim() != 2 or transl.shape[-1] != 3 or transl.shape[0] != betas.shape[0] \
+                or pose.shape[0] != betas.shape[0]:
+            raise InputError(f"batch sizes differ: betas {tuple(betas.shape)}, pose "
+                             f"{tuple(pose.shape)}, transl {tuple(transl.shape)}")
+        return rot
+
+    def rest_joints(self, betas: Tensor) -> Tensor:
+        """(B, 10) -> (B, 55, 3) joint positions in the shaped rest pose."""
+        return self.j_template + torch.einsum("bl,jkl->bjk", betas, self.j_dirs)
+
+    def shaped_vertices(self, betas: Tensor, ids: Tensor | None = None) -> Tensor:
+        """(B, 10) -> (B, V or len(ids), 3) rest vertices with shape applied."""
+        vt, sd = self.smplx.v_template, self.smplx.shapedirs
+        if ids is not None:
+            vt, sd = vt[ids], sd[ids]
+        return vt + torch.einsum("bl,vkl->bvk", betas, sd)
+
+    def skeleton(self, betas: Tensor, rot: Tensor, transl: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Posed joints (B,55,3), relative transforms A (B,55,4,4) for LBS, and rest joints."""
+        j_rest = self.rest_joints(betas)
+        joints, rel = batch_rigid_transform(rot, j_rest, self.parents, dtype=rot.dtype)
+        return joints + transl[:, None], rel, j_rest
+
+    def _skin(self, rot: Tensor, rel: Tensor, v_shaped: Tensor, transl: Tensor,
+              ids: Tensor | None) -> Tensor:
+        w = self.smplx.lbs_weights if ids is None else self.smplx.lbs_weights[ids]  # (N, 55)
+        if self.has_posedirs:
+            b = rot.shape[0]
+            eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
+            feat = (rot[:, 1:] - eye).reshape(b, -1)  # (B, 486)
+            pd = self.smplx.posedirs  # (486, V*3)
+            if ids is not None:
+                cols = (ids[:, None] * 3 + torch.arange(3, device=ids.device)).reshape(-1)
+                pd = pd[:, cols]
+            v_shaped = v_shaped + (feat @ pd).reshape(b, -1, 3)
+        t = torch.einsum("nj,bjrc->bnrc", w, rel[:, :, :3, :])  # (B, N, 3, 4)
+        v = (t[..., :3] @ v_shaped[..., None]).squeeze(-1) + t[..., 3]
+        return v + transl[:, None]
+
+    # ------------------------------------------------------------------ forward passes
+    def forward(self, betas: Tensor, pose: Tensor, transl: Tensor) -> BodyOutput:
+        rot = self._check(betas, pose, transl)
+        joints, rel, j_rest = self.skeleton(betas, rot, transl)
+        verts = self._skin(rot, rel, self.shaped_vertices(betas), transl, None)
+        markers = verts[:, self.marker_ids]
+        world = rel.clone()
+        world[:, :, :3, 3] = joints  # rotation part is the same; translation = posed joint
+        return BodyOutput(vertices=verts, joints=joints, markers=markers, transforms=world)
+
+    def vertices_at(self, ids: Tensor, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
+        """Skin only ``ids`` (N,) -> (B, N, 3). The fast path for losses."""
+        rot = self._check(betas, pose, transl)
+        _, rel, _ = self.skeleton(betas, rot, transl)
+        return self._skin(rot, rel, self.shaped_vertices(betas, ids), transl, ids)
+
+    def markers(self, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
+        """(B, 99, 3) markers without skinning the whole mesh."""
+        return self.vertices_at(self.marker_ids, betas, pose, transl)
+
+    def joints(self, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
+        rot = self._check(betas, pose, transl)
+        return self.skeleton(betas, rot, transl)[0]
+
+    def height(self, betas: Tensor | None = None) -> Tensor:
+        """Standing height (m) in the rest pose: top of the head minus the soles."""
+        if betas is None:
+            betas = torch.zeros(1, NUM_BETAS, dtype=self.j_template.dtype)
+        v = self.shaped_vertices(betas)
+        return v[..., 1].amax(-1) - v[..., 1].amin(-1)
+
+    def floor_offset(self, betas: Tensor) -> Tensor:
+        """(B,) height of the lowest rest vertex: subtract it from transl[:,1] to stand on y=0."""
+        return self.shaped_vertices(betas)[..., 1].amin(-1)

@@ -1,0 +1,1 @@
+"""CLI command groups: one module each, with ``add_parser(subparsers)``."""
