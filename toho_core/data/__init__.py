@@ -1,0 +1,1 @@
+"""Interaction data: GRAB-layout reading, the procedural corpus, and per-stage datasets."""

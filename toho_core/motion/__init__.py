@@ -1,0 +1,1 @@
+"""Motion: timing curves, the closed-form object motion, Interaction and its baked Take."""
