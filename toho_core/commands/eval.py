@@ -1,0 +1,35 @@
+"""``toho eval sampler|goalnet|inbetween|all``: paper-style evaluation tables on a held-out split."""
+
+from __future__ import annotations
+
+import importlib
+
+EVALS = {
+    "sampler": "best-of-k distance, APD, plausibility, with/without betas ablation",
+    "goalnet": "contact ratio, penetration, foot height of grasps before/after refinement",
+    "inbetween": "Table 2: SLERP vs CNN vs TOHO-INR (ADE, skate, PSKL-J) at 1x and 4x",
+    "all": "every table (inbetweening, whole interaction, object-motion ablation)",
+}
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate trained networks")
+    s = p.add_subparsers(dest="what", metavar="WHAT")
+    for name, help_ in EVALS.items():
+        q = s.add_parser(name, help=help_)
+        q.add_argument("--data", help="corpus folder (default for 'all': synthesize a held-out one)")
+        q.add_argument("--weights", default=None, help="weights folder (default: assets/weights)")
+        q.add_argument("--json", help="write the figures to this JSON file")
+        q.add_argument("--split", default="object", choices=("object", "subject", "none"))
+        q.add_argument("--smplx-dir")
+        q.add_argument("--seed", type=int, default=0)
+        q.add_argument("--limit", type=int, help="evaluate at most this many items")
+        q.set_defaults(func=_runner(name))
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _runner(name: str):
+    def run(args) -> int:
+        mod = importlib.import_module(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}")
+        return int(mod.run(args) or 0)
+    return run
