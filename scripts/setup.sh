@@ -14,6 +14,10 @@ SYSTEM_PACKAGES="python3 python3-venv python3-dev xvfb xauth libgl1 libgl1-mesa-
   libegl1 libosmesa6 libxkbcommon-x11-0 libxcb-cursor0 libxcb-icccm4 libxcb-keysyms1 libxcb-image0
   libxcb-render-util0 libxcb-shape0 libxcb-xinerama0 libxcb-randr0 libxcb-xfixes0 libxcb-xkb1
   libfontconfig1 libdbus-1-3 nodejs npm"
+# node/npm may come from elsewhere (e.g. a NodeSource build): keep those
+if command -v node >/dev/null && command -v npm >/dev/null; then
+  SYSTEM_PACKAGES=$(echo $SYSTEM_PACKAGES | tr ' ' '\n' | grep -v -x -e nodejs -e npm | tr '\n' ' ')
+fi
 missing=""
 for p in $SYSTEM_PACKAGES; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"
@@ -23,11 +27,7 @@ if [ -n "$missing" ]; then
     echo "== installing system packages:$missing"
     export DEBIAN_FRONTEND=noninteractive
     apt-get update -qq
-    # node/npm may already come from elsewhere (e.g. a NodeSource build): keep those
-    if command -v node >/dev/null && command -v npm >/dev/null; then
-      missing=$(echo "$missing" | tr ' ' '\n' | grep -v -x -e nodejs -e npm | tr '\n' ' ')
-    fi
-    [ -n "${missing// /}" ] && apt-get install -y -qq --no-install-recommends $missing >/dev/null
+    apt-get install -y -qq --no-install-recommends $missing >/dev/null
   else
     echo "== please install these system packages first (as root):$missing" >&2
   fi
