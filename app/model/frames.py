@@ -1,0 +1,99 @@
+"""Per-frame body geometry of a Take for display: vertices, joints, markers, right-hand speed.
+
+Skins one frame on demand (what a drag or a scrub needs, a few ms) and caches it; ``bake_all`` fills
+the rest in chunks (run it on a worker thread) so playback reads from the cache. Headless (torch).
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import numpy as np
+import torch
+
+RIGHT_WRIST = 21
+
+
+class FrameSource:
+    """Lazily skinned frames of one take on one body."""
+
+    def __init__(self, take: Any, body: Any) -> None:
+        self.take, self.body = take, body
+        self.n = take.n_frames
+        self._lock = threading.Lock()
+        self._verts: np.ndarray | None = None
+        self._joints: np.ndarray | None = None
+        self._done = np.zeros(self.n, dtype=bool)
+        self._betas = take.betas.detach().float().reshape(1, -1)
+        self._pose = take.pose.detach().float()
+        self._transl = take.transl.detach().float()
+        self._hand_speed: np.ndarray | None = None
+        self.cancelled = False
+
+    def _compute(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        with torch.no_grad():
+            out = self.body(self._betas.expand(b - a, -1), self._pose[a:b], self._transl[a:b])
+        return out.vertices.numpy().astype(np.float32, copy=False), \
+            out.joints.numpy().astype(np.float32, copy=False)
+
+    def _store(self, a: int, v: np.ndarray, j: np.ndarray) -> None:
+        with self._lock:
+            if self._verts is None:
+                self._verts = np.empty((self.n,) + v.shape[1:], np.float32)
+                self._joints = np.empty((self.n,) + j.shape[1:], np.float32)
+            self._verts[a:a + len(v)] = v
+            self._joints[a:a + len(j)] = j
+            self._done[a:a + len(v)] = True
+
+    def frame(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices (V,3), joints (55,3)) of frame ``i`` (clamped)."""
+        i = int(min(max(i, 0), self.n - 1))
+        if not self._done[i]:
+            v, j = self._compute(i, i + 1)
+            self._store(i, v, j)
+        return self._verts[i], self._joints[i]
+
+    def markers(self, i: int) -> np.ndarray:
+        v, _ = self.frame(i)
+        return v[self.body.marker_ids.numpy()]
+
+    def bake_all(self, chunk: int = 16) -> bool:
+        """Skin every frame not cached yet; stops early (False) when ``cancelled`` is set."""
+        i = 0
+        while i < self.n:
+            if self.cancelled:
+                return False
+            if self._done[i]:
+                i += 1
+                continue
+            b = min(i + chunk, self.n)
+            v, j = self._compute(i, b)
+            self._store(i, v, j)
+            i = b
+        return True
+
+    @property
+    def complete(self) -> bool:
+        return bool(self._done.all())
+
+    def hand_speed(self) -> np.ndarray:
+        """(T,) speed of the right wrist in m/s (joints only: no skinning)."""
+        if self._hand_speed is None:
+            with torch.no_grad():
+                j = self.body.joints(self._betas.expand(self.n, -1), self._pose, self._transl)
+            p = j[:, RIGHT_WRIST].numpy()
+            d = np.linalg.norm(np.diff(p, axis=0), axis=1) * float(self.take.fps)
+            self._hand_speed = np.concatenate([d[:1], d]) if len(d) else np.zeros(self.n)
+        return self._hand_speed
+
+    def object_matrix(self, i: int) -> np.ndarray:
+        i = int(min(max(i, 0), self.n - 1))
+        m = np.eye(4)
+        m[:3, :3] = self.take.obj_rot[i].detach().cpu().numpy()
+        m[:3, 3] = self.take.obj_transl[i].detach().cpu().numpy()
+        return m
+
+    def contact(self, i: int) -> bool:
+        c = self.take.contact
+        return bool(c[int(min(max(i, 0), self.n - 1))]) if c is not None else False

@@ -1,0 +1,352 @@
+"""Long work off the UI thread: loading the pipeline, generating variants, exporting, baking frames.
+
+Jobs run on QThreadPools; results come back through Qt signals (queued onto the UI thread) and are
+written into the document there. Every job can be cancelled (a ``threading.Event`` the core checks).
+Headless (Qt-core): the generator is tested without a window.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import threading
+import time
+import traceback
+from typing import Any, Callable
+
+from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
+
+from toho_core.errors import InputError
+
+from .model.document import Document
+
+
+def _is_cancel(exc: BaseException, event: threading.Event) -> bool:
+    return type(exc).__name__ in ("Cancelled", "CancelledError") or event.is_set()
+
+
+def user_message(exc: BaseException) -> str:
+    """A message for a dialog: the core's InputError text as is, others with their type."""
+    if isinstance(exc, InputError):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}"
+
+
+class _Task(QRunnable):
+    def __init__(self, fn: Callable[[], None]) -> None:
+        super().__init__()
+        self.fn = fn
+        self.setAutoDelete(True)
+
+    def run(self) -> None:
+        self.fn()
+
+
+class PipelineHost(QObject):
+    """Loads the pipeline once on a worker thread; ``when_ready`` runs callbacks after it loads."""
+
+    ready = Signal()
+    failed = Signal(str)
+    _done = Signal(object, str)
+
+    def __init__(self, loader: Callable[[], Any] | None = None, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.loader = loader or default_loader()
+        self.pipeline: Any = None
+        self.error: str = ""
+        self.loading = False
+        self._waiting: list[Callable[[Any], None]] = []
+        self._done.connect(self._on_done)
+        self.pool = QThreadPool(self)
+        self.pool.setMaxThreadCount(1)
+
+    def start(self) -> None:
+        if self.pipeline is not None or self.loading:
+            return
+        self.loading, self.error = True, ""
+
+        def work() -> None:
+            try:
+                p = self.loader()
+                self._done.emit(p, "")
+            except BaseException as e:  # noqa: BLE001 - reported to the user
+                self._done.emit(None, user_message(e))
+        self.pool.start(_Task(work))
+
+    def set_loader(self, loader: Callable[[], Any]) -> None:
+        """Use another loader (e.g. a new SMPL-X directory); the next ``start`` reloads."""
+        self.loader, self.pipeline = loader, None
+
+    def _on_done(self, pipe: Any, err: str) -> None:
+        self.loading = False
+        if pipe is None:
+            self.error = err
+            self._waiting.clear()
+            self.failed.emit(err)
+            return
+        self.pipeline = pipe
+        waiting, self._waiting = self._waiting, []
+        self.ready.emit()
+        for cb in waiting:
+            cb(pipe)
+
+    def when_ready(self, cb: Callable[[Any], None]) -> None:
+        if self.pipeline is not None:
+            cb(self.pipeline)
+        else:
+            self._waiting.append(cb)
+            self.start()
+
+    def wait(self, timeout_s: float = 120.0) -> bool:
+        return self.pool.waitForDone(int(timeout_s * 1000))
+
+
+def default_loader(weights_dir: str | None = None, smplx_dir: str | None = None) -> Callable[[], Any]:
+    def load() -> Any:
+        try:
+            from toho_core.pipeline import Pipeline  # type: ignore[attr-defined]
+        except ImportError as e:
+            raise InputError(f"the generation pipeline is not available in this build ({e})") from e
+        return Pipeline.load(weights_dir=weights_dir, smplx_dir=smplx_dir)
+    return load
+
+
+class Generator(QObject):
+    """Samples variant specs and generates their motions one after another on a worker thread."""
+
+    progress = Signal(float, str)       # overall fraction, text
+    busyChanged = Signal(bool)
+    variantDone = Signal(str)
+    variantFailed = Signal(str, str)    # uid, message
+    allDone = Signal()
+    _progress = Signal(str, str, float, str)  # uid, key, fraction, stage (from the worker)
+    _result = Signal(str, str, object, str)   # uid, key, interaction | None, error ("" = ok, "cancel")
+
+    def __init__(self, doc: Document, host: PipelineHost, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.doc, self.host = doc, host
+        self.pool = QThreadPool(self)
+        self.pool.setMaxThreadCount(1)
+        self._jobs: dict[str, tuple[str, threading.Event]] = {}  # uid -> (key, cancel)
+        self._total = 0
+        self._finished = 0
+        self._fractions: dict[str, float] = {}
+        self._last_emit = 0.0
+        self._progress.connect(self._on_progress)
+        self._result.connect(self._on_result)
+
+    # ---------------------------------------------------------------- public
+    @property
+    def busy(self) -> bool:
+        return bool(self._jobs)
+
+    def sample(self, k: int, seed: int | None = None, generate: bool = True) -> None:
+        """Draw ``k`` variant specs (cheap) and generate them; runs once the pipeline is loaded."""
+        if not 1 <= int(k) <= 16:
+            raise InputError(f"sample 1..16 variants at once, not {k}")
+
+        def go(pipe: Any) -> None:
+            s = self.doc.sample_seed if seed is None else int(seed)
+            try:
+                specs = pipe.sample_variants(copy.deepcopy(self.doc.scene), int(k), s)
+            except Exception as e:  # noqa: BLE001
+                self.variantFailed.emit("", user_message(e))
+                return
+            self.doc.sample_seed = s + int(k)
+            uids = self.doc.add_variants(list(specs))
+            if generate:
+                self.generate(uids)
+        self.host.when_ready(go)
+
+    def reroll(self, uid: str) -> None:
+        """Give a variant a new seed/latent (new final pose) and regenerate it."""
+        def go(pipe: Any) -> None:
+            s = self.doc.sample_seed
+            self.doc.sample_seed += 1
+            try:
+                spec = pipe.sample_variants(copy.deepcopy(self.doc.scene), 1, s)[0]
+            except Exception as e:  # noqa: BLE001
+                self.variantFailed.emit(uid, user_message(e))
+                return
+            self.doc.reroll_variant(uid, spec)
+            self.generate([uid])
+        self.host.when_ready(go)
+
+    def generate(self, uids: list[str] | None = None) -> None:
+        """Queue generation of ``uids`` (default: every visible variant without a current motion)."""
+        def go(_pipe: Any) -> None:
+            todo = self.doc.needs_generation() if uids is None else list(uids)
+            for uid in todo:
+                self._submit(uid)
+        self.host.when_ready(go)
+
+    def cancel(self) -> None:
+        """Cancel every queued and running job (the running one stops at its next check)."""
+        for uid, (key, ev) in list(self._jobs.items()):
+            ev.set()
+
+    def wait(self, timeout_s: float = 300.0) -> bool:
+        return self.pool.waitForDone(int(timeout_s * 1000))
+
+    # ---------------------------------------------------------------- internals
+    def _submit(self, uid: str) -> None:
+        v = self.doc.variant(uid)
+        if v is None:
+            return
+        key = self.doc.motion_key(v)
+        if uid in self._jobs:
+            old_key, ev = self._jobs[uid]
+            if old_key == key:
+                return
+            ev.set()  # a job for an outdated scene: stop it, queue the new one
+        cached = self.doc.cache.get(key)
+        if cached is not None:
+            self.doc.store_motion(uid, key, cached)
+            return
+        ev = threading.Event()
+        self._jobs[uid] = (key, ev)
+        if self._total == self._finished:
+            self._total = self._finished = 0
+            self._fractions.clear()
+        self._total += 1
+        self._fractions[uid] = 0.0
+        self.doc.set_job_state(uid, key, "queued")
+        if len(self._jobs) == 1:
+            self.busyChanged.emit(True)
+        pipe = self.host.pipeline
+        scene = copy.deepcopy(self.doc.scene)
+        spec = v.spec()
+
+        def work() -> None:
+            if ev.is_set():
+                self._result.emit(uid, key, None, "cancel")
+                return
+            self._progress.emit(uid, key, 0.0, "starting")
+
+            def cb(fraction: float, stage: str = "") -> None:
+                self._progress.emit(uid, key, float(fraction), str(stage))
+            try:
+                inter = pipe.generate_variant(scene, spec, progress=cb, cancel=ev)
+            except BaseException as e:  # noqa: BLE001 - reported per variant
+                if _is_cancel(e, ev):
+                    self._result.emit(uid, key, None, "cancel")
+                else:
+                    traceback.print_exc()
+                    self._result.emit(uid, key, None, user_message(e))
+                return
+            if ev.is_set():
+                self._result.emit(uid, key, None, "cancel")
+                return
+            self._result.emit(uid, key, inter, "")
+        self.pool.start(_Task(work))
+
+    def _on_progress(self, uid: str, key: str, fraction: float, stage: str) -> None:
+        job = self._jobs.get(uid)
+        if job is None or job[0] != key:
+            return
+        self._fractions[uid] = fraction
+        self.doc.set_job_state(uid, key, "generating", fraction, stage)
+        now = time.monotonic()
+        if now - self._last_emit > 0.05 or fraction >= 1.0:
+            self._last_emit = now
+            self._emit_overall(stage)
+
+    def _emit_overall(self, stage: str) -> None:
+        if self._total == 0:
+            return
+        running = sum(f for u, f in self._fractions.items() if u in self._jobs)
+        frac = (self._finished + running) / self._total
+        self.progress.emit(min(frac, 1.0), f"Generating {self._finished + 1}/{self._total}: {stage}")
+
+    def _on_result(self, uid: str, key: str, inter: Any, err: str) -> None:
+        job = self._jobs.get(uid)
+        mine = job is not None and job[0] == key
+        if mine:
+            del self._jobs[uid]
+            self._finished += 1
+        if inter is not None:
+            self.doc.store_motion(uid, key, inter)
+            if mine:
+                self.variantDone.emit(uid)
+        elif err == "cancel":
+            v = self.doc.variant(uid)
+            if mine and v is not None:
+                self.doc.set_job_state(uid, key, "empty")
+        else:
+            self.doc.set_job_state(uid, key, "failed", error=err)
+            self.variantFailed.emit(uid, err)
+        self._emit_overall("")
+        if not self._jobs:
+            self._total = self._finished = 0
+            self.busyChanged.emit(False)
+            self.allDone.emit()
+
+
+class ExportJob(QObject):
+    """Runs ``toho_core.export.export_take`` on a worker thread with progress."""
+
+    progress = Signal(float, str)
+    finished = Signal(str)   # path
+    failed = Signal(str)     # message
+
+    def __init__(self, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.pool = QThreadPool(self)
+        self.pool.setMaxThreadCount(1)
+        self.running = False
+
+    def start(self, takes: list[Any], path: str, fmt: str, options: dict, exporter: Callable | None = None) -> None:
+        if exporter is None:
+            try:
+                from toho_core.export import export_take  # type: ignore[attr-defined]
+            except ImportError as e:
+                self.failed.emit(f"the exporters are not available in this build ({e})")
+                return
+            exporter = export_take
+        params = inspect.signature(exporter).parameters
+        has_var_kw = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+        kwargs = {k: v for k, v in options.items() if has_var_kw or k in params}
+        if "progress" in params or has_var_kw:
+            kwargs["progress"] = lambda f, stage="": self.progress.emit(float(f), str(stage))
+        self.running = True
+
+        def work() -> None:
+            try:
+                self.progress.emit(0.0, "exporting")
+                out = exporter(takes, path, format=fmt, **kwargs)
+                self.progress.emit(1.0, "done")
+                self.finished.emit(str(out) if out else path)
+            except BaseException as e:  # noqa: BLE001
+                self.failed.emit(user_message(e))
+            finally:
+                self.running = False
+        self.pool.start(_Task(work))
+
+
+class FrameBaker(QObject):
+    """Skins all frames of a FrameSource in the background (latest request wins)."""
+
+    baked = Signal(object)
+
+    def __init__(self, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.pool = QThreadPool(self)
+        self.pool.setMaxThreadCount(1)
+        self._current: Any = None
+
+    def bake(self, source: Any) -> None:
+        if self._current is not None and self._current is not source:
+            self._current.cancelled = True
+        self._current = source
+
+        def work() -> None:
+            try:
+                if source.bake_all():
+                    self.baked.emit(source)
+            except Exception:  # noqa: BLE001 - display cache only; frames are skinned on demand
+                traceback.print_exc()
+        self.pool.start(_Task(work))
+
+    def cancel(self) -> None:
+        if self._current is not None:
+            self._current.cancelled = True
