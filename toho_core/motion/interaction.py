@@ -1,0 +1,159 @@
+"""Interaction: one variant's continuous human-object motion, rendered at any frame count and timing.
+
+It holds what the networks produced once (two INR weight bundles: approach = start pose -> grasp at
+the object's initial pose, manipulation = that grasp -> grasp at the final pose) and the object. A
+render queries the INRs at the taus of a timing curve, then runs the closed-form object motion
+(stage 4) and the hand-object contact measures; no network is re-run, so re-timing is cheap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import trimesh
+
+from ..errors import InputError
+from ..geometry.rotations import rot6d_to_matrix
+from ..geometry.sdf import ObjectSDF
+from ..optim.skinning import PartialSkinner
+from .object_motion import object_motion
+from .take import Take
+from .timing import TimingCurve, taus
+
+Tensor = torch.Tensor
+CONTACT_DIST = 0.005  # a frame is in contact when a right-hand vertex is within 5 mm (or inside)
+
+
+@dataclass
+class Segment:
+    """One INR-generated piece of the motion (batch of one variant)."""
+
+    name: str
+    weights: object          # models.inbetween.InrWeights (or a baseline's equivalent)
+    duration_s: float
+
+
+@dataclass
+class Interaction:
+    """A generated variant. ``render`` turns it into a :class:`Take`."""
+
+    name: str
+    task: str
+    body: object             # BodyModel
+    betas: Tensor            # (10,)
+    approach: Segment
+    manipulation: Segment
+    inbetweener: object      # has ``query(weights, tau) -> (pose (1,N,55,6), transl (1,N,3), ...)``
+    obj_mesh: trimesh.Trimesh
+    obj_sdf: ObjectSDF
+    obj_rot0: Tensor         # (3, 3) initial object pose
+    obj_t0: Tensor           # (3,)
+    obj_name: str = "object"
+    seed: int = 0
+    latent: list[float] | None = None
+    final_obj_pose: list[float] | None = None   # sampled/pinned x y z rx ry rz
+    stage_s: dict = field(default_factory=dict)  # time of each pipeline stage (s)
+    meta: dict = field(default_factory=dict)
+    use_object_rotation: bool = True           # False: the paper's ablation without R_n
+
+    def __post_init__(self) -> None:
+        b = self.betas.reshape(1, -1)
+        self._hand_ids = self.body.rhand_ids
+        six = list(self.body.fingertip_marker_idx) + [self.body.palm_marker_idx]
+        self._six_ids = self.body.marker_ids[torch.as_tensor(six)]
+        ids = torch.cat([self._six_ids, self._hand_ids])
+        self._skin = PartialSkinner(self.body, ids, b.to(self.obj_t0))
+
+    # ------------------------------------------------------------------ timing
+    @property
+    def duration_s(self) -> float:
+        return self.approach.duration_s + self.manipulation.duration_s
+
+    @property
+    def grasp_tau(self) -> float:
+        """Global tau at which the approach ends and the hand takes the object."""
+        return self.approach.duration_s / self.duration_s
+
+    def default_frames(self, fps: float = 30.0) -> int:
+        return int(round(self.duration_s * fps)) + 1
+
+    # ------------------------------------------------------------------ render
+    @torch.no_grad()
+    def render(self, n_frames: int | None = None, timing: TimingCurve | None = None,
+               fps: float = 30.0, with_contact: bool = True) -> Take:
+        """Bake the motion at ``n_frames`` output frames spaced by ``timing`` (default uniform)."""
+        if n_frames is None:
+            n_frames = self.default_frames(fps)
+        if n_frames < 2:
+            raise InputError(f"a take needs at least 2 frames, got {n_frames}")
+        tau = taus(timing, n_frames, dtype=self.obj_t0.dtype)            # (N,) global
+        a = self.grasp_tau
+        in_app = tau < a
+        tau_app = (tau[in_app] / a).clamp(0, 1)
+        # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
+        tau_man = torch.cat([tau.new_zeros(1), ((tau[~in_app] - a) / (1 - a)).clamp(0, 1)])
+        pose = torch.empty(n_frames, 55, 6, dtype=tau.dtype)
+        transl = torch.empty(n_frames, 3, dtype=tau.dtype)
+        if in_app.any():
+            out = self.inbetweener.query(self.approach.weights, tau_app)
+            pose[in_app], transl[in_app] = out.pose[0], out.transl[0]
+        out = self.inbetweener.query(self.manipulation.weights, tau_man)
+        pose[~in_app], transl[~in_app] = out.pose[0, 1:], out.transl[0, 1:]
+        grasp_pose, grasp_transl = out.pose[0, :1], out.transl[0, :1]
+
+        # skin fingertips + palm (+ the right hand for contact) for the manipulation frames
+        man_pose = torch.cat([grasp_pose, pose[~in_app]])                # (1+M, 55, 6)
+        man_transl = torch.cat([grasp_transl, transl[~in_app]])
+        verts, _, _ = self._skin(rot6d_to_matrix(man_pose), man_transl)  # (1+M, 6+H, 3)
+        tips, palm = verts[:, :5], verts[:, 5]
+        rot_m, t_m = object_motion(tips, palm, self.obj_rot0, self.obj_t0, self.use_object_rotation)
+        obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
+        obj_t = self.obj_t0.expand(n_frames, 3).clone()
+        obj_rot[~in_app], obj_t[~in_app] = rot_m[1:], t_m[1:]
+
+        contact = penetration = None
+        if with_contact:
+            contact, penetration = self._contact(pose, transl, obj_rot, obj_t)
+        return Take(name=self.name, fps=float(fps), betas=self.betas.clone(), pose=pose,
+                    transl=transl, obj_transl=obj_t, obj_rot=obj_rot, obj_mesh=self.obj_mesh,
+                    obj_name=self.obj_name, contact=contact, penetration=penetration,
+                    meta={"task": self.task, "grasp_frame": int((~in_app).nonzero()[0]) if
+                          (~in_app).any() else n_frames, "seed": self.seed,
+                          "manipulation": (~in_app).clone()})
+
+    def _contact(self, pose: Tensor, transl: Tensor, obj_rot: Tensor, obj_t: Tensor
+                 ) -> tuple[Tensor, Tensor]:
+        """(T,) contact flags and penetration depth (m, >= 0) of the right hand vs the object."""
+        verts, _, _ = self._skin(rot6d_to_matrix(pose), transl)
+        hand = verts[:, 6:]                                              # (T, H, 3)
+        d = self.obj_sdf.query_posed(hand, obj_rot, obj_t)               # (T, H)
+        dmin = d.min(-1).values
+        return dmin < CONTACT_DIST, (-dmin).clamp_min(0)
+
+    # ------------------------------------------------------------------ figures
+    def metrics(self, take: Take) -> dict:
+        """Contact ratio and penetration over the manipulation frames, foot skating over all."""
+        from ..metrics import foot_skating_ratio
+        man = take.meta.get("manipulation")
+        if man is None or not bool(man.any()):
+            man = torch.ones(take.n_frames, dtype=torch.bool)
+        contact = take.contact if take.contact is not None else self._contact(
+            take.pose, take.transl, take.obj_rot, take.obj_t)[0]
+        pen = take.penetration
+        b = take.betas.reshape(1, -1).expand(take.n_frames, -1)
+        markers = self.body.markers(b, take.pose, take.transl)          # (T, 99, 3)
+        feet = markers[:, self.body.foot_marker_idx]
+        return {"contact_ratio": float(contact[man].float().mean()),
+                "penetration_mean_m": float(pen[man].mean()),
+                "penetration_max_m": float(pen[man].max()),
+                "skating_ratio": float(foot_skating_ratio(feet[None], fps=take.fps)),
+                "frames": take.n_frames}
+
+    def final_object_offset(self) -> dict:
+        """World-frame final object pose reached by the motion's last frame vs the initial one."""
+        take = self.render(n_frames=2, with_contact=False)
+        d = (take.obj_transl[-1] - take.obj_transl[0]).tolist()
+        return {"translation_m": [round(x, 5) for x in d],
+                "distance_m": float(np.linalg.norm(d))}
