@@ -134,14 +134,24 @@ def foot_contact_accuracy(pred, gt) -> Tensor:
 
 
 # ---------------------------------------------------------------------------------- spectra
+def power_sum(seq) -> Tensor:
+    """(N, T, J, D) -> (T, J*D) |FFT|^2 over time summed over the set (not normalised): lets an
+    evaluation accumulate a large set batch by batch (add the sums, then ``normalize_power``)."""
+    x = _t(seq).double()
+    n, t = x.shape[:2]
+    return torch.fft.fft(x.reshape(n, t, -1), dim=1).abs().pow(2).sum(0)
+
+
+def normalize_power(ps: Tensor) -> Tensor:
+    """+ 1e-8 and normalise each channel over frequency (axis 0)."""
+    ps = ps + PSKL_EPS
+    return ps / ps.sum(0, keepdim=True)
+
+
 def power_spectrum(seq) -> Tensor:
     """(N, T, J, D) set of sequences -> (T, J*D) spectrum per channel, summed over the set,
     + 1e-8, normalised over frequency (each column sums to 1)."""
-    x = _t(seq).double()
-    n, t = x.shape[:2]
-    x = x.reshape(n, t, -1)
-    ps = torch.fft.fft(x, dim=1).abs().pow(2).sum(0) + PSKL_EPS  # (T, C)
-    return ps / ps.sum(0, keepdim=True)
+    return normalize_power(power_sum(seq))
 
 
 def ps_kl(p: Tensor, q: Tensor) -> Tensor:

@@ -1,0 +1,1 @@
+"""Evaluation: paper-style tables per stage (``toho eval <stage>``), one module per stage."""

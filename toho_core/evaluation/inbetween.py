@@ -1,0 +1,169 @@
+"""``toho eval inbetween``: the paper's Table 2 (SLERP vs CNN vs TOHO-INR) at 1x and 4x frame rate.
+
+For each held-out 64-frame window, every method gets the two end frames and fills the rest:
+- 1x: the 64 window frames (tau = k/63) against the ground truth;
+- 4x: tau at 256 samples against the ground truth *resampled* at the same taus (SLERP of joint
+  rotations between neighbouring frames, linear root). The CNN is resampled the same way from its
+  64 frames; the INR is simply queried at the 256 taus.
+Measures (``toho_core.metrics``): ADE of the 99 markers (m), foot-skating ratio of the heel markers
+(threshold scaled to the frame rate), PSKL-J of the 55 joint positions over the whole set, both
+directions. Foot-contact accuracy and the ground truth's own skating go under "meta".
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import platform
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .. import metrics as M
+from ..errors import InputError
+from ..models.baselines import SlerpInbetweener, load_cnn_infill, resample
+from ..models.inbetween import load_inbetween, window_endpoints
+
+METHODS = (("slerp", "SLERP"), ("cnn", "CNN"), ("inr", "TOHO-INR"))
+RATES = {"1x": 64, "4x": 256}
+WINDOW_S = 63 / 30.0          # a 64-frame window at 30 fps
+
+
+def _collate(items: list[dict]) -> dict:
+    keys = ("pose", "transl", "betas", "foot_contact")
+    return {k: torch.stack([torch.as_tensor(np.asarray(it[k])) if not torch.is_tensor(it[k]) else it[k]
+                            for it in items]).float() for k in keys}
+
+
+def _skin(body, betas: torch.Tensor, pose: torch.Tensor, transl: torch.Tensor):
+    """(B, N, 55, 6), (B, N, 3) -> markers (B, N, 99, 3), joints (B, N, 55, 3)."""
+    b, n = pose.shape[:2]
+    bb = betas[:, None].expand(b, n, -1).reshape(b * n, -1)
+    p, t = pose.reshape(b * n, 55, 6), transl.reshape(b * n, 3)
+    mk = body.markers(bb, p, t).reshape(b, n, -1, 3)
+    jt = body.joints(bb, p, t).reshape(b, n, 55, 3)
+    return mk, jt
+
+
+@torch.no_grad()
+def evaluate_inbetween(dataset, body, inr, cnn, *, limit: int | None = None, seed: int = 0,
+                       batch_size: int = 32, progress: bool = False) -> dict:
+    """Figures for every method and rate: {"1x"|"4x": {method: {ade, skate, pskl_p_gt, pskl_gt_p}},
+    "meta": {...}}. ``inr``/``cnn``: trained models (either may be None to leave it out)."""
+    n_all = len(dataset)
+    if n_all == 0:
+        raise InputError("no windows to evaluate")
+    idx = np.arange(n_all)
+    if limit is not None and limit < n_all:
+        idx = np.sort(np.random.default_rng(seed).choice(n_all, size=limit, replace=False))
+    methods = {"slerp": SlerpInbetweener()}
+    if cnn is not None:
+        methods["cnn"] = cnn
+    if inr is not None:
+        methods["inr"] = inr
+    acc = {r: {m: {"ade": [], "skate": [], "ps": 0.0} for m in methods} for r in RATES}
+    gt_acc = {r: {"skate": [], "ps": 0.0} for r in RATES}
+    contact = {m: [] for m in methods}
+    it = range(0, len(idx), batch_size)
+    if progress:
+        from tqdm import tqdm
+        it = tqdm(it, desc="eval inbetween", unit="batch")
+    for s in it:
+        batch = _collate([dataset[int(i)] for i in idx[s:s + batch_size]])
+        th1, thT, dt, t1 = window_endpoints(batch)
+        betas = batch["betas"]
+        for rate, n in RATES.items():
+            tau = torch.linspace(0, 1, n)
+            fps = (n - 1) / WINDOW_S
+            gt = resample(batch["pose"], batch["transl"], tau) if n != batch["pose"].shape[1] else None
+            gp, gtr = (batch["pose"], batch["transl"]) if gt is None else (gt.pose, gt.transl)
+            g_mk, g_jt = _skin(body, betas, gp, gtr)
+            gt_acc[rate]["skate"].append(M.foot_skating_ratio(g_mk, fps=fps))
+            gt_acc[rate]["ps"] = gt_acc[rate]["ps"] + M.power_sum(g_jt)
+            for name, m in methods.items():
+                out = m.query(m.encode(th1, thT, dt, t1), tau)
+                mk, jt = _skin(body, betas, out.pose, out.transl)
+                a = acc[rate][name]
+                a["ade"].append(M.ade(mk, g_mk, reduce=False))
+                a["skate"].append(M.foot_skating_ratio(mk, fps=fps))
+                a["ps"] = a["ps"] + M.power_sum(jt)
+                if rate == "1x":
+                    pred = out.contact() if out.contact_logits is not None else \
+                        M.foot_contact_labels(mk, body.foot_marker_idx, fps)
+                    contact[name].append((pred == batch["foot_contact"].bool()).double().mean((1, 2)))
+    res: dict = {}
+    for rate in RATES:
+        g_ps = M.normalize_power(gt_acc[rate]["ps"])
+        res[rate] = {}
+        for name in methods:
+            a = acc[rate][name]
+            p_ps = M.normalize_power(a["ps"])
+            res[rate][name] = {"ade": float(torch.cat(a["ade"]).mean()),
+                               "skate": float(torch.cat(a["skate"]).mean()),
+                               "pskl_p_gt": float(M.ps_kl(p_ps, g_ps)),
+                               "pskl_gt_p": float(M.ps_kl(g_ps, p_ps))}
+    res["meta"] = {
+        "n_windows": int(len(idx)),
+        "gt_skate": {r: float(torch.cat(gt_acc[r]["skate"]).mean()) for r in RATES},
+        "foot_contact_acc": {k: float(torch.cat(v).mean()) for k, v in contact.items()},
+        "frames": dict(RATES), "date": _dt.datetime.now().isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()} {platform.processor() or platform.system()}, "
+                   f"torch {torch.__version__}, {torch.get_num_threads()} threads",
+    }
+    return res
+
+
+def format_table(res: dict) -> str:
+    """The Table 2 layout, one block per rate."""
+    lines = []
+    head = f"{'':<10}{'ADE (m)':>10}{'Skate':>10}{'PSKL-J (P,GT)':>16}{'PSKL-J (GT,P)':>16}"
+    for rate in RATES:
+        if rate not in res:
+            continue
+        lines.append(f"{rate} ({RATES[rate]} samples per window)")
+        lines.append(head)
+        for key, label in METHODS:
+            if key in res[rate]:
+                r = res[rate][key]
+                lines.append(f"{label:<10}{r['ade']:>10.4f}{r['skate']:>10.4f}{r['pskl_p_gt']:>16.5f}"
+                             f"{r['pskl_gt_p']:>16.5f}")
+        gt = res.get("meta", {}).get("gt_skate", {}).get(rate)
+        if gt is not None:
+            lines.append(f"{'(GT)':<10}{'':>10}{gt:>10.4f}")
+        lines.append("")
+    meta = res.get("meta", {})
+    if "foot_contact_acc" in meta:
+        lines.append("foot-contact accuracy (1x): " + ", ".join(
+            f"{label} {meta['foot_contact_acc'][k]:.3f}" for k, label in METHODS if k in meta["foot_contact_acc"]))
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    """``toho eval inbetween --data DIR [--weights DIR] [--json FILE] [--split S] [--limit N]``."""
+    from ..body import BodyModel
+    from ..paths import asset
+    from ..train.inbetween import open_windows
+    if not getattr(args, "data", None):
+        raise InputError("toho eval inbetween needs --data (a corpus folder, ours or GRAB)")
+    wdir = Path(args.weights) if getattr(args, "weights", None) else asset("weights")
+    body = BodyModel.load(getattr(args, "smplx_dir", None))
+    inr = load_inbetween(wdir / "inbetween.pt")
+    cnn = load_cnn_infill(wdir / "cnn_infill.pt")
+    for name, m in (("inbetween.pt", inr), ("cnn_infill.pt", cnn)):
+        trained_on = (m.meta or {}).get("body_model_id")
+        if trained_on and trained_on != body.model_id():
+            print(f"note: {name} was trained with body {trained_on}, evaluating with {body.model_id()}")
+    split = getattr(args, "split", "object") or "object"
+    ds = open_windows(args.data, body, split, "test" if split != "none" else "train",
+                      seed=getattr(args, "seed", 0) or 0)
+    res = evaluate_inbetween(ds, body, inr, cnn, limit=getattr(args, "limit", None),
+                             seed=getattr(args, "seed", 0) or 0)
+    res["meta"].update({"data": str(args.data), "weights": str(wdir), "split": split})
+    print(f"Inbetweening on {res['meta']['n_windows']} held-out windows ({split} split) of {args.data}")
+    print(format_table(res))
+    if getattr(args, "json", None):
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(res, indent=2))
+        print(f"wrote {args.json}")
+    return 0
