@@ -1,0 +1,331 @@
+"""The whole TOHO pipeline: scene -> k variants -> Interaction (the one call the studio and CLI share).
+
+Per variant: (1) the sampler draws the object's final pose offset (or the user pins it); (2) the goal
+net makes grasp keyframes at the object's initial and final poses, refined by the post-optimisation;
+(3) the INR inbetweens approach (start -> first grasp) and manipulation (first grasp -> final grasp);
+(4) the object follows the fingertips (closed form, in ``Interaction.render``). Each variant keeps
+its seed, latent and INR weights, so re-timing never re-runs a network.
+
+Frames (ARCHITECTURE.md): the sampler and the goal net work in the *scene frame*: origin on the
+floor under the object's initial position, +Z the horizontal direction from the human's start to
+the object. The INR works in world coordinates (it canonicalises internally).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+import trimesh
+
+from .body import BodyModel
+from .data.sequence import TASKS
+from .errors import InputError, TohoError
+from .geometry import bps as bps_mod
+from .geometry.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d,
+                                 rot6d_to_matrix, rotation_about_y)
+from .motion.interaction import Interaction, Segment
+from .paths import asset
+from .scene import Scene
+
+Tensor = torch.Tensor
+Progress = Callable[[float, str], None]
+REACH_M = 1.0              # farthest sensible object distance from the standing shoulder (m)
+APPROACH_SPEED = 1.1       # m/s walking speed used to size the approach segment
+WINDOW_S = 63 / 30         # one INR window at 30 fps
+
+
+class Cancelled(TohoError):
+    """The user cancelled a generation."""
+
+
+@dataclass
+class VariantSpec:
+    """What makes a variant reproducible: its seed, its sampler latent, the final object pose."""
+
+    seed: int
+    latent: list[float] | None = None
+    final_obj_pose: list[float] | None = None   # world x y z rx ry rz (axis-angle)
+    pinned: bool = False
+
+    def to_dict(self) -> dict:
+        return {"seed": self.seed, "latent": self.latent, "final_obj_pose": self.final_obj_pose,
+                "pinned": self.pinned}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "VariantSpec":
+        return cls(int(d["seed"]), d.get("latent"), d.get("final_obj_pose"), bool(d.get("pinned", False)))
+
+
+@dataclass
+class SceneFrame:
+    """World <- scene frame: p_world = rot @ p_scene + origin."""
+
+    rot: Tensor     # (3, 3) rotation about +Y
+    origin: Tensor  # (3,) floor point under the object
+
+    def to_scene(self, p: Tensor) -> Tensor:
+        return (p - self.origin) @ self.rot
+
+    def to_world(self, p: Tensor) -> Tensor:
+        return p @ self.rot.T + self.origin
+
+
+def scene_frame(scene: Scene) -> SceneFrame:
+    ox, _, oz = scene.object.position
+    sx, sz = scene.human.position
+    d = np.array([ox - sx, oz - sz])
+    yaw = math.atan2(d[0], d[1]) if np.linalg.norm(d) > 1e-6 else scene.human.heading
+    return SceneFrame(rotation_about_y(torch.tensor(yaw, dtype=torch.float32)),
+                      torch.tensor([ox, 0.0, oz], dtype=torch.float32))
+
+
+def standing_pose(heading: float) -> Tensor:
+    """(55, 6) a relaxed standing pose (arms hanging) facing ``heading`` about +Y."""
+    aa = torch.zeros(55, 3)
+    aa[0] = torch.tensor([0.0, heading, 0.0])
+    aa[16] = torch.tensor([0.0, 0.0, -1.25])   # left shoulder: arm down (+X arm rotates about -Z)
+    aa[17] = torch.tensor([0.0, 0.0, 1.25])
+    aa[18] = torch.tensor([0.0, -0.15, 0.0])   # slight elbow bend
+    aa[19] = torch.tensor([0.0, 0.15, 0.0])
+    return matrix_to_rot6d(axis_angle_to_matrix(aa))
+
+
+class _ObjectCache:
+    """Meshes, SDF grids and surface samples per object source (built once, reused by variants)."""
+
+    def __init__(self):
+        self._items: dict[tuple, tuple] = {}
+
+    def get(self, source: str, seed: int):
+        key = (source, seed)
+        if key not in self._items:
+            from .data.objects import resolve_object
+            from .optim.grasp import GraspObject
+            name, mesh = resolve_object(source, seed)
+            self._items[key] = (name, mesh, GraspObject.from_mesh(mesh))
+        return self._items[key]
+
+
+class Pipeline:
+    """The four stages over one body model. Not thread-safe: use one per worker thread."""
+
+    def __init__(self, body: BodyModel, sampler, goalnet, inbetweener, weights_dir: Path | None = None):
+        self.body = body
+        self.sampler = sampler
+        self.goalnet = goalnet
+        self.inbetweener = inbetweener
+        self.weights_dir = weights_dir
+        self.objects = _ObjectCache()
+        self._lock = threading.Lock()
+        for name, net in (("sampler", sampler), ("goal net", goalnet), ("inbetweener", inbetweener)):
+            info = getattr(net, "checkpoint_info", None) or getattr(net, "meta", None) or {}
+            trained = info.get("body_model_id")
+            if trained and trained != body.model_id():
+                warnings.warn(f"the {name} was trained on body '{trained}' but the body in use is "
+                              f"'{body.model_id()}'; results may be off until you retrain "
+                              "(toho train all --smplx-dir ...)")
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def load(cls, weights_dir: str | Path | None = None, smplx_dir: str | None = None,
+             body: BodyModel | None = None) -> "Pipeline":
+        from .models.goalnet import load_goalnet
+        from .models.inbetween import load_inbetween
+        from .models.sampler import load_sampler
+        wd = Path(weights_dir) if weights_dir else asset("weights")
+        for f in ("sampler.pt", "goalnet.pt", "inbetween.pt"):
+            if not (wd / f).is_file():
+                raise InputError(f"weights folder '{wd}' has no {f}; train the networks with "
+                                 f"`toho train all --out {wd}` or point --weights at a trained folder")
+        body = body or BodyModel.load(smplx_dir)
+        return cls(body, load_sampler(wd / "sampler.pt"), load_goalnet(wd / "goalnet.pt"),
+                   load_inbetween(wd / "inbetween.pt"), wd)
+
+    # ------------------------------------------------------------------ stage 1
+    def _condition(self, scene: Scene, frame: SceneFrame):
+        rot0 = axis_angle_to_matrix(torch.tensor(scene.object.rotation, dtype=torch.float32))
+        t0 = torch.tensor(scene.object.position, dtype=torch.float32)
+        t0_s = frame.to_scene(t0)
+        r0_s = frame.rot.T @ rot0
+        task = torch.zeros(len(TASKS))
+        task[TASKS.index(scene.task)] = 1
+        betas = torch.tensor(scene.human.betas, dtype=torch.float32)
+        return task, betas, t0_s, r0_s, t0, rot0
+
+    def _check_scene(self, scene: Scene) -> None:
+        scene.validate()
+        sx, sz = scene.human.position
+        ox, oy, oz = scene.object.position
+        if oy < -0.01:
+            raise InputError(f"the object is below the floor (y = {oy:.3f} m); place it on the "
+                             "floor (y >= 0) or on the table")
+        if oy > 2.0:
+            raise InputError(f"the object is {oy:.2f} m high: out of reach (expected <= 2.0 m)")
+        dist = math.hypot(ox - sx, oz - sz)
+        if dist > 8.0:
+            raise InputError(f"the object is {dist:.1f} m from the start position; the approach "
+                             "covers at most 8 m: move the human or the object closer")
+
+    @torch.no_grad()
+    def sample_variants(self, scene: Scene, k: int, seed: int) -> list[VariantSpec]:
+        """k variants: seeded sampler latents and the final object poses they decode to."""
+        self._check_scene(scene)
+        if k < 1:
+            raise InputError(f"the number of variants must be >= 1, got {k}")
+        if scene.object.pinned_final is not None:
+            return [VariantSpec(seed + i, None, list(scene.object.pinned_final), True) for i in range(k)]
+        frame = scene_frame(scene)
+        task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
+        cond = self.sampler.condition(task[None], betas[None], t0_s[None], matrix_to_rot6d(r0_s)[None])
+        offsets, z = self.sampler.sample(cond, k, seed)
+        return [VariantSpec(seed + i, z[i].tolist(), self._final_pose(frame, t0_s, r0_s, offsets[i]))
+                for i in range(k)]
+
+    @torch.no_grad()
+    def decode_variant(self, scene: Scene, latent: list[float]) -> list[float]:
+        """The final object pose a kept latent decodes to in (possibly edited) ``scene``."""
+        frame = scene_frame(scene)
+        task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
+        cond = self.sampler.condition(task[None], betas[None], t0_s[None], matrix_to_rot6d(r0_s)[None])
+        off = self.sampler.decode(cond, torch.tensor([latent], dtype=torch.float32))[0]
+        return self._final_pose(frame, t0_s, r0_s, off)
+
+    @staticmethod
+    def _final_pose(frame: SceneFrame, t0_s: Tensor, r0_s: Tensor, off: Tensor) -> list[float]:
+        t_s = t0_s + off[:3]
+        t_s[1] = t_s[1].clamp_min(0.02)                      # never under the floor
+        r_s = rot6d_to_matrix(off[3:9]) @ r0_s
+        t_w = frame.to_world(t_s)
+        r_w = frame.rot @ r_s
+        return t_w.tolist() + matrix_to_axis_angle(r_w).tolist()
+
+    # ------------------------------------------------------------------ stages 2-3
+    def generate_variant(self, scene: Scene, spec: VariantSpec, progress: Progress | None = None,
+                         cancel: threading.Event | None = None, name: str | None = None) -> Interaction:
+        """One variant's Interaction. progress(fraction, stage); cancel.set() aborts (Cancelled)."""
+        return self.generate_variants(scene, [spec], progress, cancel, [name] if name else None)[0]
+
+    @torch.no_grad()
+    def generate_variants(self, scene: Scene, specs: list[VariantSpec],
+                          progress: Progress | None = None, cancel: threading.Event | None = None,
+                          names: list[str] | None = None) -> list[Interaction]:
+        """Several variants of one scene, batched through the goal net, refinement and INR."""
+        stages: dict[str, float] = {}
+        t_start = time.perf_counter()
+
+        def step(frac: float, stage: str) -> None:
+            if cancel is not None and cancel.is_set():
+                raise Cancelled("generation cancelled")
+            if progress is not None:
+                progress(frac, stage)
+
+        self._check_scene(scene)
+        k = len(specs)
+        step(0.0, "object")
+        t = time.perf_counter()
+        obj_name, mesh, gobj = self.objects.get(scene.object.source, scene.object.seed)
+        frame = scene_frame(scene)
+        task, betas, t0_s, r0_s, t0_w, rot0_w = self._condition(scene, frame)
+        finals = []
+        for spec in specs:
+            if spec.final_obj_pose is None:
+                if spec.latent is None:
+                    raise InputError("a variant needs a sampler latent or a final object pose")
+                spec.final_obj_pose = self.decode_variant(scene, spec.latent)
+            fp = torch.tensor(spec.final_obj_pose, dtype=torch.float32)
+            if fp.shape != (6,) or not torch.isfinite(fp).all():
+                raise InputError(f"final object pose must be 6 finite numbers x y z rx ry rz, got "
+                                 f"{spec.final_obj_pose}")
+            finals.append(fp)
+        fp = torch.stack(finals)                                                   # (k, 6)
+        t1_w, rot1_w = fp[:, :3], axis_angle_to_matrix(fp[:, 3:])
+        stages["object_s"] = time.perf_counter() - t
+
+        # ---- stage 2: grasps at the initial and final object poses (scene frame), refined.
+        # Batch layout: rows 0..k-1 = grasp at the initial pose (one per variant seed), k..2k-1 final.
+        step(0.15, "grasp keyframes")
+        t = time.perf_counter()
+        obj_t = torch.cat([t0_s.expand(k, 3), frame.to_scene(t1_w)])               # (2k, 3)
+        obj_r = torch.cat([r0_s.expand(k, 3, 3), frame.rot.T @ rot1_w])            # (2k, 3, 3)
+        bps = self.object_bps(gobj.surface, obj_r)                                 # (2k, 1024)
+        b2 = betas[None].expand(2 * k, -1)
+        from .models.blocks import latent_generator
+        temp = self.goalnet.cfg.temperature
+        z = torch.stack([torch.randn(self.goalnet.cfg.latent,
+                                     generator=latent_generator(specs[i % k].seed * 2 + i // k))
+                         for i in range(2 * k)]) * temp                    # per-variant seeds
+        raw, _ = self.goalnet.generate(b2, bps, obj_t, matrix_to_rot6d(obj_r),
+                                       task[None].expand(2 * k, -1), z=z)
+        stages["goalnet_s"] = time.perf_counter() - t
+        step(0.3, "grasp refinement")
+        t = time.perf_counter()
+        from .optim.grasp import refine_grasps
+        with torch.enable_grad():
+            ref = refine_grasps(self.body, b2, raw.pose, raw.transl, raw.rhand_offsets, gobj,
+                                obj_r, obj_t, rhand99=getattr(self.goalnet, "rhand_ids", None))
+        grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), b2, frame)
+        stages["refine_s"] = time.perf_counter() - t
+
+        # ---- stage 3: inbetween approach and manipulation with the INR (2k segments at once)
+        step(0.7, "motion")
+        t = time.perf_counter()
+        j0 = self.body.rest_joints(betas[None])[0, 0]
+        floor = float(self.body.floor_offset(betas[None])[0])
+        sx, sz = scene.human.position
+        start_transl = torch.tensor([sx - float(j0[0]), -floor, sz - float(j0[2])])
+        start_pose = standing_pose(scene.human.heading)
+        th1 = torch.cat([start_pose.expand(k, 55, 6), grasp_pose[:k]])
+        thT = torch.cat([grasp_pose[:k], grasp_pose[k:]])
+        t_1 = torch.cat([start_transl.expand(k, 3), grasp_transl[:k]])
+        dt = torch.cat([grasp_transl[:k], grasp_transl[k:]]) - t_1
+        weights = self.inbetweener.encode(th1, thT, dt, t_1)
+        stages["inbetween_s"] = time.perf_counter() - t
+        stages["total_s"] = time.perf_counter() - t_start
+        out = []
+        for i, spec in enumerate(specs):
+            walk = float(torch.linalg.norm(dt[i, [0, 2]]))
+            out.append(Interaction(
+                name=(names[i] if names else None) or f"variant {spec.seed}", task=scene.task,
+                body=self.body, betas=betas,
+                approach=Segment("approach", weights.select([i]), max(WINDOW_S, walk / APPROACH_SPEED + 1.0)),
+                manipulation=Segment("manipulation", weights.select([k + i]), WINDOW_S),
+                inbetweener=self.inbetweener, obj_mesh=mesh, obj_sdf=gobj.sdf, obj_rot0=rot0_w,
+                obj_t0=t0_w, obj_name=obj_name, seed=spec.seed, latent=spec.latent,
+                final_obj_pose=list(spec.final_obj_pose), stage_s=dict(stages),
+                meta={"grasp_raw_pose": raw.pose[[i, k + i]], "grasp_pose": grasp_pose[[i, k + i]],
+                      "grasp_transl": grasp_transl[[i, k + i]]}))
+        step(1.0, "done")
+        return out
+
+    def _to_world(self, pose: Tensor, transl: Tensor, betas: Tensor, frame: SceneFrame
+                  ) -> tuple[Tensor, Tensor]:
+        """Scene-frame body params -> world. pose (B,55,6), transl (B,3)."""
+        j0 = self.body.rest_joints(betas)[:, 0]                                  # (B, 3)
+        root = frame.rot @ rot6d_to_matrix(pose[:, 0])
+        pose = pose.clone()
+        pose[:, 0] = matrix_to_rot6d(root)
+        pelvis_world = frame.to_world(j0 + transl)
+        return pose, pelvis_world - j0
+
+    @staticmethod
+    def object_bps(surface: Tensor, obj_rot: Tensor) -> Tensor:
+        """BPS of the object (surface (M,3) in object frame) rotated by obj_rot (B,3,3), centred
+        on the object origin -> (B, 1024)."""
+        pts = surface[None] @ obj_rot.transpose(-1, -2)                          # (B, M, 3)
+        return bps_mod.encode(pts)
+
+    # ------------------------------------------------------------------ both at once
+    def generate(self, scene: Scene, k_variants: int = 1, seed: int = 0,
+                 progress: Progress | None = None, cancel: threading.Event | None = None
+                 ) -> list[Interaction]:
+        specs = self.sample_variants(scene, k_variants, seed)
+        return self.generate_variants(scene, specs, progress, cancel,
+                                      [f"variant {i + 1}" for i in range(len(specs))])
