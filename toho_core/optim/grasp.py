@@ -1,0 +1,328 @@
+"""Post-optimisation of grasp keyframes (GOAL-style), batched over variants.
+
+Starting from the goal net's raw output, Adam adjusts the global orientation, root translation, body
+pose and right-hand pose for a fixed number of steps so that
+  * the right-hand-to-object offsets match the predicted ones (weights exp(-5 |d_pred|): the
+    vertices predicted to touch count most),
+  * no right-hand vertex is inside the object (signed distance grid ``ObjectSDF``),
+  * some right-hand vertex touches the surface (within ``contact_dist``),
+  * each foot's lowest point stays on the floor (y = 0),
+  * the head faces the object (hinge on the gaze angle),
+  * the pose stays near the network output (L2 priors).
+Only the vertices the losses need are skinned (``PartialSkinner``). A last, optional rigid "snap"
+moves a grasp that still does not touch by at most ``snap_max`` so that the nearest hand vertex
+reaches the surface (the final contact).
+
+Offsets convention (as in the data): ``offset = nearest object surface point - hand vertex`` (m).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+import trimesh
+
+from ..body.data import farthest_point_ids
+from ..body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS, RIGHT_HAND_JOINTS
+from ..geometry.rotations import rot6d_to_matrix
+from ..geometry.sdf import ObjectSDF
+from .skinning import PartialSkinner
+
+Tensor = torch.Tensor
+BODY_JOINTS = tuple(range(0, 22))           # global orient + 21 body joints
+HAND_JOINTS = tuple(range(40, 55))          # right-hand finger joints
+OPT_JOINTS = BODY_JOINTS + HAND_JOINTS
+
+
+@dataclass
+class RefineConfig:
+    steps: int = 60
+    # Adam steps for the 6D deltas, per joint group: Adam moves every parameter by ~lr per step
+    # whatever its gradient, so joints high in the chain (which swing the whole arm) get small steps
+    lr_core: float = 0.0005        # global orient, spine, legs, left arm
+    lr_head: float = 0.002         # neck, head (gaze)
+    lr_arm: float = 0.003          # right collar, shoulder, elbow, wrist
+    lr_hand: float = 0.01          # right-hand finger joints
+    lr_transl: float = 0.002       # Adam step for the translation delta (m)
+    w_offset: float = 20.0         # weighted L1 between current and predicted hand offsets (m)
+    offset_decay: float = 5.0      # weights exp(-decay |d_pred|)
+    w_pen: float = 300.0           # sum of penetration depths of right-hand vertices (m)
+    w_contact: float = 50.0        # nearest right-hand vertex pulled to the surface (m)
+    contact_dist: float = 0.005    # a grasp touches when some hand vertex is within this (m)
+    w_feet: float = 2000.0         # squared height of each foot's lowest point (m^2)
+    w_gaze: float = 1.0            # hinge on cos(gaze angle)
+    gaze_max_deg: float = 35.0
+    w_prior_body: float = 2.0      # L2 on 6D deltas of global orient + body joints
+    w_prior_hand: float = 0.2      # L2 on 6D deltas of the finger joints
+    w_prior_transl: float = 20.0   # L2 on the translation delta (m^2)
+    snap: bool = True              # final rigid snap into contact
+    snap_max: float = 0.03         # largest snap (m)
+    snap_target: float = 0.001     # distance left after a snap (m)
+    lr_final: float = 0.1          # lr multiplier reached at the last step (cosine decay)
+    adam_betas: tuple[float, float] = (0.3, 0.8)  # short memory: little overshoot in few steps
+    nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
+
+
+@dataclass
+class GraspObject:
+    """One object for refinement and metrics: its SDF grid and surface samples (object frame)."""
+
+    sdf: ObjectSDF
+    surface: Tensor  # (M, 3)
+
+    @classmethod
+    def from_mesh(cls, mesh: trimesh.Trimesh, resolution: int = 48, n_surface: int = 1024,
+                  seed: int = 0, n_sdf_samples: int = 20000) -> "GraspObject":
+        """Build once per object (the SDF grid costs ~0.1-0.5 s); reuse for every variant."""
+        sdf = ObjectSDF(mesh, resolution=resolution, n_samples=n_sdf_samples, seed=seed)
+        pts, _ = trimesh.sample.sample_surface(mesh, n_surface, seed=seed)
+        return cls(sdf, torch.as_tensor(np.asarray(pts), dtype=torch.float32))
+
+
+@dataclass
+class BodyParts:
+    """Vertex/marker index sets of one body that refinement and the grasp metrics need."""
+
+    rhand99: Tensor    # (99,) the goal net's offset vertices
+    rhand: Tensor      # (H,) every right-hand vertex (penetration, contact)
+    foot_l: Tensor     # (F,) sole vertices of the left foot
+    foot_r: Tensor     # (F,)
+    head_front: Tensor  # (2,) LFHD, RFHD vertex ids
+    head_back: Tensor   # (2,) LBHD, RBHD
+
+    def all_ids(self) -> tuple[Tensor, dict[str, slice]]:
+        parts = [("rhand99", self.rhand99), ("rhand", self.rhand), ("foot_l", self.foot_l),
+                 ("foot_r", self.foot_r), ("head_front", self.head_front), ("head_back", self.head_back)]
+        sl, i = {}, 0
+        for n, t in parts:
+            sl[n] = slice(i, i + len(t))
+            i += len(t)
+        return torch.cat([t for _, t in parts]), sl
+
+
+def sole_vertex_ids(body, joints: tuple[int, ...], n: int = 24, band: float = 0.015) -> Tensor:
+    """Vertices of one foot within ``band`` of its lowest rest point, farthest-point subsampled."""
+    w = body.smplx.lbs_weights.detach().numpy()
+    v = body.smplx.v_template.detach().numpy()
+    ids = np.flatnonzero(np.isin(w.argmax(1), joints))
+    y = v[ids, 1]
+    sole = ids[y <= y.min() + band]
+    if len(sole) > n:
+        sole = sole[farthest_point_ids(v[sole], n)]
+    return torch.as_tensor(np.sort(sole), dtype=torch.long)
+
+
+def body_parts(body, rhand99: Tensor | None = None) -> BodyParts:
+    """Index sets of ``body``; ``rhand99`` defaults to :func:`default_rhand99`."""
+    cache = body.__dict__.setdefault("_toho_grasp_parts", {})
+    key = None if rhand99 is None else tuple(int(i) for i in rhand99)
+    if key in cache:
+        return cache[key]
+    mi = body.marker_index
+    mids = body.marker_ids
+    parts = BodyParts(
+        rhand99=default_rhand99(body) if rhand99 is None else torch.as_tensor(rhand99).long(),
+        rhand=body.rhand_ids.long(),
+        foot_l=sole_vertex_ids(body, LEFT_FOOT_JOINTS), foot_r=sole_vertex_ids(body, RIGHT_FOOT_JOINTS),
+        head_front=mids[[mi["LFHD"], mi["RFHD"]]], head_back=mids[[mi["LBHD"], mi["RBHD"]]])
+    cache[key] = parts
+    return parts
+
+
+def default_rhand99(body, n: int = 99) -> Tensor:
+    """99 right-hand vertex ids: farthest-point samples of ``body.rhand_ids`` (fewer: repeated)."""
+    ids = body.rhand_ids.numpy()
+    v = body.smplx.v_template.detach().numpy()[ids]
+    sel = ids[farthest_point_ids(v, min(n, len(ids)))]
+    if len(sel) < n:
+        sel = np.resize(sel, n)
+    return torch.as_tensor(sel, dtype=torch.long)
+
+
+# ----------------------------------------------------------------------------- losses and metrics
+
+def _world_surface(obj: GraspObject, rot: Tensor, t: Tensor) -> Tensor:
+    return obj.surface.to(rot) @ rot.transpose(1, 2) + t[:, None]     # (B, M, 3)
+
+
+def nearest_index(h: Tensor, surf: Tensor) -> Tensor:
+    """(B, N, 3), (B, M, 3) -> (B, N) index of the nearest surface sample (no grad)."""
+    with torch.no_grad():
+        return torch.cdist(h.detach(), surf).argmin(-1)
+
+
+def current_offsets(h: Tensor, surf: Tensor, idx: Tensor | None = None) -> Tensor:
+    """(B, N, 3) vertices, (B, M, 3) surface -> (B, N, 3) nearest surface point minus vertex.
+
+    ``idx`` (B, N): a nearest-point assignment to reuse (differentiable in ``h`` either way)."""
+    if idx is None:
+        idx = nearest_index(h, surf)
+    near = torch.gather(surf, 1, idx[..., None].expand(-1, -1, 3))
+    return near - h
+
+
+@dataclass
+class GraspEval:
+    """Per-grasp figures (B,) of a posed body against its object."""
+
+    min_dist: Tensor      # signed distance of the nearest right-hand vertex (m; < 0 inside)
+    penetration: Tensor   # depth of the deepest right-hand vertex inside the object (m, >= 0)
+    contact: Tensor       # bool: min_dist <= contact_dist (touching or inside)
+    foot_l: Tensor        # height of the left foot's lowest point (m)
+    foot_r: Tensor
+    feet_ok: Tensor       # bool: both |foot height| <= feet_tol
+    offset_err: Tensor    # mean |current - predicted| over the 99 offsets (m), nan if no target
+    gaze_deg: Tensor      # angle between head forward and the direction to the object
+
+    def as_numpy(self) -> dict[str, np.ndarray]:
+        return {k: v.detach().cpu().numpy() for k, v in self.__dict__.items()}
+
+
+def _terms(parts_sl: dict, verts: Tensor, obj: GraspObject, rot: Tensor, t: Tensor) -> dict[str, Tensor]:
+    h_all = verts[:, parts_sl["rhand"]]
+    sd = obj.sdf.query_posed(h_all, rot, t)                              # (B, H)
+    fl = verts[:, parts_sl["foot_l"], 1].min(-1).values
+    fr = verts[:, parts_sl["foot_r"], 1].min(-1).values
+    front = verts[:, parts_sl["head_front"]].mean(1)
+    back = verts[:, parts_sl["head_back"]].mean(1)
+    fwd = F.normalize(front - back, dim=-1)
+    to_obj = F.normalize(t - front, dim=-1)
+    cos = (fwd * to_obj).sum(-1)
+    return {"sd": sd, "foot_l": fl, "foot_r": fr, "gaze_cos": cos}
+
+
+def evaluate_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, obj: GraspObject,
+                    obj_rot: Tensor, obj_t: Tensor, rhand99: Tensor | None = None,
+                    pred_offsets: Tensor | None = None, contact_dist: float = 0.005,
+                    feet_tol: float = 0.02) -> GraspEval:
+    """Contact, penetration, foot heights, offset error and gaze angle of B grasps (no grad).
+
+    pose (B,55,6) or (B,55,3,3); obj_rot (B,3,3); obj_t (B,3); the same object for the batch.
+    """
+    parts = body_parts(body, rhand99)
+    ids, sl = parts.all_ids()
+    with torch.no_grad():
+        verts = body.vertices_at(ids, betas, pose, transl)
+        tm = _terms(sl, verts, obj, obj_rot, obj_t)
+        md = tm["sd"].min(-1).values
+        if pred_offsets is not None:
+            cur = current_offsets(verts[:, sl["rhand99"]], _world_surface(obj, obj_rot, obj_t))
+            oe = (cur - pred_offsets).norm(dim=-1).mean(-1)
+        else:
+            oe = torch.full_like(md, float("nan"))
+    return GraspEval(min_dist=md, penetration=(-tm["sd"]).clamp_min(0).max(-1).values,
+                     contact=md <= contact_dist, foot_l=tm["foot_l"], foot_r=tm["foot_r"],
+                     feet_ok=(tm["foot_l"].abs() <= feet_tol) & (tm["foot_r"].abs() <= feet_tol),
+                     offset_err=oe, gaze_deg=torch.rad2deg(torch.acos(tm["gaze_cos"].clamp(-1, 1))))
+
+
+# ----------------------------------------------------------------------------- refinement
+
+_RIGHT_ARM = (14, 17, 19, 21)
+_HEAD = (12, 15)
+
+
+def _joint_lr(cfg: "RefineConfig", j: int) -> float:
+    if j in HAND_JOINTS:
+        return cfg.lr_hand
+    if j in _RIGHT_ARM:
+        return cfg.lr_arm
+    if j in _HEAD:
+        return cfg.lr_head
+    return cfg.lr_core
+
+
+@dataclass
+class RefineResult:
+    pose: Tensor            # (B, 55, 6) refined
+    transl: Tensor          # (B, 3)
+    loss_history: list[float] = field(default_factory=list)
+    snapped: Tensor | None = None  # (B,) bool: the final snap moved this grasp
+    terms: dict[str, float] = field(default_factory=dict)  # weighted loss terms at the last step
+
+
+def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offsets: Tensor,
+                  obj: GraspObject, obj_rot: Tensor, obj_t: Tensor, rhand99: Tensor | None = None,
+                  cfg: RefineConfig | None = None) -> RefineResult:
+    """Refine B raw grasps of one object (batched; deterministic: no random steps).
+
+    betas (B,10); pose (B,55,6) raw net pose; transl (B,3); pred_offsets (B,99,3) the net's
+    hand-to-object offsets; obj_rot (B,3,3) and obj_t (B,3) the object pose of each grasp.
+    """
+    cfg = cfg or RefineConfig()
+    parts = body_parts(body, rhand99)
+    ids, sl = parts.all_ids()
+    b = pose.shape[0]
+    betas, pose0, t0 = betas.float(), pose.detach().float(), transl.detach().float()
+    obj_rot, obj_t, pred = obj_rot.float(), obj_t.float(), pred_offsets.detach().float()
+    sk = PartialSkinner(body, ids, betas)
+    opt_j = torch.tensor(OPT_JOINTS)
+    scale = torch.tensor([_joint_lr(cfg, j) for j in OPT_JOINTS])[None, :, None]  # (1, J, 1)
+    hand = torch.tensor([j in HAND_JOINTS for j in OPT_JOINTS])
+    u = torch.zeros(b, len(OPT_JOINTS), 6, requires_grad=True)   # 6D delta = scale * u
+    d_t = torch.zeros(b, 3, requires_grad=True)
+    groups = [(u, 1.0), (d_t, cfg.lr_transl)]
+    adam = torch.optim.Adam([{"params": [p], "lr": lr} for p, lr in groups], betas=tuple(cfg.adam_betas))
+    surf = _world_surface(obj, obj_rot, obj_t).contiguous()               # (B, M, 3)
+    w_off = torch.exp(-cfg.offset_decay * pred.norm(dim=-1))             # (B, 99)
+    w_off = w_off / w_off.sum(-1, keepdim=True)
+    cos_max = float(np.cos(np.deg2rad(cfg.gaze_max_deg)))
+    history: list[float] = []
+
+    def pose_of() -> Tensor:
+        return pose0.index_add(1, opt_j, scale * u)
+
+    nn_idx = None
+    for step in range(cfg.steps):
+        f = cfg.lr_final + (1 - cfg.lr_final) * 0.5 * (1 + np.cos(np.pi * step / max(cfg.steps - 1, 1)))
+        for group, (_, lr) in zip(adam.param_groups, groups):
+            group["lr"] = lr * f
+        p6 = pose_of()
+        t = t0 + d_t
+        verts, _, _ = sk(rot6d_to_matrix(p6), t)
+        tm = _terms(sl, verts, obj, obj_rot, obj_t)
+        h = verts[:, sl["rhand99"]]
+        if nn_idx is None or step % max(cfg.nn_every, 1) == 0:
+            nn_idx = nearest_index(h, surf)
+        cur = current_offsets(h, surf, nn_idx)
+        l_off = (w_off * (cur - pred).abs().sum(-1)).sum(-1)              # (B,)
+        sd = tm["sd"]
+        l_pen = (-sd).clamp_min(0).sum(-1)
+        l_con = (sd.min(-1).values - 0.5 * cfg.contact_dist).clamp_min(0)
+        l_feet = tm["foot_l"].pow(2) + tm["foot_r"].pow(2)
+        l_gaze = (cos_max - tm["gaze_cos"]).clamp_min(0)
+        d2 = (scale * u).pow(2).sum(-1)                                   # (B, J)
+        l_prior = (cfg.w_prior_body * d2[:, ~hand].sum(-1) + cfg.w_prior_hand * d2[:, hand].sum(-1)
+                   + cfg.w_prior_transl * d_t.pow(2).sum(-1))
+        loss = (cfg.w_offset * l_off + cfg.w_pen * l_pen + cfg.w_contact * l_con + cfg.w_feet * l_feet
+                + cfg.w_gaze * l_gaze + l_prior).sum()
+        adam.zero_grad(set_to_none=True)
+        loss.backward()
+        adam.step()
+        history.append(float(loss.detach()) / b)
+    terms = {"offset": cfg.w_offset * l_off, "pen": cfg.w_pen * l_pen, "contact": cfg.w_contact * l_con,
+             "feet": cfg.w_feet * l_feet, "gaze": cfg.w_gaze * l_gaze, "prior": l_prior} if cfg.steps else {}
+    terms = {k: float(v.detach().mean()) for k, v in terms.items()}
+
+    with torch.no_grad():
+        p6 = pose_of()
+        t = t0 + d_t
+        snapped = torch.zeros(b, dtype=torch.bool)
+        if cfg.snap:
+            verts, _, _ = sk(rot6d_to_matrix(p6), t)
+            h_all = verts[:, sl["rhand"]]
+            sd = obj.sdf.query_posed(h_all, obj_rot, obj_t)
+            md, arg = sd.min(-1)
+            need = (md > cfg.contact_dist) & (md <= cfg.snap_max)
+            if need.any():
+                v = torch.gather(h_all, 1, arg[:, None, None].expand(-1, 1, 3))   # (B, 1, 3)
+                near = v + current_offsets(v, surf)
+                direction = F.normalize((near - v)[:, 0], dim=-1)
+                move = direction * (md - cfg.snap_target).clamp_min(0)[:, None]
+                t = torch.where(need[:, None], t + move, t)
+                snapped = need
+    return RefineResult(pose=p6.detach(), transl=t.detach(), loss_history=history, snapped=snapped,
+                        terms=terms)
