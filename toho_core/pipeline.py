@@ -107,7 +107,7 @@ class _ObjectCache:
     def get(self, source: str, seed: int):
         key = (source, seed)
         if key not in self._items:
-            from .data.objects import resolve_object
+            from .data.library import resolve_object
             from .optim.grasp import GraspObject
             name, mesh = resolve_object(source, seed)
             self._items[key] = (name, mesh, GraspObject.from_mesh(mesh))

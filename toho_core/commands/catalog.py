@@ -25,7 +25,7 @@ def run_tasks(args) -> int:
 
 
 def run_objects(args) -> int:
-    from ..data.objects import describe_objects
+    from ..data.library import describe_objects
     rows = describe_objects()
     if args.json:
         print(json.dumps(rows, indent=2))

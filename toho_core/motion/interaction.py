@@ -139,16 +139,16 @@ class Interaction:
         man = take.meta.get("manipulation")
         if man is None or not bool(man.any()):
             man = torch.ones(take.n_frames, dtype=torch.bool)
-        contact = take.contact if take.contact is not None else self._contact(
-            take.pose, take.transl, take.obj_rot, take.obj_t)[0]
-        pen = take.penetration
+        if take.contact is None or take.penetration is None:
+            contact, pen = self._contact(take.pose, take.transl, take.obj_rot, take.obj_transl)
+        else:
+            contact, pen = take.contact, take.penetration
         b = take.betas.reshape(1, -1).expand(take.n_frames, -1)
         markers = self.body.markers(b, take.pose, take.transl)          # (T, 99, 3)
-        feet = markers[:, self.body.foot_marker_idx]
         return {"contact_ratio": float(contact[man].float().mean()),
                 "penetration_mean_m": float(pen[man].mean()),
                 "penetration_max_m": float(pen[man].max()),
-                "skating_ratio": float(foot_skating_ratio(feet[None], fps=take.fps)),
+                "skating_ratio": float(foot_skating_ratio(markers, fps=take.fps)),
                 "frames": take.n_frames}
 
     def final_object_offset(self) -> dict:

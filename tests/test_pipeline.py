@@ -1,0 +1,115 @@
+"""The pipeline wired end to end on the fixture body with small untrained networks.
+
+What is tested here is the plumbing (frames, batching, seeds, re-timing without network runs,
+errors); the quality of trained networks is measured by `toho eval all` (docs/evaluation.md).
+"""
+
+import math
+
+import pytest
+import torch
+
+from toho_core.errors import InputError
+from toho_core.models.goalnet import GoalNet, GoalNetConfig
+from toho_core.models.inbetween import InbetweenConfig, InbetweenINR
+from toho_core.models.sampler import ObjectSampler, SamplerConfig
+from toho_core.motion.timing import TimingCurve
+from toho_core.optim.grasp import default_rhand99
+from toho_core.pipeline import Pipeline, VariantSpec, scene_frame
+from toho_core.scene import Scene
+
+
+class CountingINR(InbetweenINR):
+    calls = 0
+
+    def encode(self, *a, **k):
+        CountingINR.calls += 1
+        return super().encode(*a, **k)
+
+
+@pytest.fixture(scope="module")
+def pipe(fixture_body):
+    torch.manual_seed(0)
+    goal = GoalNet(GoalNetConfig(enc_hidden=32, dec_hidden=32, enc_blocks=1, dec_blocks=1),
+                   rhand_ids=default_rhand99(fixture_body), sample_ids=fixture_body.sample_ids)
+    return Pipeline(fixture_body, ObjectSampler(SamplerConfig(hidden=32, n_blocks=1)).eval(),
+                    goal.eval(), CountingINR(InbetweenConfig.tiny()).eval())
+
+
+def _scene(**kw):
+    s = Scene(task="lift")
+    s.object.source = "cylinder"
+    s.object.position = (0.0, 0.8, 0.0)
+    s.human.position = (0.0, -2.0)
+    for k, v in kw.items():
+        setattr(s, k, v)
+    return s
+
+
+def test_scene_frame_faces_the_object():
+    s = _scene()
+    s.human.position = (2.0, 0.0)   # start at +X: approach direction is -X
+    f = scene_frame(s)
+    assert torch.allclose(f.rot @ torch.tensor([0.0, 0, 1]), torch.tensor([-1.0, 0, 0]), atol=1e-6)
+    p = torch.tensor([0.3, 0.8, -0.2])
+    assert torch.allclose(f.to_world(f.to_scene(p)), p, atol=1e-6)
+
+
+def test_generate_is_seeded_and_renders_any_timing(pipe):
+    s = _scene()
+    a = pipe.generate(s, 2, seed=5)
+    b = pipe.generate(s, 2, seed=5)
+    c = pipe.generate(s, 2, seed=6)
+    ta, tb, tc = (x[0].render(40) for x in (a, b, c))
+    assert torch.equal(ta.pose, tb.pose) and torch.equal(ta.obj_transl, tb.obj_transl)
+    assert a[0].final_obj_pose != c[0].final_obj_pose
+    assert a[0].final_obj_pose != a[1].final_obj_pose
+    take = a[0].render(64)
+    assert take.pose.shape == (64, 55, 6) and take.obj_rot.shape == (64, 3, 3)
+    take.validate()
+    # the object stays put until the grasp, then moves with the hand
+    g = take.meta["grasp_frame"]
+    assert 0 < g < 64
+    assert torch.allclose(take.obj_transl[:g], take.obj_transl[0].expand(g, 3))
+    # the walk starts where the scene put the human
+    j0 = pipe.body.rest_joints(take.betas[None])[0, 0]
+    start = take.transl[0] + j0
+    assert math.hypot(float(start[0]) - 0.0, float(start[2]) + 2.0) < 1e-4
+
+
+def test_retiming_runs_no_network(pipe):
+    inter = pipe.generate(_scene(), 1, seed=1)[0]
+    before = CountingINR.calls
+    slow = inter.render(200, TimingCurve.preset("slow-to-fast"))
+    uni = inter.render(200)
+    assert CountingINR.calls == before
+    assert not torch.allclose(slow.transl, uni.transl)
+    assert torch.allclose(slow.transl[[0, -1]], uni.transl[[0, -1]], atol=1e-5)
+    m = inter.metrics(uni)
+    assert set(m) >= {"contact_ratio", "penetration_mean_m", "penetration_max_m", "skating_ratio"}
+
+
+def test_pinned_final_pose_is_used(pipe):
+    s = _scene()
+    s.object.pinned_final = (0.1, 1.2, 0.3, 0.0, 0.5, 0.0)
+    specs = pipe.sample_variants(s, 2, seed=0)
+    assert all(sp.pinned and sp.final_obj_pose == list(s.object.pinned_final) for sp in specs)
+
+
+def test_bad_input_is_clear(pipe):
+    with pytest.raises(InputError, match="unknown task 'juggle'"):
+        pipe.sample_variants(_scene(task="juggle"), 1, 0)
+    s = _scene()
+    s.object.position = (0.0, float("nan"), 0.0)
+    with pytest.raises(InputError, match="NaN"):
+        pipe.sample_variants(s, 1, 0)
+    s = _scene()
+    s.object.position = (20.0, 0.8, 0.0)
+    with pytest.raises(InputError, match="from the start position"):
+        pipe.sample_variants(s, 1, 0)
+    s = _scene()
+    s.object.source = "teapot-that-does-not-exist"
+    with pytest.raises(InputError, match="unknown object"):
+        pipe.generate_variant(s, VariantSpec(0, None, [0, 1, 0, 0, 0, 0]))
+    with pytest.raises(InputError, match="6 finite numbers"):
+        pipe.generate_variant(_scene(), VariantSpec(0, None, [0, float("nan"), 0, 0, 0, 0]))
