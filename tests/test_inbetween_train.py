@@ -39,7 +39,8 @@ def test_checkpoints_carry_config_version_and_body(trained, fixture_body):
     assert cnn.cfg == cfg.cnn
     # the standardiser was fitted from the data (not the identity any more)
     assert not torch.allclose(inr.cond_norm.std, torch.ones_like(inr.cond_norm.std))
-    assert set(res["losses"]) == {"inr", "cnn"} and (out / "loss.csv").exists()
+    assert set(res["losses"]) == {"inr", "cnn"}
+    assert (out / "inbetween" / "loss.csv").exists() and (out / "cnn_infill" / "loss.csv").exists()
 
 
 def test_evaluation_table_and_json_layout(trained, fixture_body):
@@ -71,7 +72,7 @@ def test_short_training_reduces_the_loss(fixture_body, tmp_path):
     ds = SyntheticWindows(fixture_body, 4, seed=3)
     train_inbetween("synthetic", tmp_path, cfg, fixture_body, progress=False, train_set=ds)
     import csv
-    rows = list(csv.DictReader(open(tmp_path / "loss.csv")))
+    rows = list(csv.DictReader(open(tmp_path / "inbetween" / "loss.csv")))
     first = sum(float(r["loss"]) for r in rows[:5]) / 5
     last = sum(float(r["loss"]) for r in rows[-5:]) / 5
     assert last < 0.8 * first
@@ -91,3 +92,18 @@ def test_cli_entry_runs_on_a_synthetic_corpus(tmp_path, monkeypatch, fixture_bod
     assert E.run(args) == 0
     res = json.loads((tmp_path / "r.json").read_text())
     assert set(res["1x"]) == {"slerp", "cnn", "inr"} and res["meta"]["n_windows"] == 2
+
+
+def test_rerun_skips_finished_networks_unless_asked(trained, fixture_body):
+    out, res, cfg = trained
+    before = {n: (out / n).stat().st_mtime_ns for n in ("inbetween.pt", "cnn_infill.pt")}
+    ds = SyntheticWindows(fixture_body, 8, seed=0)
+    again = train_inbetween("synthetic", out, cfg, fixture_body, progress=False, train_set=ds)
+    assert again["inr"] == res["inr"] and again["losses"]["inr"] == pytest.approx(res["losses"]["inr"])
+    assert {n: (out / n).stat().st_mtime_ns for n in before} == before
+    cfg2 = InbetweenTrainConfig.tiny()
+    cfg2.override({"train_inr": {"steps": 2, "batch_size": 4}, "inr": {"train_frames": 8}})
+    cfg2.networks = ("inr",)
+    train_inbetween("synthetic", out, cfg2, fixture_body, progress=False, train_set=ds)  # new config
+    assert (out / "inbetween.pt").stat().st_mtime_ns != before["inbetween.pt"]
+    assert load_checkpoint(out / "inbetween.pt", "inbetween")["step"] == 2

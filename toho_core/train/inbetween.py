@@ -229,6 +229,21 @@ def _collate(items: list[dict]) -> dict:
     return out
 
 
+def _finished(path: Path, kind: str, mcfg, tcfg: TrainConfig, data_hash: str) -> dict | None:
+    """The logged losses of a finished checkpoint at ``path`` for this exact config and data."""
+    if not path.exists():
+        return None
+    from .checkpoint import load_checkpoint
+    try:
+        blob = load_checkpoint(path, kind)
+    except InputError:
+        return None
+    same = (blob.get("config") == dataclasses.asdict(mcfg) and blob.get("data_hash") == data_hash
+            and int(blob.get("step", -1)) == tcfg.steps
+            and blob.get("extra", {}).get("train") == vars(tcfg))
+    return dict(blob.get("metrics", {})) if same else None
+
+
 # ---------------------------------------------------------------------------------- entry points
 def train_inbetween(data_dir: str | os.PathLike, out_dir: str | os.PathLike,
                     cfg: InbetweenTrainConfig | None = None, body=None, *, resume: bool = True,
@@ -258,12 +273,22 @@ def train_inbetween(data_dir: str | os.PathLike, out_dir: str | os.PathLike,
             tcfg = cfg.train_cnn
         else:
             raise InputError(f"unknown stage-3 network '{net_name}' (inr, cnn)")
-        model.fit_normalizer(th1, thT, dt)
         tcfg = dataclasses.replace(tcfg, seed=cfg.seed)
-        logs = train(model, loss, ds, tcfg, out, kind=kind, model_config=mcfg,
+        final = out / f"{kind}.pt"
+        done = _finished(final, kind, mcfg, tcfg, dh) if resume else None
+        if done is not None:           # resuming a finished run (e.g. ``train all`` restarted)
+            result[net_name], result["losses"][net_name] = str(final), done
+            continue
+        model.fit_normalizer(th1, thT, dt)
+        # each network logs and keeps its resume checkpoint in its own folder (the loop writes
+        # ``loss.csv`` there); the final weights are then placed next to the other's
+        work = out / kind
+        logs = train(model, loss, ds, tcfg, work, kind=kind, model_config=mcfg,
                      body_model_id=body.model_id(), data_hash=dh, resume=resume, progress=progress,
                      collate_fn=_collate)
-        result[net_name] = str(out / f"{kind}.pt")
+        if int(os.environ.get("RANK", "0")) == 0:
+            os.replace(work / f"{kind}.pt", final)
+        result[net_name] = str(final)
         result["losses"][net_name] = logs
     return result
 

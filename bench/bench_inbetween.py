@@ -1,0 +1,106 @@
+"""Benchmark of the stage-3 inbetweener's inference split: ``encode`` once, ``query`` at any tau.
+
+    python bench/bench_inbetween.py --json runs/bench_inbetween.json [--threads 2] [--repeats 200]
+
+Medians of many runs (after warm-up), torch limited to ``--threads`` intra-op threads (2: the
+target machine). ``matmul_bound_ratio_512``: the 512-frame query time divided by the time of one
+dense float32 matmul with the same FLOPs, (512 x K) @ (K x K) -- how far the query is from what
+the hardware does at best with this much arithmetic (1.0 = no overhead at all).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from toho_core.geometry.rotations import axis_angle_to_rot6d  # noqa: E402
+from toho_core.models.inbetween import InbetweenINR, load_inbetween  # noqa: E402
+from toho_core.paths import asset  # noqa: E402
+
+FRAMES = (64, 256, 512, 1024)
+
+
+def median_ms(fn, repeats: int, warmup: int = 10) -> float:
+    for _ in range(warmup):
+        fn()
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts) * 1e3
+
+
+def query_flops(model: InbetweenINR, n: int, variants: int = 1) -> int:
+    """Multiply-adds x 2 of one query: the matmul chain plus the 4-term tau basis."""
+    per = sum(a * b for a, b in zip(model.dims[:-1], model.dims[1:])) + 4 * model.dims[-1]
+    return 2 * per * n * variants
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=200)
+    ap.add_argument("--weights", help="inbetween.pt (default: the bundled one, else a fresh model)")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    path = Path(args.weights) if args.weights else asset("weights", "inbetween.pt")
+    if path.exists():
+        model, source = load_inbetween(path), str(path)
+    else:
+        model, source = InbetweenINR().eval(), "untrained default config (same cost)"
+    g = torch.Generator().manual_seed(0)
+    th1 = axis_angle_to_rot6d(torch.randn(6, 55, 3, generator=g) * 0.3)
+    thT = axis_angle_to_rot6d(torch.randn(6, 55, 3, generator=g) * 0.3)
+    dt = torch.randn(6, 3, generator=g)
+    res: dict = {"query_ms": {}, "query_ms_6_variants": {}, "encode_ms": {}}
+    with torch.inference_mode():
+        w6 = model.encode(th1, thT, dt)
+        w1 = w6.select(0)
+        for b, w in (("1", w1), ("6", w6)):
+            res["encode_ms"][b] = round(median_ms(lambda b=int(b): model.encode(th1[:b], thT[:b], dt[:b]),
+                                                  max(20, args.repeats // 4)), 4)
+        for n in FRAMES:
+            tau = torch.linspace(0, 1, n)
+            reps = args.repeats if n <= 512 else max(50, args.repeats // 2)
+            res["query_ms"][str(n)] = round(median_ms(lambda: model.query(w1, tau), reps), 4)
+            res["query_ms_6_variants"][str(n)] = round(median_ms(lambda: model.query(w6, tau),
+                                                                 max(30, reps // 3)), 4)
+        flops = query_flops(model, 512)
+        k = int(round(math.sqrt(flops / (2 * 512))))
+        a, bm = torch.randn(512, k), torch.randn(k, k)
+        mm = median_ms(lambda: a @ bm, args.repeats)
+    res["matmul_bound_ratio_512"] = round(res["query_ms"]["512"] / mm, 3)
+    res["meta"] = {
+        "dense_matmul_ms_512": round(mm, 4), "dense_matmul_shape": [512, k, k],
+        "query_gflop_512": round(flops / 1e9, 4),
+        "query_gflops_512": round(flops / res["query_ms"]["512"] / 1e6, 1),
+        "inr_dims": model.dims, "parameters": model.num_parameters(), "weights": source,
+        "threads": args.threads, "repeats": args.repeats,
+        "load_avg_1m": round(os.getloadavg()[0], 2),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, torch {torch.__version__}",
+        "date": datetime.datetime.now().isoformat(timespec="seconds"),
+    }
+    print(json.dumps(res, indent=2))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
