@@ -1,0 +1,116 @@
+"""``toho generate``: scene in, motion file + JSON report out (the same pipeline the studio runs)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("generate", help="generate a human-object interaction and write it to a file")
+    p.add_argument("--task", required=True, help="lift, pass, offhand, drink, pour or inspect")
+    p.add_argument("--object", default="mug", help="library object name (toho objects) or a mesh "
+                   "file (OBJ, PLY, STL, GLB)")
+    p.add_argument("--object-seed", type=int, default=0, help="size variation of a library object")
+    p.add_argument("--object-pose", type=float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+                   help="initial object pose: world position (m) and axis-angle (rad); default: "
+                   "standing on the table centre")
+    p.add_argument("--final-pose", type=float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+                   help="pin the final object pose instead of sampling it")
+    p.add_argument("--table-height", type=float, default=0.75, help="table top height (m); 0: no "
+                   "table, the object is on the floor")
+    p.add_argument("--start", type=float, nargs=3, metavar=("X", "Z", "HEADING"),
+                   default=(0.0, -2.0, 0.0), help="start position on the floor and heading (rad)")
+    p.add_argument("--betas", type=float, nargs="+", help="up to 10 shape coefficients")
+    p.add_argument("--variants", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--frames", type=int, help="frames per variant (default: duration x fps)")
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--timing", default="uniform", help="timing preset (uniform, 2x, ease-in-out, "
+                   "fast-to-slow, slow-to-fast) or a timing-curve JSON file")
+    p.add_argument("--smplx-dir", help="use real SMPL-X files from this folder")
+    p.add_argument("--weights", help="weights folder (default: the bundled assets/weights)")
+    p.add_argument("--out", required=True, help="output file: .npz, .glb, .gltf, .fbx or .bvh")
+    p.add_argument("--report", help="write a JSON report with per-variant figures")
+    p.set_defaults(func=run)
+
+
+def load_timing(spec: str):
+    from ..motion.timing import TimingCurve
+    path = Path(spec)
+    if path.suffix == ".json" or path.exists():
+        if not path.is_file():
+            raise InputError(f"timing file '{spec}' not found")
+        try:
+            return TimingCurve.from_dict(json.loads(path.read_text()))
+        except (ValueError, KeyError, TypeError) as e:
+            raise InputError(f"{spec}: not a timing curve ({e})") from e
+    return TimingCurve.preset(spec)
+
+
+def scene_from_args(args):
+    from ..data.library import resolve_object, rest_height
+    from ..scene import HumanSpec, ObjectSpec, Scene, TableSpec
+    betas = list(args.betas or [])
+    if len(betas) > 10:
+        raise InputError(f"--betas takes at most 10 values, got {len(betas)}")
+    betas += [0.0] * (10 - len(betas))
+    on_table = args.table_height > 0
+    if args.object_pose is None:
+        _, mesh = resolve_object(args.object, args.object_seed)
+        base = args.table_height if on_table else 0.0
+        pos, rot = (0.0, base + rest_height(mesh), 0.0), (0.0, 0.0, 0.0)
+    else:
+        pos, rot = tuple(args.object_pose[:3]), tuple(args.object_pose[3:])
+    scene = Scene(task=args.task,
+                  object=ObjectSpec(args.object, args.object_seed, pos, rot,
+                                    tuple(args.final_pose) if args.final_pose else None),
+                  table=TableSpec(enabled=on_table, centre=(pos[0], pos[2]),
+                                  height=max(args.table_height, 0.0)),
+                  human=HumanSpec(tuple(betas), (args.start[0], args.start[1]), args.start[2]))
+    scene.validate()
+    return scene
+
+
+def run(args) -> int:
+    from ..export import export_take
+    from ..pipeline import Pipeline
+    if args.variants < 1:
+        raise InputError(f"--variants must be >= 1, got {args.variants}")
+    if args.frames is not None and args.frames < 2:
+        raise InputError(f"--frames must be >= 2, got {args.frames}")
+    scene = scene_from_args(args)
+    timing = load_timing(args.timing)
+    t = time.perf_counter()
+    pipe = Pipeline.load(args.weights, args.smplx_dir)
+    load_s = time.perf_counter() - t
+    inters = pipe.generate(scene, args.variants, args.seed)
+    takes, report = [], {"task": scene.task, "object": args.object, "seed": args.seed,
+                         "load_s": round(load_s, 3), "variants": []}
+    for inter in inters:
+        t = time.perf_counter()
+        take = inter.render(args.frames, timing, args.fps)
+        render_s = time.perf_counter() - t
+        m = inter.metrics(take)
+        takes.append(take)
+        report["variants"].append({
+            "name": inter.name, "seed": inter.seed, **{k: round(v, 5) if isinstance(v, float) else v
+                                                       for k, v in m.items()},
+            "final_object_pose": [round(x, 5) for x in inter.final_obj_pose],
+            "final_object_offset": inter.final_object_offset(),
+            "stage_s": {**{k: round(v, 4) for k, v in inter.stage_s.items()},
+                        "render_s": round(render_s, 4)}})
+    written = export_take(takes, args.out, body=pipe.body)
+    report["files"] = [str(p) for p in written]
+    for v in report["variants"]:
+        print(f"{v['name']}: contact {v['contact_ratio']:.2f}, penetration mean "
+              f"{1000 * v['penetration_mean_m']:.1f} mm / max {1000 * v['penetration_max_m']:.1f} mm, "
+              f"skating {v['skating_ratio']:.3f}")
+    print("wrote " + ", ".join(report["files"]))
+    if args.report:
+        from ..io_utils import atomic_write_json
+        atomic_write_json(args.report, report)
+    return 0
