@@ -1,0 +1,71 @@
+"""Benchmark: end-to-end `generate` for 1 and 6 variants at 120 frames, each stage's share, re-timing.
+
+Prints JSON: generate_s {"1": s, "6": s} (median of --runs), stage_share (fractions of the 6-variant
+run), retime_ms_512 (new timing curve, 512 frames, median; no network runs), and the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+
+import torch
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json", help="also write the JSON here")
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--weights")
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    from toho_core.motion.timing import TimingCurve
+    from toho_core.pipeline import Pipeline
+    from toho_core.scene import Scene
+    pipe = Pipeline.load(a.weights)
+    scene = Scene(task="drink")
+    scene.object.position = (0.0, 0.80, 0.0)
+    pipe.generate(scene, 1, seed=0)                      # warm-up: object cache, allocator
+    out: dict = {"generate_s": {}, "machine": f"{platform.node()} {platform.machine()} "
+                 f"{os.cpu_count()} cpus, torch {torch.__version__}, {a.threads} threads",
+                 "date": time.strftime("%Y-%m-%d"), "body": pipe.body.name, "runs": a.runs}
+    stage_tot: dict[str, float] = {}
+    for k in (1, 6):
+        times = []
+        for r in range(a.runs):
+            t = time.perf_counter()
+            inters = pipe.generate(scene, k, seed=100 + r)
+            takes = [i.render(120) for i in inters]
+            times.append(time.perf_counter() - t)
+            if k == 6:
+                for key, v in inters[0].stage_s.items():
+                    stage_tot[key] = stage_tot.get(key, 0.0) + v
+        out["generate_s"][str(k)] = round(statistics.median(times), 4)
+    total = stage_tot.pop("total_s")
+    out["stage_share"] = {k.removesuffix("_s"): round(v / total, 3) for k, v in stage_tot.items()}
+    inter = pipe.generate(scene, 1, seed=7)[0]
+    curve = TimingCurve.preset("ease-in-out")
+    rt = []
+    for i in range(max(10, 4 * a.runs)):
+        curve.move_point(1, curve.points[1][0], min(0.99, curve.points[1][1] + 1e-4))  # a drag
+        t = time.perf_counter()
+        inter.render(512, curve)
+        rt.append(time.perf_counter() - t)
+    out["retime_ms_512"] = round(1000 * statistics.median(rt), 2)
+    out["takes_frames"] = takes[0].n_frames
+    s = json.dumps(out, indent=2)
+    print(s)
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(s + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
