@@ -7,15 +7,16 @@ Definitions (and the choices the design notes leave open, fixed here once):
 - ADE: mean over frames and markers of the L2 distance between generated and true markers.
 - APD: mean over the K(K-1)/2 pairs of samples of their distance, where the distance of two samples
   is the mean L2 over their 3-D points (offsets: one point; marker sequences: every marker, frame).
-- Foot skating: a frame-to-frame *step* skates when a heel marker (LHEL, RHEL) moves more than 5 mm
-  horizontally (xz) while it is below 5 cm at both ends of the step; the ratio is over the T-1
-  steps. The 5 mm is per frame at 30 fps and scales with 30/fps, so a 4x upsampled motion is held
+- Foot skating: frame t (vs t-1) skates when a heel marker (LHEL, RHEL) moves more than 5 mm
+  horizontally (xz) while it is below 5 cm at frame t; the ratio is over the T-1 steps (as
+  ``toho_core.data.quality``). The 5 mm is per frame at 30 fps and scales with 30/fps, so a 4x upsampled motion is held
   to the same *speed* (15 cm/s).
 - PSKL-J: per joint-coordinate channel, the power spectrum |FFT|^2 over time (full FFT), summed over
   the set of sequences, + 1e-8, normalised over frequency; KL summed over frequency, averaged over
   channels. Both directions are returned.
-- Foot contact (LEMO/SAGA): a foot marker is in contact when its speed < 0.22 m/s and its height <
-  (lowest foot-marker height in the sequence) + 0.10 m. Accuracy = fraction of agreeing labels.
+- Foot contact (LEMO/SAGA): a foot marker is in contact when its speed (forward difference, the
+  last frame repeating the previous) < 0.22 m/s and its height < (lowest foot-marker height in the
+  sequence) + 0.10 m (as ``toho_core.data.quality``). Accuracy = fraction of agreeing labels.
 - Contact ratio: fraction of (manipulation) frames in which some right-hand vertex is within 5 mm
   of the object surface or inside it. Penetration depth per frame = max(0, -min signed distance);
   reported as max / min / mean over the frames.
@@ -98,7 +99,7 @@ def foot_skating_ratio(markers, heel_idx: Sequence[int] | None = None, fps: floa
     horiz = [a for a in range(3) if a != up]
     step = (h[..., 1:, :, :] - h[..., :-1, :, :])[..., horiz].norm(dim=-1)  # (..., T-1, H)
     height = h[..., up] - floor                                              # (..., T, H)
-    low = torch.maximum(height[..., 1:, :], height[..., :-1, :]) < height_m
+    low = height[..., 1:, :] < height_m
     skate = ((step > step_m * REFERENCE_FPS / fps) & low).any(-1)           # (..., T-1)
     return skate.to(m.dtype).mean(-1)
 
@@ -108,8 +109,8 @@ def foot_contact_labels(markers, foot_idx: Sequence[int] | None = None, fps: flo
                         margin: float = CONTACT_HEIGHT_MARGIN) -> Tensor:
     """(..., T, M, 3) -> (..., T, F) bool foot-contact labels (F = 8 foot markers by default).
 
-    Speed of frame t is |p_t - p_{t-1}| * fps (frame 0 uses frame 1's); the floor is the lowest
-    foot-marker height in the sequence.
+    Speed of frame t is |p_{t+1} - p_t| * fps (the last frame repeats the previous one); the floor
+    is the lowest foot-marker height in the sequence.
     """
     m = _t(markers)
     if foot_idx is None:
@@ -119,7 +120,7 @@ def foot_contact_labels(markers, foot_idx: Sequence[int] | None = None, fps: flo
         v = torch.zeros(f.shape[:-1], dtype=m.dtype)
     else:
         v = (f[..., 1:, :, :] - f[..., :-1, :, :]).norm(dim=-1) * fps  # (..., T-1, F)
-        v = torch.cat([v[..., :1, :], v], -2)
+        v = torch.cat([v, v[..., -1:, :]], -2)
     height = f[..., up]                                   # (..., T, F)
     ground = height.amin((-1, -2), keepdim=True)
     return (v < speed) & (height < ground + margin)
