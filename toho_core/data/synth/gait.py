@@ -1,0 +1,189 @@
+"""Procedural walking with planted feet: a root path, footsteps on it, and swing arcs between them.
+
+The feet are the source of truth: each footstep is a fixed ankle target (x, ankle height, z) and
+yaw held exactly during stance, so a stance foot cannot slide; the leg IK (in motion.py) reaches
+it because the pelvis height is capped to what the legs can reach. A swing lifts the foot first and
+moves it horizontally only once it is clear of the floor (no low, fast heel: the skating metric).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from .kinematics import smoothstep
+
+Array = np.ndarray
+
+
+def heading_dir(yaw: Array | float) -> Array:
+    """Forward (+Z at yaw 0) horizontal unit vector(s) for yaw (rad) about +Y."""
+    yaw = np.asarray(yaw, float)
+    return np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], -1)
+
+
+def left_dir(yaw: Array | float) -> Array:
+    """The body's left (+X at yaw 0) for yaw (rad)."""
+    yaw = np.asarray(yaw, float)
+    return np.stack([np.cos(yaw), np.zeros_like(yaw), -np.sin(yaw)], -1)
+
+
+class Path:
+    """A cubic Hermite curve on the floor from start to end with given end headings (arc length)."""
+
+    def __init__(self, start: Array, start_yaw: float, end: Array, end_yaw: float,
+                 tangent_scale: float = 0.8, n: int = 400):
+        d = float(np.linalg.norm((end - start)[[0, 2]]))
+        m0 = heading_dir(start_yaw) * d * tangent_scale
+        m1 = heading_dir(end_yaw) * d * tangent_scale
+        u = np.linspace(0, 1, n)[:, None]
+        h00, h10 = 2 * u ** 3 - 3 * u ** 2 + 1, u ** 3 - 2 * u ** 2 + u
+        h01, h11 = -2 * u ** 3 + 3 * u ** 2, u ** 3 - u ** 2
+        pts = h00 * start + h10 * m0 + h01 * end + h11 * m1
+        pts[:, 1] = 0.0
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        self.s = np.concatenate([[0.0], np.cumsum(seg)])
+        self.pts = pts
+        tang = np.gradient(pts, axis=0)
+        self.yaw = np.unwrap(np.arctan2(tang[:, 0], tang[:, 2]))
+        self.length = float(self.s[-1])
+
+    def at(self, s: Array | float) -> tuple[Array, Array]:
+        """Point(s) (..., 3) and heading(s) (...,) at arc length s."""
+        s = np.clip(np.asarray(s, float), 0, self.length)
+        p = np.stack([np.interp(s, self.s, self.pts[:, k]) for k in range(3)], -1)
+        return p, np.interp(s, self.s, self.yaw)
+
+    def max_turn(self) -> float:
+        """Largest heading change over the path (rad)."""
+        return float(np.abs(self.yaw - self.yaw[0]).max())
+
+
+def _wrap(a: Array | float) -> Array:
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass
+class Step:
+    foot: int          # 0 = left, 1 = right
+    t_lift: float
+    t_land: float
+    start: Array       # (3,) ankle target before
+    end: Array         # (3,) ankle target after
+    yaw0: float
+    yaw1: float
+    height: float      # swing apex height of the ankle above its standing height (m)
+
+
+@dataclass
+class Gait:
+    """Per-frame outputs of the walk planner (world frame)."""
+
+    ankle: Array        # (T, 2, 3) ankle targets, [left, right]
+    foot_yaw: Array     # (T, 2)
+    pelvis_xz: Array    # (T, 3) y = 0
+    pelvis_yaw: Array   # (T,)
+    bob: Array          # (T,) pelvis rise (m) from single-support phases
+    sway: Array         # (T,) lateral pelvis shift (m, + = left)
+    pelvic_twist: Array  # (T,) rad
+    swinging: Array     # (T, 2) bool
+    steps: list[Step]
+    t_end: float        # time the last (closing) step lands
+    t_last_lift: float  # time the closing step lifts
+
+    def crop(self, n: int) -> None:
+        """Keep the first n frames of every per-frame track."""
+        for k in ("ankle", "foot_yaw", "pelvis_xz", "pelvis_yaw", "bob", "sway", "pelvic_twist",
+                  "swinging"):
+            setattr(self, k, getattr(self, k)[:n])
+
+
+def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: float,
+              ankle_h: float, step_len: float, step_time: float, rng: np.random.Generator,
+              first_foot: int = 1) -> Gait:
+    """Footsteps along ``path`` starting at time ``t0`` and the per-frame tracks they imply."""
+    n = max(1, int(round(path.length / step_len)))
+    ln = path.length / n
+    sign = np.array([1.0, -1.0])  # left foot at +half_width along the body's left
+    p0, y0 = path.at(0.0)
+    pos = [p0 + sign[f] * half_width * left_dir(y0) for f in (0, 1)]
+    yaws = [y0 + 0.06 * sign[f] for f in (0, 1)]
+    for f in (0, 1):
+        pos[f] = pos[f].copy()
+        pos[f][1] = ankle_h
+    steps: list[Step] = []
+    tsw = 0.75 * step_time
+    t = t0
+    foot = first_foot
+    for k in range(1, n + 1):
+        p, yw = path.at(k * ln)
+        tgt = p + sign[foot] * half_width * left_dir(yw)
+        tgt[1] = ankle_h
+        st_t = step_time * rng.uniform(0.95, 1.05)
+        steps.append(Step(foot, t, t + tsw, pos[foot].copy(), tgt, yaws[foot],
+                          yw + 0.06 * sign[foot], rng.uniform(0.07, 0.1)))
+        pos[foot], yaws[foot] = tgt, yw + 0.06 * sign[foot]
+        t += st_t
+        foot = 1 - foot
+    # closing step: the trailing foot comes beside the leading one, facing end_yaw
+    pe, _ = path.at(path.length)
+    tgt = pe + sign[foot] * half_width * left_dir(end_yaw)
+    tgt[1] = ankle_h
+    t_last_lift = t
+    steps.append(Step(foot, t, t + 0.8 * tsw, pos[foot].copy(), tgt, yaws[foot],
+                      end_yaw + 0.06 * sign[foot], rng.uniform(0.05, 0.07)))
+    # the leading foot also turns to end_yaw if the path did not end exactly on it (it already does)
+    t_end = t + 0.8 * tsw
+
+    T = len(times)
+    ankle = np.zeros((T, 2, 3))
+    fyaw = np.zeros((T, 2))
+    swinging = np.zeros((T, 2), bool)
+    bob = np.zeros(T)
+    sway = np.zeros(T)
+    twist = np.zeros(T)
+    start_pos = [p0 + sign[f] * half_width * left_dir(y0) for f in (0, 1)]
+    for f in (0, 1):
+        start_pos[f][1] = ankle_h
+        ankle[:, f] = start_pos[f]
+        fyaw[:, f] = y0 + 0.06 * sign[f]
+    for stp in steps:
+        f = stp.foot
+        dur = stp.t_land - stp.t_lift
+        phi = (times - stp.t_lift) / dur
+        during = (phi > 0) & (phi < 1)
+        after = phi >= 1
+        ph = phi[during]
+        sig = smoothstep((ph - 0.12) / 0.76)
+        p = stp.start[None] + (stp.end - stp.start)[None] * sig[:, None]
+        p[:, 1] += stp.height * np.sin(np.pi * ph) ** 0.6
+        ankle[during, f] = p
+        fyaw[during, f] = stp.yaw0 + _wrap(stp.yaw1 - stp.yaw0) * sig
+        ankle[after, f] = stp.end
+        fyaw[after, f] = stp.yaw0 + _wrap(stp.yaw1 - stp.yaw0)
+        swinging[during, f] = True
+        lift = np.sin(np.pi * ph)
+        bob[during] += 0.012 * lift
+        sway[during] += 0.02 * lift * (1.0 if f == 1 else -1.0)  # towards the stance foot
+        twist[during] += np.deg2rad(4.0) * lift * (1.0 if f == 1 else -1.0)
+
+    # pelvis progress along the path: half-way between the feet at each landing
+    keys_t, keys_s = [t0 - 0.05, t0 + 0.1], [0.0, 0.0]
+    s_prev = 0.0
+    for k, stp in enumerate(steps[:-1], start=1):
+        keys_t.append(stp.t_land)
+        keys_s.append(0.5 * (s_prev + k * ln) if k > 1 else 0.5 * k * ln)
+        s_prev = k * ln
+    keys_t += [t_end + 0.15, t_end + 0.5]
+    keys_s += [path.length, path.length]
+    kt, ks = np.array(keys_t), np.maximum.accumulate(np.array(keys_s))
+    order = np.argsort(kt)
+    sp = PchipInterpolator(kt[order], ks[order], extrapolate=False)(times)
+    sp = np.where(times < kt[0], 0.0, np.where(times > kt[-1], path.length, sp))
+    sp = np.nan_to_num(sp, nan=path.length)
+    pxz, pyaw = path.at(sp)
+    # after the walk the pelvis yaw blends to the final heading
+    pyaw = pyaw + _wrap(end_yaw - pyaw) * smoothstep((times - t_last_lift) / max(t_end - t_last_lift + 0.3, 1e-3))
+    return Gait(ankle, fyaw, pxz, pyaw, bob, sway, twist, swinging, steps, t_end, t_last_lift)

@@ -1,0 +1,236 @@
+"""Grasp solver: place the right hand on a grasp region and close the fingers onto the surface.
+
+Works for any SMPL-X-layout body: the hand is the body's own right-hand vertices, skinned with the
+body's weights. The hand frame (palm normal p, thumb side t, finger direction f = p x t) is read off
+the rest T-pose (palms face -Y). Steps: orient the hand to the region (palm along the region normal,
+thumb along its axis); slide it in along the normal until the open hand first touches (object
+signed distance ~ 1.5 mm, table top included); then close each finger joint by joint (proximal,
+middle, distal) until that finger's moving part touches (SDF ~ 0.5 mm). The result is accepted when
+the deepest hand vertex is less than ``max_penetration`` inside and at least three fingertips touch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ...body.skeleton import JOINT_INDEX
+from ...geometry.sdf import ObjectSDF
+from .kinematics import frame_from, rot_axis
+from .shapes import GraspRegion
+
+FINGERS = ("index", "middle", "pinky", "ring", "thumb")
+# flexion limits per finger joint (deg): proximal, middle, distal
+_MAX_FLEX = {"index": (90, 105, 80), "middle": (90, 105, 80), "pinky": (90, 105, 80),
+             "ring": (90, 105, 80), "thumb": (55, 60, 75)}
+OPEN_FLEX = {"index": (4, 4, 2), "middle": (4, 4, 2), "pinky": (6, 5, 3), "ring": (5, 5, 3),
+             "thumb": (0, 0, 0)}
+RELAXED_FLEX = {"index": (14, 22, 10), "middle": (18, 26, 12), "pinky": (26, 30, 14),
+                "ring": (22, 28, 13), "thumb": (8, 10, 8)}
+
+
+def finger_joints(side: str) -> list[int]:
+    """The 15 finger joint indices of one hand in SMPL-X order (index, middle, pinky, ring, thumb)."""
+    return [JOINT_INDEX[f"{side}_{f}{i}"] for f in FINGERS for i in (1, 2, 3)]
+
+
+def flex_vector(table: dict[str, tuple], scale: float = 1.0) -> np.ndarray:
+    """(15,) flexion angles (rad) from a per-finger table (deg)."""
+    return np.deg2rad(np.array([v for f in FINGERS for v in table[f]], float)) * scale
+
+
+class HandModel:
+    """One hand of one body shape, in the wrist's rest frame (all joint rotations identity)."""
+
+    def __init__(self, body, betas: np.ndarray, side: str = "right"):
+        self.body = body
+        self.side = side
+        self.betas = torch.as_tensor(np.asarray(betas, np.float32)).reshape(1, -1)
+        self.joints = finger_joints(side)                       # (15,)
+        wrist = JOINT_INDEX[f"{side}_wrist"]
+        self.wrist = wrist
+        with torch.no_grad():
+            rest = body.rest_joints(self.betas)[0].double().numpy()  # (55, 3)
+        self.rest = rest
+        parents = body.parents.numpy()
+        axes = []
+        palm_n = np.array([0.0, -1.0, 0.0])
+        for j in self.joints:
+            kids = [c for c in range(len(parents)) if parents[c] == j]
+            bone = rest[kids[0]] - rest[j] if kids else rest[j] - rest[parents[j]]
+            a = np.cross(bone, palm_n)
+            axes.append(a / np.linalg.norm(a))
+        self.axes = np.array(axes)                              # (15, 3) flexion axes
+        f = rest[JOINT_INDEX[f"{side}_middle1"]] - rest[wrist]
+        f = f / np.linalg.norm(f)
+        p = palm_n - (palm_n @ f) * f
+        p /= np.linalg.norm(p)
+        self.f_rest, self.p_rest = f, p
+        self.t_rest = np.cross(f, p)                            # thumb side
+        ids = body.rhand_ids if side == "right" else _hand_ids(body, side)
+        self.ids = ids
+        w = body.data.weights[ids.numpy()]
+        dom = w.argmax(1)
+        self.group = np.full(len(ids), -1)
+        for k, j in enumerate(self.joints):
+            self.group[dom == j] = k
+        palm_id = int(body.marker_ids[body.palm_marker_idx]) if side == "right" else None
+        self.palm_local = None
+        if palm_id is not None:
+            v = self.vertices(np.zeros((1, 15)), torch.tensor([palm_id]))[0, 0]
+            self.palm_local = v
+        # fingertip vertex of each finger: the vertex of the distal group farthest from its joint
+        v0 = self.vertices(np.zeros((1, 15)))[0]
+        self.tip_index = []
+        for fi in range(5):
+            k = 3 * fi + 2
+            sel = np.flatnonzero(self.group == k)
+            if len(sel) == 0:
+                sel = np.flatnonzero(self.group == 3 * fi + 1)
+            d = np.linalg.norm(v0[sel] - (rest[self.joints[k]] - rest[wrist]), axis=1)
+            self.tip_index.append(int(sel[d.argmax()]) if len(sel) else 0)
+
+    def rotations(self, angles: np.ndarray) -> np.ndarray:
+        """(..., 15) flexion angles -> (..., 15, 3, 3) local rotations."""
+        out = np.empty(angles.shape + (3, 3))
+        for k in range(15):
+            out[..., k, :, :] = rot_axis(self.axes[k], angles[..., k])
+        return out
+
+    def vertices(self, angles: np.ndarray, ids: torch.Tensor | None = None) -> np.ndarray:
+        """(B, 15) angles -> (B, H, 3) hand vertices in the wrist rest frame (origin at the wrist)."""
+        b = angles.shape[0]
+        rot = torch.eye(3).repeat(b, 55, 1, 1)
+        rot[:, self.joints] = torch.as_tensor(self.rotations(angles), dtype=torch.float32)
+        ids = self.ids if ids is None else ids
+        with torch.no_grad():
+            v = self.body.vertices_at(ids, self.betas.expand(b, -1), rot, torch.zeros(b, 3))
+        return v.double().numpy() - self.rest[self.wrist]
+
+    def orientation(self, normal: np.ndarray, axis: np.ndarray) -> np.ndarray:
+        """Rotation putting the rest palm normal on ``normal`` and the thumb side on ``axis``."""
+        return frame_from(normal, axis) @ frame_from(self.p_rest, self.t_rest).T
+
+
+def _hand_ids(body, side: str) -> torch.Tensor:
+    from ...body.skeleton import LEFT_HAND_JOINTS
+    dom = body.data.weights.argmax(1)
+    return torch.as_tensor(np.flatnonzero(np.isin(dom, LEFT_HAND_JOINTS)), dtype=torch.long)
+
+
+@dataclass
+class Grasp:
+    """A solved grasp: the wrist pose in the object frame and the finger angles."""
+
+    rot: np.ndarray            # (3, 3) wrist rotation in the object frame
+    pos: np.ndarray            # (3,) wrist position in the object frame
+    angles: np.ndarray         # (15,) finger flexion (rad)
+    normal: np.ndarray         # (3,) palm normal used (object frame)
+    region: str
+    penetration: float         # m, deepest hand vertex inside the object (>= 0)
+    tips_in_contact: int
+    min_distance: float        # m, signed distance of the closest hand vertex
+    info: dict = field(default_factory=dict)
+
+    def matrix(self) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = self.rot, self.pos
+        return m
+
+
+class GraspSolver:
+    """Solves grasps of one hand on one object (object frame), avoiding a table plane."""
+
+    def __init__(self, hand: HandModel, sdf: ObjectSDF, floor_y: float | None = None,
+                 contact_eps: float = 0.0015, touch: float = 0.0005, step_deg: float = 2.0):
+        self.hand, self.sdf, self.floor_y = hand, sdf, floor_y
+        self.contact_eps, self.touch = contact_eps, touch
+        self.step = np.deg2rad(step_deg)
+
+    def distance(self, pts: np.ndarray) -> np.ndarray:
+        """(..., 3) object-frame points -> (...,) distance to object or table, whichever is nearer."""
+        d = self.sdf.query(torch.as_tensor(pts, dtype=torch.float32)).double().numpy()
+        if self.floor_y is not None:
+            d = np.minimum(d, pts[..., 1] - self.floor_y)
+        return d
+
+    def place(self, rot: np.ndarray, centre: np.ndarray, normal: np.ndarray, radius: float,
+              angles: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """Slide the hand in along ``normal`` until it first touches; returns (wrist pos, standoff)."""
+        local = self.hand.vertices(angles[None])[0]                  # (H, 3)
+        palm = self.hand.palm_local if self.hand.palm_local is not None else local.mean(0)
+        s = np.arange(radius + 0.08, max(radius - 0.03, 0.0), -0.001)  # (S,)
+        pos = centre[None] - normal[None] * s[:, None] - (rot @ palm)[None]  # (S, 3)
+        pts = (local @ rot.T)[None] + pos[:, None]                   # (S, H, 3)
+        d = self.distance(pts).min(1)                                # (S,)
+        hit = np.flatnonzero(d < self.contact_eps)
+        if len(hit) == 0:
+            return pos[-1], float(s[-1])  # never touches: deepest position (the search limit)
+        i = hit[0]
+        if i == 0:
+            return None                   # already inside at the widest standoff
+        return pos[i - 1], float(s[i - 1])
+
+    def close(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray) -> np.ndarray:
+        """Close each finger joint in turn (proximal, middle, distal) until its part touches."""
+        angles = angles.copy()
+        for stage in range(3):
+            ks = [3 * fi + stage for fi in range(5)]
+            lo = angles[ks]
+            hi = np.deg2rad([_MAX_FLEX[f][stage] for f in FINGERS])
+            n = int(np.ceil((hi - lo).max() / self.step)) + 1
+            grid = lo[None] + np.minimum(np.arange(n)[:, None] * self.step, (hi - lo)[None])  # (n, 5)
+            batch = np.repeat(angles[None], n, 0)
+            batch[:, ks] = grid
+            pts = self.hand.vertices(batch) @ rot.T + pos               # (n, H, 3)
+            d = self.distance(pts)                                      # (n, H)
+            for fi, k in enumerate(ks):
+                moving = np.flatnonzero((self.hand.group >= k) & (self.hand.group < 3 * fi + 3))
+                if len(moving) == 0:
+                    continue
+                dm = d[:, moving].min(1)                                # (n,)
+                hit = np.flatnonzero(dm < self.touch)
+                if len(hit) == 0:
+                    angles[k] = grid[-1, fi]
+                elif hit[0] == 0:
+                    angles[k] = grid[0, fi]
+                else:
+                    i = hit[0]
+                    d0, d1 = dm[i - 1], dm[i]
+                    frac = np.clip((d0 - self.touch) / max(d0 - d1, 1e-9), 0, 1)
+                    angles[k] = grid[i - 1, fi] + frac * (grid[i, fi] - grid[i - 1, fi])
+        return angles
+
+    def evaluate(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray) -> tuple[float, int, float]:
+        """(penetration m, fingertips within 5 mm, min signed distance) of a hand pose."""
+        pts = self.hand.vertices(angles[None])[0] @ rot.T + pos
+        d = self.sdf.query(torch.as_tensor(pts, dtype=torch.float32)).double().numpy()
+        tips = int((d[self.hand.tip_index] < 0.005).sum())
+        return float(max(0.0, -d.min())), tips, float(d.min())
+
+    def solve(self, candidates: list[tuple[GraspRegion, np.ndarray, np.ndarray, np.ndarray]],
+              max_penetration: float = 0.004, min_tips: int = 3, max_tries: int = 8) -> Grasp | None:
+        """Try (region, centre, axis, normal) candidates in order; first acceptable grasp wins.
+
+        Returns the best one found (lowest penetration, most tips) if none is acceptable, or None
+        when no candidate could even be placed.
+        """
+        open_a = flex_vector(OPEN_FLEX)
+        best: Grasp | None = None
+        for region, centre, axis, normal in candidates[:max_tries]:
+            rot = self.hand.orientation(normal, axis)
+            placed = self.place(rot, centre, normal, region.radius, open_a)
+            if placed is None:
+                continue
+            pos, standoff = placed
+            angles = self.close(rot, pos, open_a)
+            pen, tips, dmin = self.evaluate(rot, pos, angles)
+            g = Grasp(rot, pos, angles, normal, region.name, pen, tips, dmin,
+                      {"standoff": standoff, "axis": axis, "centre": centre})
+            if pen <= max_penetration and tips >= min_tips and dmin < 0.005:
+                return g
+            if best is None or (pen - 0.002 * tips) < (best.penetration - 0.002 * best.tips_in_contact):
+                best = g
+        return best

@@ -1,0 +1,180 @@
+"""Numpy kinematics for the synthesizer: rotations, forward kinematics and analytic two-bone IK.
+
+Everything is vectorised over frames (leading T axis). The FK is the same as smplx's rigid
+transform: a joint's world rotation is ``G_parent @ R_local`` and its position is
+``p_parent + G_parent @ (J_j - J_parent)``; the root sits at ``J_0 + transl``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+Array = np.ndarray
+
+
+# ----------------------------------------------------------------------------- rotation helpers
+
+def rot_axis(axis: Array, angle: Array | float) -> Array:
+    """Rotation(s) about a fixed unit ``axis`` (3,) by ``angle`` (...,) -> (..., 3, 3)."""
+    angle = np.asarray(angle, dtype=np.float64)
+    axis = np.asarray(axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    rv = angle[..., None] * axis
+    return Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix().reshape(angle.shape + (3, 3))
+
+
+def rot_x(a: Array | float) -> Array:
+    return rot_axis(np.array([1.0, 0, 0]), a)
+
+
+def rot_y(a: Array | float) -> Array:
+    return rot_axis(np.array([0, 1.0, 0]), a)
+
+
+def rot_z(a: Array | float) -> Array:
+    return rot_axis(np.array([0, 0, 1.0]), a)
+
+
+def aa_to_mat(aa: Array) -> Array:
+    """(..., 3) axis-angle -> (..., 3, 3)."""
+    aa = np.asarray(aa, dtype=np.float64)
+    return Rotation.from_rotvec(aa.reshape(-1, 3)).as_matrix().reshape(aa.shape[:-1] + (3, 3))
+
+
+def mat_to_aa(m: Array) -> Array:
+    """(..., 3, 3) -> (..., 3) axis-angle."""
+    m = np.asarray(m, dtype=np.float64)
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec().reshape(m.shape[:-2] + (3,))
+
+
+def mat_to_6d(m: Array) -> Array:
+    """(..., 3, 3) -> (..., 6): first two columns (our 6D convention)."""
+    return np.concatenate([m[..., :, 0], m[..., :, 1]], -1)
+
+
+def sixd_to_mat(d6: Array) -> Array:
+    """(..., 6) -> (..., 3, 3) by Gram-Schmidt."""
+    a1, a2 = d6[..., :3], d6[..., 3:6]
+    b1 = a1 / np.linalg.norm(a1, axis=-1, keepdims=True)
+    a2 = a2 - (b1 * a2).sum(-1, keepdims=True) * b1
+    b2 = a2 / np.linalg.norm(a2, axis=-1, keepdims=True)
+    b3 = np.cross(b1, b2)
+    return np.stack([b1, b2, b3], -1)
+
+
+def heading_of(m: Array) -> Array:
+    """Yaw (rad) of the body forward axis (+Z) of rotation(s) (..., 3, 3) about +Y."""
+    f = m[..., :, 2]
+    return np.arctan2(f[..., 0], f[..., 2])
+
+
+def slerp_mats(m0: Array, m1: Array, s: Array) -> Array:
+    """Interpolate two rotations (3,3) at fractions s (T,) -> (T, 3, 3)."""
+    key = Rotation.from_matrix(np.stack([m0, m1]))
+    return Slerp([0.0, 1.0], key)(np.clip(np.asarray(s, float), 0, 1)).as_matrix()
+
+
+def frame_from(primary: Array, secondary: Array) -> Array:
+    """Orthonormal frame (..., 3, 3) with columns [primary, secondary (made orthogonal), cross]."""
+    x = primary / np.linalg.norm(primary, axis=-1, keepdims=True)
+    y = secondary - (secondary * x).sum(-1, keepdims=True) * x
+    y = y / np.maximum(np.linalg.norm(y, axis=-1, keepdims=True), 1e-12)
+    z = np.cross(x, y)
+    return np.stack([x, y, z], -1)
+
+
+def look_rotation(rest_a: Array, rest_b: Array, new_a: Array, new_b: Array) -> Array:
+    """Rotation taking the rest frame (a, b) to the new frame (a', b'): a exactly, b as close as possible."""
+    return frame_from(new_a, new_b) @ np.swapaxes(frame_from(rest_a, rest_b), -1, -2)
+
+
+def min_jerk(s: Array) -> Array:
+    """Minimum-jerk time profile on [0, 1] (zero velocity and acceleration at both ends)."""
+    s = np.clip(s, 0.0, 1.0)
+    return s ** 3 * (10 - 15 * s + 6 * s ** 2)
+
+
+def smoothstep(s: Array) -> Array:
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * (3 - 2 * s)
+
+
+# ----------------------------------------------------------------------------- skeleton
+
+class Skeleton:
+    """Rest joints (55, 3) of one body shape + parents; FK over frames."""
+
+    def __init__(self, rest_joints: Array, parents: Array):
+        self.rest = np.asarray(rest_joints, dtype=np.float64)
+        self.parents = np.asarray(parents, dtype=np.int64)
+        off = self.rest.copy()
+        off[1:] = self.rest[1:] - self.rest[self.parents[1:]]
+        self.offsets = off  # (55, 3), offsets[0] = rest pelvis position
+
+    def fk(self, rot: Array, transl: Array, upto: int | None = None) -> tuple[Array, Array]:
+        """rot (T, 55, 3, 3) local rotations, transl (T, 3) -> world rotations and positions.
+
+        ``upto``: only joints with index < upto are computed (parents always precede children).
+        """
+        t = rot.shape[0]
+        n = rot.shape[1] if upto is None else upto
+        g = np.zeros((t, n, 3, 3))
+        p = np.zeros((t, n, 3))
+        g[:, 0] = rot[:, 0]
+        p[:, 0] = self.rest[0] + transl
+        for j in range(1, n):
+            par = self.parents[j]
+            g[:, j] = g[:, par] @ rot[:, j]
+            p[:, j] = p[:, par] + np.einsum("tij,j->ti", g[:, par], self.offsets[j])
+        return g, p
+
+    def bone_length(self, j: int) -> float:
+        return float(np.linalg.norm(self.offsets[j]))
+
+
+def two_bone_ik(root: Array, target: Array, pole: Array, len_a: float, len_b: float,
+                max_reach: float = 0.999) -> tuple[Array, Array, Array]:
+    """Analytic two-bone IK over frames.
+
+    root, target, pole: (T, 3) (pole = direction the middle joint should point to).
+    Returns mid-joint positions (T, 3), the end position actually reached (T, 3; equals the
+    target unless it was out of reach) and the reach ratio (T,) before clamping.
+    """
+    d = target - root
+    dist = np.linalg.norm(d, axis=-1)
+    ratio = dist / (len_a + len_b)
+    lo = abs(len_a - len_b) * 1.001 + 1e-6
+    dist_c = np.clip(dist, lo, max_reach * (len_a + len_b))
+    u = d / np.maximum(dist, 1e-9)[:, None]
+    end = root + u * dist_c[:, None]
+    cos_a = (len_a ** 2 + dist_c ** 2 - len_b ** 2) / (2 * len_a * dist_c)
+    ang = np.arccos(np.clip(cos_a, -1, 1))
+    v = pole - (pole * u).sum(-1, keepdims=True) * u
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+    mid = root + len_a * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
+    return mid, end, ratio
+
+
+def chain_rotations(rest_root: Array, rest_mid: Array, rest_end: Array, rest_pole: Array,
+                    root: Array, mid: Array, end: Array, pole: Array) -> tuple[Array, Array]:
+    """World rotations (T,3,3) of the two bones mapping the rest chain onto (root, mid, end).
+
+    Each bone's rest direction goes exactly onto its new direction; the rest pole goes as close as
+    possible onto ``pole`` (that fixes the twist), so the middle joint is a hinge.
+    """
+    ga = look_rotation((rest_mid - rest_root)[None], rest_pole[None], mid - root, pole)
+    gb = look_rotation((rest_end - rest_mid)[None], rest_pole[None], end - mid, pole)
+    return ga, gb
+
+
+def twist_about(r: Array, axis: Array) -> tuple[Array, Array]:
+    """Swing-twist split of rotations r (T,3,3) about unit axis (3,): r = swing @ twist."""
+    q = Rotation.from_matrix(r).as_quat()  # (T, 4) xyzw
+    proj = (q[:, :3] @ axis)[:, None] * axis[None]
+    tw = np.concatenate([proj, q[:, 3:4]], 1)
+    n = np.linalg.norm(tw, axis=1, keepdims=True)
+    tw = np.where(n > 1e-9, tw / np.maximum(n, 1e-12), np.array([0, 0, 0, 1.0]))
+    twist = Rotation.from_quat(tw).as_matrix()
+    swing = r @ np.swapaxes(twist, -1, -2)
+    return swing, twist

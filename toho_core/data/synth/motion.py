@@ -1,0 +1,410 @@
+"""Compose one interaction: walk to the table, reach, grasp, then the task, as SMPL-X local rotations.
+
+Order of work per sequence (all vectorised over frames):
+1. grasp (object frame) -> wrist target in the world; standing spot so the object is at the right
+   hand; spine lean solved so the wrist target is within reach;
+2. walk (gait.py): footsteps and pelvis track from a start 1.5-3 m away;
+3. per frame: pelvis (capped so the legs reach their planted feet) -> spine -> arms by two-bone IK
+   to wrist targets (hanging swing, reach, approach, hold, task) -> legs by two-bone IK -> head look;
+4. the object: static until the grasp frame, then ``world wrist (FK) @ inverse(wrist in object)``
+   every frame, so the hold is rigid by construction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
+
+from ...body.skeleton import JOINT_INDEX as J
+from ...geometry.sdf import ObjectSDF
+from .gait import Path, heading_dir, left_dir, plan_walk
+from .grasp import RELAXED_FLEX, Grasp, GraspSolver, HandModel, flex_vector, OPEN_FLEX
+from .kinematics import (Skeleton, chain_rotations, frame_from, min_jerk, rot_axis, rot_x, rot_y,
+                         smoothstep, twist_about, two_bone_ik)
+from .scene import Scene
+from .tasks import BodyFrame, ObjectTrack, task_keys
+
+Array = np.ndarray
+UP = np.array([0.0, 1.0, 0.0])
+
+
+class SynthesisFailed(RuntimeError):
+    """This scene cannot be done well (unreachable, no clean grasp); the caller draws another."""
+
+
+class Rig:
+    """A body shape ready for synthesis: skeleton, limb lengths, hands."""
+
+    def __init__(self, body, betas: Array):
+        self.body = body
+        self.betas = np.asarray(betas, np.float32)
+        b = torch.as_tensor(self.betas)[None]
+        with torch.no_grad():
+            rest = body.rest_joints(b)[0].double().numpy()
+            self.floor = float(body.floor_offset(b)[0])
+            self.height = float(body.height(b)[0])
+        self.skel = Skeleton(rest, body.parents.numpy())
+        self.rest = rest
+        self.j0 = rest[0]
+        self.rhand = HandModel(body, self.betas, "right")
+        self.lhand = HandModel(body, self.betas, "left")
+        L = self.skel.bone_length
+        self.thigh = (L(J["left_knee"]) + L(J["right_knee"])) / 2
+        self.shin = (L(J["left_ankle"]) + L(J["right_ankle"])) / 2
+        self.upper = (L(J["left_elbow"]) + L(J["right_elbow"])) / 2
+        self.fore = (L(J["left_wrist"]) + L(J["right_wrist"])) / 2
+        self.pelvis_h = rest[0, 1] - self.floor
+        self.ankle_h = (rest[J["left_ankle"], 1] + rest[J["right_ankle"], 1]) / 2 - self.floor
+        self.half_width = abs(rest[J["left_ankle"], 0] - rest[J["right_ankle"], 0]) / 2
+        self.scale = self.height / 1.7
+
+
+def _hand_rot(hand: HandModel, palm: Array, fingers: Array) -> Array:
+    """World rotation(s) (T,3,3) putting the hand's palm normal on ``palm`` and fingers on ``fingers``."""
+    t = np.cross(fingers, palm)
+    return frame_from(palm, t) @ frame_from(hand.p_rest, hand.t_rest).T
+
+
+def _nlerp_rot(r0: Array, r1: Array, w: Array) -> Array:
+    """Per-frame blend of rotations (T,3,3) by weights w (T,) (normalised quaternion lerp)."""
+    q0 = Rotation.from_matrix(r0).as_quat()
+    q1 = Rotation.from_matrix(r1).as_quat()
+    q1 = np.where(((q0 * q1).sum(1) < 0)[:, None], -q1, q1)
+    q = (1 - w)[:, None] * q0 + w[:, None] * q1
+    return Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True)).as_matrix()
+
+
+def _unit(v: Array) -> Array:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+@dataclass
+class Motion:
+    fps: float
+    rot: Array          # (T, 55, 3, 3) local joint rotations
+    transl: Array       # (T, 3) SMPL-X root translation
+    obj_rot: Array      # (T, 3, 3)
+    obj_transl: Array   # (T, 3)
+    grasp_frame: int
+    grasp: Grasp
+    stand_yaw: float
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return self.rot.shape[0]
+
+
+def body_frame(rig: Rig, origin: Array, yaw: float) -> BodyFrame:
+    """Where the standing person's shoulder, chest, mouth and eyes are (upright, rest proportions)."""
+    r = rot_y(yaw)
+    pel = origin + np.array([0.0, rig.pelvis_h - 0.012 * rig.scale, 0.0])
+    at = lambda j: pel + r @ (rig.rest[j] - rig.j0)  # noqa: E731
+    head, jaw = at(J["head"]), at(J["jaw"])
+    fwd = heading_dir(yaw)
+    mouth = 0.5 * (head + jaw) + fwd * 0.085 * rig.scale
+    eyes = 0.5 * (at(J["left_eye_smplhf"]) + at(J["right_eye_smplhf"]))
+    return BodyFrame(origin, yaw, fwd, left_dir(yaw), pel, at(J["right_shoulder"]), at(J["spine3"]),
+                     mouth, eyes, rig.upper + rig.fore, rig.height)
+
+
+def _grasp_candidates(scene: Scene, stand_yaw: float, rng: np.random.Generator) -> list:
+    """Grasp regions x symmetry angles, ordered by closeness to a natural right-hand frame.
+
+    Natural: palm turned 40-75 deg from straight ahead towards the left (a relaxed reach), fingers
+    then point forward-right. Earlier regions in the object's list are preferred.
+    """
+    phi = np.deg2rad(rng.uniform(40, 75))
+    n_d = rot_y(stand_yaw) @ np.array([np.sin(phi), 0.0, np.cos(phi)])
+    f_d = np.cross(n_d, UP)
+    ro = scene.obj_rot
+    out = []
+    for ri, region in enumerate(scene.obj.grasps):
+        lo, hi = region.sym_range
+        n = 24 if hi - lo > 1.0 else 8
+        for a in np.linspace(lo, hi, n, endpoint=(hi - lo) < 2 * np.pi - 1e-6) + rng.uniform(-0.05, 0.05):
+            c, ax, nm = region.at(float(a))
+            nw, fw = ro @ nm, ro @ np.cross(nm, ax)
+            cost = np.arccos(np.clip(nw @ n_d, -1, 1)) + np.arccos(np.clip(fw @ f_d, -1, 1)) + 0.4 * ri
+            out.append((cost + rng.uniform(0, 0.05), (region, c, ax, nm)))
+    out.sort(key=lambda x: x[0])
+    return [c for _, c in out]
+
+
+def _torso_rotations(rig: Rig, T: int, pelvis_yaw: Array, theta: Array, twist: Array) -> Array:
+    """Root + spine local rotations (T, 55, 3, 3) for a total forward lean theta (hip 35%, spine 65%)."""
+    rot = np.tile(np.eye(3), (T, 55, 1, 1))
+    rot[:, 0] = rot_y(pelvis_yaw) @ rot_x(0.35 * theta)
+    for j, share in ((J["spine1"], 0.35), (J["spine2"], 0.35), (J["spine3"], 0.3)):
+        rot[:, j] = rot_x(0.65 * share * theta) @ rot_y(-0.7 * share * twist)
+    return rot
+
+
+def solve_lean(rig: Rig, origin: Array, yaw: float, pelvis_y: float, target: Array,
+               reach: float = 0.88) -> float | None:
+    """Smallest forward lean (rad, <= 65 deg) that brings the right shoulder within reach of target."""
+    thetas = np.deg2rad(np.arange(0.0, 66.0, 2.0))
+    n = len(thetas)
+    rot = _torso_rotations(rig, n, np.full(n, yaw), thetas, np.zeros(n))
+    back = _back_shift(rig, thetas)
+    p = origin[None] + np.array([0.0, pelvis_y, 0.0]) - heading_dir(yaw)[None] * back[:, None]
+    _, pos = rig.skel.fk(rot, p - rig.j0, upto=J["right_shoulder"] + 1)
+    d = np.linalg.norm(pos[:, J["right_shoulder"]] - target, axis=1)
+    ok = np.flatnonzero(d <= reach * (rig.upper + rig.fore))
+    return float(thetas[ok[0]]) if len(ok) else None
+
+
+def _back_shift(rig: Rig, theta: Array) -> Array:
+    """Hips move back as the torso hinges forward (balance over the planted feet)."""
+    return 0.22 * rig.scale * np.sin(0.5 * theta) ** 1.0 * 0.6
+
+
+def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None = None) -> Motion:
+    """The whole motion of one scene. Raises SynthesisFailed when the scene does not work out."""
+    rng = np.random.default_rng([scene.seed, 1])
+    mesh = scene.obj.mesh
+    sdf = sdf or ObjectSDF(mesh, resolution=40, n_samples=20000, seed=scene.seed % 1000)
+    stand_yaw = float(np.arctan2(-scene.edge_normal[0], -scene.edge_normal[2]))
+    fwd, left = heading_dir(stand_yaw), left_dir(stand_yaw)
+
+    # 1. grasp in the object frame, then the wrist target in the world
+    solver = GraspSolver(rig.rhand, sdf, floor_y=float(mesh.bounds[0, 1]))
+    grasp = solver.solve(_grasp_candidates(scene, stand_yaw, rng))
+    if grasp is None or grasp.penetration > 0.004 or grasp.tips_in_contact < 2 or grasp.min_distance > 0.005:
+        raise SynthesisFailed(f"no clean grasp on {scene.obj.name}: "
+                              f"{None if grasp is None else (grasp.penetration, grasp.tips_in_contact)}")
+    r_o, t_o = scene.obj_rot, scene.obj_pos
+    w_rot = r_o @ grasp.rot
+    w_pos = r_o @ grasp.pos + t_o
+    n_w = r_o @ grasp.normal
+    c_w = r_o @ grasp.info["centre"] + t_o
+
+    # 2. standing spot: facing the table, object at the right hand
+    edge_d = float((c_w - scene.edge_point) @ scene.edge_normal)
+    proj = c_w - scene.edge_normal * edge_d
+    proj[1] = 0.0
+    origin = proj + scene.edge_normal * rng.uniform(0.2, 0.28) * rig.scale + left * rng.uniform(0.1, 0.2) * rig.scale
+    bf = body_frame(rig, origin, stand_yaw)
+    stand_y = rig.pelvis_h - 0.012 * rig.scale
+    theta_g = solve_lean(rig, origin, stand_yaw, stand_y, w_pos)
+    if theta_g is None:
+        raise SynthesisFailed("object out of reach from the standing spot")
+    theta_g += np.deg2rad(rng.uniform(0, 4))
+
+    # 3. start and path
+    dist = rng.uniform(1.5, 3.0)
+    ang = np.arctan2(scene.edge_normal[0], scene.edge_normal[2]) + rng.uniform(-1.2, 1.2)
+    start = origin + heading_dir(ang) * dist
+    to_e = origin - start
+    start_yaw = float(np.arctan2(to_e[0], to_e[2]) + rng.uniform(-0.6, 0.6))
+    path = Path(start, start_yaw, origin, stand_yaw, tangent_scale=rng.uniform(0.5, 0.9))
+    _check_path_clear(scene, path)
+
+    times = np.arange(0, 40.0, 1.0 / fps)
+    t0 = rng.uniform(0.2, 0.5)
+    step_len = rng.uniform(0.55, 0.7) * rig.scale
+    step_time = rng.uniform(0.5, 0.6) * np.sqrt(rig.scale)
+    gait = plan_walk(path, stand_yaw, times, t0, 0.9 * rig.half_width, rig.ankle_h, step_len,
+                     step_time, rng, first_foot=int(rng.integers(2)))
+
+    # 4. timeline of the hand
+    t_r0 = gait.t_last_lift - rng.uniform(0.0, 0.25)
+    t_pre = t_r0 + rng.uniform(0.75, 1.05)
+    t_arr = t_pre + rng.uniform(0.28, 0.4)
+    t_g = t_arr + rng.uniform(0.25, 0.35)
+    keys = task_keys(scene.task, rng, bf, mesh.vertices, r_o, t_o, scene.table_height, t_g)
+    t_stop = keys.times[-1] + rng.uniform(0.4, 0.8)
+    T = int(np.floor(t_stop * fps)) + 1
+    times = times[:T]
+    g_frame = int(np.ceil(t_g * fps - 1e-9))
+    track = ObjectTrack(keys)
+
+    # 5. pelvis and spine
+    walk_w = 1.0 - smoothstep((times - gait.t_end + 0.1) / 0.5)
+    lean_walk = np.deg2rad(rng.uniform(3, 6))
+    theta_task = np.deg2rad(rng.uniform(2, 8))
+    reach_w = min_jerk((times - t_r0) / (t_arr - t_r0))
+    back_w = min_jerk((times - t_g - 0.15) / (keys.times[2] - t_g if len(keys.times) > 2 else 1.0))
+    theta = lean_walk * walk_w + (1 - walk_w) * 0.0
+    theta = np.maximum(theta, reach_w * theta_g)
+    theta = np.where(times > t_g, theta_g + (theta_task - theta_g) * back_w, theta)
+    gait.crop(T)
+    twist = gait.pelvic_twist
+    pyaw = gait.pelvis_yaw + twist
+    y_walk = rig.pelvis_h - 0.025 * rig.scale + gait.bob
+    pel_y = walk_w * y_walk + (1 - walk_w) * stand_y
+    pel = gait.pelvis_xz + gait.sway[:, None] * left_dir(gait.pelvis_yaw)
+    pel = pel - heading_dir(pyaw) * _back_shift(rig, theta)[:, None] * (1 - walk_w[:, None])
+    rot = _torso_rotations(rig, T, pyaw, theta, twist)
+    pel_y = _cap_pelvis(rig, rot[:, 0], pel, pel_y, gait.ankle)
+    P = pel.copy()
+    P[:, 1] = pel_y
+    transl = P - rig.j0
+    g, p = rig.skel.fk(rot, transl, upto=J["right_shoulder"] + 1)
+
+    # 6. arms
+    yaw_r = rot_y(pyaw - twist)  # gravity-aligned body frame for hanging arms
+    d_feet = np.einsum("ti,ti->t", gait.ankle[:T, 0] - gait.ankle[:T, 1], heading_dir(pyaw))
+    swing = np.deg2rad(22.0) / max(step_len, 0.3) * d_feet * walk_w
+    arm_len = 0.97 * (rig.upper + rig.fore)
+
+    def hang(side: int) -> tuple[Array, Array, Array]:
+        out = 1.0 if side == 0 else -1.0  # left arm is +X
+        a = swing if side == 1 else -swing
+        sh = p[:, J["left_shoulder"] if side == 0 else J["right_shoulder"]]
+        local = np.stack([out * 0.05 * np.ones(T), -arm_len * np.cos(a), arm_len * np.sin(a) + 0.03], 1)
+        wrist = sh + np.einsum("tij,tj->ti", yaw_r, local)
+        fingers = np.einsum("tij,tj->ti", yaw_r, np.stack([np.zeros(T), -np.cos(a), np.sin(a)], 1))
+        palm = np.einsum("tij,j->ti", yaw_r, np.array([-out, 0.0, 0.0]))
+        hand = rig.lhand if side == 0 else rig.rhand
+        pole = np.einsum("tij,j->ti", yaw_r, np.array([out * 0.25, -0.1, -1.0]))
+        return wrist, _hand_rot(hand, palm, fingers), pole
+
+    lw, lr, lpole = hang(0)
+    rw, rr, rpole = hang(1)
+    pre = w_pos - n_w * rng.uniform(0.07, 0.1) + UP * 0.03
+    w1 = min_jerk((times - t_r0) / (t_pre - t_r0))
+    w2 = min_jerk((times - t_pre) / (t_arr - t_pre))
+    bump = UP * 0.05 * np.sin(np.pi * w1)[:, None]
+    pos_r = (1 - w1)[:, None] * rw + w1[:, None] * pre + bump
+    pos_r = (1 - w2)[:, None] * pos_r + w2[:, None] * w_pos
+    rot_r = _nlerp_rot(rr, np.repeat(w_rot[None], T, 0), w1)
+    reach_pole = _unit(-left * 0.7 - UP * 0.6 - fwd * 0.4)
+    pole_r = _unit((1 - w1)[:, None] * rpole + w1[:, None] * reach_pole)
+    after = times >= t_g
+    o_pos, o_rot = track(times[after])
+    pos_r[after] = np.einsum("tij,j->ti", o_rot, grasp.pos) + o_pos
+    rot_r[after] = o_rot @ grasp.rot
+    _arm_ik(rig, rot, g, p, 0, lw, lr, lpole)
+    err_r = _arm_ik(rig, rot, g, p, 1, pos_r, rot_r, pole_r)
+
+    # 7. fingers
+    relaxed, opened = flex_vector(RELAXED_FLEX), flex_vector(OPEN_FLEX)
+    closing = smoothstep((times - t_arr) / (t_g - t_arr))
+    ang_r = (1 - w1)[:, None] * relaxed + w1[:, None] * opened
+    ang_r = (1 - closing)[:, None] * ang_r + closing[:, None] * grasp.angles
+    rot[:, rig.rhand.joints] = rig.rhand.rotations(ang_r)
+    rot[:, rig.lhand.joints] = rig.lhand.rotations(np.repeat(relaxed[None], T, 0))
+
+    # 8. legs and head
+    leg_err = _leg_ik(rig, rot, g, p, gait.ankle, gait.foot_yaw)
+    look = _look_targets(scene, times, gait, bf, c_w, track, t_g, P)
+    _head_look(rig, rot, transl, look)
+
+    # 9. object follows the wrist from the grasp frame on
+    gw, pw = rig.skel.fk(rot, transl)
+    inv_r = grasp.rot.T
+    obj_rot = np.repeat(r_o[None], T, 0)
+    obj_pos = np.repeat(t_o[None], T, 0)
+    hold = np.arange(T) >= g_frame
+    obj_rot[hold] = gw[hold, J["right_wrist"]] @ inv_r
+    obj_pos[hold] = pw[hold, J["right_wrist"]] - np.einsum("tij,j->ti", obj_rot[hold], grasp.pos)
+    jump = float(np.linalg.norm(obj_pos[g_frame] - t_o)) if g_frame < T else 0.0
+    if jump > 0.003:
+        raise SynthesisFailed(f"wrist misses the grasp by {jump * 1000:.1f} mm")
+    if leg_err > 0.002:
+        raise SynthesisFailed(f"feet not reached ({leg_err * 1000:.1f} mm)")
+    info = {"t_grasp": t_g, "t_walk_end": gait.t_end, "steps": len(gait.steps), "path_len": path.length,
+            "lean_deg": float(np.rad2deg(theta_g)), "arm_err_max_m": float(err_r[after].max()),
+            "grasp_region": grasp.region, "grasp_penetration_m": grasp.penetration,
+            "grasp_tips": grasp.tips_in_contact}
+    return Motion(fps, rot, transl, obj_rot, obj_pos, g_frame, grasp, stand_yaw, info)
+
+
+def _check_path_clear(scene: Scene, path: Path) -> None:
+    """Refuse paths that cut through the table (plus 15 cm)."""
+    r = rot_y(scene.table_yaw)
+    local = (path.pts - scene.table_centre) @ r
+    w, d = scene.table_size
+    inside = (np.abs(local[:, 0]) < w / 2 + 0.15) & (np.abs(local[:, 2]) < d / 2 + 0.12)
+    if inside[: int(0.97 * len(inside))].any():
+        raise SynthesisFailed("walking path crosses the table")
+
+
+def _cap_pelvis(rig: Rig, root_rot: Array, pel: Array, pel_y: Array, ankle: Array) -> Array:
+    """Lower the pelvis where a leg could not reach its planted foot; smooth, never above the cap."""
+    lmax = 0.995 * (rig.thigh + rig.shin)
+    cap = np.full(len(pel_y), np.inf)
+    for side, hip in ((0, J["left_hip"]), (1, J["right_hip"])):
+        off = np.einsum("tij,j->ti", root_rot, rig.rest[hip] - rig.j0)  # hip relative to the pelvis
+        dxz = np.linalg.norm((pel + off - ankle[:, side])[:, [0, 2]], axis=1)
+        room = np.sqrt(np.maximum(lmax ** 2 - dxz ** 2, 0.0))
+        cap = np.minimum(cap, ankle[:, side, 1] + room - off[:, 1])
+    y = np.minimum(pel_y, cap)
+    y = gaussian_filter1d(y, 1.5, mode="nearest")
+    return np.minimum(y, cap - 1e-4)
+
+
+def _arm_ik(rig: Rig, rot: Array, g: Array, p: Array, side: int, wrist: Array, wrist_rot: Array,
+            pole: Array) -> Array:
+    """Two-bone IK shoulder->elbow->wrist, wrist orientation, half the forearm twist to the elbow."""
+    name = "left" if side == 0 else "right"
+    sh, el, wr, co = (J[f"{name}_shoulder"], J[f"{name}_elbow"], J[f"{name}_wrist"], J[f"{name}_collar"])
+    elbow, end, _ = two_bone_ik(p[:, sh], wrist, pole, rig.skel.bone_length(el), rig.skel.bone_length(wr))
+    rest_pole = np.array([0.0, 0.0, -1.0])
+    g_sh, g_el = chain_rotations(rig.rest[sh], rig.rest[el], rig.rest[wr], rest_pole,
+                                 p[:, sh], elbow, end, pole)
+    r_sh = np.swapaxes(g[:, co], -1, -2) @ g_sh
+    r_el = np.swapaxes(g_sh, -1, -2) @ g_el
+    r_wr = np.swapaxes(g_el, -1, -2) @ wrist_rot
+    axis = rig.skel.offsets[wr] / np.linalg.norm(rig.skel.offsets[wr])
+    _, tw = twist_about(r_wr, axis)
+    half = Rotation.from_matrix(tw).as_rotvec() * 0.5
+    th = Rotation.from_rotvec(half).as_matrix()
+    r_el = r_el @ th
+    r_wr = np.swapaxes(th, -1, -2) @ r_wr
+    rot[:, sh], rot[:, el], rot[:, wr] = r_sh, r_el, r_wr
+    return np.linalg.norm(end - wrist, axis=1)
+
+
+def _leg_ik(rig: Rig, rot: Array, g: Array, p: Array, ankle: Array, foot_yaw: Array) -> float:
+    """Two-bone IK hip->knee->ankle onto the planted/swinging ankle targets; flat feet at their yaw."""
+    worst = 0.0
+    for side, name in ((0, "left"), (1, "right")):
+        hip, kn, an = J[f"{name}_hip"], J[f"{name}_knee"], J[f"{name}_ankle"]
+        out = 1.0 if side == 0 else -1.0
+        pole = heading_dir(foot_yaw[:, side]) + 0.08 * out * left_dir(foot_yaw[:, side])
+        knee, end, _ = two_bone_ik(p[:, hip], ankle[:, side], pole, rig.skel.bone_length(kn),
+                                   rig.skel.bone_length(an))
+        g_hip, g_kn = chain_rotations(rig.rest[hip], rig.rest[kn], rig.rest[an], np.array([0.0, 0, 1.0]),
+                                      p[:, hip], knee, end, pole)
+        rot[:, hip] = np.swapaxes(g[:, 0], -1, -2) @ g_hip
+        rot[:, kn] = np.swapaxes(g_hip, -1, -2) @ g_kn
+        rot[:, an] = np.swapaxes(g_kn, -1, -2) @ rot_y(foot_yaw[:, side])
+        worst = max(worst, float(np.linalg.norm(end - ankle[:, side], axis=1).max()))
+    return worst
+
+
+def _look_targets(scene: Scene, times: Array, gait, bf: BodyFrame, c_w: Array, track: ObjectTrack,
+                  t_g: float, P: Array) -> Array:
+    """Where the head looks: ahead while walking, then the object; forward while drinking."""
+    T = len(times)
+    ahead = P + heading_dir(gait.pelvis_yaw) * 2.0
+    ahead[:, 1] = 0.9
+    obj = np.repeat(c_w[None], T, 0)
+    after = times >= t_g
+    obj[after] = track(times[after])[0]
+    w = smoothstep((times - (gait.t_end - 1.4)) / 1.0)
+    look = (1 - w)[:, None] * ahead + w[:, None] * obj
+    if scene.task == "drink":
+        fwd_pt = bf.mouth + bf.fwd * 1.0 + UP * 0.25
+        wd = smoothstep((times - track.t[-2]) / max(track.t[-1] - track.t[-2], 1e-3))
+        look = (1 - wd)[:, None] * look + wd[:, None] * fwd_pt
+    return look
+
+
+def _head_look(rig: Rig, rot: Array, transl: Array, target: Array) -> None:
+    """Neck (40%) and head (60%) yaw/pitch towards the target, clamped to a comfortable range."""
+    g, p = rig.skel.fk(rot, transl, upto=J["head"] + 1)
+    d = target - p[:, J["head"]]
+    local = np.einsum("tji,tj->ti", g[:, J["spine3"]], d)
+    yaw = np.clip(np.arctan2(local[:, 0], local[:, 2]), -1.2, 1.2)
+    pitch = np.clip(np.arctan2(-local[:, 1], np.hypot(local[:, 0], local[:, 2])), -0.6, 0.9)
+    yaw = gaussian_filter1d(yaw, 2.0, mode="nearest")
+    pitch = gaussian_filter1d(pitch, 2.0, mode="nearest")
+    rot[:, J["neck"]] = rot_y(0.4 * yaw) @ rot_x(0.4 * pitch)
+    rot[:, J["head"]] = rot_y(0.6 * yaw) @ rot_x(0.6 * pitch)
