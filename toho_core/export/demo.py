@@ -44,3 +44,31 @@ def make_demo_take(n_frames: int = 60, fps: float = 30.0, name: str = "demo", se
                 transl=torch.as_tensor(transl, dtype=torch.float32),
                 obj_transl=torch.as_tensor(obj_t, dtype=torch.float32), obj_rot=obj_rot,
                 obj_mesh=mesh, obj_name="box")
+
+
+def make_blended_fixture_body():
+    """The fixture body with skinning weights spread over up to 3 joints (own, parent, grandparent).
+
+    Why: the bare fixture is rigid (one joint per vertex), which would let a wrong JOINTS_0 slot
+    order or cluster weight slip through; blended weights with <= 4 influences keep our LBS exact
+    in every format, so exported skins can be compared vertex by vertex.
+    """
+    from ..body import BodyModel, make_fixture_body
+    from ..body.skeleton import PARENTS
+    data = make_fixture_body()
+    w = np.zeros_like(data.weights)
+    own = data.weights.argmax(1)
+    for v, j in enumerate(own):
+        p = PARENTS[j]
+        if p < 0:
+            w[v, j] = 1.0
+            continue
+        g = PARENTS[p]
+        a = 0.15 + 0.25 * ((v % 8) >= 4)          # the far ring of each box leans less on the parent
+        w[v, j] = 1.0 - a
+        if g >= 0:
+            w[v, p], w[v, g] = 0.7 * a, 0.3 * a
+        else:
+            w[v, p] = a
+    data.weights = w.astype(np.float32)
+    return BodyModel(data)

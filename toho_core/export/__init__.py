@@ -1,0 +1,157 @@
+"""Exporters: baked Takes -> glTF 2.0 (.glb/.gltf), binary FBX 7.4, BVH, AMASS-style .npz.
+
+``export_take(takes, path, format=None, body=None, **options)`` is the one entry point the CLI and
+the studio use. Every file is encoded in memory first and then written atomically (temporary file
+beside the target + rename), so an error never leaves a partial file behind. World conventions
+everywhere: +Y up, metres, right-handed, the body faces +Z (see each module for its format's
+units/axes: FBX says 1 unit = 1 m via UnitScaleFactor=100, BVH is metres or centimetres).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+from ..errors import InputError
+from ..io_utils import atomic_write_bytes
+from ..motion.take import Take
+from .common import check_output_path, sanitize_name, unique_names
+
+# format -> (encoder(takes, body, **opts) -> bytes, options it accepts, several takes per file?)
+_ENCODERS: dict[str, tuple[Callable[..., bytes], frozenset[str], bool]] = {}
+
+
+def _register() -> None:
+    from . import amass, bvh, gltf
+    from .fbx import scene as fbx_scene
+    _ENCODERS.update({
+        "glb": (lambda takes, body, **o: gltf.encode(takes, body, binary=True, **o),
+                frozenset({"bake_shape"}), True),
+        "gltf": (lambda takes, body, **o: gltf.encode(takes, body, binary=False, **o),
+                 frozenset({"bake_shape"}), True),
+        "fbx": (fbx_scene.encode, frozenset({"bake_shape", "compress"}), True),
+        "bvh": (bvh.encode, frozenset({"bake_shape", "unit"}), False),
+        "npz": (amass.encode, frozenset({"gender", "up"}), False),
+    })
+
+
+FORMATS = ("glb", "gltf", "fbx", "bvh", "npz")
+MULTIPLE = ("auto", "one", "files")
+
+
+def format_from_path(path: str | os.PathLike) -> str:
+    """'glb' for 'walk.glb', ... ; InputError for an extension we do not write."""
+    ext = Path(os.fspath(path)).suffix.lower().lstrip(".")
+    if ext not in FORMATS:
+        raise InputError(f"cannot tell the export format from '{Path(os.fspath(path)).name}': "
+                         f"use one of .{', .'.join(FORMATS)} or pass format=")
+    return ext
+
+
+def _as_list(takes: Take | Iterable[Take]) -> list[Take]:
+    if isinstance(takes, Take):
+        return [takes]
+    if takes is None:
+        raise InputError("nothing to export: no takes given")
+    out = list(takes)
+    if not out:
+        raise InputError("nothing to export: no takes given")
+    for t in out:
+        if not isinstance(t, Take):
+            raise InputError(f"export_take wants Take objects, got {type(t).__name__}")
+    return out
+
+
+def output_paths(path: Path, takes: Sequence[Take]) -> list[Path]:
+    """One file per take: ``stem_<take name><suffix>`` beside ``path`` (names sanitized, unique)."""
+    if len(takes) == 1:
+        return [path]
+    names = unique_names([t.name for t in takes])
+    return [path.with_name(f"{sanitize_name(path.stem, 'take')}_{n}{path.suffix}") for n in names]
+
+
+def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: str | None = None,
+                body=None, multiple: str = "auto", **options) -> list[Path]:
+    """Write ``takes`` to ``path``; returns the files written.
+
+    format: glb | gltf | fbx | bvh | npz (None: from the extension).
+    body: the BodyModel the takes were made with (None: ``BodyModel.load()``, the default body).
+    multiple: 'auto' (one file for glb/gltf/fbx, one file per take for bvh/npz), 'one' (all takes
+    as animations of one file; they must share betas and object) or 'files' (one file per take,
+    named ``stem_<take>.ext``).
+    options: glb/gltf ``bake_shape``; fbx ``bake_shape``, ``compress``; bvh ``bake_shape``,
+    ``unit`` ('m' | 'cm'); npz ``gender``, ``up`` ('y' | 'z').
+    Raises InputError (nothing written) for an empty or invalid take (0 frames, NaN), a bad path,
+    an unknown format or option.
+    """
+    if not _ENCODERS:
+        _register()
+    items = _as_list(takes)
+    fmt = (format or format_from_path(path)).lower().lstrip(".")
+    if fmt not in _ENCODERS:
+        raise InputError(f"unknown export format {format!r}: use one of {', '.join(FORMATS)}")
+    if multiple not in MULTIPLE:
+        raise InputError(f"multiple must be one of {MULTIPLE}, got {multiple!r}")
+    encoder, allowed, multi_ok = _ENCODERS[fmt]
+    bad = sorted(set(options) - allowed)
+    if bad:
+        raise InputError(f"{fmt} export does not take option(s) {bad}; it takes {sorted(allowed)}")
+    for t in items:
+        t.validate()
+    target = check_output_path(path)
+    if multiple == "one" and not multi_ok and len(items) > 1:
+        raise InputError(f"a .{fmt} file holds one take; use multiple='files' or 'auto'")
+    per_file = multiple == "files" or (multiple == "auto" and not multi_ok)
+    if body is None:
+        body = getattr(items[0], "body", None)
+    if body is None:
+        from ..body import BodyModel
+        body = BodyModel.load()
+
+    # encode everything first: most failures happen here, before any file is touched
+    if per_file:
+        paths = output_paths(target, items)
+        for p in paths:
+            check_output_path(p)
+        names = unique_names([t.name for t in items])
+        blobs = [_encode(encoder, fmt, [t], body, [n], options) for t, n in zip(items, names)]
+    else:
+        paths = [target]
+        blobs = [_encode(encoder, fmt, items, body, unique_names([t.name for t in items]), options)]
+    written: list[Path] = []
+    try:
+        for p, data in zip(paths, blobs):
+            existed = p.exists()
+            try:
+                atomic_write_bytes(p, data)
+            except InputError:
+                raise
+            except OSError as e:
+                raise InputError(f"cannot write {p}: {e.strerror or e}") from e
+            if not existed:
+                written.append(p)
+    except BaseException:
+        for p in written:  # all or nothing: remove the files this call created
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        raise
+    return paths
+
+
+def _encode(encoder, fmt: str, takes: list[Take], body, names: list[str], options: dict) -> bytes:
+    if fmt in ("glb", "gltf"):
+        return encoder(takes, body, anim_names=names, **options)
+    if fmt == "fbx":
+        return encoder(takes, body, stack_names=names, **options)
+    return encoder(takes, body, **options)
+
+
+from .amass import load_amass_npz  # noqa: E402
+from .inputs import load_takes  # noqa: E402
+from .resample import resample_take  # noqa: E402
+
+__all__ = ["FORMATS", "export_take", "format_from_path", "load_amass_npz", "load_takes",
+           "resample_take"]
