@@ -134,6 +134,8 @@ class Generator(QObject):
         self._last_emit = 0.0
         self._progress.connect(self._on_progress)
         self._result.connect(self._on_result)
+        doc.sceneChanged.connect(self._scene_changed)
+        doc.variantsChanged.connect(self._scene_changed)
 
     # ---------------------------------------------------------------- public
     @property
@@ -176,8 +178,7 @@ class Generator(QObject):
         """Queue generation of ``uids`` (default: every visible variant without a current motion)."""
         def go(_pipe: Any) -> None:
             todo = self.doc.needs_generation() if uids is None else list(uids)
-            for uid in todo:
-                self._submit(uid)
+            self._submit(todo)
         self.host.when_ready(go)
 
     def cancel(self) -> None:
@@ -189,55 +190,93 @@ class Generator(QObject):
         return self.pool.waitForDone(int(timeout_s * 1000))
 
     # ---------------------------------------------------------------- internals
-    def _submit(self, uid: str) -> None:
-        v = self.doc.variant(uid)
-        if v is None:
+    def _scene_changed(self, *_: Any) -> None:
+        """Re-decode sampled variants' final poses for the edited scene (sampler only: cheap)."""
+        pipe = self.host.pipeline
+        if pipe is None or not hasattr(pipe, "decode_variant"):
             return
-        key = self.doc.motion_key(v)
-        if uid in self._jobs:
-            old_key, ev = self._jobs[uid]
-            if old_key == key:
-                return
-            ev.set()  # a job for an outdated scene: stop it, queue the new one
-        cached = self.doc.cache.get(key)
-        if cached is not None:
-            self.doc.store_motion(uid, key, cached)
-            return
+        scene = copy.deepcopy(self.doc.scene)
+        for v in self.doc.variants:
+            if v.pinned or v.latent is None or v.status == "discarded":
+                continue
+            try:
+                self.doc.set_decoded_pose(v.uid, pipe.decode_variant(scene, v.latent))
+            except Exception:  # noqa: BLE001 - an unreachable scene is reported when generating
+                pass
+
+    def _spec_for(self, v: Any) -> Any:
+        if v.pinned or v.latent is None:
+            return v.spec()
+        return v.spec(self.doc.final_pose(v.uid) if self.doc.rt(v.uid).extra.get("decoded_for")
+                      == self.doc._scene_json() else None)
+
+    def _submit(self, uids: list[str]) -> None:
+        """One job for ``uids``: batched through the pipeline when it can (one goal-net pass,
+        one refinement, one INR encode for all), else one variant after another."""
+        batch: list[tuple[str, str, Any]] = []
         ev = threading.Event()
-        self._jobs[uid] = (key, ev)
+        for uid in uids:
+            v = self.doc.variant(uid)
+            if v is None:
+                continue
+            key = self.doc.motion_key(v)
+            if uid in self._jobs:
+                old_key, old_ev = self._jobs[uid]
+                if old_key == key:
+                    continue
+                old_ev.set()  # a job for an outdated scene: stop it, queue the new one
+            cached = self.doc.cache.get(key)
+            if cached is not None:
+                self.doc.store_motion(uid, key, cached)
+                continue
+            batch.append((uid, key, self._spec_for(v)))
+        if not batch:
+            return
         if self._total == self._finished:
             self._total = self._finished = 0
             self._fractions.clear()
-        self._total += 1
-        self._fractions[uid] = 0.0
-        self.doc.set_job_state(uid, key, "queued")
-        if len(self._jobs) == 1:
+        was_idle = not self._jobs
+        for uid, key, _ in batch:
+            self._jobs[uid] = (key, ev)
+            self._total += 1
+            self._fractions[uid] = 0.0
+            self.doc.set_job_state(uid, key, "queued")
+        if was_idle:
             self.busyChanged.emit(True)
         pipe = self.host.pipeline
         scene = copy.deepcopy(self.doc.scene)
-        spec = v.spec()
+
+        def fail_all(err: str) -> None:
+            for uid, key, _ in batch:
+                self._result.emit(uid, key, None, err)
 
         def work() -> None:
             if ev.is_set():
-                self._result.emit(uid, key, None, "cancel")
-                return
-            self._progress.emit(uid, key, 0.0, "starting")
-
-            def cb(fraction: float, stage: str = "") -> None:
-                self._progress.emit(uid, key, float(fraction), str(stage))
+                return fail_all("cancel")
             try:
-                inter = pipe.generate_variant(scene, spec, progress=cb, cancel=ev)
+                if len(batch) > 1 and hasattr(pipe, "generate_variants"):
+                    def cb_all(fraction: float, stage: str = "") -> None:
+                        for uid, key, _ in batch:
+                            self._progress.emit(uid, key, float(fraction), str(stage))
+                    inters = pipe.generate_variants(scene, [b[2] for b in batch], progress=cb_all, cancel=ev)
+                    if ev.is_set():
+                        return fail_all("cancel")
+                    for (uid, key, _), inter in zip(batch, inters):
+                        self._result.emit(uid, key, inter, "")
+                    return
+                for uid, key, spec in batch:
+                    def cb(fraction: float, stage: str = "", uid: str = uid, key: str = key) -> None:
+                        self._progress.emit(uid, key, float(fraction), str(stage))
+                    self._progress.emit(uid, key, 0.0, "starting")
+                    inter = pipe.generate_variant(scene, spec, progress=cb, cancel=ev)
+                    if ev.is_set():
+                        return fail_all("cancel")
+                    self._result.emit(uid, key, inter, "")
             except BaseException as e:  # noqa: BLE001 - reported per variant
                 if _is_cancel(e, ev):
-                    self._result.emit(uid, key, None, "cancel")
-                else:
-                    traceback.print_exc()
-                    self._result.emit(uid, key, None, user_message(e))
-                return
-            if ev.is_set():
-                self._result.emit(uid, key, None, "cancel")
-                return
-            self._result.emit(uid, key, inter, "")
+                    return fail_all("cancel")
+                traceback.print_exc()
+                fail_all(user_message(e))
         self.pool.start(_Task(work))
 
     def _on_progress(self, uid: str, key: str, fraction: float, stage: str) -> None:
@@ -256,7 +295,8 @@ class Generator(QObject):
             return
         running = sum(f for u, f in self._fractions.items() if u in self._jobs)
         frac = (self._finished + running) / self._total
-        self.progress.emit(min(frac, 1.0), f"Generating {self._finished + 1}/{self._total}: {stage}")
+        n = self._total
+        self.progress.emit(min(frac, 1.0), f"Generating {n} variant{'s' if n > 1 else ''}: {stage}")
 
     def _on_result(self, uid: str, key: str, inter: Any, err: str) -> None:
         job = self._jobs.get(uid)

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -18,24 +17,19 @@ from toho_core.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from toho_core.motion.take import Take
 
 
-@dataclass
-class FakeSpec:
-    seed: int
-    latent: list | None
-    final_obj_pose: tuple | None
+from toho_core.pipeline import Cancelled, VariantSpec
+
+FakeSpec = VariantSpec
 
 
-class FakeCancelled(Exception):
-    pass
-
-
-FakeCancelled.__name__ = "Cancelled"
+FakeCancelled = Cancelled
 
 
 class FakeInteraction:
     def __init__(self, scene, spec, body) -> None:
         self.scene, self.spec, self.body = scene, spec, body
         self.seed = spec.seed
+        self.final_obj_pose = list(spec.final_obj_pose)
         rng = np.random.default_rng(spec.seed)
         self.amp = float(rng.uniform(0.6, 1.2))
         import trimesh
@@ -84,15 +78,18 @@ class FakePipeline:
         self.generated: list[int] = []
         self.gate: threading.Event | None = None  # when set by a test, generation waits for it
 
-    def sample_variants(self, scene, k: int, seed: int) -> list[FakeSpec]:
+    def sample_variants(self, scene, k: int, seed: int) -> list[VariantSpec]:
         out = []
         for i in range(k):
             rng = np.random.default_rng(seed + i)
             lat = rng.normal(size=16).round(6).tolist()
-            p = scene.object.position
-            final = (p[0] + 0.1 * lat[0], p[1] + 0.35 + 0.05 * lat[1], p[2] - 0.2 + 0.05 * lat[2], 0.0, 0.0, 0.0)
-            out.append(FakeSpec(seed=seed + i, latent=lat, final_obj_pose=final))
+            out.append(VariantSpec(seed=seed + i, latent=lat, final_obj_pose=self.decode_variant(scene, lat)))
         return out
+
+    def decode_variant(self, scene, latent) -> list[float]:
+        p = scene.object.position
+        return [p[0] + 0.1 * latent[0], p[1] + 0.35 + 0.05 * latent[1], p[2] - 0.2 + 0.05 * latent[2],
+                0.0, 0.0, 0.0]
 
     def generate_variant(self, scene, spec, progress=None, cancel=None) -> FakeInteraction:
         for s in range(self.steps):
@@ -106,4 +103,26 @@ class FakePipeline:
             if progress:
                 progress((s + 1) / self.steps, ["sampler", "goal net", "grasp", "inbetween", "object"][s % 5])
         self.generated.append(spec.seed)
+        if spec.final_obj_pose is None:
+            spec.final_obj_pose = self.decode_variant(scene, spec.latent)
         return FakeInteraction(scene, spec, self.body)
+
+
+def tiny_real_pipeline(body):
+    """The real ``toho_core.pipeline.Pipeline`` wired with small untrained networks (as the core's
+    own pipeline tests do): real sampler, goal net, refinement, INR and Interaction code, fast."""
+    from toho_core.models.goalnet import GoalNet, GoalNetConfig
+    from toho_core.models.inbetween import InbetweenConfig, InbetweenINR
+    from toho_core.models.sampler import ObjectSampler, SamplerConfig
+    from toho_core.optim.grasp import default_rhand99
+    from toho_core.pipeline import Pipeline
+    torch.manual_seed(0)
+    goal = GoalNet(GoalNetConfig(enc_hidden=32, dec_hidden=32, enc_blocks=1, dec_blocks=1),
+                   rhand_ids=default_rhand99(body), sample_ids=body.sample_ids)
+    return Pipeline(body, ObjectSampler(SamplerConfig(hidden=32, n_blocks=1)).eval(), goal.eval(),
+                    InbetweenINR(InbetweenConfig.tiny()).eval())
+
+
+def bundled_weights_available() -> bool:
+    from toho_core.paths import asset
+    return all((asset("weights") / f).is_file() for f in ("sampler.pt", "goalnet.pt", "inbetween.pt"))

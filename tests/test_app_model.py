@@ -14,9 +14,10 @@ import pytest
 
 from app.model import Document
 from app.model import files
-from app.model.timing_compat import TimingCurve
+from toho_core.motion.timing import TimingCurve
 from app.workers import Generator, PipelineHost
-from test_app_fakes import FakePipeline, FakeSpec
+from test_app_fakes import FakePipeline
+from toho_core.pipeline import VariantSpec
 from toho_core.errors import InputError
 from toho_core.scene import Scene
 
@@ -35,8 +36,8 @@ def doc(qapp, fixture_body):
     return d
 
 
-def _spec(seed: int) -> FakeSpec:
-    return FakeSpec(seed=seed, latent=[0.1 * seed] * 16, final_obj_pose=(0.1, 1.1, -0.2, 0, 0, 0))
+def _spec(seed: int) -> VariantSpec:
+    return VariantSpec(seed=seed, latent=[0.1 * seed] * 16, final_obj_pose=[0.1, 1.1, -0.2, 0, 0, 0])
 
 
 EDITS = {
@@ -384,3 +385,62 @@ def test_failing_pipeline_load_is_reported(doc, qtbot):
 def test_timing_curve_serialises(doc):
     c = TimingCurve.preset("fast-to-slow")
     assert TimingCurve.from_dict(json.loads(json.dumps(c.to_dict()))).to_dict() == c.to_dict()
+
+
+def test_live_edit_renders_previews_then_full_takes(doc, gen, qtbot, fixture_body):
+    from test_app_fakes import tiny_real_pipeline
+    pipe = tiny_real_pipeline(fixture_body)
+    gen.host.pipeline = pipe
+    with qtbot.waitSignal(gen.allDone, timeout=60000):
+        gen.sample(1, seed=2)
+    uid = doc.variants[0].uid
+    assert doc.take(uid).contact is not None
+    m0 = doc.metrics(uid)
+    doc.begin_live()
+    i = doc.add_timing_point(0.5, 0.5)
+    tok = doc.begin_drag()
+    doc.move_timing_point(i, 0.5, 0.7, tok)
+    preview = doc.take(uid)
+    assert preview.contact is None            # the costly contact pass is skipped mid-drag
+    assert doc.metrics(uid) == m0             # figures of the last full take meanwhile
+    with qtbot.waitSignal(doc.takeChanged, timeout=1000):
+        doc.end_live()
+    full = doc.take(uid)
+    assert full.contact is not None and torch_equal(full.pose, preview.pose)
+
+
+def torch_equal(a, b) -> bool:
+    import torch
+    return bool(torch.equal(a, b))
+
+
+def test_scene_edit_re_decodes_the_ghost_pose(doc, gen, qtbot):
+    with qtbot.waitSignal(gen.allDone, timeout=20000):
+        gen.sample(2, seed=4)
+    uid = doc.variants[0].uid
+    before = doc.final_pose(uid)
+    doc.move_object_on_surface(0.2, 0.1)
+    after = doc.final_pose(uid)
+    assert after[0] == pytest.approx(before[0] + 0.2, abs=1e-6)   # the fake decodes relative to the object
+    doc.undo_stack.undo()
+    assert doc.final_pose(uid) == pytest.approx(before)
+
+
+def test_real_pipeline_batches_variants(doc, qtbot, fixture_body):
+    from test_app_fakes import tiny_real_pipeline
+    pipe = tiny_real_pipeline(fixture_body)
+    calls = []
+    orig = pipe.generate_variants
+    pipe.generate_variants = lambda *a, **k: calls.append(len(a[1])) or orig(*a, **k)
+    g = Generator(doc, PipelineHost(loader=lambda: pipe))
+    with qtbot.waitSignal(g.allDone, timeout=120000):
+        g.sample(3, seed=0)
+    assert calls == [3]
+    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
+    t = [doc.take(v.uid) for v in doc.variants]
+    assert not torch_equal(t[0].transl, t[1].transl)
+    # a re-roll regenerates only that variant, with a new seed
+    old = doc.variants[1].seed
+    with qtbot.waitSignal(g.allDone, timeout=120000):
+        g.reroll(doc.variants[1].uid)
+    assert doc.variants[1].seed != old and doc.rt(doc.variants[1].uid).state == "ready"

@@ -8,25 +8,21 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 
 import numpy as np
 import trimesh
 
 from toho_core.errors import InputError
 
-try:
-    from toho_core.data import objects as _objects  # type: ignore[attr-defined]
-except ImportError:  # pragma: no cover - before the core's object library exists
-    _objects = None
+from toho_core.data import objects as _objects
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 
 
 def library_objects() -> list[str]:
     """Names of the bundled objects (the core's library), e.g. ['mug', 'bottle', ...]."""
-    if _objects is not None:
-        return list(_objects.list_objects())
-    return ["mug"]
+    return list(_objects.list_objects())
 
 
 def is_mesh_path(source: str) -> bool:
@@ -34,19 +30,14 @@ def is_mesh_path(source: str) -> bool:
 
 
 @functools.lru_cache(maxsize=32)
-def _object_mesh(source: str, seed: int, mtime: float) -> trimesh.Trimesh:
-    if is_mesh_path(source):
-        if _objects is not None and hasattr(_objects, "load_mesh"):
-            return _objects.load_mesh(source)
-        return load_mesh_fallback(source)
-    if _objects is not None:
-        return _objects.make_object(source, seed)
-    if source != "mug":
-        raise InputError(f"unknown library object '{source}'")
-    m = trimesh.creation.cylinder(radius=0.04, height=0.1, sections=24)
-    m.apply_translation((0, 0, 0.05))
-    m.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, (1, 0, 0)))
-    return m
+def _object_mesh(source: str, seed: int, mtime: float) -> tuple[trimesh.Trimesh, tuple[str, ...]]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if is_mesh_path(source):
+            mesh = _objects.load_mesh(source)
+        else:
+            mesh = _objects.make_object(source, seed).mesh
+    return mesh, tuple(str(w.message) for w in caught)
 
 
 def object_mesh(source: str, seed: int = 0) -> trimesh.Trimesh:
@@ -55,25 +46,13 @@ def object_mesh(source: str, seed: int = 0) -> trimesh.Trimesh:
     if is_mesh_path(source) and not os.path.exists(source):
         raise InputError(f"the mesh file '{source}' does not exist; pick another file or a "
                          "library object")
-    return _object_mesh(source, int(seed), mtime)
+    return _object_mesh(source, int(seed), mtime)[0]
 
 
-def load_mesh_fallback(path: str) -> trimesh.Trimesh:
-    """Load and sanity-check a mesh file (stand-in for the core's ``load_mesh``)."""
-    try:
-        m = trimesh.load(path, force="mesh")
-    except Exception as e:  # trimesh raises many kinds
-        raise InputError(f"could not read the mesh '{path}': {e}. Export it as OBJ, PLY, STL "
-                         "or GLB and try again") from e
-    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
-        raise InputError(f"'{path}' holds no triangles; pick a file with a surface mesh")
-    if not np.isfinite(m.vertices).all():
-        raise InputError(f"'{path}' has NaN or infinite vertex positions")
-    ext = float(np.max(m.extents))
-    if ext > 3.0 or ext < 0.005:
-        raise InputError(f"'{path}' is {ext:.3g} units across; objects must be 5 mm..3 m "
-                         "(metres). Rescale it and import again")
-    return m
+def mesh_warnings(source: str, seed: int = 0) -> tuple[str, ...]:
+    """Warnings the loader gave for this object (e.g. 'rescaled from millimetres')."""
+    mtime = os.path.getmtime(source) if is_mesh_path(source) and os.path.exists(source) else 0.0
+    return _object_mesh(source, int(seed), mtime)[1]
 
 
 def bottom_offset(mesh: trimesh.Trimesh, rot: np.ndarray) -> float:

@@ -26,13 +26,21 @@ from toho_core.scene import HumanSpec, ObjectSpec, Scene, TableSpec
 
 from . import assets
 from .commands import DocCommand
-from .timing_compat import TimingCurve
+from toho_core.motion.timing import TimingCurve
 from .variant import PALETTE, Variant, VariantRuntime, spec_fields
 
 DEFAULT_FRAMES = 120
 DEFAULT_FPS = 30.0
 MAX_FRAMES = 2048
 _token_counter = itertools.count(1)
+
+
+def _accepts(fn: Any, name: str) -> bool:
+    import inspect
+    try:
+        return name in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def new_drag_token() -> int:
@@ -111,6 +119,7 @@ class Document(QObject):
         self.cache = MotionCache()
         self.revision = 0             # bumps on every state change (autosave watches it)
         self.saved_fingerprints: dict[str, dict] = {}
+        self.live = False             # a live edit (drag) is running: preview takes
         self.undo_stack.indexChanged.connect(self._bump)
         self._timer = QTimer(self)
         self._timer.setTimerType(Qt.TimerType.PreciseTimer)
@@ -461,6 +470,32 @@ class Document(QObject):
         self.variantStateChanged.emit(uid)
         self.takeChanged.emit(uid)
 
+    def final_pose(self, uid: str) -> list[float] | None:
+        """The variant's final object pose in the current scene (pinned, or its latent decoded)."""
+        v = self.variant(uid)
+        if v is None:
+            return None
+        if v.pinned or v.latent is None:
+            return v.final_obj_pose
+        rt = self.rt(uid)
+        if rt.extra.get("decoded_for") == self._scene_json():
+            return rt.extra["decoded_pose"]
+        if rt.interaction is not None and rt.key == self.motion_key(v):
+            fp = getattr(rt.interaction, "final_obj_pose", None)
+            if fp is not None:
+                return [float(x) for x in fp]
+        return v.final_obj_pose
+
+    def set_decoded_pose(self, uid: str, pose: list[float]) -> None:
+        """Where the variant's latent puts the object in the current scene (from the sampler)."""
+        rt = self.rt(uid)
+        rt.extra["decoded_for"] = self._scene_json()
+        rt.extra["decoded_pose"] = [float(x) for x in pose]
+        self.variantStateChanged.emit(uid)
+
+    def _scene_json(self) -> str:
+        return json.dumps(self.scene.to_dict(), sort_keys=True)
+
     def needs_generation(self) -> list[str]:
         """uids of visible variants with no up-to-date motion and no job running."""
         return [v.uid for v in self.visible_variants()
@@ -497,33 +532,54 @@ class Document(QObject):
     def take_key(self) -> tuple:
         return (json.dumps(self.timing.to_dict(), sort_keys=True), self.n_frames, self.fps)
 
-    def take(self, uid: str | None = None) -> Any:
-        """The variant's Take at the current timing/frames/fps (rendered lazily, no network run)."""
+    def take(self, uid: str | None = None, full: bool = False) -> Any:
+        """The variant's Take at the current timing/frames/fps (rendered lazily, no network run).
+
+        While a live edit runs (a timing-curve drag) takes are previews without the hand-contact
+        pass (the costly part of a render); ``full=True`` or the end of the edit gives the full take.
+        """
         uid = uid or self.current_uid
         if uid is None:
             return None
         rt = self.runtime.get(uid)
         if rt is None or rt.interaction is None:
             return None
+        preview = self.live and not full
         key = self.take_key()
-        if rt.take is None or rt.take_key != key:
-            take = rt.interaction.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps)
-            v = self.variant(uid)
-            if v is not None:
-                take.name = v.name
-            rt.take, rt.take_key = take, key
+        if rt.take is not None and rt.take_key == key and (preview or not rt.extra.get("preview")):
+            return rt.take
+        kw = {"with_contact": False} if preview and _accepts(rt.interaction.render, "with_contact") else {}
+        take = rt.interaction.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
+        v = self.variant(uid)
+        if v is not None:
+            take.name = v.name
+        rt.take, rt.take_key = take, key
+        rt.extra["preview"] = bool(kw)
         return rt.take
 
     def metrics(self, uid: str) -> dict | None:
-        """contact_ratio, penetration_mean_m, penetration_max_m, skating_ratio of the current take."""
+        """contact_ratio, penetration_mean_m, penetration_max_m, skating_ratio of the current take
+        (the last full take's figures while a live edit runs)."""
         rt = self.runtime.get(uid)
-        take = self.take(uid)
-        if take is None:
+        if rt is None or rt.interaction is None:
             return None
+        if self.live:
+            return rt.metrics
+        take = self.take(uid, full=True)
         if rt.metrics is None or rt.metrics_key != rt.take_key:
             rt.metrics = dict(rt.interaction.metrics(take))
             rt.metrics_key = rt.take_key
         return rt.metrics
+
+    def begin_live(self) -> None:
+        """A continuous edit starts (e.g. a timing-point drag): render cheap preview takes."""
+        self.live = True
+
+    def end_live(self) -> None:
+        """The live edit ended: views re-read full takes (contact, figures)."""
+        if self.live:
+            self.live = False
+            self._takes_changed()
 
     def set_body(self, body: Any) -> None:
         self.body = body

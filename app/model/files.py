@@ -22,7 +22,7 @@ from toho_core.io_utils import atomic_write_json
 from toho_core.scene import Scene
 
 from .document import Document
-from .timing_compat import TimingCurve
+from toho_core.motion.timing import TimingCurve
 from .variant import Variant
 
 FORMAT = "toho-studio-scene"

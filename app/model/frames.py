@@ -15,6 +15,27 @@ import torch
 RIGHT_WRIST = 21
 
 
+def joint_track(body: Any, betas: torch.Tensor, pose: torch.Tensor, transl: torch.Tensor,
+                joint: int) -> torch.Tensor:
+    """(T, 3) world position of one joint over a take: only its chain to the root is posed."""
+    from toho_core.geometry.rotations import rot6d_to_matrix
+    parents = [int(p) for p in body.parents.tolist()]
+    chain = [joint]
+    while parents[chain[-1]] >= 0:
+        chain.append(parents[chain[-1]])
+    chain.reverse()
+    with torch.no_grad():
+        rest = body.rest_joints(betas.reshape(1, -1))[0]                 # (55, 3)
+        rot = rot6d_to_matrix(pose[:, chain])                            # (T, C, 3, 3)
+        g_rot = rot[:, 0]
+        pos = rest[chain[0]] + transl                                    # root: rotates about itself
+        for c in range(1, len(chain)):
+            k, par = chain[c], chain[c - 1]
+            pos = pos + (g_rot @ (rest[k] - rest[par]))
+            g_rot = g_rot @ rot[:, c]
+    return pos
+
+
 class FrameSource:
     """Lazily skinned frames of one take on one body."""
 
@@ -78,11 +99,9 @@ class FrameSource:
         return bool(self._done.all())
 
     def hand_speed(self) -> np.ndarray:
-        """(T,) speed of the right wrist in m/s (joints only: no skinning)."""
+        """(T,) speed of the right wrist in m/s (forward kinematics of its chain only)."""
         if self._hand_speed is None:
-            with torch.no_grad():
-                j = self.body.joints(self._betas.expand(self.n, -1), self._pose, self._transl)
-            p = j[:, RIGHT_WRIST].numpy()
+            p = joint_track(self.body, self._betas, self._pose, self._transl, RIGHT_WRIST).numpy()
             d = np.linalg.norm(np.diff(p, axis=0), axis=1) * float(self.take.fps)
             self._hand_speed = np.concatenate([d[:1], d]) if len(d) else np.zeros(self.n)
         return self._hand_speed

@@ -30,13 +30,19 @@ class Variant:
     pinned: bool = False                         # final pose set by hand, not sampled
     status: str = "candidate"                    # candidate | kept | discarded
 
-    def spec(self) -> Any:
-        """The pipeline's VariantSpec for this variant."""
-        return make_spec(self.seed, self.latent, self.final_obj_pose)
+    def spec(self, final_pose: list[float] | None = None) -> Any:
+        """The pipeline's VariantSpec. A sampled variant's final pose follows from the scene and
+        its latent (``final_pose``: that pose decoded for the current scene, or None to let the
+        pipeline decode it); a pinned variant's is its own."""
+        if self.pinned or self.latent is None:
+            return make_spec(self.seed, self.latent, self.final_obj_pose, True)
+        return make_spec(self.seed, self.latent, final_pose, False)
 
     def spec_dict(self) -> dict:
-        return {"seed": int(self.seed), "latent": self.latent, "final_obj_pose": self.final_obj_pose,
-                "pinned": bool(self.pinned)}
+        """What the motion depends on (besides the scene): seed, latent, and a pinned pose."""
+        pinned = self.pinned or self.latent is None
+        return {"seed": int(self.seed), "latent": self.latent, "pinned": bool(pinned),
+                "final_obj_pose": self.final_obj_pose if pinned else None}
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -61,21 +67,12 @@ class Variant:
         return v
 
 
-def make_spec(seed: int, latent, final_obj_pose) -> Any:
-    """Build the pipeline's ``VariantSpec`` (a light stand-in until the pipeline module exists)."""
-    try:
-        from toho_core.pipeline import VariantSpec  # type: ignore[attr-defined]
-    except ImportError:  # pragma: no cover
-        VariantSpec = _Spec
+def make_spec(seed: int, latent, final_obj_pose, pinned: bool = False) -> Any:
+    """Build the pipeline's ``VariantSpec``."""
+    from toho_core.pipeline import VariantSpec
     return VariantSpec(seed=int(seed), latent=None if latent is None else list(latent),
-                       final_obj_pose=None if final_obj_pose is None else tuple(final_obj_pose))
-
-
-@dataclass
-class _Spec:
-    seed: int
-    latent: list[float] | None
-    final_obj_pose: tuple | None
+                       final_obj_pose=None if final_obj_pose is None else [float(x) for x in final_obj_pose],
+                       pinned=bool(pinned))
 
 
 def spec_fields(spec: Any) -> tuple[int, list[float] | None, list[float] | None]:

@@ -1,0 +1,174 @@
+"""File > Export: format, which takes, options, output path; runs the core's exporter on a worker
+thread with a progress bar. Failures (e.g. a read-only folder) show a dialog; nothing is lost."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+from PySide6.QtCore import Signal
+from PySide6.QtWidgets import (QButtonGroup, QCheckBox, QComboBox, QDialog, QDialogButtonBox, QFileDialog,
+                               QFormLayout, QHBoxLayout, QLabel, QLineEdit, QProgressBar, QPushButton,
+                               QRadioButton, QVBoxLayout, QWidget)
+
+from ..model.document import Document
+from ..workers import ExportJob
+from .dialogs import error_box
+
+FORMATS = {
+    "glb": "glTF binary (.glb): skinned body + object, one animation per take",
+    "gltf": "glTF (.gltf + embedded buffers)",
+    "fbx": "FBX 7.4 binary (.fbx): Blender, Unity, Unreal",
+    "bvh": "BVH skeleton motion (.bvh): body only",
+    "npz": "AMASS-style NumPy archive (.npz): poses, trans, betas",
+}
+
+
+class ExportDialog(QDialog):
+    exported = Signal(str)
+
+    def __init__(self, doc: Document, parent: QWidget | None = None, exporter: Callable | None = None) -> None:
+        super().__init__(parent)
+        self.doc = doc
+        self.exporter = exporter
+        self.setWindowTitle("Export")
+        self.setObjectName("exportDialog")
+        self.job = ExportJob(self)
+        self.job.progress.connect(self._progress)
+        self.job.finished.connect(self._finished)
+        self.job.failed.connect(self._failed)
+        lay = QVBoxLayout(self)
+        form = QFormLayout()
+        self.format = QComboBox()
+        self.format.setObjectName("exportFormat")
+        for k, desc in FORMATS.items():
+            self.format.addItem(f"{k}  —  {desc}", k)
+        self.format.currentIndexChanged.connect(self._format_changed)
+        form.addRow("Format", self.format)
+        self.path = QLineEdit()
+        self.path.setObjectName("exportPath")
+        browse = QPushButton("Browse…")
+        browse.clicked.connect(self._browse)
+        row = QHBoxLayout()
+        row.addWidget(self.path, 1)
+        row.addWidget(browse)
+        form.addRow("File", row)
+        self.which = QButtonGroup(self)
+        self.r_chosen = QRadioButton("Chosen take")
+        self.r_current = QRadioButton("Current variant")
+        self.r_all = QRadioButton("All kept variants (or all, if none kept)")
+        box = QVBoxLayout()
+        for i, r in enumerate((self.r_chosen, self.r_current, self.r_all)):
+            self.which.addButton(r, i)
+            box.addWidget(r)
+        form.addRow("Takes", box)
+        self.include_object = QCheckBox("Include the object and its motion")
+        self.include_object.setChecked(True)
+        self.bake_shape = QCheckBox("Bake the body shape into the mesh")
+        self.bake_shape.setChecked(True)
+        form.addRow("Options", self.include_object)
+        form.addRow("", self.bake_shape)
+        lay.addLayout(form)
+        self.status = QLabel()
+        self.status.setWordWrap(True)
+        self.bar = QProgressBar()
+        self.bar.setRange(0, 100)
+        self.bar.setVisible(False)
+        lay.addWidget(self.status)
+        lay.addWidget(self.bar)
+        self.buttons = QDialogButtonBox()
+        self.export_btn = self.buttons.addButton("Export", QDialogButtonBox.ButtonRole.AcceptRole)
+        self.export_btn.setObjectName("exportButton")
+        self.buttons.addButton(QDialogButtonBox.StandardButton.Close)
+        self.export_btn.clicked.connect(self.start)
+        self.buttons.rejected.connect(self.reject)
+        lay.addWidget(self.buttons)
+        self.resize(560, 300)
+        self.reset_defaults()
+
+    def reset_defaults(self) -> None:
+        doc = self.doc
+        (self.r_chosen if doc.chosen_uid else self.r_current).setChecked(True)
+        self.r_chosen.setEnabled(doc.chosen_uid is not None)
+        if not self.path.text():
+            base = Path(doc.path).parent if doc.path else Path.cwd()
+            stem = Path(doc.path).name.split(".")[0] if doc.path else "take"
+            self.path.setText(str(base / f"{stem}.{self.format.currentData()}"))
+        self.status.setText("")
+        self.bar.setVisible(False)
+
+    def _format_changed(self, *_: Any) -> None:
+        fmt = self.format.currentData()
+        p = self.path.text()
+        if p:
+            root, ext = os.path.splitext(p)
+            self.path.setText(root + "." + fmt)
+        self.include_object.setEnabled(fmt in ("glb", "gltf", "fbx", "npz"))
+
+    def _browse(self) -> None:
+        fmt = self.format.currentData()
+        p, _ = QFileDialog.getSaveFileName(self, "Export to", self.path.text(), f"{fmt.upper()} (*.{fmt})")
+        if p:
+            self.path.setText(p)
+
+    def takes(self) -> list[Any]:
+        doc = self.doc
+        i = self.which.checkedId()
+        if i == 0 and doc.chosen_uid:
+            uids = [doc.chosen_uid]
+        elif i == 1 and doc.current_uid:
+            uids = [doc.current_uid]
+        else:
+            vis = doc.visible_variants()
+            kept = [v.uid for v in vis if v.status == "kept"]
+            uids = kept or [v.uid for v in vis]
+        return [t for t in (doc.take(u) for u in uids) if t is not None]
+
+    def options(self) -> dict:
+        body = self.doc.body
+        return {"body": body, "include_object": self.include_object.isChecked(),
+                "bake_shape": self.bake_shape.isChecked()}
+
+    def start(self) -> None:
+        if self.job.running:
+            return
+        takes = self.takes()
+        if not takes:
+            error_box(self, "Nothing to export", "The selected takes have no generated motion yet.",
+                      "Sample variants (or wait until they finish generating), then export.")
+            return
+        path = self.path.text().strip()
+        if not path:
+            error_box(self, "Export", "Choose a file to export to.")
+            return
+        fmt = self.format.currentData()
+        self.bar.setVisible(True)
+        self.bar.setValue(0)
+        self.export_btn.setEnabled(False)
+        self.status.setText(f"Exporting {len(takes)} take(s) to {path}…")
+        self.job.start(takes, path, fmt, self.options(), exporter=self.exporter)
+
+    def _progress(self, f: float, stage: str) -> None:
+        if f <= 0 and stage == "exporting":
+            self.bar.setRange(0, 0)  # busy until the exporter reports (or finishes)
+        else:
+            self.bar.setRange(0, 100)
+            self.bar.setValue(int(100 * f))
+
+    def _finished(self, path: str) -> None:
+        self.bar.setRange(0, 100)
+        self.bar.setValue(100)
+        self.export_btn.setEnabled(True)
+        self.status.setText(f"Exported to {path}")
+        self.exported.emit(path)
+
+    def _failed(self, msg: str) -> None:
+        self.bar.setVisible(False)
+        self.export_btn.setEnabled(True)
+        self.status.setText("Export failed.")
+        folder = os.path.dirname(self.path.text()) or "."
+        hint = ("Pick a folder you can write to (e.g. your home or Documents folder), then export again."
+                if not os.access(folder, os.W_OK) or "writ" in msg.lower() or "permission" in msg.lower()
+                or "read-only" in msg.lower() else "Check the options and the file name, then try again.")
+        self.last_error = error_box(self, "Export failed", msg, hint)

@@ -1,0 +1,320 @@
+"""Side panels over the document: scene (object, table, start human, pinned final pose), task
+picker and body-shape sliders. Widgets call document methods (undo commands); document signals
+refresh the widgets (with their signals blocked, so nothing loops)."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+from PySide6.QtCore import QSignalBlocker, Qt, Signal
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
+                               QHBoxLayout, QLabel, QListWidget, QListWidgetItem, QPushButton, QSlider,
+                               QSpinBox, QVBoxLayout, QWidget)
+
+from toho_core.data.sequence import TASK_DESCRIPTIONS, TASKS
+from toho_core.errors import InputError
+
+from ..model import assets
+from ..model.document import Document
+
+ErrorFn = Callable[[str, BaseException], None]
+
+
+def _spin(lo: float, hi: float, step: float, decimals: int = 3, suffix: str = "") -> QDoubleSpinBox:
+    s = QDoubleSpinBox()
+    s.setRange(lo, hi)
+    s.setSingleStep(step)
+    s.setDecimals(decimals)
+    s.setKeyboardTracking(False)  # one edit per Enter/arrow step, not per keystroke
+    s.setAccelerated(True)
+    if suffix:
+        s.setSuffix(suffix)
+    return s
+
+
+def _row(*widgets: QWidget) -> QWidget:
+    w = QWidget()
+    lay = QHBoxLayout(w)
+    lay.setContentsMargins(0, 0, 0, 0)
+    lay.setSpacing(4)
+    for x in widgets:
+        lay.addWidget(x)
+    return w
+
+
+class _Panel(QWidget):
+    errorOccurred = Signal(str, object)  # title, exception
+
+    def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.doc = doc
+
+    def guard(self, title: str, fn: Callable[[], object]) -> None:
+        try:
+            fn()
+        except InputError as e:
+            self.errorOccurred.emit(title, e)
+            self.refresh()
+
+    def refresh(self, *_: object) -> None:  # pragma: no cover - overridden
+        pass
+
+
+class ScenePanel(_Panel):
+    """Object (library or file), its pose, the table, the start position/heading, a pinned final pose."""
+
+    importRequested = Signal()
+
+    def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
+        super().__init__(doc, parent)
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(6, 6, 6, 6)
+        # --- object
+        g = QGroupBox("Object")
+        f = QFormLayout(g)
+        self.library = QComboBox()
+        self.library.setObjectName("objectLibrary")
+        for name in assets.library_objects():
+            self.library.addItem(name, name)
+        self.library.activated.connect(self._library_picked)
+        self.import_btn = QPushButton("Import mesh…")
+        self.import_btn.setToolTip("Load an OBJ/PLY/STL/GLB file as the object (or drop it on the window)")
+        self.import_btn.clicked.connect(self.importRequested)
+        f.addRow("Library", _row(self.library, self.import_btn))
+        self.obj_seed = QSpinBox()
+        self.obj_seed.setRange(0, 9999)
+        self.obj_seed.setKeyboardTracking(False)
+        self.obj_seed.setToolTip("Size variation of the library object")
+        self.obj_seed.valueChanged.connect(
+            lambda s: self.guard("Object", lambda: self.doc.set_object_source(self.doc.scene.object.source, s)))
+        self.source_label = QLabel()
+        self.source_label.setWordWrap(True)
+        f.addRow("Variation", _row(self.obj_seed, self.source_label))
+        self.pos = [_spin(-5, 5, 0.01) for _ in range(3)]
+        self.rot = [_spin(-180, 180, 5, 1, "°") for _ in range(3)]
+        for s in self.pos:
+            s.valueChanged.connect(self._pose_edited)
+        for s in self.rot:
+            s.valueChanged.connect(self._pose_edited)
+            s.setWrapping(True)
+        f.addRow("Position x y z (m)", _row(*self.pos))
+        f.addRow("Rotation x y z", _row(*self.rot))
+        drop = QPushButton("Drop onto surface")
+        drop.setToolTip("Rest the object on the table top (or the floor) below it")
+        drop.clicked.connect(lambda: self.guard("Object", lambda: self.doc.move_object_on_surface(
+            self.doc.scene.object.position[0], self.doc.scene.object.position[2])))
+        f.addRow("", drop)
+        lay.addWidget(g)
+        # --- table
+        g = QGroupBox("Table")
+        f = QFormLayout(g)
+        self.table_on = QCheckBox("Table in the scene")
+        self.table_on.toggled.connect(lambda on: self.guard("Table", lambda: self.doc.set_table(enabled=on)))
+        f.addRow(self.table_on)
+        self.table_centre = [_spin(-5, 5, 0.05, 2) for _ in range(2)]
+        self.table_size = [_spin(0.2, 3, 0.05, 2) for _ in range(2)]
+        self.table_height = _spin(0.3, 1.3, 0.01, 2)
+        for s in self.table_centre + self.table_size + [self.table_height]:
+            s.valueChanged.connect(self._table_edited)
+        f.addRow("Centre x z (m)", _row(*self.table_centre))
+        f.addRow("Size x z (m)", _row(*self.table_size))
+        f.addRow("Height (m)", self.table_height)
+        lay.addWidget(g)
+        # --- start human
+        g = QGroupBox("Start human")
+        f = QFormLayout(g)
+        self.human_pos = [_spin(-6, 6, 0.05, 2) for _ in range(2)]
+        self.heading = _spin(-180, 180, 5, 1, "°")
+        self.heading.setWrapping(True)
+        for s in self.human_pos + [self.heading]:
+            s.valueChanged.connect(self._human_edited)
+        f.addRow("Position x z (m)", _row(*self.human_pos))
+        f.addRow("Heading", self.heading)
+        hint = QLabel("Drag the green disc / arrow in the viewport to move / turn.")
+        hint.setWordWrap(True)
+        hint.setStyleSheet("color: #666;")
+        f.addRow(hint)
+        lay.addWidget(g)
+        # --- pinned final pose
+        g = QGroupBox("Pin a final object pose")
+        f = QFormLayout(g)
+        self.pin_pos = [_spin(-5, 5, 0.01) for _ in range(3)]
+        self.pin_rot = [_spin(-180, 180, 5, 1, "°") for _ in range(3)]
+        f.addRow("Position x y z (m)", _row(*self.pin_pos))
+        f.addRow("Rotation x y z", _row(*self.pin_rot))
+        b1 = QPushButton("From current")
+        b1.setToolTip("Copy the current variant's final pose (or the object's pose) into the fields")
+        b1.clicked.connect(self._pin_from_current)
+        self.pin_btn = QPushButton("Pin as new variant")
+        self.pin_btn.setObjectName("pinButton")
+        self.pin_btn.setToolTip("Add a variant whose final object pose is these numbers instead of a sample")
+        self.pin_btn.clicked.connect(self._pin)
+        f.addRow(_row(b1, self.pin_btn))
+        lay.addWidget(g)
+        lay.addStretch(1)
+        doc.sceneChanged.connect(self.refresh)
+        self.refresh()
+
+    # ------------------------------------------------------------------ doc -> widgets
+    def refresh(self, *_: object) -> None:
+        sc = self.doc.scene
+        widgets = self.pos + self.rot + self.table_centre + self.table_size + [self.table_height] \
+            + self.human_pos + [self.heading, self.table_on, self.library, self.obj_seed]
+        blockers = [QSignalBlocker(w) for w in widgets]
+        for s, v in zip(self.pos, sc.object.position):
+            s.setValue(v)
+        for s, v in zip(self.rot, sc.object.rotation):
+            s.setValue(math.degrees(v))
+        src = sc.object.source
+        i = self.library.findData(src)
+        if i >= 0:
+            self.library.setCurrentIndex(i)
+            self.source_label.setText("")
+        else:
+            self.library.setCurrentIndex(-1)
+            self.source_label.setText(src.rsplit("/", 1)[-1])
+            self.source_label.setToolTip(src)
+        self.obj_seed.setValue(sc.object.seed)
+        self.obj_seed.setEnabled(i >= 0)
+        t = sc.table
+        self.table_on.setChecked(t.enabled)
+        for s, v in zip(self.table_centre, t.centre):
+            s.setValue(v)
+        for s, v in zip(self.table_size, t.size):
+            s.setValue(v)
+        self.table_height.setValue(t.height)
+        for s, v in zip(self.human_pos, sc.human.position):
+            s.setValue(v)
+        self.heading.setValue(math.degrees(sc.human.heading))
+        del blockers
+
+    # ------------------------------------------------------------------ widgets -> doc
+    def _library_picked(self, index: int) -> None:
+        name = self.library.itemData(index)
+        self.guard("Object", lambda: self.doc.set_object_source(name, self.obj_seed.value()))
+
+    def _pose_edited(self, *_: object) -> None:
+        pos = [s.value() for s in self.pos]
+        rot = [math.radians(s.value()) for s in self.rot]
+        self.guard("Object pose", lambda: self.doc.set_object_pose(position=pos, rotation=rot))
+
+    def _table_edited(self, *_: object) -> None:
+        self.guard("Table", lambda: self.doc.set_table(
+            centre=tuple(s.value() for s in self.table_centre),
+            size=tuple(s.value() for s in self.table_size), height=self.table_height.value()))
+
+    def _human_edited(self, *_: object) -> None:
+        self.guard("Start human", lambda: self.doc.set_human(
+            position=[s.value() for s in self.human_pos], heading=math.radians(self.heading.value())))
+
+    def pin_values(self) -> list[float]:
+        return [s.value() for s in self.pin_pos] + [math.radians(s.value()) for s in self.pin_rot]
+
+    def set_pin_values(self, pose) -> None:
+        for s, v in zip(self.pin_pos, pose[:3]):
+            s.setValue(v)
+        for s, v in zip(self.pin_rot, pose[3:6]):
+            s.setValue(math.degrees(v))
+
+    def _pin_from_current(self) -> None:
+        v = self.doc.variant(self.doc.current_uid)
+        if v is not None and v.final_obj_pose is not None:
+            self.set_pin_values(v.final_obj_pose)
+        else:
+            o = self.doc.scene.object
+            self.set_pin_values(list(o.position[:1]) + [o.position[1] + 0.3] + [o.position[2]]
+                                + list(o.rotation))
+
+    def _pin(self) -> None:
+        self.guard("Pin final pose", lambda: self.doc.pin_final_pose(None, self.pin_values()))
+
+
+class TaskPicker(_Panel):
+    """The six tasks with a line on what each means."""
+
+    def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
+        super().__init__(doc, parent)
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(6, 6, 6, 6)
+        self.list = QListWidget()
+        self.list.setObjectName("taskList")
+        self.list.setWordWrap(True)
+        self.list.setAlternatingRowColors(True)
+        for t in TASKS:
+            it = QListWidgetItem(f"{t}\n    {TASK_DESCRIPTIONS.get(t, '')}")
+            it.setData(Qt.ItemDataRole.UserRole, t)
+            it.setToolTip(TASK_DESCRIPTIONS.get(t, ""))
+            self.list.addItem(it)
+        self.list.currentItemChanged.connect(self._picked)
+        lay.addWidget(self.list)
+        doc.sceneChanged.connect(self.refresh)
+        self.refresh()
+
+    def refresh(self, *_: object) -> None:
+        with QSignalBlocker(self.list):
+            i = TASKS.index(self.doc.scene.task)
+            self.list.setCurrentRow(i)
+
+    def _picked(self, item: QListWidgetItem | None, *_: object) -> None:
+        if item is not None:
+            t = item.data(Qt.ItemDataRole.UserRole)
+            self.guard("Task", lambda: self.doc.set_task(t))
+
+    def pick(self, task: str) -> None:
+        """Select ``task`` as a user would (click in the list)."""
+        self.list.setCurrentRow(TASKS.index(task))
+
+
+class BodyPanel(_Panel):
+    """Ten shape sliders (betas, -3..3). A slider drag is one undo step."""
+
+    SCALE = 100
+
+    def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
+        super().__init__(doc, parent)
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(6, 6, 6, 6)
+        grid = QGridLayout()
+        self.sliders: list[QSlider] = []
+        self.labels: list[QLabel] = []
+        self._tokens: dict[int, int | None] = {}
+        names = ["height/size", "weight", "shoulders", "hips", "torso", "legs", "arms", "chest",
+                 "neck", "build"]
+        for i in range(10):
+            s = QSlider(Qt.Orientation.Horizontal)
+            s.setObjectName(f"beta{i}")
+            s.setRange(-3 * self.SCALE, 3 * self.SCALE)
+            s.setSingleStep(5)
+            s.setPageStep(50)
+            s.setToolTip(f"Shape coefficient β{i + 1} (principal component {i + 1}, roughly {names[i]})")
+            lab = QLabel("0.00")
+            lab.setMinimumWidth(38)
+            s.sliderPressed.connect(lambda i=i: self._tokens.__setitem__(i, self.doc.begin_drag()))
+            s.sliderReleased.connect(lambda i=i: self._tokens.__setitem__(i, None))
+            s.valueChanged.connect(lambda v, i=i: self._changed(i, v))
+            grid.addWidget(QLabel(f"β{i + 1}"), i, 0)
+            grid.addWidget(s, i, 1)
+            grid.addWidget(lab, i, 2)
+            self.sliders.append(s)
+            self.labels.append(lab)
+        lay.addLayout(grid)
+        reset = QPushButton("Average body")
+        reset.clicked.connect(lambda: self.guard("Body shape", lambda: self.doc.set_human(
+            betas=[0.0] * 10, text="Average body shape")))
+        lay.addWidget(reset)
+        lay.addStretch(1)
+        doc.sceneChanged.connect(self.refresh)
+        self.refresh()
+
+    def _changed(self, i: int, v: int) -> None:
+        val = v / self.SCALE
+        self.labels[i].setText(f"{val:+.2f}")
+        self.guard("Body shape", lambda: self.doc.set_beta(i, val, self._tokens.get(i)))
+
+    def refresh(self, *_: object) -> None:
+        for i, (s, lab) in enumerate(zip(self.sliders, self.labels)):
+            b = float(self.doc.scene.human.betas[i])
+            with QSignalBlocker(s):
+                s.setValue(int(round(b * self.SCALE)))
+            lab.setText(f"{b:+.2f}")

@@ -1,0 +1,351 @@
+"""The 3D viewport widget: a pyvistaqt QtInteractor showing the document through a SceneRenderer.
+
+It shows the current variant's take at the current frame, or (no motion yet / motion outdated)
+the scene as set up: the start human, the object at its initial pose and the final-pose ghosts.
+Placement by mouse: drag the object (slides on the table or floor), its yellow ring (turns it about
++Y), the green start disc (moves the human), the green arrow (heading), a ghost (pins that final
+pose). Every drag is one undo step. Renders are coalesced into one per event-loop turn.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import torch
+import vtk
+from pyvistaqt import QtInteractor
+from PySide6.QtCore import QPoint, QTimer, Signal
+from PySide6.QtWidgets import QVBoxLayout, QWidget
+
+from ..model.document import Document, _rot_from_axis_angle
+from ..model.frames import FrameSource
+from ..workers import FrameBaker
+from .render import DisplayOptions, SceneRenderer, _matrix, display_point, pose6_matrix, ray_plane_y, world_ray
+
+DEFAULT_VIEW = (np.array([-2.6, 1.9, 1.7]), np.array([0.0, 0.75, -0.9]))  # camera position, focal point
+
+
+class _PickStyle(vtk.vtkInteractorStyleTrackballCamera):
+    """Trackball camera, except that a left press on a handle starts a placement drag."""
+
+    def __init__(self, viewport: "Viewport") -> None:
+        super().__init__()
+        self.vp = viewport
+        self.AddObserver("LeftButtonPressEvent", self._press)
+        self.AddObserver("LeftButtonReleaseEvent", self._release)
+        self.AddObserver("MouseMoveEvent", self._move)
+        self.AddObserver("CharEvent", lambda *_: None)  # no VTK key defaults (e.g. 'q' quits, 'e' exits)
+
+    def _press(self, *_: Any) -> None:
+        x, y = self.GetInteractor().GetEventPosition()
+        if not self.vp.begin_drag(x, y):
+            self.OnLeftButtonDown()
+
+    def _move(self, *_: Any) -> None:
+        if self.vp.dragging:
+            x, y = self.GetInteractor().GetEventPosition()
+            self.vp.drag_to(x, y)
+        else:
+            self.OnMouseMove()
+
+    def _release(self, *_: Any) -> None:
+        if self.vp.dragging:
+            self.vp.end_drag()
+        else:
+            self.OnLeftButtonUp()
+
+
+class Viewport(QWidget):
+    """One 3D view of the document (``variant_uid`` None: follows the current variant)."""
+
+    frameRendered = Signal(float)   # perf_counter() after the render
+    dragStarted = Signal(str)       # role
+    dragFinished = Signal(str)
+
+    def __init__(self, doc: Document, parent: QWidget | None = None, interactive: bool = True,
+                 variant_uid: str | None = None, options: DisplayOptions | None = None,
+                 camera: Any = None, baker: FrameBaker | None = None) -> None:
+        super().__init__(parent)
+        self.doc = doc
+        self.variant_uid = variant_uid
+        self.interactive = interactive
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        self.plotter = QtInteractor(self, auto_update=False, multi_samples=0)
+        lay.addWidget(self.plotter)
+        self.plotter.iren.clear_key_event_callbacks()  # our QActions own the keys
+        self.options = options or DisplayOptions()
+        self.renderer = SceneRenderer(self.plotter, options=self.options, interactive_handles=interactive)
+        # software GL (llvmpipe) budget: no FXAA pass, plain alpha blending for the ghosts (no OIT)
+        self.plotter.renderer.SetUseOIT(False)
+        self.plotter.renderer.SetUseFXAA(False)
+        self.camera = camera
+        if camera is not None:
+            self.plotter.renderer.SetActiveCamera(camera)
+        else:
+            self.reset_view()
+        self.style = _PickStyle(self) if interactive else vtk.vtkInteractorStyleTrackballCamera()
+        if not interactive:
+            self.style.AddObserver("CharEvent", lambda *_: None)
+        self.plotter.iren.interactor.SetInteractorStyle(self.style)
+        self.picker = vtk.vtkPropPicker()
+        self.baker = baker
+        self._sources: dict[int, FrameSource] = {}
+        self._start_cache: tuple[Any, Any] | None = None
+        self._pending = False
+        self._drag: dict | None = None
+        self.render_count = 0
+        self.last_render_s = 0.0
+        self._bake_timer = QTimer(self)
+        self._bake_timer.setSingleShot(True)
+        self._bake_timer.setInterval(300)
+        self._bake_timer.timeout.connect(self._bake_current)
+        for sig in (doc.sceneChanged, doc.variantsChanged, doc.takeChanged, doc.currentVariantChanged,
+                    doc.currentFrameChanged, doc.bodyChanged, doc.variantStateChanged, doc.playingChanged):
+            sig.connect(self.schedule)
+        doc.takeChanged.connect(self._take_changed)
+
+    # ------------------------------------------------------------------ camera
+    def reset_view(self) -> None:
+        cam = self.plotter.renderer.GetActiveCamera()
+        pos, foc = DEFAULT_VIEW
+        cam.SetPosition(*pos)
+        cam.SetFocalPoint(*foc)
+        cam.SetViewUp(0, 1, 0)
+        cam.SetViewAngle(35)
+        self.plotter.renderer.ResetCameraClippingRange()
+
+    def frame_scene(self) -> None:
+        """Fit the table, object and human in view, keeping the view direction ('F')."""
+        lo, hi = self.renderer.scene_bounds(self.doc.scene)
+        centre = (lo + hi) / 2
+        radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.5)
+        cam = self.plotter.renderer.GetActiveCamera()
+        d = np.array(cam.GetPosition()) - np.array(cam.GetFocalPoint())
+        d /= max(np.linalg.norm(d), 1e-9)
+        dist = radius / math.sin(math.radians(cam.GetViewAngle()) / 2) * 1.05
+        cam.SetFocalPoint(*centre)
+        cam.SetPosition(*(centre + d * dist))
+        cam.SetViewUp(0, 1, 0)
+        self.plotter.renderer.ResetCameraClippingRange()
+        self.schedule()
+
+    # ------------------------------------------------------------------ updating
+    def uid(self) -> str | None:
+        return self.variant_uid or self.doc.current_uid
+
+    def schedule(self, *_: Any) -> None:
+        """Ask for a redraw at the next event-loop turn (several changes -> one render)."""
+        if not self._pending:
+            self._pending = True
+            QTimer.singleShot(0, self.render_now)
+
+    def _take_changed(self, uid: str) -> None:
+        if uid == self.uid():
+            self._sources.clear()
+            if self.baker is not None:
+                self._bake_timer.start()
+
+    def _bake_current(self) -> None:
+        src = self.current_source()
+        if src is not None and self.baker is not None and not src.complete:
+            self.baker.bake(src)
+
+    def current_take(self) -> Any:
+        uid = self.uid()
+        if uid is None or self.doc.rt(uid).state != "ready":
+            return None
+        return self.doc.take(uid)
+
+    def current_source(self) -> FrameSource | None:
+        take = self.current_take()
+        if take is None or self.doc.body is None:
+            return None
+        src = self._sources.get(id(take))
+        if src is None:
+            self._sources.clear()
+            src = FrameSource(take, self.doc.body)
+            self._sources[id(take)] = src
+        return src
+
+    def _start_body(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        body = self.doc.body
+        if body is None:
+            return None, None
+        key = (id(body), tuple(self.doc.scene.human.betas), tuple(self.doc.scene.human.position),
+               self.doc.scene.human.heading)
+        if self._start_cache is not None and self._start_cache[0] == key:
+            return self._start_cache[1]
+        pose, transl = self.doc.start_pose()
+        with torch.no_grad():
+            out = body(torch.tensor([self.doc.scene.human.betas], dtype=torch.float32),
+                       torch.as_tensor(pose)[None], torch.as_tensor(transl)[None])
+        res = (out.vertices[0].numpy(), out.joints[0].numpy())
+        self._start_cache = (key, res)
+        return res
+
+    def render_now(self) -> None:
+        """Bring every actor up to date with the document and render once."""
+        self._pending = False
+        if getattr(self.plotter, "_closed", False):
+            return
+        doc, r = self.doc, self.renderer
+        scene = doc.scene
+        try:
+            mesh = doc.object_mesh()
+            r.set_object_mesh(mesh, key=(scene.object.source, scene.object.seed))
+        except Exception:  # noqa: BLE001 - a bad mesh never reaches the doc; keep drawing the rest
+            pass
+        r.set_table(scene.table)
+        r.set_body(doc.body)
+        init = _matrix(scene.object.position, scene.object.rotation)
+        src = self.current_source()
+        uid = self.uid()
+        v = doc.variant(uid)
+        if src is not None:
+            f = min(doc.frame, src.n - 1)
+            verts, joints = src.frame(f)
+            r.show_body(verts, joints, contact=src.contact(f))
+            r.set_object_matrix(src.object_matrix(f))
+            r.set_text(f"{v.name if v else ''}   frame {f + 1}/{src.n}   {src.take.fps:g} fps"
+                       if self.interactive else f"frame {f + 1}/{src.n}")
+        else:
+            verts, joints = self._start_body()
+            r.show_body(verts, joints, contact=False)
+            r.set_object_matrix(init)
+            state = doc.rt(uid).state if uid else ""
+            label = {"outdated": "scene changed: motion outdated (Generate)", "generating": "generating…",
+                     "queued": "queued…", "failed": "generation failed"}.get(state, "set-up")
+            r.set_text(f"{v.name + ':  ' if v and self.interactive else ''}{label}")
+        r.set_handles(scene, init, visible=self.interactive and not doc.playing)
+        if self.interactive:
+            ghosts = [(w.uid, pose6_matrix(fp), w.colour, w.uid == uid)
+                      for w in doc.visible_variants() if (fp := doc.final_pose(w.uid)) is not None]
+        else:
+            fp = doc.final_pose(v.uid) if v is not None else None
+            ghosts = [(v.uid, pose6_matrix(fp), v.colour, True)] if fp is not None and src is None else []
+        r.set_ghosts(ghosts)
+        self.plotter.renderer.ResetCameraClippingRange()
+        t0 = time.perf_counter()
+        self.plotter._render()
+        now = time.perf_counter()
+        self.last_render_s = now - t0
+        self.render_count += 1
+        self.frameRendered.emit(now)
+
+    def apply_options(self) -> None:
+        self.renderer.apply_options()
+        self._start_cache = None
+        self.schedule()
+
+    # ------------------------------------------------------------------ placement drags
+    @property
+    def dragging(self) -> bool:
+        return self._drag is not None
+
+    def _floor_hit(self, x: float, y: float, height: float) -> np.ndarray | None:
+        o, d = world_ray(self.plotter.renderer, x, y)
+        return ray_plane_y(o, d, height)
+
+    def begin_drag(self, x: int, y: int) -> bool:
+        """Left press at VTK display (x, y): start a drag if a handle is under it."""
+        if not self.interactive:
+            return False
+        self.picker.Pick(x, y, 0, self.plotter.renderer)
+        actor = self.picker.GetActor()
+        role = self.renderer.actor_role(actor) if actor is not None else None
+        if role is None:
+            return False
+        showing_motion = self.current_source() is not None
+        if role == "body" and showing_motion:
+            return False  # the posed body of a motion is not a handle
+        hit = np.array(self.picker.GetPickPosition())
+        sc = self.doc.scene
+        d: dict[str, Any] = {"role": role, "token": self.doc.begin_drag(), "moved": False}
+        if role == "object":
+            d["plane"] = hit[1]
+            d["offset"] = np.array(sc.object.position) - hit
+        elif role == "yaw_ring":
+            c = np.array(sc.object.position)
+            d["plane"] = hit[1]
+            d["a0"] = math.atan2(hit[0] - c[0], hit[2] - c[2])
+            rot = _rot_from_axis_angle(sc.object.rotation)
+            d["yaw0"] = math.atan2(rot[0, 2], rot[2, 2])
+        elif role in ("start", "body"):
+            g = self._floor_hit(x, y, 0.0)
+            if g is None:
+                return False
+            d["plane"] = 0.0
+            d["offset"] = np.array([sc.human.position[0], 0, sc.human.position[1]]) - g
+        elif role == "heading":
+            d["plane"] = 0.0
+        elif role.startswith("ghost:"):
+            v = self.doc.variant(role[6:])
+            fp = self.doc.final_pose(v.uid) if v is not None else None
+            if fp is None:
+                return False
+            d["uid"] = v.uid
+            d["plane"] = float(fp[1])
+            d["pose0"] = list(fp)
+            g = self._floor_hit(x, y, d["plane"])
+            d["offset"] = np.array(fp[:3]) - (g if g is not None else hit)
+        self._drag = d
+        self.dragStarted.emit(role)
+        return True
+
+    def drag_to(self, x: int, y: int) -> None:
+        d = self._drag
+        if d is None:
+            return
+        p = self._floor_hit(x, y, d["plane"])
+        if p is None:
+            return
+        role, tok = d["role"], d["token"]
+        doc = self.doc
+        d["moved"] = True
+        if role == "object":
+            q = p + d["offset"]
+            doc.move_object_on_surface(float(q[0]), float(q[2]), tok)
+        elif role == "yaw_ring":
+            c = np.array(doc.scene.object.position)
+            a = math.atan2(p[0] - c[0], p[2] - c[2])
+            doc.rotate_object_yaw(d["yaw0"] + (a - d["a0"]), tok)
+        elif role in ("start", "body"):
+            q = p + d["offset"]
+            doc.set_human(position=(float(q[0]), float(q[2])), token=tok, text="Move start position")
+        elif role == "heading":
+            h = doc.scene.human.position
+            dx, dz = p[0] - h[0], p[2] - h[1]
+            if dx * dx + dz * dz > 1e-4:
+                doc.set_human(heading=math.atan2(dx, dz), token=tok, text="Turn heading")
+        elif role.startswith("ghost:"):
+            q = p + d["offset"]
+            pose = [float(q[0]), d["pose0"][1], float(q[2])] + d["pose0"][3:]
+            doc.pin_final_pose(d["uid"], pose, token=tok)
+
+    def end_drag(self) -> None:
+        d, self._drag = self._drag, None
+        if d is not None:
+            self.dragFinished.emit(d["role"])
+
+    # ------------------------------------------------------------------ test / tool helpers
+    def widget_point(self, world) -> QPoint:
+        """Qt widget coordinates of a world point (for tests and tools that drive the mouse)."""
+        x, y = display_point(self.plotter.renderer, np.asarray(world, dtype=np.float64))
+        dpr = self.plotter.devicePixelRatioF()
+        h = self.plotter.render_window.GetSize()[1]
+        return QPoint(int(round(x / dpr)), int(round((h - y) / dpr)))
+
+    def screenshot(self) -> np.ndarray:
+        self.render_now()
+        return self.plotter.screenshot(return_img=True)
+
+    def close_plotter(self) -> None:
+        self._bake_timer.stop()
+        try:
+            self.plotter.close()
+        except Exception:  # noqa: BLE001
+            pass
