@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 import smplx
 import torch
-from smplx.lbs import batch_rigid_transform
 from torch import nn
 
 from ..errors import InputError
@@ -65,6 +64,22 @@ def _smplx_module(data: BodyData) -> smplx.SMPLX:
     return m
 
 
+def _tree_levels(parents: list[int]) -> list[tuple[Tensor, Tensor]]:
+    """Joints grouped by depth: [(joint ids at depth d, position of each one's parent in the
+    depth d-1 group)], so each level's transforms are one batched matmul."""
+    depth = [0] * len(parents)
+    for i, p in enumerate(parents):
+        depth[i] = 0 if p < 0 else depth[p] + 1
+    levels: list[tuple[Tensor, Tensor]] = []
+    prev: list[int] = []
+    for d in range(max(depth) + 1):
+        ids = [i for i in range(len(parents)) if depth[i] == d]
+        pos = [prev.index(parents[i]) for i in ids] if d else [0] * len(ids)
+        levels.append((torch.tensor(ids), torch.tensor(pos)))
+        prev = ids
+    return levels
+
+
 class BodyModel(nn.Module):
     """An SMPL-X-layout body. Poses are 6D per joint in SMPL-X order.
 
@@ -85,6 +100,18 @@ class BodyModel(nn.Module):
         self.register_buffer("marker_ids", torch.as_tensor(data.marker_vertices, dtype=torch.long))
         self.register_buffer("sample_ids", torch.as_tensor(data.sample_vertices, dtype=torch.long))
         self.register_buffer("rhand_ids", torch.as_tensor(data.rhand_vertices, dtype=torch.long))
+        # speed: shapedirs as one (10, 3V) matrix, and the kinematic tree by depth level so the
+        # chain of transforms takes ~11 batched matmuls instead of 55 sequential ones
+        v = data.num_vertices
+        self.register_buffer("_sd_flat", s.shapedirs.reshape(v * 3, -1).t().contiguous(),
+                             persistent=False)  # (10, 3V)
+        levels = _tree_levels(s.parents.tolist())
+        self._n_levels = len(levels)
+        for d, (ids, parent_pos) in enumerate(levels):
+            self.register_buffer(f"_level{d}_ids", ids, persistent=False)
+            self.register_buffer(f"_level{d}_parent", parent_pos, persistent=False)
+        self.register_buffer("_level_inverse", torch.argsort(torch.cat([i for i, _ in levels])),
+                             persistent=False)
         names = marker_names()
         self.marker_index = {n: i for i, n in enumerate(names)}
         self.foot_marker_idx = [self.marker_index[n] for n in FOOT_CONTACT]
@@ -142,16 +169,38 @@ class BodyModel(nn.Module):
 
     def shaped_vertices(self, betas: Tensor, ids: Tensor | None = None) -> Tensor:
         """(B, 10) -> (B, V or len(ids), 3) rest vertices with shape applied."""
-        vt, sd = self.smplx.v_template, self.smplx.shapedirs
+        vt = self.smplx.v_template
         if ids is not None:
-            vt, sd = vt[ids], sd[ids]
-        return vt + torch.einsum("bl,vkl->bvk", betas, sd)
+            return vt[ids] + torch.einsum("bl,vkl->bvk", betas, self.smplx.shapedirs[ids])
+        return vt + (betas @ self._sd_flat).view(betas.shape[0], -1, 3)  # one (B,10)x(10,3V) GEMM
 
     def skeleton(self, betas: Tensor, rot: Tensor, transl: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """Posed joints (B,55,3), relative transforms A (B,55,4,4) for LBS, and rest joints."""
         j_rest = self.rest_joints(betas)
-        joints, rel = batch_rigid_transform(rot, j_rest, self.parents, dtype=rot.dtype)
+        joints, rel = self._rigid_transforms(rot, j_rest)
         return joints + transl[:, None], rel, j_rest
+
+    def _rigid_transforms(self, rot: Tensor, joints: Tensor) -> tuple[Tensor, Tensor]:
+        """smplx.lbs.batch_rigid_transform, one batched matmul per tree level (same products).
+
+        rot (B,55,3,3), joints (B,55,3) -> posed joints (B,55,3), rel transforms (B,55,4,4)."""
+        b, n = joints.shape[:2]
+        parents = self.smplx.parents
+        rel_j = torch.cat([joints[:, :1], joints[:, 1:] - joints[:, parents[1:]]], 1)
+        local = torch.zeros(b, n, 4, 4, dtype=rot.dtype, device=rot.device)
+        local[..., :3, :3] = rot
+        local[..., :3, 3] = rel_j
+        local[..., 3, 3] = 1.0
+        chain = [local[:, self._level0_ids]]
+        for d in range(1, self._n_levels):
+            idx, parent_pos = getattr(self, f"_level{d}_ids"), getattr(self, f"_level{d}_parent")
+            chain.append(torch.matmul(chain[-1][:, parent_pos], local[:, idx]))
+        world = torch.cat(chain, 1)[:, self._level_inverse]  # (B, 55, 4, 4) in joint order
+        posed = world[..., :3, 3]
+        r = world[..., :3, :3]
+        t_rel = posed - (r * joints[:, :, None, :]).sum(-1)  # translation of world @ T(-j_rest)
+        rel = torch.cat([torch.cat([r, t_rel[..., None]], -1), world[..., 3:, :]], -2)
+        return posed, rel
 
     def _skin(self, rot: Tensor, rel: Tensor, v_shaped: Tensor, transl: Tensor,
               ids: Tensor | None) -> Tensor:
@@ -165,9 +214,13 @@ class BodyModel(nn.Module):
                 cols = (ids[:, None] * 3 + torch.arange(3, device=ids.device)).reshape(-1)
                 pd = pd[:, cols]
             v_shaped = v_shaped + (feat @ pd).reshape(b, -1, 3)
-        t = torch.einsum("nj,bjrc->bnrc", w, rel[:, :, :3, :])  # (B, N, 3, 4)
-        v = (t[..., :3] @ v_shaped[..., None]).squeeze(-1) + t[..., 3]
-        return v + transl[:, None]
+        b, n = rel.shape[0], w.shape[0]
+        # per-vertex blended transforms as ONE GEMM: (N,55) x (55, B*12) -> (N, B, 3, 4)
+        a = rel[:, :, :3, :].permute(1, 0, 2, 3).reshape(rel.shape[1], b * 12)
+        t = (w @ a).view(n, b, 3, 4)
+        vs = v_shaped.transpose(0, 1)  # (N, B, 3)
+        v = t[..., 3] + t[..., 0] * vs[..., 0:1] + t[..., 1] * vs[..., 1:2] + t[..., 2] * vs[..., 2:3]
+        return (v.transpose(0, 1) + transl[:, None]).contiguous()  # (B, N, 3)
 
     # ------------------------------------------------------------------ forward passes
     def forward(self, betas: Tensor, pose: Tensor, transl: Tensor) -> BodyOutput:
