@@ -72,7 +72,8 @@ def output_paths(path: Path, takes: Sequence[Take]) -> list[Path]:
 
 
 def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: str | None = None,
-                body=None, multiple: str = "auto", **options) -> list[Path]:
+                body=None, multiple: str = "auto",
+                progress: Callable[[float, str], None] | None = None, **options) -> list[Path]:
     """Write ``takes`` to ``path``; returns the files written.
 
     format: glb | gltf | fbx | bvh | npz (None: from the extension).
@@ -82,6 +83,7 @@ def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: s
     named ``stem_<take>.ext``).
     options: glb/gltf ``bake_shape``; fbx ``bake_shape``, ``compress``; bvh ``bake_shape``,
     ``unit`` ('m' | 'cm'); npz ``gender``, ``up`` ('y' | 'z').
+    progress: optional ``callback(fraction in [0, 1], stage)`` (the studio's export job uses it).
     Raises InputError (nothing written) for an empty or invalid take (0 frames, NaN), a bad path,
     an unknown format or option.
     """
@@ -109,16 +111,24 @@ def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: s
         from ..body import BodyModel
         body = BodyModel.load()
 
+    def report(f: float, stage: str) -> None:
+        if progress is not None:
+            progress(f, stage)
+
     # encode everything first: most failures happen here, before any file is touched
+    names = unique_names([t.name for t in items])
     if per_file:
         paths = output_paths(target, items)
         for p in paths:
             check_output_path(p)
-        names = unique_names([t.name for t in items])
-        blobs = [_encode(encoder, fmt, [t], body, [n], options) for t, n in zip(items, names)]
+        groups = [([t], [n]) for t, n in zip(items, names)]
     else:
-        paths = [target]
-        blobs = [_encode(encoder, fmt, items, body, unique_names([t.name for t in items]), options)]
+        paths, groups = [target], [(items, names)]
+    blobs = []
+    for k, (group, group_names) in enumerate(groups):
+        report(0.9 * k / len(groups), f"encoding {fmt}")
+        blobs.append(_encode(encoder, fmt, group, body, group_names, options))
+    report(0.9, "writing")
     written: list[Path] = []
     try:
         for p, data in zip(paths, blobs):
@@ -138,6 +148,7 @@ def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: s
             except OSError:
                 pass
         raise
+    report(1.0, "done")
     return paths
 
 

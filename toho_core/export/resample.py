@@ -2,7 +2,8 @@
 
 Why: ``toho export --frames/--fps`` must re-bake a stored motion at the user's timing without the
 pipeline. Rules:
-- ``fps`` only: the same duration sampled at the new rate (n = round(duration * fps) + 1 frames);
+- ``fps`` only: the same motion sampled at the new rate, at exactly k / fps for k = 0, 1, ... up to
+  the end (n = floor(duration * fps) + 1; the end pose is kept when duration * fps is whole);
 - ``n_frames`` only: the same duration in ``n_frames`` frames (fps = (n - 1) / duration);
 - both: ``n_frames`` frames spanning the whole motion, played at ``fps`` (i.e. retimed: slower or
   faster than the source), which is how a re-timed interaction is baked.
@@ -40,7 +41,7 @@ def resample_take(take: Take, n_frames: int | None = None, fps: float | None = N
     src_t = take.n_frames
     dur = take.duration
     if n_frames is None:
-        n = int(round(dur * fps)) + 1
+        n = int(np.floor(dur * fps + 1e-6)) + 1
         new_fps = float(fps)
         src_pos = np.minimum(np.arange(n) * take.fps / new_fps, src_t - 1)  # in source frames
     else:

@@ -26,6 +26,7 @@ import numpy as np
 
 HEADER_MAGIC = b"Kaydara FBX Binary  \x00\x1a\x00"
 VERSION = 7400
+ZLIB_LEVEL = 1  # fast; level 6 takes ~2x as long for ~1% smaller files (measured, 300 frames)
 NULL_RECORD = b"\x00" * 13  # 3 x uint32 + uint8 for versions below 7500
 # Footer constants seen in every SDK-written file; readers (and the SDK) expect them verbatim.
 FOOTER_ID = bytes.fromhex("fabcab09d0c8d466b176fb831cf7267e")
@@ -112,7 +113,7 @@ def _encode_prop(p: Prop, compress: bool, min_compress: int) -> bytes:
         raw = p.value.tobytes()
         enc = 0
         if compress and len(raw) >= min_compress:
-            z = zlib.compress(raw, 6)
+            z = zlib.compress(raw, ZLIB_LEVEL)
             if len(z) < len(raw):
                 raw, enc = z, 1
         return p.code.encode() + struct.pack("<III", p.value.size, enc, len(raw)) + raw
