@@ -62,6 +62,17 @@ def test_nan_frames_are_refused_and_nothing_written(tmp_path, body, take, fmt):
     assert _listing(tmp_path) == []
 
 
+def test_broken_object_mesh_is_refused(tmp_path, body, take):
+    import trimesh
+    v = np.array(take.obj_mesh.vertices)
+    v[0, 0] = np.nan
+    bad = dataclasses.replace(take, obj_mesh=trimesh.Trimesh(v, take.obj_mesh.faces, process=False))
+    for fmt in FORMATS:
+        with pytest.raises(InputError, match="object mesh"):
+            export_take(bad, tmp_path / f"o.{fmt}", body=body)
+    assert _listing(tmp_path) == []
+
+
 def test_bad_paths_are_refused(tmp_path, body, take):
     with pytest.raises(InputError, match="does not exist"):
         export_take(take, tmp_path / "no" / "such" / "x.glb", body=body)
@@ -96,6 +107,14 @@ def test_unwritable_target_fails_cleanly(tmp_path, body, take):
     with pytest.raises(InputError):
         export_take(take, tmp_path / "x.glb", body=body)
     assert _listing(tmp_path) == ["x.glb"] and _listing(tmp_path / "x.glb") == ["keep"]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux procfs")
+def test_unwritable_filesystem_is_refused(body, take):
+    """procfs refuses new files even for root: the OSError becomes a clear InputError."""
+    with pytest.raises(InputError, match="cannot write /proc/toho_export_test.glb"):
+        export_take(take, "/proc/toho_export_test.glb", body=body)
+    assert not os.path.exists("/proc/toho_export_test.glb")
 
 
 def test_failure_mid_way_leaves_no_partial_files(tmp_path, body, take, monkeypatch):

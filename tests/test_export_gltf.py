@@ -99,7 +99,8 @@ def _forward(body, take):
 
 
 # ------------------------------------------------------------------------------ tests
-def test_every_gltf_we_write_validates_with_zero_errors(tmp_path, gltf_validator, body, take):
+def test_every_gltf_we_write_validates_with_zero_errors(tmp_path, gltf_validator, body, take,
+                                                        fixture_body):
     other = make_demo_take(n_frames=12, fps=24.0, name="variant 2", seed=3, betas=take.betas)
     single = make_demo_take(n_frames=1, name="still", betas=take.betas)
     files = []
@@ -109,7 +110,8 @@ def test_every_gltf_we_write_validates_with_zero_errors(tmp_path, gltf_validator
     files += export_take([take, other], tmp_path / "files.glb", body=body, multiple="files")
     files += export_take(take, tmp_path / "template.glb", body=body, bake_shape=False)
     files += export_take(single, tmp_path / "still.gltf", body=body)
-    assert len(files) == 7
+    files += export_take(take, tmp_path / "rigid_fixture.glb", body=fixture_body)
+    assert len(files) == 8
     reports = gltf_validator(files)
     for f, rep in zip(files, reports):
         assert rep["issues"]["numErrors"] == 0, (f.name, _errors(rep)[:5])

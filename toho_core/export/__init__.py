@@ -63,6 +63,18 @@ def _as_list(takes: Take | Iterable[Take]) -> list[Take]:
     return out
 
 
+def validate_take(take: Take) -> None:
+    """Take.validate (empty, NaN, shapes, fps) plus the object mesh the exporters write."""
+    take.validate()
+    import numpy as np
+    v = np.asarray(take.obj_mesh.vertices, dtype=np.float64)
+    f = np.asarray(take.obj_mesh.faces)
+    if not np.isfinite(v).all():
+        raise InputError(f"take '{take.name}': the object mesh has NaN/inf vertices")
+    if f.min() < 0 or f.max() >= len(v):
+        raise InputError(f"take '{take.name}': the object mesh has faces pointing past its vertices")
+
+
 def output_paths(path: Path, takes: Sequence[Take]) -> list[Path]:
     """One file per take: ``stem_<take name><suffix>`` beside ``path`` (names sanitized, unique)."""
     if len(takes) == 1:
@@ -100,7 +112,7 @@ def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: s
     if bad:
         raise InputError(f"{fmt} export does not take option(s) {bad}; it takes {sorted(allowed)}")
     for t in items:
-        t.validate()
+        validate_take(t)
     target = check_output_path(path)
     if multiple == "one" and not multi_ok and len(items) > 1:
         raise InputError(f"a .{fmt} file holds one take; use multiple='files' or 'auto'")

@@ -205,6 +205,10 @@ def build_tracks(take: Take, rig: Rig, name: str | None = None) -> Tracks:
     mesh = take.obj_mesh
     ov = np.asarray(mesh.vertices, dtype=np.float64)
     of = np.asarray(mesh.faces, dtype=np.int64)
+    if not np.isfinite(ov).all():
+        raise InputError(f"take '{take.name}': the object mesh has NaN/inf vertices")
+    if len(of) and (of.min() < 0 or of.max() >= len(ov)):
+        raise InputError(f"take '{take.name}': the object mesh has faces pointing past its vertices")
     t = take.n_frames
     return Tracks(
         name=name or take.name, fps=float(take.fps), times=np.arange(t, dtype=np.float64) / take.fps,
