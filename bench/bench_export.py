@@ -8,7 +8,6 @@ fixture body; the JSON says which.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics

@@ -33,7 +33,7 @@ import pygltflib as gl
 
 from ..errors import InputError
 from ..motion.take import Take
-from .common import Rig, Tracks, build_rig, build_tracks, same_object, same_rig, unique_names
+from .common import Tracks, build_rig, build_tracks, same_object, same_rig, unique_names
 
 BODY_COLOR = (0.80, 0.58, 0.47, 1.0)    # linear RGBA, a light skin tone
 OBJECT_COLOR = (0.12, 0.40, 0.85, 1.0)  # a distinct blue
