@@ -110,7 +110,12 @@ class _ObjectCache:
             from .data.library import resolve_object
             from .optim.grasp import GraspObject
             name, mesh = resolve_object(source, seed)
-            self._items[key] = (name, mesh, GraspObject.from_mesh(mesh))
+            gobj = GraspObject.from_mesh(mesh)
+            # BPS input: the same number of surface samples as the goal net's training data
+            from .data.datasets import N_BPS_SAMPLES
+            pts, _ = trimesh.sample.sample_surface(mesh, N_BPS_SAMPLES, seed=seed)
+            gobj.bps_surface = torch.as_tensor(np.asarray(pts), dtype=torch.float32)
+            self._items[key] = (name, mesh, gobj)
         return self._items[key]
 
 
@@ -255,7 +260,7 @@ class Pipeline:
         t = time.perf_counter()
         obj_t = torch.cat([t0_s.expand(k, 3), frame.to_scene(t1_w)])               # (2k, 3)
         obj_r = torch.cat([r0_s.expand(k, 3, 3), frame.rot.T @ rot1_w])            # (2k, 3, 3)
-        bps = self.object_bps(gobj.surface, obj_r)                                 # (2k, 1024)
+        bps = self.object_bps(gobj.bps_surface, obj_r)                                 # (2k, 1024)
         b2 = betas[None].expand(2 * k, -1)
         from .models.blocks import latent_generator
         temp = self.goalnet.cfg.temperature
