@@ -355,6 +355,8 @@ class ExportJob(QObject):
                 self.progress.emit(0.0, "exporting")
                 out = exporter(takes, path, format=fmt, **kwargs)
                 self.progress.emit(1.0, "done")
+                if isinstance(out, (list, tuple)):
+                    out = ", ".join(str(p) for p in out)
                 self.finished.emit(str(out) if out else path)
             except BaseException as e:  # noqa: BLE001
                 self.failed.emit(user_message(e))

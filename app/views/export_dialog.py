@@ -63,12 +63,32 @@ class ExportDialog(QDialog):
             self.which.addButton(r, i)
             box.addWidget(r)
         form.addRow("Takes", box)
-        self.include_object = QCheckBox("Include the object and its motion")
-        self.include_object.setChecked(True)
-        self.bake_shape = QCheckBox("Bake the body shape into the mesh")
+        self.multiple = QComboBox()
+        self.multiple.addItem("as the format suits (one file for glTF/FBX, one per take for BVH/npz)", "auto")
+        self.multiple.addItem("all takes in one file (glTF/FBX)", "one")
+        self.multiple.addItem("one file per take", "files")
+        form.addRow("Several takes", self.multiple)
+        self.bake_shape = QCheckBox("Bake the body shape into the rest mesh/skeleton")
         self.bake_shape.setChecked(True)
-        form.addRow("Options", self.include_object)
-        form.addRow("", self.bake_shape)
+        self.compress = QCheckBox("Compress arrays (FBX)")
+        self.compress.setChecked(True)
+        self.unit = QComboBox()
+        self.unit.addItem("metres", "m")
+        self.unit.addItem("centimetres", "cm")
+        self.gender = QComboBox()
+        for g in ("neutral", "male", "female"):
+            self.gender.addItem(g, g)
+        self.up = QComboBox()
+        self.up.addItem("+Y up (ours)", "y")
+        self.up.addItem("+Z up (AMASS)", "z")
+        form.addRow("Options", self.bake_shape)
+        form.addRow("", self.compress)
+        form.addRow("BVH unit", self.unit)
+        form.addRow("npz gender", self.gender)
+        form.addRow("npz up axis", self.up)
+        self._opt_rows = {"bake_shape": self.bake_shape, "compress": self.compress, "unit": self.unit,
+                          "gender": self.gender, "up": self.up}
+        self._form = form
         lay.addLayout(form)
         self.status = QLabel()
         self.status.setWordWrap(True)
@@ -84,8 +104,9 @@ class ExportDialog(QDialog):
         self.export_btn.clicked.connect(self.start)
         self.buttons.rejected.connect(self.reject)
         lay.addWidget(self.buttons)
-        self.resize(560, 300)
+        self.resize(600, 380)
         self.reset_defaults()
+        self._format_changed()
 
     def reset_defaults(self) -> None:
         doc = self.doc
@@ -104,7 +125,12 @@ class ExportDialog(QDialog):
         if p:
             root, ext = os.path.splitext(p)
             self.path.setText(root + "." + fmt)
-        self.include_object.setEnabled(fmt in ("glb", "gltf", "fbx", "npz"))
+        allowed = self.allowed_options(fmt)
+        for k, w in self._opt_rows.items():
+            w.setEnabled(k in allowed)
+            lab = self._form.labelForField(w)
+            if lab is not None:
+                lab.setEnabled(k in allowed)
 
     def _browse(self) -> None:
         fmt = self.format.currentData()
@@ -125,10 +151,25 @@ class ExportDialog(QDialog):
             uids = kept or [v.uid for v in vis]
         return [t for t in (doc.take(u) for u in uids) if t is not None]
 
+    @staticmethod
+    def allowed_options(fmt: str) -> set[str]:
+        """The options the core's exporter accepts for ``fmt``."""
+        try:
+            from toho_core import export as ex
+            if not ex._ENCODERS:
+                ex._register()
+            return set(ex._ENCODERS[fmt][1])
+        except Exception:  # noqa: BLE001 - fall back to what the exporter documents
+            return {"glb": {"bake_shape"}, "gltf": {"bake_shape"}, "fbx": {"bake_shape", "compress"},
+                    "bvh": {"bake_shape", "unit"}, "npz": {"gender", "up"}}.get(fmt, set())
+
     def options(self) -> dict:
-        body = self.doc.body
-        return {"body": body, "include_object": self.include_object.isChecked(),
-                "bake_shape": self.bake_shape.isChecked()}
+        fmt = self.format.currentData()
+        vals = {"bake_shape": self.bake_shape.isChecked(), "compress": self.compress.isChecked(),
+                "unit": self.unit.currentData(), "gender": self.gender.currentData(),
+                "up": self.up.currentData()}
+        opts = {k: v for k, v in vals.items() if k in self.allowed_options(fmt)}
+        return {"body": self.doc.body, "multiple": self.multiple.currentData(), **opts}
 
     def start(self) -> None:
         if self.job.running:

@@ -441,8 +441,3 @@ def display_point(renderer: Any, world: np.ndarray) -> tuple[float, float]:
     renderer.WorldToDisplay()
     x, y, _ = renderer.GetDisplayPoint()
     return x, y
-
-
-def make_picker() -> Any:
-    p = vtk.vtkPropPicker()
-    return p

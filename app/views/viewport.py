@@ -91,7 +91,8 @@ class Viewport(QWidget):
         if not interactive:
             self.style.AddObserver("CharEvent", lambda *_: None)
         self.plotter.iren.interactor.SetInteractorStyle(self.style)
-        self.picker = vtk.vtkPropPicker()
+        self.picker = vtk.vtkCellPicker()  # ray casting: no GPU read-back (works on any visual depth)
+        self.picker.SetTolerance(0.003)
         self.baker = baker
         self._sources: dict[int, FrameSource] = {}
         self._start_cache: tuple[Any, Any] | None = None
