@@ -262,8 +262,9 @@ class TPoser:
             if f == 1:
                 if i == 1:  # thumb: forward-out as in SMPL-X, only a little below the palm plane
                     self._finger_dir[key] = _unit(d_world * np.array([1.0, 0.3, 1.0]))
-            elif i == 1:  # de-flex: keep the finger's spread in the palm plane (normal = Y)
-                self._finger_dir[key] = _unit(d_world * np.array([1.0, 0.0, 1.0]))
+            elif i == 1:  # de-flex into the palm plane (normal = Y), halve the relaxed spread
+                flat = _unit(d_world * np.array([1.0, 0.0, 1.0]))
+                self._finger_dir[key] = _unit(flat + out)
             return shortest_arc(u, to_local(self._finger_dir[key]))
         return eye
 
@@ -466,6 +467,14 @@ def place_markers(v: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights:
             origin = 0.5 * (joints[j] + joints[JOINT_INDEX[f"{side}_middle1"]])
             group = [j]
         part = np.isin(dominant, group) & allowed
+        if name[1:] in ("IDX3", "MID3", "RNG3", "PNK3", "THM4"):
+            # fingertips: the tip of the pad, i.e. the distal phalanx's farthest point along itself
+            # (fingers are spread a little, so the anchor's +-X would graze the side of the tip)
+            tip = np.flatnonzero((dominant == j) & allowed)
+            axis = _unit(joints[j] - joints[PARENTS[j]])
+            ids[m] = tip[np.argmax((v[tip] - joints[j]) @ axis)]
+            cos_normal[name] = float(normals[ids[m]] @ axis)
+            continue
         tri = faces[part[faces].all(1)]
         t = ray_hit(origin, d, v[tri])
         cand = np.flatnonzero(part & (normals @ d > 0))  # skin that faces the way the ray goes
