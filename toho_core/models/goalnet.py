@@ -229,3 +229,22 @@ def load_goalnet(path, device: str | torch.device = "cpu") -> GoalNet:
     model.checkpoint_info = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics",
                                                       "format_version")}
     return model.to(device).eval()
+
+
+N_BPS_SAMPLES = 2048  # surface samples per object for the BPS (as toho_core.data.datasets)
+
+
+def object_surface_samples(mesh, n: int = N_BPS_SAMPLES, seed: int = 0) -> Tensor:
+    """(n, 3) surface samples of a mesh in its object frame (seeded) for :func:`object_bps`."""
+    import numpy as np
+    import trimesh
+    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    return torch.as_tensor(np.asarray(pts), dtype=torch.float32)
+
+
+def object_bps(samples: Tensor, obj_rot: Tensor) -> Tensor:
+    """The goal net's BPS input, as the datasets compute it: object-frame samples (N, 3) rotated
+    into scene axes by obj_rot (B, 3, 3), origin at the object's translation -> (B, 1024)."""
+    from ..geometry.bps import encode
+    pts = samples.to(obj_rot)[None] @ obj_rot.transpose(1, 2)            # (B, N, 3)
+    return encode(pts)

@@ -16,7 +16,7 @@ from torch.utils.data import Dataset
 
 from ..models.goalnet import KIND, GoalNet, GoalNetConfig, goalnet_loss_fn
 from .loop import TrainConfig, train
-from .sampler import configs_from_args, dataset_hash, stack_rows
+from .sampler import configs_from_args, dataset_hash, open_dataset, stack_rows
 
 DEFAULT_TRAIN = TrainConfig(steps=3000, batch_size=64, lr=1e-3, log_every=50, ckpt_every=500)
 TINY_MODEL = GoalNetConfig(enc_hidden=32, enc_blocks=1, dec_hidden=32, dec_blocks=1)
@@ -54,11 +54,6 @@ def fit_goalnet(dataset: Dataset, body, out_dir, cfg: GoalNetConfig | None = Non
     return model.eval()
 
 
-def _dataset(data_dir, split: str, part: str = "train", body=None):
-    from ..data import datasets as D
-    return D.GraspDataset(data_dir, split=split, part=part)
-
-
 def train_goalnet(data_dir, out_dir, cfg: GoalNetConfig | None = None,
                   train_cfg: TrainConfig | None = None, *, split: str = "object",
                   resume: bool = True, progress: bool = True,
@@ -66,7 +61,7 @@ def train_goalnet(data_dir, out_dir, cfg: GoalNetConfig | None = None,
     """Train the goal net on a corpus folder -> {'goalnet': path}."""
     from ..body import BodyModel
     body = BodyModel.load(smplx_dir)
-    ds = _dataset(data_dir, split, "train", body)
+    ds = open_dataset("GraspDataset", data_dir, body, split, "train")
     fit_goalnet(ds, body, out_dir, cfg, train_cfg, data_hash=dataset_hash(ds), resume=resume,
                 progress=progress)
     return {"goalnet": Path(out_dir) / f"{KIND}.pt"}

@@ -80,20 +80,24 @@ def fit_sampler(dataset: Dataset, out_dir, cfg: SamplerConfig | None = None,
     return model.eval()
 
 
-def _dataset(data_dir, split: str, part: str = "train"):
+def open_dataset(cls_name: str, data_dir, body, split: str = "object", part: str = "train"):
+    """``toho_core.data.datasets.<cls_name>`` over a corpus folder (or a loaded ``Corpus``).
+
+    split: the held-out mode ('object', 'subject') or 'none' (every sequence); part: 'train'/'test'.
+    """
     from ..data import datasets as D
-    return D.open_sampler_dataset(data_dir, split=split, part=part) \
-        if hasattr(D, "open_sampler_dataset") else D.SamplerDataset(data_dir, split=split, part=part)
+    mode = None if split in (None, "none") else split
+    return getattr(D, cls_name)(data_dir, body=body, split=None if mode is None else part,
+                                split_mode=mode or "object")
 
 
 def dataset_hash(ds) -> str:
+    """The corpus hash the dataset was built from (goes into the checkpoint)."""
+    corpus = getattr(ds, "corpus", None)
+    if corpus is not None and "hash" in corpus.data:
+        return str(corpus.data["hash"])
     h = getattr(ds, "data_hash", None)
     return str(h() if callable(h) else h) if h is not None else "unknown"
-
-
-def body_id(smplx_dir: str | None = None) -> str:
-    from ..body import BodyModel
-    return BodyModel.load(smplx_dir).model_id()
 
 
 def train_sampler(data_dir, out_dir, cfg: SamplerConfig | None = None,
@@ -105,10 +109,12 @@ def train_sampler(data_dir, out_dir, cfg: SamplerConfig | None = None,
     ``ablation`` also trains the same config with ``use_betas=False`` (in ``<out>/nobetas``, copied
     to ``<out>/sampler_nobetas.pt``) for the paper's ablation.
     """
+    from ..body import BodyModel
     out = Path(out_dir)
     cfg = cfg or SamplerConfig()
-    ds = _dataset(data_dir, split, "train")
-    kw = dict(data_hash=dataset_hash(ds), body_model_id=body_id(smplx_dir), resume=resume,
+    body = BodyModel.load(smplx_dir)
+    ds = open_dataset("SamplerDataset", data_dir, body, split, "train")
+    kw = dict(data_hash=dataset_hash(ds), body_model_id=body.model_id(), resume=resume,
               progress=progress)
     fit_sampler(ds, out, cfg, train_cfg, **kw)
     paths = {"sampler": out / f"{KIND}.pt"}
