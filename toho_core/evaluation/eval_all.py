@@ -1,0 +1,194 @@
+"""``toho eval all``: the paper-style tables on the held-out split of a corpus.
+
+- Table 2 (motion inbetweening): SLERP / CNN / TOHO-INR, ADE, skate, PSKL-J, at 1x and 4x
+  (``toho_core.evaluation.inbetween``);
+- Table 3 (whole human-object motion): contact ratio and interpenetration depth (max/min/avg) for
+  the ground truth, our full pipeline, and the pose predictor (refined goal-net keyframes);
+- Table 5 (object motion ablation): the closed-form object motion with and without R_n;
+- per task with held-out object classes: contact ratio, penetration and skating of generated
+  motions (the pipeline's acceptance figures).
+
+Our motions are generated from each held-out sequence's own start: its task, object mesh and
+initial pose, body shape, start position and heading; the final object pose is sampled.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import trimesh
+
+from ..data.datasets import N_BPS_SAMPLES
+from ..errors import InputError
+from ..geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rot6d_to_matrix
+from ..geometry.sdf import ObjectSDF
+from ..io_utils import atomic_write_json
+from ..metrics import contact_ratio, foot_skating_ratio, hand_signed_distances, penetration_depth
+from ..paths import asset
+
+
+def _scene_of(seq, body):
+    """The Scene a held-out sequence starts from."""
+    from ..scene import HumanSpec, ObjectSpec, Scene, TableSpec
+    betas = torch.as_tensor(seq.betas, dtype=torch.float32)
+    j0 = body.rest_joints(betas[None])[0, 0]
+    pel = j0 + torch.as_tensor(seq.transl[0], dtype=torch.float32)
+    root = rot6d_to_matrix(torch.as_tensor(seq.pose[0, 0], dtype=torch.float32))
+    heading = math.atan2(float(root[0, 2]), float(root[2, 2]))
+    rot = rot6d_to_matrix(torch.as_tensor(seq.obj_rot6d[0], dtype=torch.float32))
+    tbl = seq.table or {}
+    return Scene(task=seq.task,
+                 object=ObjectSpec(f"eval:{seq.name}", 0, tuple(float(x) for x in seq.obj_transl[0]),
+                                   tuple(matrix_to_axis_angle(rot).tolist())),
+                 table=TableSpec(enabled=bool(tbl), height=float(tbl.get("height", 0.0))),
+                 human=HumanSpec(tuple(float(b) for b in seq.betas), (float(pel[0]), float(pel[2])),
+                                 heading))
+
+
+def _gt_figures(seq, body, sdf: ObjectSDF) -> dict:
+    t = seq.n_frames
+    betas = torch.as_tensor(seq.betas, dtype=torch.float32)[None].expand(t, -1)
+    pose = torch.as_tensor(seq.pose, dtype=torch.float32)
+    transl = torch.as_tensor(seq.transl, dtype=torch.float32)
+    with torch.no_grad():
+        hand = body.vertices_at(body.rhand_ids, betas, pose, transl)
+        markers = body.markers(betas, pose, transl)
+    rot = rot6d_to_matrix(torch.as_tensor(seq.obj_rot6d, dtype=torch.float32))
+    sd = hand_signed_distances(sdf, hand, rot, torch.as_tensor(seq.obj_transl, dtype=torch.float32))
+    man = torch.zeros(t, dtype=torch.bool)
+    man[seq.grasp_frame:(seq.release_frame or t)] = True
+    return {"contact_ratio": float(contact_ratio(sd, man)), **_pen(penetration_depth(sd, man)),
+            "skating_ratio": float(foot_skating_ratio(markers, fps=seq.fps))}
+
+
+def _pen(d: dict) -> dict:
+    return {"penetration_max_m": d["max"], "penetration_min_m": d["min"], "penetration_mean_m": d["mean"]}
+
+
+def _take_figures(inter, take) -> dict:
+    man = take.meta["manipulation"]
+    hand = inter._skin(rot6d_to_matrix(take.pose), take.transl)[0][:, 6:]
+    sd = hand_signed_distances(inter.obj_sdf, hand, take.obj_rot, take.obj_transl)
+    m = inter.metrics(take)
+    return {"contact_ratio": float(contact_ratio(sd, man)), **_pen(penetration_depth(sd, man)),
+            "skating_ratio": m["skating_ratio"]}
+
+
+def _mean(rows: list[dict]) -> dict:
+    if not rows:
+        return {}
+    keys = rows[0].keys()
+    out = {k: float(np.mean([r[k] for r in rows])) for k in keys if k != "penetration_max_m"
+           and k != "penetration_min_m"}
+    out["penetration_max_m"] = float(np.max([r["penetration_max_m"] for r in rows]))
+    out["penetration_min_m"] = float(np.min([r["penetration_min_m"] for r in rows]))
+    out["n"] = len(rows)
+    return out
+
+
+def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str = "object",
+                 limit: int | None = None, seed: int = 0, smplx_dir: str | None = None,
+                 with_inbetween: bool = True) -> dict:
+    from ..data.grab import grab_files, load_grab_sequence
+    from ..data.splits import split_indices
+    from ..optim.grasp import GraspObject, evaluate_grasps
+    from ..pipeline import Pipeline
+    weights = Path(weights) if weights else asset("weights")
+    pipe = Pipeline.load(weights, smplx_dir)
+    body = pipe.body
+    files = grab_files(data)
+    if not files:
+        raise InputError(f"{data}: no GRAB-layout sequences to evaluate on")
+    seqs = [load_grab_sequence(f, body) for f in files]
+    _, test = split_indices([s.object_name for s in seqs], [s.subject for s in seqs],
+                            split if split != "none" else "object")
+    if split == "none":
+        test = list(range(len(seqs)))
+    test = test[:limit] if limit else test
+    if not test:
+        raise InputError(f"{data}: the '{split}' split has no held-out sequences")
+    res: dict = {"data": str(data), "weights": str(weights), "split": split, "n_test": len(test),
+                 "date": time.strftime("%Y-%m-%d %H:%M"), "body": body.name}
+    gt_rows, ours_rows, norot_rows, pred_rows, per_task = [], [], [], [], {}
+    for n, i in enumerate(test):
+        seq = seqs[i]
+        scene = _scene_of(seq, body)
+        gobj = GraspObject.from_mesh(seq.obj_mesh)
+        pts, _ = trimesh.sample.sample_surface(seq.obj_mesh, N_BPS_SAMPLES, seed=0)
+        gobj.bps_surface = torch.as_tensor(np.asarray(pts), dtype=torch.float32)
+        pipe.objects._items[(scene.object.source, 0)] = (seq.object_name, seq.obj_mesh, gobj)
+        gt_rows.append(_gt_figures(seq, body, gobj.sdf))
+        inter = pipe.generate(scene, 1, seed=seed + n)[0]
+        take = inter.render()
+        ours = _take_figures(inter, take)
+        ours_rows.append(ours)
+        per_task.setdefault(seq.task, []).append(ours)
+        inter.use_object_rotation = False
+        norot_rows.append(_take_figures(inter, inter.render()))
+        # the pose predictor alone: the refined keyframes against the object at its two poses
+        g = inter.meta
+        fp = torch.tensor(inter.final_obj_pose)
+        rots = torch.stack([inter.obj_rot0, axis_angle_to_matrix(fp[3:])])
+        ts = torch.stack([inter.obj_t0, fp[:3]])
+        ev = evaluate_grasps(body, inter.betas[None].expand(2, -1), g["grasp_pose"], g["grasp_transl"],
+                             gobj, rots, ts)
+        pen = ev.penetration
+        pred_rows.append({"contact_ratio": float(ev.contact.float().mean()),
+                          "penetration_max_m": float(pen.max()), "penetration_min_m": float(pen.min()),
+                          "penetration_mean_m": float(pen.mean()), "skating_ratio": 0.0})
+    res["table3"] = {"ground_truth": _mean(gt_rows), "ours": _mean(ours_rows),
+                     "pose_predictor": _mean(pred_rows)}
+    res["table5"] = {"with_R": _mean(ours_rows), "without_R": _mean(norot_rows)}
+    res["per_task"] = {t: _mean(r) for t, r in sorted(per_task.items())}
+    res["held_out_objects"] = sorted({seqs[i].object_name for i in test})
+    if with_inbetween:
+        from . import inbetween
+        import tempfile
+        with tempfile.TemporaryDirectory() as d:
+            p = Path(d) / "t2.json"
+            inbetween.run(argparse.Namespace(data=str(data), weights=str(weights), json=str(p),
+                                             split=split, smplx_dir=smplx_dir, seed=seed, limit=None))
+            res["table2"] = json.loads(p.read_text())
+    return res
+
+
+def format_tables(res: dict) -> str:
+    def row(name, r):
+        return (f"| {name} | {r.get('contact_ratio', float('nan')):.3f} | "
+                f"{1000 * r.get('penetration_max_m', float('nan')):.1f} | "
+                f"{1000 * r.get('penetration_min_m', float('nan')):.1f} | "
+                f"{1000 * r.get('penetration_mean_m', float('nan')):.1f} | "
+                f"{r.get('skating_ratio', float('nan')):.3f} |")
+    head = "| | contact ratio | pen. max (mm) | pen. min (mm) | pen. avg (mm) | skating |\n|---|---|---|---|---|---|"
+    t3 = res["table3"]
+    lines = [f"Held-out split '{res['split']}' ({res['n_test']} sequences; objects "
+             f"{', '.join(res['held_out_objects'])})", "", "Table 3 (whole interaction)", "", head,
+             row("ground truth", t3["ground_truth"]), row("TOHO (ours)", t3["ours"]),
+             row("pose predictor (keyframes)", t3["pose_predictor"]), "",
+             "Table 5 (object motion)", "", head, row("with R_n", res["table5"]["with_R"]),
+             row("without R_n", res["table5"]["without_R"]), "", "Per task (ours)", "", head]
+    lines += [row(t, r) for t, r in res["per_task"].items()]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    data = args.data
+    if data is None:
+        raise InputError("toho eval all needs --data: a corpus folder (e.g. the one `toho train all` "
+                         "made in OUT/corpus, or `toho data synth --n 60 --seed 7 --out held_out/`)")
+    res = evaluate_all(data, args.weights, args.split, args.limit, args.seed, args.smplx_dir)
+    print(format_tables(res))
+    if "table2" in res:
+        from .inbetween import format_table
+        print("\nTable 2 (inbetweening)\n")
+        print(format_table(res["table2"]))
+    if args.json:
+        atomic_write_json(args.json, res)
+    return 0
