@@ -104,18 +104,21 @@ class _ObjectCache:
     def __init__(self):
         self._items: dict[tuple, tuple] = {}
 
+    def put(self, source: str, mesh: trimesh.Trimesh, name: str | None = None, seed: int = 0) -> None:
+        """Register a mesh under a source key (e.g. an evaluation sequence's own object)."""
+        from .data.datasets import N_BPS_SAMPLES
+        from .optim.grasp import GraspObject
+        gobj = GraspObject.from_mesh(mesh)
+        pts, _ = trimesh.sample.sample_surface(mesh, N_BPS_SAMPLES, seed=seed)
+        gobj.bps_surface = torch.as_tensor(np.asarray(pts), dtype=torch.float32)
+        self._items[(source, seed)] = (name or source, mesh, gobj)
+
     def get(self, source: str, seed: int):
         key = (source, seed)
         if key not in self._items:
             from .data.library import resolve_object
-            from .optim.grasp import GraspObject
             name, mesh = resolve_object(source, seed)
-            gobj = GraspObject.from_mesh(mesh)
-            # BPS input: the same number of surface samples as the goal net's training data
-            from .data.datasets import N_BPS_SAMPLES
-            pts, _ = trimesh.sample.sample_surface(mesh, N_BPS_SAMPLES, seed=seed)
-            gobj.bps_surface = torch.as_tensor(np.asarray(pts), dtype=torch.float32)
-            self._items[key] = (name, mesh, gobj)
+            self.put(source, mesh, name, seed)  # BPS from as many samples as the training data
         return self._items[key]
 
 

@@ -23,9 +23,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import trimesh
-
-from ..data.datasets import N_BPS_SAMPLES
 from ..errors import InputError
 from ..geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
@@ -98,7 +95,7 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
                  with_inbetween: bool = True) -> dict:
     from ..data.grab import grab_files, load_grab_sequence
     from ..data.splits import split_indices
-    from ..optim.grasp import GraspObject, evaluate_grasps
+    from ..optim.grasp import evaluate_grasps
     from ..pipeline import Pipeline
     weights = Path(weights) if weights else asset("weights")
     pipe = Pipeline.load(weights, smplx_dir)
@@ -120,10 +117,8 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
     for n, i in enumerate(test):
         seq = seqs[i]
         scene = _scene_of(seq, body)
-        gobj = GraspObject.from_mesh(seq.obj_mesh)
-        pts, _ = trimesh.sample.sample_surface(seq.obj_mesh, N_BPS_SAMPLES, seed=0)
-        gobj.bps_surface = torch.as_tensor(np.asarray(pts), dtype=torch.float32)
-        pipe.objects._items[(scene.object.source, 0)] = (seq.object_name, seq.obj_mesh, gobj)
+        pipe.objects.put(scene.object.source, seq.obj_mesh, seq.object_name)
+        gobj = pipe.objects.get(scene.object.source, 0)[2]
         gt_rows.append(_gt_figures(seq, body, gobj.sdf))
         inter = pipe.generate(scene, 1, seed=seed + n)[0]
         take = inter.render()
