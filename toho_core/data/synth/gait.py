@@ -83,6 +83,7 @@ class Gait:
 
     ankle: Array        # (T, 2, 3) ankle targets, [left, right]
     foot_yaw: Array     # (T, 2)
+    foot_pitch: Array   # (T, 2) heel-off pitch (rad, + = heel up, toes down) about the ball
     pelvis_xz: Array    # (T, 3) y = 0
     pelvis_yaw: Array   # (T,)
     bob: Array          # (T,) pelvis rise (m) from single-support phases
@@ -95,16 +96,31 @@ class Gait:
 
     def crop(self, n: int) -> None:
         """Keep the first n frames of every per-frame track."""
-        for k in ("ankle", "foot_yaw", "pelvis_xz", "pelvis_yaw", "bob", "sway", "pelvic_twist",
+        for k in ("ankle", "foot_yaw", "foot_pitch", "pelvis_xz", "pelvis_yaw", "bob", "sway", "pelvic_twist",
                   "swinging"):
             setattr(self, k, getattr(self, k)[:n])
 
 
+def _rot_yaw_pitch(yaw: Array, pitch: Array) -> Array:
+    """(T,3,3) foot rotations Ry(yaw) Rx(pitch)."""
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    ry = np.zeros(yaw.shape + (3, 3))
+    ry[..., 0, 0], ry[..., 0, 2], ry[..., 1, 1], ry[..., 2, 0], ry[..., 2, 2] = cy, sy, 1, -sy, cy
+    rx = np.zeros(yaw.shape + (3, 3))
+    rx[..., 0, 0], rx[..., 1, 1], rx[..., 1, 2], rx[..., 2, 1], rx[..., 2, 2] = 1, cp, -sp, sp, cp
+    return ry @ rx
+
+
 def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: float,
               ankle_h: float, step_len: float, step_time: float, rng: np.random.Generator,
-              first_foot: int = 1) -> Gait:
-    """Footsteps along ``path`` starting at time ``t0`` and the per-frame tracks they imply."""
-    n = max(1, int(round(path.length / step_len)))
+              first_foot: int = 1, ball: Array | None = None) -> Gait:
+    """Footsteps along ``path`` starting at time ``t0`` and the per-frame tracks they imply.
+
+    ball: (3,) rest offset ankle -> ball of the foot (the foot joint); the heel rises about it
+    before each lift (heel-off), so the toes stay planted while the ankle goes up and forward.
+    """
+    ball = np.array([0.0, -0.05, 0.12]) if ball is None else np.asarray(ball, float)
+    n = max(1, int(np.ceil(path.length / step_len)))
     ln = path.length / n
     sign = np.array([1.0, -1.0])  # left foot at +half_width along the body's left
     p0, y0 = path.at(0.0)
@@ -123,7 +139,7 @@ def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: f
         tgt[1] = ankle_h
         st_t = step_time * rng.uniform(0.95, 1.05)
         steps.append(Step(foot, t, t + tsw, pos[foot].copy(), tgt, yaws[foot],
-                          yw + 0.06 * sign[foot], rng.uniform(0.07, 0.1)))
+                          yw + 0.06 * sign[foot], rng.uniform(0.06, 0.09)))
         pos[foot], yaws[foot] = tgt, yw + 0.06 * sign[foot]
         t += st_t
         foot = 1 - foot
@@ -149,19 +165,36 @@ def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: f
         start_pos[f][1] = ankle_h
         ankle[:, f] = start_pos[f]
         fyaw[:, f] = y0 + 0.06 * sign[f]
-    for stp in steps:
+    pitch = np.zeros((T, 2))
+    for si, stp in enumerate(steps):
         f = stp.foot
         dur = stp.t_land - stp.t_lift
+        closing = si == len(steps) - 1
+        # heel-off: the heel rises about the planted ball of the foot before the lift
+        th_off = 0.0 if closing else rng.uniform(0.4, 0.55)
+        t_ho = 0.3 * step_time
+        hs = smoothstep((times - (stp.t_lift - t_ho)) / t_ho)
+        heel = (times > stp.t_lift - t_ho) & (times <= stp.t_lift)
+        ry0 = _rot_yaw_pitch(np.full(heel.sum(), stp.yaw0), np.zeros(heel.sum()))
+        ball_w = stp.start[None] + np.einsum("tij,j->ti", ry0, ball)
+        r = _rot_yaw_pitch(np.full(heel.sum(), stp.yaw0), th_off * hs[heel])
+        ankle[heel, f] = ball_w - np.einsum("tij,j->ti", r, ball)
+        pitch[heel, f] = th_off * hs[heel]
+        r_off = _rot_yaw_pitch(np.array([stp.yaw0]), np.array([th_off]))[0]
+        lift_pos = stp.start + _rot_yaw_pitch(np.array([stp.yaw0]), np.zeros(1))[0] @ ball - r_off @ ball
         phi = (times - stp.t_lift) / dur
         during = (phi > 0) & (phi < 1)
         after = phi >= 1
         ph = phi[during]
         sig = smoothstep((ph - 0.12) / 0.76)
-        p = stp.start[None] + (stp.end - stp.start)[None] * sig[:, None]
-        p[:, 1] += stp.height * np.sin(np.pi * ph) ** 0.6
+        p = lift_pos[None] + (stp.end - lift_pos)[None] * sig[:, None]
+        p[:, 1] = lift_pos[1] + (stp.end[1] - lift_pos[1]) * smoothstep(ph / 0.6) \
+            + stp.height * np.sin(np.pi * ph) ** 0.6
         ankle[during, f] = p
+        pitch[during, f] = th_off * (1 - smoothstep(ph / 0.55))
         fyaw[during, f] = stp.yaw0 + _wrap(stp.yaw1 - stp.yaw0) * sig
         ankle[after, f] = stp.end
+        pitch[after, f] = 0.0
         fyaw[after, f] = stp.yaw0 + _wrap(stp.yaw1 - stp.yaw0)
         swinging[during, f] = True
         lift = np.sin(np.pi * ph)
@@ -186,4 +219,4 @@ def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: f
     pxz, pyaw = path.at(sp)
     # after the walk the pelvis yaw blends to the final heading
     pyaw = pyaw + _wrap(end_yaw - pyaw) * smoothstep((times - t_last_lift) / max(t_end - t_last_lift + 0.3, 1e-3))
-    return Gait(ankle, fyaw, pxz, pyaw, bob, sway, twist, swinging, steps, t_end, t_last_lift)
+    return Gait(ankle, fyaw, pitch, pxz, pyaw, bob, sway, twist, swinging, steps, t_end, t_last_lift)

@@ -24,9 +24,10 @@ from .shapes import GraspRegion
 FINGERS = ("index", "middle", "pinky", "ring", "thumb")
 # flexion limits per finger joint (deg): proximal, middle, distal
 _MAX_FLEX = {"index": (90, 105, 80), "middle": (90, 105, 80), "pinky": (90, 105, 80),
-             "ring": (90, 105, 80), "thumb": (55, 60, 75)}
+             "ring": (90, 105, 80), "thumb": (60, 60, 75)}
+OPPOSITION = 0.9
 OPEN_FLEX = {"index": (4, 4, 2), "middle": (4, 4, 2), "pinky": (6, 5, 3), "ring": (5, 5, 3),
-             "thumb": (0, 0, 0)}
+             "thumb": (-18, 0, 0)}
 RELAXED_FLEX = {"index": (14, 22, 10), "middle": (18, 26, 12), "pinky": (26, 30, 14),
                 "ring": (22, 28, 13), "thumb": (8, 10, 8)}
 
@@ -69,6 +70,8 @@ class HandModel:
         p /= np.linalg.norm(p)
         self.f_rest, self.p_rest = f, p
         self.t_rest = np.cross(f, p)                            # thumb side
+        # about the palm normal, the sense that turns the thumb side towards the fingers
+        self.opp_axis = p if side == "right" else -p
         ids = body.rhand_ids if side == "right" else _hand_ids(body, side)
         self.ids = ids
         w = body.data.weights[ids.numpy()]
@@ -93,10 +96,18 @@ class HandModel:
             self.tip_index.append(int(sel[d.argmax()]) if len(sel) else 0)
 
     def rotations(self, angles: np.ndarray) -> np.ndarray:
-        """(..., 15) flexion angles -> (..., 15, 3, 3) local rotations."""
+        """(..., 15) flexion angles -> (..., 15, 3, 3) local rotations.
+
+        The thumb's first joint also opposes as it flexes: it turns about the palm normal towards
+        the fingers by OPPOSITION x its flexion, so a closing thumb wraps across the object instead
+        of lying along it.
+        """
         out = np.empty(angles.shape + (3, 3))
         for k in range(15):
             out[..., k, :, :] = rot_axis(self.axes[k], angles[..., k])
+        k = 12  # thumb1
+        opp = rot_axis(self.opp_axis, OPPOSITION * angles[..., k])
+        out[..., k, :, :] = opp @ out[..., k, :, :]
         return out
 
     def vertices(self, angles: np.ndarray, ids: torch.Tensor | None = None) -> np.ndarray:
@@ -144,17 +155,40 @@ class GraspSolver:
     """Solves grasps of one hand on one object (object frame), avoiding a table plane."""
 
     def __init__(self, hand: HandModel, sdf: ObjectSDF, floor_y: float | None = None,
+                 edge_point: np.ndarray | None = None, edge_normal: np.ndarray | None = None,
                  contact_eps: float = 0.0015, touch: float = 0.0005, step_deg: float = 2.0):
+        """floor_y: table top height in the object frame; edge_point/edge_normal (object frame):
+        the table ends at the plane through edge_point with outward normal edge_normal."""
         self.hand, self.sdf, self.floor_y = hand, sdf, floor_y
+        self.edge_point, self.edge_normal = edge_point, edge_normal
         self.contact_eps, self.touch = contact_eps, touch
         self.step = np.deg2rad(step_deg)
+
+    def table_distance(self, pts: np.ndarray) -> np.ndarray:
+        """(..., 3) -> distance to the table slab top (inf without a table); negative inside."""
+        if self.floor_y is None:
+            return np.full(pts.shape[:-1], np.inf)
+        dy = pts[..., 1] - self.floor_y
+        if self.edge_normal is None:
+            return dy
+        u = (pts - self.edge_point) @ self.edge_normal       # > 0: beyond the edge
+        return np.where(u <= 0, dy, np.where(dy >= 0, np.hypot(u, dy), u))
 
     def distance(self, pts: np.ndarray) -> np.ndarray:
         """(..., 3) object-frame points -> (...,) distance to object or table, whichever is nearer."""
         d = self.sdf.query(torch.as_tensor(pts, dtype=torch.float32)).double().numpy()
-        if self.floor_y is not None:
-            d = np.minimum(d, pts[..., 1] - self.floor_y)
-        return d
+        return np.minimum(d, self.table_distance(pts))
+
+    def clear_table(self, rot: np.ndarray, centre: np.ndarray, axis: np.ndarray,
+                    angles: np.ndarray, margin: float = 0.004) -> np.ndarray:
+        """Slide a grasp centre up its (mostly vertical) axis until the open hand clears the table."""
+        if self.floor_y is None or axis[1] < 0.5:
+            return centre
+        local = self.hand.vertices(angles[None])[0] @ rot.T
+        palm = self.hand.palm_local if self.hand.palm_local is not None else local.mean(0)
+        low = float((local - rot @ palm)[:, 1].min())  # lowest hand point below the palm point
+        need = self.floor_y + margin - (centre[1] + low)
+        return centre + axis * max(0.0, need) / axis[1]
 
     def place(self, rot: np.ndarray, centre: np.ndarray, normal: np.ndarray, radius: float,
               angles: np.ndarray) -> tuple[np.ndarray, float] | None:
@@ -173,34 +207,43 @@ class GraspSolver:
             return None                   # already inside at the widest standoff
         return pos[i - 1], float(s[i - 1])
 
-    def close(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray) -> np.ndarray:
-        """Close each finger joint in turn (proximal, middle, distal) until its part touches."""
+    # coupled curls: (joints moved, share of each joint's remaining range per unit of curl)
+    _STAGES = ((0, 1, 2), (1, 2), (2,))
+    _SHARE = {(0, 1, 2): (0.75, 0.85, 0.6), (1, 2): (1.0, 0.8), (2,): (1.0,)}
+
+    def close(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray, n: int = 40) -> np.ndarray:
+        """Curl the fingers until they touch: whole finger (natural wrap), then the middle and
+        distal joints, then the distal joint alone, each stopped at first contact of the part it
+        moves (SDF ~ ``touch``)."""
         angles = angles.copy()
-        for stage in range(3):
-            ks = [3 * fi + stage for fi in range(5)]
-            lo = angles[ks]
-            hi = np.deg2rad([_MAX_FLEX[f][stage] for f in FINGERS])
-            n = int(np.ceil((hi - lo).max() / self.step)) + 1
-            grid = lo[None] + np.minimum(np.arange(n)[:, None] * self.step, (hi - lo)[None])  # (n, 5)
+        maxr = np.deg2rad(np.array([_MAX_FLEX[f] for f in FINGERS], float))  # (5, 3)
+        for joints in self._STAGES:
+            share = np.array(self._SHARE[joints])
+            u = np.linspace(0.0, 1.0, n)                                     # (n,)
             batch = np.repeat(angles[None], n, 0)
-            batch[:, ks] = grid
-            pts = self.hand.vertices(batch) @ rot.T + pos               # (n, H, 3)
-            d = self.distance(pts)                                      # (n, H)
-            for fi, k in enumerate(ks):
-                moving = np.flatnonzero((self.hand.group >= k) & (self.hand.group < 3 * fi + 3))
+            for fi in range(5):
+                ks = [3 * fi + j for j in joints]
+                room = np.maximum(maxr[fi, list(joints)] - angles[ks], 0.0)
+                batch[:, ks] = angles[ks][None] + u[:, None] * (room * share)[None]
+            pts = self.hand.vertices(batch) @ rot.T + pos                   # (n, H, 3)
+            d = self.distance(pts)                                           # (n, H)
+            for fi in range(5):
+                ks = [3 * fi + j for j in joints]
+                moving = np.flatnonzero((self.hand.group >= 3 * fi + joints[0]) & (self.hand.group < 3 * fi + 3))
                 if len(moving) == 0:
                     continue
-                dm = d[:, moving].min(1)                                # (n,)
+                dm = d[:, moving].min(1)
                 hit = np.flatnonzero(dm < self.touch)
                 if len(hit) == 0:
-                    angles[k] = grid[-1, fi]
+                    i, frac = n - 1, 0.0
                 elif hit[0] == 0:
-                    angles[k] = grid[0, fi]
+                    i, frac = 0, 0.0
                 else:
-                    i = hit[0]
-                    d0, d1 = dm[i - 1], dm[i]
-                    frac = np.clip((d0 - self.touch) / max(d0 - d1, 1e-9), 0, 1)
-                    angles[k] = grid[i - 1, fi] + frac * (grid[i, fi] - grid[i - 1, fi])
+                    i = hit[0] - 1
+                    d0, d1 = dm[i], dm[i + 1]
+                    frac = float(np.clip((d0 - self.touch) / max(d0 - d1, 1e-9), 0, 1))
+                j = min(i + 1, n - 1)
+                angles[ks] = batch[i, ks] + frac * (batch[j, ks] - batch[i, ks])
         return angles
 
     def evaluate(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray) -> tuple[float, int, float]:
@@ -221,6 +264,7 @@ class GraspSolver:
         best: Grasp | None = None
         for region, centre, axis, normal in candidates[:max_tries]:
             rot = self.hand.orientation(normal, axis)
+            centre = self.clear_table(rot, centre, axis, open_a)
             placed = self.place(rot, centre, normal, region.radius, open_a)
             if placed is None:
                 continue

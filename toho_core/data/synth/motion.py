@@ -59,7 +59,11 @@ class Rig:
         self.fore = (L(J["left_wrist"]) + L(J["right_wrist"])) / 2
         self.pelvis_h = rest[0, 1] - self.floor
         self.ankle_h = (rest[J["left_ankle"], 1] + rest[J["right_ankle"], 1]) / 2 - self.floor
-        self.half_width = abs(rest[J["left_ankle"], 0] - rest[J["right_ankle"], 0]) / 2
+        # feet apart as people stand and walk (some rest poses stand with legs spread)
+        self.half_width = min(abs(rest[J["left_ankle"], 0] - rest[J["right_ankle"], 0]) / 2,
+                              0.1 * self.height / 1.7)
+        self.ball = 0.5 * ((rest[J["left_foot"]] - rest[J["left_ankle"]])
+                           + (rest[J["right_foot"]] - rest[J["right_ankle"]]) * np.array([-1, 1, 1]))
         self.scale = self.height / 1.7
 
 
@@ -172,7 +176,9 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     fwd, left = heading_dir(stand_yaw), left_dir(stand_yaw)
 
     # 1. grasp in the object frame, then the wrist target in the world
-    solver = GraspSolver(rig.rhand, sdf, floor_y=float(mesh.bounds[0, 1]))
+    solver = GraspSolver(rig.rhand, sdf, floor_y=float(mesh.bounds[0, 1]),
+                         edge_point=scene.obj_rot.T @ (scene.edge_point - scene.obj_pos),
+                         edge_normal=scene.obj_rot.T @ scene.edge_normal)
     grasp = solver.solve(_grasp_candidates(scene, stand_yaw, rng))
     if grasp is None or grasp.penetration > 0.004 or grasp.tips_in_contact < 2 or grasp.min_distance > 0.005:
         raise SynthesisFailed(f"no clean grasp on {scene.obj.name}: "
@@ -187,7 +193,7 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     edge_d = float((c_w - scene.edge_point) @ scene.edge_normal)
     proj = c_w - scene.edge_normal * edge_d
     proj[1] = 0.0
-    origin = proj + scene.edge_normal * rng.uniform(0.2, 0.28) * rig.scale + left * rng.uniform(0.1, 0.2) * rig.scale
+    origin = proj + scene.edge_normal * rng.uniform(0.14, 0.2) * rig.scale + left * rng.uniform(0.1, 0.2) * rig.scale
     bf = body_frame(rig, origin, stand_yaw)
     stand_y = rig.pelvis_h - 0.012 * rig.scale
     theta_g = solve_lean(rig, origin, stand_yaw, stand_y, w_pos)
@@ -206,10 +212,10 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
 
     times = np.arange(0, 40.0, 1.0 / fps)
     t0 = rng.uniform(0.2, 0.5)
-    step_len = rng.uniform(0.55, 0.7) * rig.scale
+    step_len = rng.uniform(0.5, 0.62) * rig.scale
     step_time = rng.uniform(0.5, 0.6) * np.sqrt(rig.scale)
     gait = plan_walk(path, stand_yaw, times, t0, 0.9 * rig.half_width, rig.ankle_h, step_len,
-                     step_time, rng, first_foot=int(rng.integers(2)))
+                     step_time, rng, first_foot=int(rng.integers(2)), ball=rig.ball)
 
     # 4. timeline of the hand
     t_r0 = gait.t_last_lift - rng.uniform(0.0, 0.25)
@@ -291,7 +297,7 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     rot[:, rig.lhand.joints] = rig.lhand.rotations(np.repeat(relaxed[None], T, 0))
 
     # 8. legs and head
-    leg_err = _leg_ik(rig, rot, g, p, gait.ankle, gait.foot_yaw)
+    leg_err = _leg_ik(rig, rot, g, p, gait.ankle, gait.foot_yaw, gait.foot_pitch)
     look = _look_targets(scene, times, gait, bf, c_w, track, t_g, P)
     _head_look(rig, rot, transl, look)
 
@@ -361,7 +367,8 @@ def _arm_ik(rig: Rig, rot: Array, g: Array, p: Array, side: int, wrist: Array, w
     return np.linalg.norm(end - wrist, axis=1)
 
 
-def _leg_ik(rig: Rig, rot: Array, g: Array, p: Array, ankle: Array, foot_yaw: Array) -> float:
+def _leg_ik(rig: Rig, rot: Array, g: Array, p: Array, ankle: Array, foot_yaw: Array,
+            foot_pitch: Array) -> float:
     """Two-bone IK hip->knee->ankle onto the planted/swinging ankle targets; flat feet at their yaw."""
     worst = 0.0
     for side, name in ((0, "left"), (1, "right")):
@@ -374,7 +381,7 @@ def _leg_ik(rig: Rig, rot: Array, g: Array, p: Array, ankle: Array, foot_yaw: Ar
                                       p[:, hip], knee, end, pole)
         rot[:, hip] = np.swapaxes(g[:, 0], -1, -2) @ g_hip
         rot[:, kn] = np.swapaxes(g_hip, -1, -2) @ g_kn
-        rot[:, an] = np.swapaxes(g_kn, -1, -2) @ rot_y(foot_yaw[:, side])
+        rot[:, an] = np.swapaxes(g_kn, -1, -2) @ rot_y(foot_yaw[:, side]) @ rot_x(foot_pitch[:, side])
         worst = max(worst, float(np.linalg.norm(end - ankle[:, side], axis=1).max()))
     return worst
 

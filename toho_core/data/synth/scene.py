@@ -86,7 +86,7 @@ def sample_scene(seed: int, task: str | None = None, obj_name: str | None = None
         g = r_o @ obj.grasps[0].centre
         inset = float(g @ normal) - obj.overhang  # grasp centre sticks out past the edge
     else:
-        inset = rng.uniform(0.1, 0.22)
+        inset = rng.uniform(0.07, 0.17)
     pos = edge - normal * inset + along * lateral
     pos[1] = height + half_h
     return Scene(seed, task, obj, np.asarray(betas, np.float32), centre, float(yaw), (width, depth),

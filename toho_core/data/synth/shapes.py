@@ -295,7 +295,7 @@ def make_torus(rng: np.random.Generator) -> ObjectShape:
     m.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
     _orient_outward(m)
     # palm on top of the tube nearest the person, fingers through the hole, thumb along the tube
-    g = [GraspRegion("ring", np.array([0.0, 0.0, -big]), np.array([1.0, 0.0, 0.0]),
+    g = [GraspRegion("ring", np.array([0.0, 0.0, -(big + small + 0.01)]), np.array([1.0, 0.0, 0.0]),
                      np.array([0.0, -1.0, 0.0]), small)]
     return ObjectShape("torus", m, g, SOLID_TASKS, {"major": big, "minor": small})
 
@@ -316,7 +316,7 @@ def make_hammer(rng: np.random.Generator) -> ObjectShape:
     g = [GraspRegion("handle", c, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), hr,
                      sym_axis=np.array([0.0, 0.0, 1.0]), sym_point=c, sym_range=(-1.1, 0.2))]
     return ObjectShape("hammer", m, g, SOLID_TASKS, {"handle_radius": hr, "handle_length": hl},
-                       facing=np.array([0.0, 0.0, -1.0]), overhang=0.05)
+                       facing=np.array([0.0, 0.0, -1.0]), overhang=0.08)
 
 
 def make_fryingpan(rng: np.random.Generator) -> ObjectShape:
@@ -340,7 +340,7 @@ def make_fryingpan(rng: np.random.Generator) -> ObjectShape:
     g = [GraspRegion("handle", c, ax, n0, hr, sym_axis=ax, sym_point=c, sym_range=(-1.1, 0.2))]
     return ObjectShape("fryingpan", m, g, ("lift", "pass", "offhand", "pour", "inspect"),
                        {"radius": r, "handle_length": hl}, facing=np.array([0.0, 0.0, -1.0]),
-                       overhang=0.04)
+                       overhang=0.07)
 
 
 BUILDERS = {
