@@ -151,12 +151,20 @@ def open_windows(data: str | os.PathLike, body, split: str = "object", part: str
                                 seed=seed + (0 if part == "train" else 10_000))
     if not Path(s).is_dir():
         raise InputError(f"{s}: corpus folder not found")
-    from ..data.datasets import WindowDataset
-    return WindowDataset(s, body, split=split, part=part)
+    if part not in ("train", "test"):
+        raise InputError(f"part must be 'train' or 'test', got '{part}'")
+    from ..data.datasets import Corpus, WindowDataset
+    corpus = Corpus.load(s, body)                 # cached beside the corpus after the first read
+    if split == "none":
+        return WindowDataset(corpus, body, split=None)
+    return WindowDataset(corpus, body, split=part, split_mode=split)
 
 
 def dataset_hash(ds: Dataset, data: str | os.PathLike) -> str:
     """The dataset's own hash if it has one, else a hash of the folder's file names and sizes."""
+    corpus = getattr(ds, "corpus", None)
+    if corpus is not None and isinstance(getattr(corpus, "data", None), dict) and "hash" in corpus.data:
+        return str(corpus.data["hash"])
     for name in ("data_hash", "hash"):
         h = getattr(ds, name, None)
         if callable(h):
