@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -198,6 +199,7 @@ class TPoser:
         tw = np.zeros((n, nb, 3))
         ix = self.idx
         self._finger_dir: dict[str, np.ndarray] = {}
+        self.forearm_twist_deg: dict[str, np.ndarray] = {}  # per side, (N,)
 
         def head(name: str) -> np.ndarray:
             return heads[:, ix[name]]
@@ -206,14 +208,17 @@ class TPoser:
             p = self.parents[k]
             if p < 0:
                 continue
-            local = self._rule(name, k, p, heads, rots, rw, tw, head)
+            local = self._rule(name, k, p, rots, rw, head)
             rw[:, k] = rw[:, p] @ local
             h = heads[:, k]
-            tw[:, k] = np.einsum("nij,nj->ni", rw[:, p], h - np.einsum("nij,nj->ni", local, h)) + tw[:, p]
+            moved_origin = h - np.einsum("nij,nj->ni", local, h)  # rotation about the head h
+            tw[:, k] = np.einsum("nij,nj->ni", rw[:, p], moved_origin) + tw[:, p]
         return rw, tw
 
-    def _rule(self, name, k, p, heads, rots, rw, tw, head) -> np.ndarray:
-        n = heads.shape[0]
+    def _rule(self, name: str, k: int, p: int, rots: np.ndarray, rw: np.ndarray,
+              head: Callable[[str], np.ndarray]) -> np.ndarray:
+        """(N,3,3) local rotation of bone k (parent p) in its parent-moved rest frame."""
+        n = rw.shape[0]
         eye = np.tile(np.eye(3), (n, 1, 1))
         if name[-2:] not in (".L", ".R"):
             return eye
@@ -244,7 +249,7 @@ class TPoser:
             tgt = frame(np.broadcast_to(out, (n, 3)), np.broadcast_to(-fwd, (n, 3)))
             theta = twist_angle(tgt @ np.swapaxes(cur, -1, -2), np.broadcast_to(out, (n, 3)))
             twist_world = axis_angle(np.broadcast_to(out, (n, 3)), theta)
-            self.forearm_twist_deg = np.degrees(theta)
+            self.forearm_twist_deg[s] = np.degrees(theta)
             return rp_t @ twist_world @ rw[:, p]
         if base == "wrist":
             # hand along the arm, index->pinky knuckles pointing backwards (thumb forward, palm down)
@@ -269,11 +274,11 @@ class TPoser:
         return eye
 
     @staticmethod
-    def _hand_dir(head, s: str) -> np.ndarray:
+    def _hand_dir(head: Callable[[str], np.ndarray], s: str) -> np.ndarray:
         return head(f"finger3-1.{s}") - head(f"wrist.{s}")
 
     @staticmethod
-    def _hand_across(head, s: str) -> np.ndarray:
+    def _hand_across(head: Callable[[str], np.ndarray], s: str) -> np.ndarray:
         return head(f"finger5-1.{s}") - head(f"finger2-1.{s}")
 
 
@@ -336,7 +341,8 @@ def region_vertex_ids(model, labels: list[str]) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- fitting
 
-def pca_shape_space(samples: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pca_shape_space(samples: np.ndarray, k: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """samples (N,V,3) -> mean (V,3), shapedirs (V,3,k) scaled to 1 sd, betas (N,k), explained."""
     n, v, _ = samples.shape
     x = samples.reshape(n, -1)
@@ -505,8 +511,9 @@ def build(n_samples: int, seed: int, out: Path) -> None:
 
     phen, years = sample_phenotypes(model, n_samples, seed)
     verts, heads, rots = anny_rest(model, phen)
+    stature = np.ptp(verts[..., 1], 1)
     print(f"sampled {n_samples} adults (seed {seed}): age {years.min():.0f}-{years.max():.0f} y, "
-          f"A-pose stature {np.ptp(verts[..., 1], 1).min():.2f}-{np.ptp(verts[..., 1], 1).max():.2f} m")
+          f"A-pose stature {stature.min():.2f}-{stature.max():.2f} m")
 
     # 2. T-pose
     bone_w = model.dense_vertex_bone_weights.numpy().astype(np.float64)  # (V, 104)
@@ -514,8 +521,8 @@ def build(n_samples: int, seed: int, out: Path) -> None:
     rw, tw = poser(heads, rots)
     verts_t = skin(verts, bone_w, rw, tw)
     heads_t = moved_heads(heads, rw, tw, parents)
-    print(f"re-posed to the T-pose; forearm twist {poser.forearm_twist_deg.mean():.1f} deg "
-          f"(mean of the last side)")
+    print("re-posed to the T-pose; forearm twist to palm-down (mean) "
+          + ", ".join(f"{s} {t.mean():.1f} deg" for s, t in poser.forearm_twist_deg.items()))
 
     # 3./4. joints, placement
     internal = region_vertex_ids(model, ["mouth_cavity", "tongue", "eye_back.L", "eye_back.R",
@@ -543,9 +550,9 @@ def build(n_samples: int, seed: int, out: Path) -> None:
     print("PCA: variance explained by the 10 components "
           + " ".join(f"{100 * e:.1f}%" for e in explained[:N_BETAS])
           + f" (total {100 * explained[:N_BETAS].sum():.2f}%)")
-    recon = mean + np.einsum("nk,vck->nvc", betas, dirs)
-    print(f"PCA reconstruction error over the samples: mean {1000 * np.linalg.norm(recon - verts_t, axis=-1).mean():.1f} mm, "
-          f"max {1000 * np.linalg.norm(recon - verts_t, axis=-1).max():.1f} mm")
+    recon_err = np.linalg.norm(mean + np.einsum("nk,vck->nvc", betas, dirs) - verts_t, axis=-1)
+    print(f"PCA reconstruction error over the samples: mean {1000 * recon_err.mean():.1f} mm, "
+          f"max {1000 * recon_err.max():.1f} mm")
 
     # 6. regressor
     reg, err = fit_regressor(verts_t, joints, mean, dirs, betas, weights, internal)
@@ -554,7 +561,8 @@ def build(n_samples: int, seed: int, out: Path) -> None:
           + ", ".join(f"{JOINT_NAMES[i]} {1000 * err[i]:.1f}" for i in worst) + " mm; "
           f"sum |w| per row max {np.abs(reg).sum(1).max():.1f}")
     j_model = reg @ mean
-    print(f"joints at betas 0 vs mean sample joints: max {1000 * np.abs(j_model - joints.mean(0)).max():.1f} mm")
+    print("joints at betas 0 vs the samples' mean joints: max "
+          f"{1000 * np.abs(j_model - joints.mean(0)).max():.1f} mm")
 
     # 7. markers on the mean shape
     faces = model.faces.numpy().astype(np.int64)
@@ -600,12 +608,20 @@ def report(data, path: Path) -> None:
         heights.append(body.height(b).numpy())
     print("height at beta_k = -2 / 0 / +2: " + "; ".join(
         f"{k}: {h[0]:.2f}/{h[1]:.2f}/{h[2]:.2f}" for k, h in enumerate(heights)))
+    moved = [1000 * float(np.linalg.norm(2 * data.shapedirs[..., k], axis=1).max()) for k in range(10)]
+    print("largest vertex move at beta_k = 2 (mm): " + " ".join(f"{m:.0f}" for m in moved))
     import trimesh
     mesh = trimesh.Trimesh(v, data.faces, process=False)
     mk = v[data.marker_vertices]
     _, dist, _ = trimesh.proximity.closest_point(mesh, mk)
+    names = marker_names()
     print(f"markers: distance to the surface max {1000 * dist.max():.2f} mm; right-side x max "
-          f"{max(mk[i, 0] for i, n in enumerate(marker_names()) if n[0] == 'R'):.3f} m")
+          f"{max(mk[i, 0] for i, n in enumerate(names) if n[0] == 'R'):.3f} m")
+    wr = j[JOINT_INDEX["right_wrist"]]
+    tips = {n: np.linalg.norm(mk[names.index(n)] - wr) for n in ("RIDX1", "RIDX3", "RTHM4")}
+    print("right hand markers from the wrist (m): " + ", ".join(f"{n} {d:.3f}" for n, d in tips.items())
+          + f"; palm RIHAND {np.round(mk[names.index('RIHAND')] - wr, 3)}; heel RHEL "
+          f"{np.round(mk[names.index('RHEL')], 3)}, toe RTOE {np.round(mk[names.index('RTOE')], 3)}")
 
 
 def main(argv: list[str] | None = None) -> None:
