@@ -31,7 +31,7 @@ class ToyGrasps(Dataset):
         g = torch.Generator().manual_seed(seed)
         self.rh = default_rhand99(body)
         pose = identity_rot6d(n, 55) + 0.01 * torch.randn(n, 55, 6, generator=g)
-        transl = 0.1 * torch.randn(n, 3, generator=g)
+        transl = torch.tensor([0.1, 0.01, 0.1]) * torch.randn(n, 3, generator=g)  # standing: y ~ 0
         betas = 0.5 * torch.randn(n, 10, generator=g)
         with torch.no_grad():
             palm = body.markers(betas, pose, transl)[:, body.palm_marker_idx]
@@ -83,10 +83,11 @@ def test_tiny_training_loss_falls_and_round_trip(fixture_body, tmp_path):
     last = sum(float(r["loss"]) for r in rows[-3:]) / 3
     assert last < 0.8 * first, (first, last)
     # deterministic check: the mean grasp (z = 0) now follows the object; the untrained net (zero
-    # output layer) predicts the training-mean offset from the object for every row
+    # output layer) predicts the training-mean root offset from its anchor (object x, z; floor y)
     r = ds.rows
-    mean_rel = (r["transl"] - r["obj_t"]).mean(0)
-    err_mean = (r["obj_t"] + mean_rel - r["transl"]).norm(dim=-1).mean()
+    anchor = r["obj_t"] * torch.tensor([1.0, 0.0, 1.0])
+    mean_rel = (r["transl"] - anchor).mean(0)
+    err_mean = (anchor + mean_rel - r["transl"]).norm(dim=-1).mean()
     g, _ = model.generate(r["betas"], r["bps"], r["obj_t"], r["obj_r"], r["task"], seed=0, temperature=0)
     err = (g.transl - r["transl"]).norm(dim=-1).mean()
     assert err < 0.8 * err_mean, (float(err), float(err_mean))

@@ -86,9 +86,19 @@ def test_refinement_removes_penetration_and_offset_error(fixture_body, sphere):
 def test_final_snap_makes_contact(fixture_body, sphere):
     betas, (pose, tr), _, pred, rot, ot = _case(fixture_body, sphere)
     up = tr + torch.tensor([0.0, 0.015, 0.0])  # hovering 1.5 cm above the sphere
-    res = refine_grasps(fixture_body, betas, pose, up, pred, sphere, rot, ot, cfg=RefineConfig(steps=0))
+    only_snap = RefineConfig(steps=0, feet_init=False)
+    res = refine_grasps(fixture_body, betas, pose, up, pred, sphere, rot, ot, cfg=only_snap)
     e = evaluate_grasps(fixture_body, betas, res.pose, res.transl, sphere, rot, ot)
     assert res.snapped.all() and e.contact.all() and (e.penetration < 0.003).all()
     off = refine_grasps(fixture_body, betas, pose, up, pred, sphere, rot, ot,
-                        cfg=RefineConfig(steps=0, snap=False))
+                        cfg=RefineConfig(steps=0, snap=False, feet_init=False))
     assert not evaluate_grasps(fixture_body, betas, off.pose, off.transl, sphere, rot, ot).contact.any()
+
+
+def test_feet_init_puts_the_lower_foot_on_the_floor(fixture_body, sphere):
+    betas, (pose, tr), _, pred, rot, ot = _case(fixture_body, sphere)
+    up = tr + torch.tensor([0.0, 0.07, 0.0])
+    res = refine_grasps(fixture_body, betas, pose, up, pred, sphere, rot, ot,
+                        cfg=RefineConfig(steps=0, snap=False))
+    e = evaluate_grasps(fixture_body, betas, res.pose, res.transl, sphere, rot, ot)
+    assert torch.allclose(torch.minimum(e.foot_l, e.foot_r), torch.zeros(2), atol=1e-5)

@@ -53,7 +53,7 @@ class GoalNetConfig:
 @dataclass
 class GoalOutput:
     pose: Tensor           # (B, 55, 6) valid 6D per joint
-    transl: Tensor         # (B, 3) root translation, same frame as the object pose
+    transl: Tensor         # (B, 3) root translation, same frame as the object pose (scene frame)
     rhand_offsets: Tensor  # (B, 99, 3) from each of the 99 right-hand vertices to the object (m)
     head_dir: Tensor       # (B, 3) unit vector
 
@@ -117,11 +117,17 @@ class GoalNet(nn.Module):
             batch["offsets400"].reshape(b, -1).float(), batch["bps"].float(),
             self._onehot(batch["task"])], -1)
 
+    @staticmethod
+    def _anchor(obj_t: Tensor) -> Tensor:
+        """What the root translation is predicted relative to: the object in x, z; the floor in y
+        (a standing person's root height hardly depends on the object's height)."""
+        return obj_t * torch.tensor([1.0, 0.0, 1.0], dtype=obj_t.dtype, device=obj_t.device)
+
     def target_vector(self, batch: dict) -> Tensor:
-        """(B, 633) raw output target [pose, transl - obj_t, rhand offsets, head dir]."""
+        """(B, 633) raw output target [pose, transl - anchor, rhand offsets, head dir]."""
         b = batch["pose"].shape[0]
         return torch.cat([batch["pose"].reshape(b, -1).float(),
-                          batch["transl"].float() - batch["obj_t"].float(),
+                          batch["transl"].float() - self._anchor(batch["obj_t"].float()),
                           batch["rhand_offsets"].reshape(b, -1).float(),
                           F.normalize(batch["head_dir"].float(), dim=-1)], -1)
 
@@ -152,7 +158,7 @@ class GoalNet(nn.Module):
         b = raw.shape[0]
         i = N_JOINTS * 6
         pose = matrix_to_rot6d(rot6d_to_matrix(raw[:, :i].reshape(b, N_JOINTS, 6)))
-        transl = raw[:, i:i + 3] + self._obj_t(cond)
+        transl = raw[:, i:i + 3] + self._anchor(self._obj_t(cond))
         offs = raw[:, i + 3:i + 3 + N_RHAND * 3].reshape(b, N_RHAND, 3)
         head = F.normalize(raw[:, -3:], dim=-1)
         return GoalOutput(pose, transl, offs, head)

@@ -63,6 +63,8 @@ class RefineConfig:
     snap_target: float = 0.001     # distance left after a snap (m)
     lr_final: float = 0.1          # lr multiplier reached at the last step (cosine decay)
     adam_betas: tuple[float, float] = (0.3, 0.8)  # short memory: little overshoot in few steps
+    feet_init: bool = True         # first shift the body vertically: the lower foot on the floor
+    n_hand_verts: int = 400        # right-hand vertices in the penetration/contact losses (subset)
     nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
 
 
@@ -87,14 +89,17 @@ class BodyParts:
     """Vertex/marker index sets of one body that refinement and the grasp metrics need."""
 
     rhand99: Tensor    # (99,) the goal net's offset vertices
-    rhand: Tensor      # (H,) every right-hand vertex (penetration, contact)
+    rhand: Tensor      # (H,) every right-hand vertex (penetration, contact: the metrics)
+    rhand_sub: Tensor  # (<= 400,) farthest-point subset of ``rhand`` (the refinement's losses)
     foot_l: Tensor     # (F,) sole vertices of the left foot
     foot_r: Tensor     # (F,)
     head_front: Tensor  # (2,) LFHD, RFHD vertex ids
     head_back: Tensor   # (2,) LBHD, RBHD
 
-    def all_ids(self) -> tuple[Tensor, dict[str, slice]]:
-        parts = [("rhand99", self.rhand99), ("rhand", self.rhand), ("foot_l", self.foot_l),
+    def all_ids(self, full: bool = True) -> tuple[Tensor, dict[str, slice]]:
+        """Concatenated ids and the slice of each set; ``full=False`` uses the hand subset."""
+        parts = [("rhand99", self.rhand99), ("rhand", self.rhand if full else self.rhand_sub),
+                 ("foot_l", self.foot_l),
                  ("foot_r", self.foot_r), ("head_front", self.head_front), ("head_back", self.head_back)]
         sl, i = {}, 0
         for n, t in parts:
@@ -115,17 +120,24 @@ def sole_vertex_ids(body, joints: tuple[int, ...], n: int = 24, band: float = 0.
     return torch.as_tensor(np.sort(sole), dtype=torch.long)
 
 
-def body_parts(body, rhand99: Tensor | None = None) -> BodyParts:
+def _fps_subset(body, ids: Tensor, n: int) -> Tensor:
+    if len(ids) <= n:
+        return ids
+    v = body.smplx.v_template.detach().numpy()[ids.numpy()]
+    return ids[torch.as_tensor(np.sort(farthest_point_ids(v, n)))]
+
+
+def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400) -> BodyParts:
     """Index sets of ``body``; ``rhand99`` defaults to :func:`default_rhand99`."""
     cache = body.__dict__.setdefault("_toho_grasp_parts", {})
-    key = None if rhand99 is None else tuple(int(i) for i in rhand99)
+    key = (None if rhand99 is None else tuple(int(i) for i in rhand99), n_sub)
     if key in cache:
         return cache[key]
     mi = body.marker_index
     mids = body.marker_ids
     parts = BodyParts(
         rhand99=default_rhand99(body) if rhand99 is None else torch.as_tensor(rhand99).long(),
-        rhand=body.rhand_ids.long(),
+        rhand=body.rhand_ids.long(), rhand_sub=_fps_subset(body, body.rhand_ids.long(), n_sub),
         foot_l=sole_vertex_ids(body, LEFT_FOOT_JOINTS), foot_r=sole_vertex_ids(body, RIGHT_FOOT_JOINTS),
         head_front=mids[[mi["LFHD"], mi["RFHD"]]], head_back=mids[[mi["LBHD"], mi["RBHD"]]])
     cache[key] = parts
@@ -253,12 +265,17 @@ def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offset
     hand-to-object offsets; obj_rot (B,3,3) and obj_t (B,3) the object pose of each grasp.
     """
     cfg = cfg or RefineConfig()
-    parts = body_parts(body, rhand99)
-    ids, sl = parts.all_ids()
+    parts = body_parts(body, rhand99, cfg.n_hand_verts)
+    ids, sl = parts.all_ids(full=False)
     b = pose.shape[0]
     betas, pose0, t0 = betas.float(), pose.detach().float(), transl.detach().float()
     obj_rot, obj_t, pred = obj_rot.float(), obj_t.float(), pred_offsets.detach().float()
     sk = PartialSkinner(body, ids, betas)
+    if cfg.feet_init:  # closed form: the lower foot's lowest point to y = 0 (priors from there)
+        with torch.no_grad():
+            v0, _, _ = sk(rot6d_to_matrix(pose0), t0)
+            low = torch.minimum(v0[:, sl["foot_l"], 1].min(-1).values, v0[:, sl["foot_r"], 1].min(-1).values)
+            t0 = t0 - low[:, None] * torch.tensor([0.0, 1.0, 0.0])
     opt_j = torch.tensor(OPT_JOINTS)
     scale = torch.tensor([_joint_lr(cfg, j) for j in OPT_JOINTS])[None, :, None]  # (1, J, 1)
     hand = torch.tensor([j in HAND_JOINTS for j in OPT_JOINTS])
