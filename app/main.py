@@ -103,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     QApplication.setAttribute(Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
     app = QApplication.instance() or QApplication(sys.argv[:1])
     from .main_window import MainWindow
+    from .workers import configure_torch_threads
+    configure_torch_threads()
     window = MainWindow(confirm_close=not args.screenshot, smplx_dir=args.smplx_dir,
                         weights_dir=args.weights_dir)
     if args.screenshot:

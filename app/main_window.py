@@ -29,7 +29,7 @@ from .views.timeline import Timeline
 from .views.timing_editor import TimingPanel
 from .views.variants_panel import VariantsPanel
 from .views.viewport import Viewport
-from .workers import FrameBaker, Generator, PipelineHost, default_loader
+from .workers import Analyzer, FrameBaker, Generator, PipelineHost, default_loader
 
 APP_NAME = "TOHO Studio"
 MAX_RECENT = 8
@@ -65,6 +65,7 @@ class MainWindow(QMainWindow):
         self.host = PipelineHost(loader or default_loader(weights_dir, smplx), self)
         self.generator = Generator(self.doc, self.host, self)
         self.baker = FrameBaker(self)
+        self.analyzer = Analyzer(self.doc, parent=self)
         self.autosaver = files.Autosaver(self.doc, autosave_s, parent=self)
         self.repro: dict[str, float] = {}
         self.last_error: tuple[str, str] | None = None
@@ -669,7 +670,9 @@ class MainWindow(QMainWindow):
         self.autosaver.discard()
         self.generator.cancel()
         self.baker.cancel()
+        self.analyzer.enabled = False
         self.generator.wait(30)
+        self.analyzer.wait(30)
         self.host.wait(30)
         self.side.close_all()
         self.viewport.close_plotter()

@@ -25,6 +25,18 @@ def _is_cancel(exc: BaseException, event: threading.Event) -> bool:
     return type(exc).__name__ in ("Cancelled", "CancelledError") or event.is_set()
 
 
+def configure_torch_threads() -> int:
+    """One intra-op thread (``TOHO_STUDIO_THREADS`` to change): on a few shared cores, OpenMP
+    threads of the UI thread and the worker spin against each other and a 1 ms network call can
+    take 80 ms; one thread each keeps the UI responsive."""
+    import os
+
+    import torch
+    n = max(1, int(os.environ.get("TOHO_STUDIO_THREADS", "1")))
+    torch.set_num_threads(n)
+    return n
+
+
 def user_message(exc: BaseException) -> str:
     """A message for a dialog: the core's InputError text as is, others with their type."""
     if isinstance(exc, InputError):
@@ -135,7 +147,6 @@ class Generator(QObject):
         self._progress.connect(self._on_progress)
         self._result.connect(self._on_result)
         doc.sceneChanged.connect(self._scene_changed)
-        doc.variantsChanged.connect(self._scene_changed)
 
     # ---------------------------------------------------------------- public
     @property
@@ -320,6 +331,73 @@ class Generator(QObject):
             self._total = self._finished = 0
             self.busyChanged.emit(False)
             self.allDone.emit()
+
+
+class Analyzer(QObject):
+    """Contact flags, penetration and figures of the displayed takes, computed on a worker thread
+    (a full render with the contact pass + ``Interaction.metrics``), newest request first; while a
+    live edit runs, it waits for the edit to end."""
+
+    _done = Signal(str, object, object, object, object)  # uid, key, contact, penetration, metrics
+
+    def __init__(self, doc: Document, delay_ms: int = 150, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.doc = doc
+        self.pool = QThreadPool(self)
+        self.pool.setMaxThreadCount(1)
+        self._want: dict[str, tuple] = {}
+        self._running: tuple[str, tuple] | None = None
+        self.enabled = True
+        from PySide6.QtCore import QTimer
+        self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.setInterval(delay_ms)
+        self._timer.timeout.connect(self._kick)
+        self._done.connect(self._on_done)
+        doc.takeChanged.connect(self._request)
+        doc.variantStateChanged.connect(self._request)
+        doc.liveEnded.connect(self._timer.start)
+
+    def _request(self, uid: str) -> None:
+        if self.enabled:
+            self._timer.start()
+
+    def _kick(self) -> None:
+        if self.doc.live or self._running is not None:
+            return
+        doc = self.doc
+        order = [doc.current_uid] + [v.uid for v in doc.visible_variants()]
+        for uid in order:
+            if uid and doc.rt(uid).state == "ready" and doc.analysis_pending(uid):
+                self._start(uid)
+                return
+
+    def _start(self, uid: str) -> None:
+        doc = self.doc
+        doc.take(uid)  # the displayed take exists at the current key
+        rt = doc.rt(uid)
+        key, inter = rt.take_key, rt.interaction
+        n, fps = doc.n_frames, doc.fps
+        timing = type(doc.timing).from_dict(doc.timing.to_dict())
+        self._running = (uid, key)
+
+        def work() -> None:
+            try:
+                full = inter.render(n_frames=n, timing=timing, fps=fps)
+                m = dict(inter.metrics(full))
+                self._done.emit(uid, key, full.contact, full.penetration, m)
+            except Exception as e:  # noqa: BLE001 - figures are informative; report in the panel
+                traceback.print_exc()
+                self._done.emit(uid, key, None, None, {"error": user_message(e)})
+        self.pool.start(_Task(work))
+
+    def _on_done(self, uid: str, key: Any, contact: Any, pen: Any, metrics: Any) -> None:
+        self._running = None
+        self.doc.set_analysis(uid, key, contact, pen, metrics)
+        self._kick()
+
+    def wait(self, timeout_s: float = 60.0) -> bool:
+        return self.pool.waitForDone(int(timeout_s * 1000))
 
 
 class ExportJob(QObject):

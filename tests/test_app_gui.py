@@ -172,7 +172,9 @@ def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path)
     assert len(w.gen_calls) == n_gen                        # re-timing never re-runs a network
     take_after = doc.take(doc.current_uid)
     assert not torch.allclose(take_after.transl[mid], take_before)
-    assert take_after.contact is not None                   # full take after the drag
+    # contact and figures of the re-timed takes arrive from the analysis worker after the drag
+    qtbot.waitUntil(lambda: not any(doc.analysis_pending(u) for u in cards), timeout=60_000)
+    assert take_after.contact is not None
     qtbot.waitUntil(lambda: all(c.viewport.render_count > renders[u] for u, c in cards.items()), timeout=5000)
 
     # ---- undo it (Ctrl+Z)

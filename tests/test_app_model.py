@@ -317,7 +317,8 @@ def test_sample_generates_every_variant(doc, gen, qtbot):
     assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
     take = doc.take(doc.variants[0].uid)
     assert take.n_frames == doc.n_frames and take.name == doc.variants[0].name
-    m = doc.metrics(doc.variants[0].uid)
+    assert doc.metrics(doc.variants[0].uid) is None          # figures come from the analysis worker
+    m = doc.metrics(doc.variants[0].uid, wait=True)
     assert set(m) >= {"contact_ratio", "penetration_mean_m", "penetration_max_m", "skating_ratio"}
     # undo of the sampling removes the variants; redo brings them back with motions (cache)
     doc.undo_stack.undo()
@@ -387,26 +388,33 @@ def test_timing_curve_serialises(doc):
     assert TimingCurve.from_dict(json.loads(json.dumps(c.to_dict()))).to_dict() == c.to_dict()
 
 
-def test_live_edit_renders_previews_then_full_takes(doc, gen, qtbot, fixture_body):
+def test_contact_and_figures_arrive_from_the_analysis_worker(doc, gen, qtbot, fixture_body):
+    from app.workers import Analyzer
     from test_app_fakes import tiny_real_pipeline
-    pipe = tiny_real_pipeline(fixture_body)
-    gen.host.pipeline = pipe
+    gen.host.pipeline = tiny_real_pipeline(fixture_body)
+    an = Analyzer(doc, delay_ms=10)
     with qtbot.waitSignal(gen.allDone, timeout=60000):
         gen.sample(1, seed=2)
     uid = doc.variants[0].uid
-    assert doc.take(uid).contact is not None
+    qtbot.waitUntil(lambda: not doc.analysis_pending(uid), timeout=30000)
+    take = doc.take(uid)
+    assert take.contact is not None and take.contact.shape == (doc.n_frames,)
     m0 = doc.metrics(uid)
+    assert m0["frames"] == doc.n_frames
+    # a live drag: the displayed take is re-rendered without the contact pass; figures wait
     doc.begin_live()
     i = doc.add_timing_point(0.5, 0.5)
     tok = doc.begin_drag()
     doc.move_timing_point(i, 0.5, 0.7, tok)
     preview = doc.take(uid)
-    assert preview.contact is None            # the costly contact pass is skipped mid-drag
-    assert doc.metrics(uid) == m0             # figures of the last full take meanwhile
-    with qtbot.waitSignal(doc.takeChanged, timeout=1000):
+    assert preview.contact is None and doc.metrics(uid) is None
+    an._kick()                                   # the analyzer does not start mid-drag
+    assert an._running is None and doc.take(uid).contact is None
+    with qtbot.waitSignal(doc.analysisChanged, timeout=30000):
         doc.end_live()
-    full = doc.take(uid)
-    assert full.contact is not None and torch_equal(full.pose, preview.pose)
+    assert doc.take(uid) is preview and preview.contact is not None
+    assert doc.metrics(uid) is not None
+    an.wait(10)
 
 
 def torch_equal(a, b) -> bool:

@@ -96,6 +96,8 @@ class Document(QObject):
     loopChanged = Signal(bool)
     pathChanged = Signal(str)
     bodyChanged = Signal()
+    analysisChanged = Signal(str)         # uid: contact/figures of its take arrived
+    liveEnded = Signal()
     message = Signal(str)                 # short status-bar text
 
     def __init__(self, parent: QObject | None = None) -> None:
@@ -119,7 +121,7 @@ class Document(QObject):
         self.cache = MotionCache()
         self.revision = 0             # bumps on every state change (autosave watches it)
         self.saved_fingerprints: dict[str, dict] = {}
-        self.live = False             # a live edit (drag) is running: preview takes
+        self.live = False             # a live edit (drag) is running
         self.undo_stack.indexChanged.connect(self._bump)
         self._timer = QTimer(self)
         self._timer.setTimerType(Qt.TimerType.PreciseTimer)
@@ -344,6 +346,8 @@ class Document(QObject):
                         pinned=bool(getattr(spec, "pinned", False)))
             vs.append(v)
             uids.append(v.uid)
+            if final is not None and not v.pinned:
+                self.rt(v.uid).extra.update(decoded_for=self._scene_json(), decoded_pose=list(final))
         self._push_variants(vs, self.chosen_uid, text or f"Sample {len(specs)} variants")
         if uids and (self.current_uid is None or self.variant(self.current_uid) is None):
             self._set_current(uids[0])
@@ -535,8 +539,9 @@ class Document(QObject):
     def take(self, uid: str | None = None, full: bool = False) -> Any:
         """The variant's Take at the current timing/frames/fps (rendered lazily, no network run).
 
-        While a live edit runs (a timing-curve drag) takes are previews without the hand-contact
-        pass (the costly part of a render); ``full=True`` or the end of the edit gives the full take.
+        The displayed take skips the hand-contact pass (the costly part of a render) so re-timing
+        stays interactive; contact and figures arrive from the analysis worker (``set_analysis``).
+        ``full=True`` computes the contact here and now (tools, tests).
         """
         uid = uid or self.current_uid
         if uid is None:
@@ -544,42 +549,59 @@ class Document(QObject):
         rt = self.runtime.get(uid)
         if rt is None or rt.interaction is None:
             return None
-        preview = self.live and not full
         key = self.take_key()
-        if rt.take is not None and rt.take_key == key and (preview or not rt.extra.get("preview")):
-            return rt.take
-        kw = {"with_contact": False} if preview and _accepts(rt.interaction.render, "with_contact") else {}
-        take = rt.interaction.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
-        v = self.variant(uid)
-        if v is not None:
-            take.name = v.name
-        rt.take, rt.take_key = take, key
-        rt.extra["preview"] = bool(kw)
+        inter = rt.interaction
+        if rt.take is None or rt.take_key != key:
+            kw = {"with_contact": False} if _accepts(inter.render, "with_contact") else {}
+            take = inter.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
+            v = self.variant(uid)
+            if v is not None:
+                take.name = v.name
+            rt.take, rt.take_key = take, key
+        if full and rt.take.contact is None:
+            t = inter.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps)
+            self.set_analysis(uid, key, t.contact, t.penetration, None)
         return rt.take
 
-    def metrics(self, uid: str) -> dict | None:
-        """contact_ratio, penetration_mean_m, penetration_max_m, skating_ratio of the current take
-        (the last full take's figures while a live edit runs)."""
+    def analysis_pending(self, uid: str) -> bool:
+        """True if the variant's current take still lacks its contact/figures."""
+        rt = self.runtime.get(uid)
+        return bool(rt is not None and rt.interaction is not None
+                    and (rt.metrics is None or rt.metrics_key != self.take_key()))
+
+    def set_analysis(self, uid: str, key: tuple, contact: Any, penetration: Any, metrics: dict | None) -> None:
+        """Contact flags, penetration and figures of the take at ``key`` (ignored if outdated)."""
+        rt = self.runtime.get(uid)
+        if rt is None or rt.take is None or rt.take_key != key:
+            return
+        if contact is not None:
+            rt.take.contact, rt.take.penetration = contact, penetration
+        if metrics is not None:
+            rt.metrics, rt.metrics_key = dict(metrics), key
+        self.analysisChanged.emit(uid)
+
+    def metrics(self, uid: str, wait: bool = False) -> dict | None:
+        """contact_ratio, penetration_mean_m, penetration_max_m, skating_ratio of the current take;
+        None while the analysis worker has not delivered them (``wait=True`` computes them now)."""
         rt = self.runtime.get(uid)
         if rt is None or rt.interaction is None:
             return None
-        if self.live:
+        if rt.metrics is not None and rt.metrics_key == self.take_key():
             return rt.metrics
+        if not wait:
+            return None
         take = self.take(uid, full=True)
-        if rt.metrics is None or rt.metrics_key != rt.take_key:
-            rt.metrics = dict(rt.interaction.metrics(take))
-            rt.metrics_key = rt.take_key
+        rt.metrics, rt.metrics_key = dict(rt.interaction.metrics(take)), rt.take_key
         return rt.metrics
 
     def begin_live(self) -> None:
-        """A continuous edit starts (e.g. a timing-point drag): render cheap preview takes."""
+        """A continuous edit starts (e.g. a timing-point drag): analysis waits until it ends."""
         self.live = True
 
     def end_live(self) -> None:
-        """The live edit ended: views re-read full takes (contact, figures)."""
         if self.live:
             self.live = False
-            self._takes_changed()
+            self.liveEnded.emit()
 
     def set_body(self, body: Any) -> None:
         self.body = body

@@ -51,6 +51,11 @@ def _faces_vtk(faces: np.ndarray) -> np.ndarray:
     return np.hstack([np.full((len(f), 1), 3, np.int64), f]).ravel()
 
 
+def pv_mesh(mesh: trimesh.Trimesh) -> pv.PolyData:
+    """A pyvista copy of a trimesh (geometry only; no metadata)."""
+    return pv.PolyData(np.asarray(mesh.vertices, dtype=np.float32), _faces_vtk(mesh.faces))
+
+
 def _matrix(position, rotation_aa) -> np.ndarray:
     m = np.eye(4)
     aa = np.asarray(rotation_aa, dtype=np.float64)
@@ -183,11 +188,28 @@ class SceneRenderer:
             a.SetVisibility(bool(on))
 
     # ------------------------------------------------------------------ static parts
+    def _lights(self) -> None:
+        """Two lights (a headlight and a key light from above) instead of pyvista's five-light
+        kit: every lit fragment pays per light on a software renderer."""
+        ren = self.renderer
+        ren.RemoveAllLights()
+        head = vtk.vtkLight()
+        head.SetLightTypeToHeadlight()
+        head.SetIntensity(0.55)
+        key = vtk.vtkLight()
+        key.SetLightTypeToSceneLight()
+        key.SetPosition(-2.0, 4.0, 3.0)
+        key.SetFocalPoint(0.0, 0.5, -1.0)
+        key.SetIntensity(0.6)
+        ren.AddLight(head)
+        ren.AddLight(key)
+
     def _build_static(self) -> None:
         self._activate()
         self.plotter.set_background(BACKGROUND[0], top=BACKGROUND[1])
+        self._lights()
         floor = pv.Plane(center=(0, -0.002, 0), direction=(0, 1, 0), i_size=12, j_size=12)
-        self._add("floor", floor, color=FLOOR_COLOUR, ambient=0.3, diffuse=0.7, specular=0.0)
+        self._add("floor", floor, color=FLOOR_COLOUR, lighting=False)  # flat: cheap and calm
         lines = []
         for k in np.arange(-6, 6.01, 0.5):
             lines += [[-6, 0, k], [6, 0, k], [k, 0, -6], [k, 0, 6]]
@@ -223,8 +245,8 @@ class SceneRenderer:
         if not table.enabled:
             return
         top, legs = assets.table_meshes(table.centre, table.size, table.height)
-        self._add("table_top", pv.wrap(top), color=TABLE_COLOUR, specular=0.2, pickable=True)
-        self._add("table_legs", pv.wrap(legs), color="#8c6e52")
+        self._add("table_top", pv_mesh(top), color=TABLE_COLOUR, specular=0.2, pickable=True)
+        self._add("table_legs", pv_mesh(legs), color="#8c6e52")
 
     def set_object_mesh(self, mesh: trimesh.Trimesh, key: Any = None) -> None:
         key = key if key is not None else id(mesh)
@@ -233,7 +255,7 @@ class SceneRenderer:
         self.object_key = key
         self.object_mesh = mesh
         self._remove("object")
-        pm = pv.wrap(mesh)
+        pm = pv_mesh(mesh)
         self._add("object", pm, color=OBJECT_COLOUR, smooth_shading=True, specular=0.4,
                   pickable=self.interactive_handles)
         for uid in list(self.ghosts):  # ghosts share the object's shape
@@ -298,7 +320,7 @@ class SceneRenderer:
         for uid, m, colour, current in ghosts:
             a = self.ghosts.get(uid)
             if a is None:
-                a = self._add(f"ghost:{uid}", pv.wrap(self.object_mesh), color=colour, opacity=0.35,
+                a = self._add(f"ghost:{uid}", pv_mesh(self.object_mesh), color=colour, opacity=0.35,
                               smooth_shading=True, pickable=self.interactive_handles)
                 self.ghosts[uid] = a
             a.user_matrix = m

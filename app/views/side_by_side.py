@@ -84,11 +84,11 @@ class SideBySide(QWidget):
         self.grid.addWidget(self.placeholder, 0, 0)
         self._metrics_timer = QTimer(self)
         self._metrics_timer.setSingleShot(True)
-        self._metrics_timer.setInterval(250)
+        self._metrics_timer.setInterval(30)
         self._metrics_timer.timeout.connect(self.refresh_headers)
         doc.variantsChanged.connect(self.rebuild)
-        doc.variantStateChanged.connect(lambda *_: self._metrics_timer.start())
-        doc.takeChanged.connect(lambda *_: self._metrics_timer.start())
+        doc.variantStateChanged.connect(self._metrics_timer.start)
+        doc.analysisChanged.connect(self._metrics_timer.start)
         doc.currentVariantChanged.connect(lambda *_: self.refresh_headers())
         self.active = False
 
@@ -143,10 +143,7 @@ class SideBySide(QWidget):
             card.header.choose.setChecked(doc.chosen_uid == uid)
             rt = doc.rt(uid)
             if rt.state == "ready":
-                try:
-                    card.header.figures.setText(metrics_text(doc.metrics(uid), short=True))
-                except Exception as e:  # noqa: BLE001
-                    card.header.figures.setText(f"figures unavailable: {e}")
+                card.header.figures.setText(metrics_text(doc.metrics(uid), short=True))
             else:
                 card.header.figures.setText(rt.state)
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, QSignalBlocker, Qt, QTimer, Signal
-from PySide6.QtGui import QBrush, QColor, QFont, QMouseEvent, QPainter, QPainterPath, QPen
+from PySide6.QtGui import QBrush, QColor, QFont, QMouseEvent, QPainter, QPainterPath, QPen, QPixmap
 from PySide6.QtWidgets import (QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSpinBox, QVBoxLayout, QWidget)
 
 from toho_core.errors import InputError
@@ -25,9 +25,32 @@ PICK_PX = 9
 
 
 class _Plot(QWidget):
-    """Shared plot frame: margins, axes and value <-> pixel mapping."""
+    """Shared plot frame: margins, axes and value <-> pixel mapping; the static layer (everything
+    but the current-frame cursor) is drawn once into a pixmap and reused while only the frame moves."""
 
     MARGIN = (48, 8, 12, 20)  # left, top, right, bottom
+    _layer: QPixmap | None = None
+    _layer_key: Any = None
+
+    def layer(self, key: Any, draw: Any) -> QPixmap:
+        key = (key, self.width(), self.height(), self.devicePixelRatioF())
+        if self._layer is None or self._layer_key != key:
+            dpr = self.devicePixelRatioF()
+            pm = QPixmap(int(self.width() * dpr), int(self.height() * dpr))
+            pm.setDevicePixelRatio(dpr)
+            pm.fill(QColor("#fafafc"))
+            qp = QPainter(pm)
+            qp.setRenderHint(QPainter.RenderHint.Antialiasing)
+            draw(qp)
+            qp.end()
+            self._layer, self._layer_key = pm, key
+        return self._layer
+
+    def draw_cursor(self, qp: QPainter, f: float) -> None:
+        r = self.plot_rect()
+        qp.setPen(QPen(QColor("#31a354"), 1.5))
+        x = r.left() + f * r.width()
+        qp.drawLine(QPointF(x, r.top()), QPointF(x, r.bottom()))
 
     def plot_rect(self) -> QRectF:
         l, t, r, b = self.MARGIN
@@ -118,8 +141,17 @@ class TimingCurveEditor(_Plot):
 
     # ------------------------------------------------------------------ painting
     def paintEvent(self, _e: Any) -> None:  # noqa: N802
+        doc = self.doc
+        key = (tuple(doc.timing.points), doc.timing.name, tuple(doc.timing.end_slopes), doc.timing.interp,
+               doc.n_frames, doc.fps, self._grasp_tau(), self._hover,
+               None if self._drag is None else self._drag[0])
         qp = QPainter(self)
+        qp.drawPixmap(0, 0, self.layer(key, self._draw_static))
         qp.setRenderHint(QPainter.RenderHint.Antialiasing)
+        self.draw_cursor(qp, doc.frame / max(doc.n_frames - 1, 1))
+        qp.end()
+
+    def _draw_static(self, qp: QPainter) -> None:
         doc = self.doc
         duration = (doc.n_frames - 1) / doc.fps
         self.draw_frame(qp, "output time (s)", "τ", duration, 1.0, [0, 0.25, 0.5, 0.75, 1.0])
@@ -139,10 +171,6 @@ class TimingCurveEditor(_Plot):
             path.lineTo(self.to_px(a, b))
         qp.setPen(QPen(QColor("#3182bd"), 2.2))
         qp.drawPath(path)
-        f = doc.frame / max(doc.n_frames - 1, 1)
-        qp.setPen(QPen(QColor("#31a354"), 1.5))
-        p = self.to_px(f, 0)
-        qp.drawLine(QPointF(p.x(), r.top()), QPointF(p.x(), r.bottom()))
         pts = doc.timing.points
         for i, (a, b) in enumerate(pts):
             c = self.to_px(a, b)
@@ -156,7 +184,6 @@ class TimingCurveEditor(_Plot):
         qp.setPen(QColor("#505060"))
         qp.drawText(QRectF(r.left() + 6, r.top() + 2, r.width() - 12, 14), Qt.AlignmentFlag.AlignLeft,
                     f"{doc.timing.name}  ·  {len(pts)} points  ·  drag / double-click add / right-click remove")
-        qp.end()
 
     # ------------------------------------------------------------------ mouse
     def mousePressEvent(self, e: QMouseEvent) -> None:  # noqa: N802
@@ -235,8 +262,14 @@ class VelocityPlot(_Plot):
         self.update()
 
     def paintEvent(self, _e: Any) -> None:  # noqa: N802
+        doc = self.doc
         qp = QPainter(self)
+        qp.drawPixmap(0, 0, self.layer((id(self.speed), doc.n_frames, doc.fps), self._draw_static))
         qp.setRenderHint(QPainter.RenderHint.Antialiasing)
+        self.draw_cursor(qp, doc.frame / max(doc.n_frames - 1, 1))
+        qp.end()
+
+    def _draw_static(self, qp: QPainter) -> None:
         doc = self.doc
         duration = (doc.n_frames - 1) / doc.fps
         sp = self.speed
@@ -265,11 +298,6 @@ class VelocityPlot(_Plot):
         else:
             qp.setPen(QColor("#808090"))
             qp.drawText(r, Qt.AlignmentFlag.AlignCenter, "no motion yet")
-        f = doc.frame / max(doc.n_frames - 1, 1)
-        qp.setPen(QPen(QColor("#31a354"), 1.5))
-        p = self.to_px(f, 0, top)
-        qp.drawLine(QPointF(p.x(), r.top()), QPointF(p.x(), r.bottom()))
-        qp.end()
 
 
 class TimingPanel(QWidget):

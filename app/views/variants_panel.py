@@ -19,8 +19,10 @@ STATE_TEXT = {"empty": "not generated", "queued": "queued", "generating": "gener
 
 
 def metrics_text(m: dict | None, short: bool = False) -> str:
-    if not m:
-        return ""
+    if m is None:
+        return "computing figures…"
+    if "error" in m:
+        return f"figures unavailable: {m['error']}"
     c = 100 * m.get("contact_ratio", float("nan"))
     p = 1000 * m.get("penetration_mean_m", float("nan"))
     pm = 1000 * m.get("penetration_max_m", float("nan"))
@@ -140,10 +142,7 @@ class VariantRow(QFrame):
     def refresh_metrics(self) -> None:
         doc = self.panel.doc
         if doc.rt(self.uid).state == "ready":
-            try:
-                self.figures.setText(metrics_text(doc.metrics(self.uid)))
-            except Exception as e:  # noqa: BLE001 - figures are informative; never break the panel
-                self.figures.setText(f"figures unavailable: {e}")
+            self.figures.setText(metrics_text(doc.metrics(self.uid)))
 
 
 class VariantsPanel(QWidget):
@@ -204,7 +203,8 @@ class VariantsPanel(QWidget):
         doc.variantsChanged.connect(self.rebuild)
         doc.currentVariantChanged.connect(lambda *_: self._refresh_all())
         doc.variantStateChanged.connect(self._state_changed)
-        doc.takeChanged.connect(lambda *_: self._metrics_timer.start())
+        doc.takeChanged.connect(self._analysis_changed)
+        doc.analysisChanged.connect(self._analysis_changed)
         self.rebuild()
 
     def call(self, title: str, fn: Callable[[], Any]) -> None:
@@ -246,8 +246,12 @@ class VariantsPanel(QWidget):
         row = self.rows.get(uid)
         if row is not None:
             row.refresh()
-            if self.doc.rt(uid).state == "ready":
-                self._metrics_timer.start()
+            row.refresh_metrics()
+
+    def _analysis_changed(self, uid: str) -> None:
+        row = self.rows.get(uid)
+        if row is not None:
+            row.refresh_metrics()
 
     def _refresh_metrics(self) -> None:
         for row in self.rows.values():

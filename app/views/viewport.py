@@ -104,9 +104,14 @@ class Viewport(QWidget):
         self._bake_timer.setSingleShot(True)
         self._bake_timer.setInterval(300)
         self._bake_timer.timeout.connect(self._bake_current)
+        self._clip_dirty = True
         for sig in (doc.sceneChanged, doc.variantsChanged, doc.takeChanged, doc.currentVariantChanged,
-                    doc.currentFrameChanged, doc.bodyChanged, doc.variantStateChanged, doc.playingChanged):
-            sig.connect(self.schedule)
+                    doc.bodyChanged, doc.playingChanged):
+            sig.connect(self._changed)
+        doc.variantStateChanged.connect(self._state_changed)
+        doc.analysisChanged.connect(self._analysis_changed)
+        doc.currentFrameChanged.connect(self.schedule)
+        self._seen_state: dict[str, tuple] = {}
         doc.takeChanged.connect(self._take_changed)
 
     # ------------------------------------------------------------------ camera
@@ -117,7 +122,7 @@ class Viewport(QWidget):
         cam.SetFocalPoint(*foc)
         cam.SetViewUp(0, 1, 0)
         cam.SetViewAngle(35)
-        self.plotter.renderer.ResetCameraClippingRange()
+        self._clip_dirty = True
 
     def frame_scene(self) -> None:
         """Fit the table, object and human in view, keeping the view direction ('F')."""
@@ -131,12 +136,28 @@ class Viewport(QWidget):
         cam.SetFocalPoint(*centre)
         cam.SetPosition(*(centre + d * dist))
         cam.SetViewUp(0, 1, 0)
-        self.plotter.renderer.ResetCameraClippingRange()
+        self._clip_dirty = True
         self.schedule()
 
     # ------------------------------------------------------------------ updating
     def uid(self) -> str | None:
         return self.variant_uid or self.doc.current_uid
+
+    def _state_changed(self, uid: str) -> None:
+        """Redraw for a state change or a moved ghost, not for every progress tick."""
+        rt = self.doc.rt(uid)
+        sig = (rt.state, tuple(self.doc.final_pose(uid) or ()))
+        if self._seen_state.get(uid) != sig:
+            self._seen_state[uid] = sig
+            self._changed()
+
+    def _analysis_changed(self, uid: str) -> None:
+        if uid == self.uid():
+            self.schedule()  # the contact highlight arrived
+
+    def _changed(self, *_: Any) -> None:
+        self._clip_dirty = True
+        self.schedule()
 
     def schedule(self, *_: Any) -> None:
         """Ask for a redraw at the next event-loop turn (several changes -> one render)."""
@@ -211,8 +232,8 @@ class Viewport(QWidget):
             verts, joints = src.frame(f)
             r.show_body(verts, joints, contact=src.contact(f))
             r.set_object_matrix(src.object_matrix(f))
-            r.set_text(f"{v.name if v else ''}   frame {f + 1}/{src.n}   {src.take.fps:g} fps"
-                       if self.interactive else f"frame {f + 1}/{src.n}")
+            r.set_text(f"{v.name if v else ''}   {src.n} frames at {src.take.fps:g} fps"
+                       if self.interactive else "")
         else:
             verts, joints = self._start_body()
             r.show_body(verts, joints, contact=False)
@@ -229,7 +250,12 @@ class Viewport(QWidget):
             fp = doc.final_pose(v.uid) if v is not None else None
             ghosts = [(v.uid, pose6_matrix(fp), v.colour, True)] if fp is not None and src is None else []
         r.set_ghosts(ghosts)
-        self.plotter.renderer.ResetCameraClippingRange()
+        if self._clip_dirty:  # not per frame: bounds of every actor cost a few ms
+            self._clip_dirty = False
+            ren = self.plotter.renderer
+            ren.ResetCameraClippingRange()
+            near, far = ren.GetActiveCamera().GetClippingRange()
+            ren.GetActiveCamera().SetClippingRange(near * 0.5, far * 1.5)  # room for the motion
         t0 = time.perf_counter()
         self.plotter._render()
         now = time.perf_counter()

@@ -1,0 +1,194 @@
+"""Studio benchmark (run under Xvfb): timing-drag latency, playback rate, UI-thread stalls.
+
+    xvfb-run -a -s "-screen 0 1280x800x24" python bench/bench_studio.py --json bench/studio.json
+
+1. Drag latency: a mouse-move event on the timing-curve editor -> the viewport's next rendered
+   frame (the doc re-renders the current variant's Interaction at the new timing, skins the shown
+   frame, updates the actors, VTK renders). Median and p95 over ``--drags`` moves, at 120 and 512
+   frames. Target: median < 33 ms.
+2. Playback: frames drawn per second while a 120-frame motion plays at 30 fps (wall-clock playback
+   drops frames when drawing is slower), and the unthrottled draw rate. Target >= 30 fps.
+3. Responsiveness: a 10 ms QTimer probe on the UI thread while ``--k`` variants generate on the
+   worker; the largest gap between probe ticks. Target: never > 100 ms.
+
+Uses the bundled trained weights when present, else untrained networks of the same size (the
+compute per drag and per generation is the same). The machine's load average is recorded: these
+machines are shared, and software GL (llvmpipe) timings move with the load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def pct(xs: list[float], q: float) -> float:
+    xs = sorted(xs)
+    if not xs:
+        return float("nan")
+    k = min(len(xs) - 1, max(0, int(round(q / 100 * (len(xs) - 1)))))
+    return xs[k]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", help="write the results here")
+    ap.add_argument("--drags", type=int, default=80, help="drag moves per frame count")
+    ap.add_argument("--k", type=int, default=4, help="variants generated during the probe")
+    ap.add_argument("--play-s", type=float, default=4.0, help="seconds of playback to time")
+    ap.add_argument("--size", default="1280x800")
+    args = ap.parse_args(argv)
+    os.environ.setdefault("XDG_CONFIG_HOME", tempfile.mkdtemp(prefix="toho-bench-config-"))
+    if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
+        raise SystemExit("run under Xvfb (xvfb-run), not QT_QPA_PLATFORM=offscreen")
+
+    import torch
+    from PySide6.QtCore import QEvent, QPointF, QSettings, Qt, QTimer
+    from PySide6.QtGui import QMouseEvent
+    from PySide6.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    from app.devpipe import load_pipeline
+    from app.main import wait_until
+    from app.main_window import MainWindow
+    from app.workers import configure_torch_threads
+    configure_torch_threads()
+
+    pipe, pipe_desc = load_pipeline()
+    settings = QSettings(os.path.join(os.environ["XDG_CONFIG_HOME"], "bench.ini"), QSettings.Format.IniFormat)
+    w = MainWindow(loader=lambda: pipe, qsettings=settings, autosave_s=3600, confirm_close=False)
+    wd, ht = (int(x) for x in args.size.split("x"))
+    w.resize(wd, ht)
+    w.show()
+    w.start_pipeline()
+    wait_until(app, lambda: w.host.pipeline is not None, 120)
+    doc, vp, ed = w.doc, w.viewport, w.timing_panel.editor
+    res: dict = {"pipeline": pipe_desc, "body_vertices": int(pipe.body.num_vertices),
+                 "window": args.size, "viewport_px": [vp.plotter.width(), vp.plotter.height()],
+                 "renderer": vp.plotter.render_window.ReportCapabilities().splitlines()[1].strip()
+                 if vp.plotter.render_window.ReportCapabilities() else "",
+                 "cpus": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+                 "python": platform.python_version(), "load_avg_start": os.getloadavg()}
+
+    # ---------------------------------------------------------------- 3. UI stalls during generation
+    gaps: list[float] = []
+    last = [time.perf_counter()]
+
+    def probe() -> None:
+        now = time.perf_counter()
+        gaps.append(now - last[0])
+        last[0] = now
+    timer = QTimer()
+    timer.setTimerType(Qt.TimerType.PreciseTimer)
+    timer.timeout.connect(probe)
+    w.open_demo(generate=False)
+    t0 = time.perf_counter()
+    last[0] = t0
+    timer.start(10)
+    w.sample(args.k)
+    ok = wait_until(app, lambda: len(doc.variants) == args.k and not w.generator.busy
+                    and not doc.needs_generation(), 900)
+    gen_s = time.perf_counter() - t0
+    # keep probing a moment: the motions arriving are applied on the UI thread
+    end = time.perf_counter() + 1.0
+    wait_until(app, lambda: time.perf_counter() > end, 2.0)
+    timer.stop()
+    gms = [g * 1000 for g in gaps]
+    res["generation"] = {"k": args.k, "finished": ok, "wall_s": round(gen_s, 2),
+                         "probe_interval_ms": 10, "probe_ticks": len(gms),
+                         "max_gap_ms": round(max(gms), 1), "p99_gap_ms": round(pct(gms, 99), 1),
+                         "median_gap_ms": round(statistics.median(gms), 1),
+                         "gaps_over_100ms": sum(g > 100 for g in gms)}
+    print("generation", res["generation"], flush=True)
+
+    # ---------------------------------------------------------------- 1. drag latency
+    def send(kind: QEvent.Type, pos: QPointF, button=Qt.MouseButton.LeftButton) -> None:
+        buttons = Qt.MouseButton.LeftButton if kind != QEvent.Type.MouseButtonRelease else Qt.MouseButton.NoButton
+        ev = QMouseEvent(kind, pos, ed.mapToGlobal(pos), button if kind != QEvent.Type.MouseMove
+                         else Qt.MouseButton.NoButton, buttons, Qt.KeyboardModifier.NoModifier)
+        QApplication.sendEvent(ed, ev)
+
+    rendered: list[float] = []
+    vp.frameRendered.connect(rendered.append)
+    res["drag"] = {}
+    for n in (120, 512):
+        doc.set_frames(n_frames=n)
+        doc.apply_preset("uniform")
+        doc.add_timing_point(0.5, 0.5)
+        doc.set_frame(int(n * 0.6))
+        wait_until(app, lambda: False, 0.3)
+        lat: list[float] = []
+        p = ed.point_px(1)
+        send(QEvent.Type.MouseButtonPress, p)
+        for i in range(args.drags):
+            tau = 0.5 + 0.3 * ((i % 20) / 19 - 0.5)
+            target = ed.to_px(0.5, tau)
+            rendered.clear()
+            t = time.perf_counter()
+            send(QEvent.Type.MouseMove, target)
+            wait_until(app, lambda: bool(rendered), 5.0)
+            if rendered:
+                lat.append((rendered[0] - t) * 1000)
+            # let the rest of the UI (curve, hand-speed plot, timeline) catch up like a real drag
+            app.processEvents()
+        send(QEvent.Type.MouseButtonRelease, ed.to_px(0.5, 0.5))
+        t = time.perf_counter()
+        rendered.clear()
+        wait_until(app, lambda: bool(rendered), 5.0)
+        release_ms = (time.perf_counter() - t) * 1000
+        res["drag"][str(n)] = {"moves": len(lat), "median_ms": round(statistics.median(lat), 1),
+                               "p95_ms": round(pct(lat, 95), 1), "max_ms": round(max(lat), 1),
+                               "release_full_take_ms": round(release_ms, 1),
+                               "last_render_only_ms": round(vp.last_render_s * 1000, 1)}
+        print("drag", n, res["drag"][str(n)], flush=True)
+
+    # ---------------------------------------------------------------- 2. playback
+    doc.set_frames(n_frames=120, fps=30)
+    doc.apply_preset("uniform")
+    wait_until(app, lambda: False, 0.2)
+    src = vp.current_source()
+    if src is not None:
+        src.bake_all()   # what the background baker does after a take settles
+
+    def play(fps: float, seconds: float) -> dict:
+        doc.set_frames(fps=fps)
+        shown = []
+        conn = doc.currentFrameChanged.connect(shown.append)
+        r0 = vp.render_count
+        doc.set_frame(0)
+        doc.play()
+        t = time.perf_counter()
+        wait_until(app, lambda: time.perf_counter() - t > seconds, seconds + 5)
+        doc.pause()
+        dt = time.perf_counter() - t
+        doc.currentFrameChanged.disconnect(conn)
+        drawn = vp.render_count - r0
+        return {"fps_setting": fps, "seconds": round(dt, 2), "frames_drawn": drawn,
+                "drawn_per_s": round(drawn / dt, 1), "distinct_frames_shown": len(set(shown)),
+                "frames_expected": int(dt * fps)}
+    res["playback_120"] = play(30.0, args.play_s)
+    res["playback_120_unthrottled"] = play(240.0, args.play_s / 2)
+    print("playback", res["playback_120"], res["playback_120_unthrottled"], flush=True)
+    res["load_avg_end"] = os.getloadavg()
+    res["targets"] = {"drag_median_ms": 33, "playback_fps": 30, "ui_gap_ms": 100}
+    w.shutdown()
+    out = json.dumps(res, indent=2)
+    print(out)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(out + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
