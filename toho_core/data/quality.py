@@ -60,20 +60,26 @@ def hand_object_distances(hand: np.ndarray, obj_rot: np.ndarray, obj_transl: np.
     return sdf.query(torch.as_tensor(local, dtype=torch.float32)).double().numpy()
 
 
-def supported(obj_low: np.ndarray, obj_centre: np.ndarray, table: dict | None) -> np.ndarray:
-    """(T,) bool: the object's lowest point rests on the floor or on the table top it is over."""
-    on_floor = obj_low < SUPPORT_M
+def supported(verts: np.ndarray, table: dict | None) -> np.ndarray:
+    """(T,) bool: the object rests on the floor, or on the table top with its lowest points over it.
+
+    verts: (T, N, 3) world vertices of the object. The points within 1 cm of the lowest one are
+    its contact patch; on the table, some of them must be over the table's footprint.
+    """
+    low = verts[..., 1].min(1)                                   # (T,)
+    on_floor = low < SUPPORT_M
     if not table:
         return on_floor
     c = np.asarray(table["centre"], float)
     w, d = table["size"]
     yaw = float(table.get("yaw", 0.0))
-    rel = obj_centre - c
-    x = rel[:, 0] * np.cos(yaw) - rel[:, 2] * np.sin(yaw)
-    z = rel[:, 0] * np.sin(yaw) + rel[:, 2] * np.cos(yaw)
+    rel = verts - c
+    x = rel[..., 0] * np.cos(yaw) - rel[..., 2] * np.sin(yaw)
+    z = rel[..., 0] * np.sin(yaw) + rel[..., 2] * np.cos(yaw)
     over = (np.abs(x) <= w / 2 + 0.01) & (np.abs(z) <= d / 2 + 0.01)
+    patch = verts[..., 1] < low[:, None] + 0.01
     h = float(table["height"])
-    on_table = over & (obj_low > h - SUPPORT_M) & (obj_low < h + SUPPORT_M)
+    on_table = (patch & over).any(1) & (low > h - SUPPORT_M) & (low < h + SUPPORT_M)
     return on_floor | on_table
 
 
@@ -118,8 +124,7 @@ def sequence_quality(seq, body, sdf=None) -> SequenceQuality:
     manip[g0:g1] = True
     v = np.asarray(seq.obj_mesh.vertices, float)
     world = np.einsum("tij,nj->tni", o_rot, v) + seq.obj_transl[:, None]
-    low = world[..., 1].min(1)
-    sup = supported(low, world.mean(1), seq.table)
+    sup = supported(world, seq.table)
     floating = ~(contact | sup)
     return SequenceQuality(t, int(manip.sum()), skate, int((contact & manip).sum()), pen[manip],
                            float(pen.max()) if t else 0.0, int(floating.sum()))

@@ -116,10 +116,10 @@ def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: f
               first_foot: int = 1, ball: Array | None = None) -> Gait:
     """Footsteps along ``path`` starting at time ``t0`` and the per-frame tracks they imply.
 
-    ball: (3,) rest offset ankle -> ball of the foot (the foot joint); the heel rises about it
+    ball: (2, 3) rest offsets ankle -> ball of the foot (foot joint), [left, right]; the heel rises about it
     before each lift (heel-off), so the toes stay planted while the ankle goes up and forward.
     """
-    ball = np.array([0.0, -0.05, 0.12]) if ball is None else np.asarray(ball, float)
+    ball = np.array([[0.0, -0.05, 0.12]] * 2) if ball is None else np.asarray(ball, float)  # (2, 3)
     n = max(1, int(np.ceil(path.length / step_len)))
     ln = path.length / n
     sign = np.array([1.0, -1.0])  # left foot at +half_width along the body's left
@@ -176,12 +176,13 @@ def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: f
         hs = smoothstep((times - (stp.t_lift - t_ho)) / t_ho)
         heel = (times > stp.t_lift - t_ho) & (times <= stp.t_lift)
         ry0 = _rot_yaw_pitch(np.full(heel.sum(), stp.yaw0), np.zeros(heel.sum()))
-        ball_w = stp.start[None] + np.einsum("tij,j->ti", ry0, ball)
+        bf = ball[f]
+        ball_w = stp.start[None] + np.einsum("tij,j->ti", ry0, bf)
         r = _rot_yaw_pitch(np.full(heel.sum(), stp.yaw0), th_off * hs[heel])
-        ankle[heel, f] = ball_w - np.einsum("tij,j->ti", r, ball)
+        ankle[heel, f] = ball_w - np.einsum("tij,j->ti", r, bf)
         pitch[heel, f] = th_off * hs[heel]
         r_off = _rot_yaw_pitch(np.array([stp.yaw0]), np.array([th_off]))[0]
-        lift_pos = stp.start + _rot_yaw_pitch(np.array([stp.yaw0]), np.zeros(1))[0] @ ball - r_off @ ball
+        lift_pos = stp.start + _rot_yaw_pitch(np.array([stp.yaw0]), np.zeros(1))[0] @ bf - r_off @ bf
         phi = (times - stp.t_lift) / dur
         during = (phi > 0) & (phi < 1)
         after = phi >= 1

@@ -32,6 +32,11 @@ Array = np.ndarray
 UP = np.array([0.0, 1.0, 0.0])
 
 
+def object_sdf(mesh, seed: int) -> ObjectSDF:
+    """The signed-distance grid the synthesizer uses for one object (same settings everywhere)."""
+    return ObjectSDF(mesh, resolution=48, n_samples=20000, seed=int(seed) % 1000)
+
+
 class SynthesisFailed(RuntimeError):
     """This scene cannot be done well (unreachable, no clean grasp); the caller draws another."""
 
@@ -62,8 +67,8 @@ class Rig:
         # feet apart as people stand and walk (some rest poses stand with legs spread)
         self.half_width = min(abs(rest[J["left_ankle"], 0] - rest[J["right_ankle"], 0]) / 2,
                               0.1 * self.height / 1.7)
-        self.ball = 0.5 * ((rest[J["left_foot"]] - rest[J["left_ankle"]])
-                           + (rest[J["right_foot"]] - rest[J["right_ankle"]]) * np.array([-1, 1, 1]))
+        self.ball = np.stack([rest[J["left_foot"]] - rest[J["left_ankle"]],
+                              rest[J["right_foot"]] - rest[J["right_ankle"]]])  # (2, 3)
         self.scale = self.height / 1.7
 
 
@@ -171,7 +176,7 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     """The whole motion of one scene. Raises SynthesisFailed when the scene does not work out."""
     rng = np.random.default_rng([scene.seed, 1])
     mesh = scene.obj.mesh
-    sdf = sdf or ObjectSDF(mesh, resolution=40, n_samples=20000, seed=scene.seed % 1000)
+    sdf = sdf or object_sdf(mesh, scene.seed)
     stand_yaw = float(np.arctan2(-scene.edge_normal[0], -scene.edge_normal[2]))
     fwd, left = heading_dir(stand_yaw), left_dir(stand_yaw)
 
@@ -196,9 +201,14 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     origin = proj + scene.edge_normal * rng.uniform(0.14, 0.2) * rig.scale + left * rng.uniform(0.1, 0.2) * rig.scale
     bf = body_frame(rig, origin, stand_yaw)
     stand_y = rig.pelvis_h - 0.012 * rig.scale
-    theta_g = solve_lean(rig, origin, stand_yaw, stand_y, w_pos)
-    if theta_g is None:
+    best = None
+    for squat in np.array([0.0, 0.04, 0.08, 0.12]) * rig.scale:  # bend the knees rather than only the back
+        th = solve_lean(rig, origin, stand_yaw, stand_y - squat, w_pos)
+        if th is not None and (best is None or np.rad2deg(th) + 220 * squat < best[0]):
+            best = (np.rad2deg(th) + 220 * squat, th, squat)
+    if best is None:
         raise SynthesisFailed("object out of reach from the standing spot")
+    _, theta_g, squat_g = best
     theta_g += np.deg2rad(rng.uniform(0, 4))
 
     # 3. start and path
@@ -242,7 +252,8 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     twist = gait.pelvic_twist
     pyaw = gait.pelvis_yaw + twist
     y_walk = rig.pelvis_h - 0.025 * rig.scale + gait.bob
-    pel_y = walk_w * y_walk + (1 - walk_w) * stand_y
+    squat = squat_g * np.where(times > t_g, 1.0 - back_w, reach_w)
+    pel_y = walk_w * y_walk + (1 - walk_w) * stand_y - squat
     pel = gait.pelvis_xz + gait.sway[:, None] * left_dir(gait.pelvis_yaw)
     pel = pel - heading_dir(pyaw) * _back_shift(rig, theta)[:, None] * (1 - walk_w[:, None])
     rot = _torso_rotations(rig, T, pyaw, theta, twist)
@@ -275,10 +286,16 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     pre = w_pos - n_w * rng.uniform(0.07, 0.1) + UP * 0.03
     w1 = min_jerk((times - t_r0) / (t_pre - t_r0))
     w2 = min_jerk((times - t_pre) / (t_arr - t_pre))
-    bump = UP * 0.05 * np.sin(np.pi * w1)[:, None]
-    pos_r = (1 - w1)[:, None] * rw + w1[:, None] * pre + bump
+    # reach on a curve that rises over the table edge (quadratic Bezier through a raised middle)
+    i0 = int(np.clip(np.floor(t_r0 * fps), 0, T - 1))
+    ctrl = 0.5 * (rw[i0] + pre)
+    ctrl[1] = max(rw[i0, 1], pre[1], scene.table_height + 0.1) + rng.uniform(0.05, 0.1)
+    start_pos = rw + (rw[i0] - rw) * (times >= t_r0)[:, None]  # hang until the reach starts
+    wq = w1[:, None]
+    pos_r = (1 - wq) ** 2 * start_pos + 2 * wq * (1 - wq) * ctrl + wq ** 2 * pre
+    pos_r = np.where((times < t_r0)[:, None], rw, pos_r)
     pos_r = (1 - w2)[:, None] * pos_r + w2[:, None] * w_pos
-    rot_r = _nlerp_rot(rr, np.repeat(w_rot[None], T, 0), w1)
+    rot_r = _nlerp_rot(rr, np.repeat(w_rot[None], T, 0), smoothstep(w1 / 0.7))
     reach_pole = _unit(-left * 0.7 - UP * 0.6 - fwd * 0.4)
     pole_r = _unit((1 - w1)[:, None] * rpole + w1[:, None] * reach_pole)
     after = times >= t_g
@@ -309,16 +326,35 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     hold = np.arange(T) >= g_frame
     obj_rot[hold] = gw[hold, J["right_wrist"]] @ inv_r
     obj_pos[hold] = pw[hold, J["right_wrist"]] - np.einsum("tij,j->ti", obj_rot[hold], grasp.pos)
+    pen = reach_penetration(rig, rot, transl, obj_rot, obj_pos, sdf, g_frame)
+    if pen > 0.004:
+        raise SynthesisFailed(f"the hand passes {pen * 1000:.1f} mm into the object before the grasp")
     jump = float(np.linalg.norm(obj_pos[g_frame] - t_o)) if g_frame < T else 0.0
     if jump > 0.003:
         raise SynthesisFailed(f"wrist misses the grasp by {jump * 1000:.1f} mm")
     if leg_err > 0.002:
         raise SynthesisFailed(f"feet not reached ({leg_err * 1000:.1f} mm)")
     info = {"t_grasp": t_g, "t_walk_end": gait.t_end, "steps": len(gait.steps), "path_len": path.length,
-            "lean_deg": float(np.rad2deg(theta_g)), "arm_err_max_m": float(err_r[after].max()),
+            "lean_deg": float(np.rad2deg(theta_g)), "squat_m": float(squat_g), "arm_err_max_m": float(err_r[after].max()),
             "grasp_region": grasp.region, "grasp_penetration_m": grasp.penetration,
-            "grasp_tips": grasp.tips_in_contact}
+            "grasp_tips": grasp.tips_in_contact, "ankle_targets": gait.ankle.copy(),
+            "foot_pitch": gait.foot_pitch.copy()}
     return Motion(fps, rot, transl, obj_rot, obj_pos, g_frame, grasp, stand_yaw, info)
+
+
+def reach_penetration(rig: Rig, rot: Array, transl: Array, obj_rot: Array, obj_pos: Array,
+                      sdf: ObjectSDF, upto: int) -> float:
+    """Deepest right-hand vertex inside the (static) object over the frames before the grasp."""
+    frames = np.arange(max(0, upto - int(2.5 * 30)), upto)
+    if len(frames) == 0:
+        return 0.0
+    b = torch.as_tensor(rig.betas)[None].expand(len(frames), -1)
+    with torch.no_grad():
+        v = rig.body.vertices_at(rig.body.rhand_ids, b, torch.as_tensor(rot[frames], dtype=torch.float32),
+                                 torch.as_tensor(transl[frames], dtype=torch.float32)).double().numpy()
+    local = (v - obj_pos[0]) @ obj_rot[0]
+    d = sdf.query(torch.as_tensor(local, dtype=torch.float32)).numpy()
+    return float(max(0.0, -d.min()))
 
 
 def _check_path_clear(scene: Scene, path: Path) -> None:

@@ -30,7 +30,7 @@ from ...errors import InputError
 from ...geometry.sdf import ObjectSDF
 from ..grab import ZUP_TO_YUP, write_grab_npz, yup_to_zup_body
 from ..sequence import TASKS
-from .motion import Motion, Rig, SynthesisFailed, synthesize
+from .motion import Motion, Rig, SynthesisFailed, object_sdf, synthesize
 from .scene import Scene, sample_betas, sample_scene, table_mesh
 
 GENERATOR_VERSION = "toho-synth-1"
@@ -219,7 +219,7 @@ def make_one(job: Job, body=None) -> dict:
     for attempt in range(MAX_ATTEMPTS):
         sc_seed = sequence_seed(job.seed, job.index, attempt)
         scene = sample_scene(sc_seed, task=task, betas=sub["betas"])
-        sdf = ObjectSDF(scene.obj.mesh, resolution=48, n_samples=20000, seed=sc_seed % 1000)
+        sdf = object_sdf(scene.obj.mesh, sc_seed)
         try:
             motion = synthesize(scene, rig, FPS, sdf=sdf)
         except SynthesisFailed as e:
