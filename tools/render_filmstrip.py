@@ -38,11 +38,9 @@ def object_world(seq, f: int) -> np.ndarray:
 
 
 def pick_frames(seq, n: int = 5) -> list[int]:
-    """Frames spread over walk, reach, grasp and task (end always included)."""
+    """Start, mid-walk, the grasp, mid-task and the end."""
     g, t = seq.grasp_frame, seq.n_frames - 1
-    walk = [0, int(0.45 * g)]
-    task = list(np.linspace(g, t, max(n - 2, 2)).astype(int))
-    return sorted(set(walk + task))[:n + 1]
+    return [0, int(0.4 * g), g, int(0.5 * (g + t)), t][:n]
 
 
 def faces_pv(faces: np.ndarray) -> np.ndarray:
@@ -100,6 +98,38 @@ def render_panel(pl, body, seq, frames, closeup: bool = False) -> None:
     pl.add_text(f"{seq.task}: {seq.object_name}", font_size=11, color="black")
 
 
+def render_row(pl, row: int, body, seq, frames: list[int], label: bool = True) -> None:
+    """One sequence as a row of panels (one frame each), seen from the person's front-right."""
+    import pyvista as pv
+    verts = body_vertices(body, seq, frames)
+    fp = faces_pv(body.faces)
+    r = rot6d_to_matrix(torch.as_tensor(seq.pose[-1, 0], dtype=torch.float64)).numpy()
+    fwd = r[:, 2] * np.array([1, 0, 1])
+    fwd /= np.linalg.norm(fwd)
+    right = -np.cross([0, 1, 0], fwd)  # body's right (-X at yaw 0)
+    right = -right if right @ (r[:, 0]) > 0 else right
+    table = table_mesh(seq)
+    names = {0: "start", 1: "walk"}
+    for col, (f, v) in enumerate(zip(frames, verts)):
+        pl.subplot(row, col)
+        pl.set_background("white")
+        pl.add_mesh(pv.PolyData(v, fp), color=(0.85, 0.62, 0.5), smooth_shading=True)
+        ov = object_world(seq, f)
+        pl.add_mesh(pv.PolyData(ov, faces_pv(np.asarray(seq.obj_mesh.faces))), color=(0.95, 0.8, 0.1),
+                    smooth_shading=True)
+        if table is not None:
+            pl.add_mesh(table, color=(0.55, 0.42, 0.3))
+        c = v.mean(0)
+        floor = pv.Plane(center=(c[0], 0, c[2]), direction=(0, 1, 0), i_size=4, j_size=4)
+        pl.add_mesh(floor, color=(0.88, 0.88, 0.88))
+        focus = np.array([c[0], 1.0, c[2]]) + 0.25 * fwd
+        eye = focus + 2.3 * right + 1.2 * fwd + np.array([0, 0.35, 0])
+        pl.camera_position = [tuple(eye), tuple(focus), (0, 1, 0)]
+        tag = names.get(col, "grasp" if f == seq.grasp_frame else ("end" if f == seq.n_frames - 1 else "task"))
+        txt = f"{seq.task}: {seq.object_name}  [{tag} f{f}]" if (label and col == 0) else f"[{tag} f{f}]"
+        pl.add_text(txt, font_size=9, color="black")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("corpus")
@@ -109,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seq", help="render only this sequence (subject/stem)")
     ap.add_argument("--closeup", action="store_true", help="close-up of the hand at the grasp")
     ap.add_argument("--frames", help="comma-separated frames (with --seq)")
-    ap.add_argument("--size", default="2100,1100")
+    ap.add_argument("--size", default="2000,2400")
+    ap.add_argument("--objects", nargs="*", help="prefer sequences with these objects")
     args = ap.parse_args(argv)
     import pyvista as pv
     from toho_core.body import BodyModel, make_fixture_body
@@ -121,25 +152,28 @@ def main(argv: list[str] | None = None) -> int:
         seq = load_grab_sequence(f, body)
         frames = [int(x) for x in args.frames.split(",")] if args.frames else (
             [seq.grasp_frame] if args.closeup else pick_frames(seq))
-        pl = pv.Plotter(off_screen=True, window_size=(w, h))
-        pl.set_background("white")
-        render_panel(pl, body, seq, frames, args.closeup)
+        if args.closeup:
+            pl = pv.Plotter(off_screen=True, window_size=(w, h))
+            pl.set_background("white")
+            render_panel(pl, body, seq, frames, args.closeup)
+        else:
+            pl = pv.Plotter(off_screen=True, shape=(1, len(frames)), window_size=(w, h), border=False)
+            render_row(pl, 0, body, seq, frames)
         pl.screenshot(args.out)
         print(args.out)
         return 0
     chosen = {}
     for f in files:
         task = f.stem.split("_")[1]
-        if task in TASKS and task not in chosen:
+        if task in TASKS and task not in chosen and (args.objects is None or f.stem.split("_")[0] in args.objects):
             chosen[task] = f
-    pl = pv.Plotter(off_screen=True, shape=(2, 3), window_size=(w, h), border=False)
+    n_cols = 5
+    pl = pv.Plotter(off_screen=True, shape=(len(TASKS), n_cols), window_size=(w, h), border=False)
     for i, task in enumerate(TASKS):
         if task not in chosen:
             continue
         seq = load_grab_sequence(chosen[task], body)
-        pl.subplot(i // 3, i % 3)
-        pl.set_background("white")
-        render_panel(pl, body, seq, pick_frames(seq))
+        render_row(pl, i, body, seq, pick_frames(seq, n_cols)[:n_cols])
     pl.screenshot(args.out)
     print(args.out)
     return 0

@@ -172,11 +172,28 @@ def _back_shift(rig: Rig, theta: Array) -> Array:
     return 0.22 * rig.scale * np.sin(0.5 * theta) ** 1.0 * 0.6
 
 
+class TableCollision(SynthesisFailed):
+    """The body would pass through the table top from this standing spot."""
+
+
 def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None = None) -> Motion:
-    """The whole motion of one scene. Raises SynthesisFailed when the scene does not work out."""
+    """The whole motion of one scene. Raises SynthesisFailed when the scene does not work out.
+
+    If the body would touch the table top, the standing spot moves back (up to 12 cm) and the
+    motion is made again (with the same random draws).
+    """
+    sdf = sdf or object_sdf(scene.obj.mesh, scene.seed)
+    for back in (0.0, 0.06, 0.12):
+        try:
+            return _synthesize(scene, rig, fps, sdf, back)
+        except TableCollision as e:
+            last = e
+    raise last
+
+
+def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float) -> Motion:
     rng = np.random.default_rng([scene.seed, 1])
     mesh = scene.obj.mesh
-    sdf = sdf or object_sdf(mesh, scene.seed)
     stand_yaw = float(np.arctan2(-scene.edge_normal[0], -scene.edge_normal[2]))
     fwd, left = heading_dir(stand_yaw), left_dir(stand_yaw)
 
@@ -198,7 +215,8 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     edge_d = float((c_w - scene.edge_point) @ scene.edge_normal)
     proj = c_w - scene.edge_normal * edge_d
     proj[1] = 0.0
-    origin = proj + scene.edge_normal * rng.uniform(0.14, 0.2) * rig.scale + left * rng.uniform(0.1, 0.2) * rig.scale
+    origin = proj + scene.edge_normal * (rng.uniform(0.2, 0.27) * rig.scale + back) \
+        + left * rng.uniform(0.1, 0.2) * rig.scale
     bf = body_frame(rig, origin, stand_yaw)
     stand_y = rig.pelvis_h - 0.012 * rig.scale
     best = None
@@ -273,7 +291,8 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
         out = 1.0 if side == 0 else -1.0  # left arm is +X
         a = swing if side == 1 else -swing
         sh = p[:, J["left_shoulder"] if side == 0 else J["right_shoulder"]]
-        local = np.stack([out * 0.05 * np.ones(T), -arm_len * np.cos(a), arm_len * np.sin(a) + 0.03], 1)
+        local = np.stack([out * 0.09 * rig.scale * np.ones(T), -arm_len * np.cos(a),
+                          arm_len * np.sin(a) - 0.01], 1)
         wrist = sh + np.einsum("tij,tj->ti", yaw_r, local)
         fingers = np.einsum("tij,tj->ti", yaw_r, np.stack([np.zeros(T), -np.cos(a), np.sin(a)], 1))
         palm = np.einsum("tij,j->ti", yaw_r, np.array([-out, 0.0, 0.0]))
@@ -302,6 +321,8 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     o_pos, o_rot = track(times[after])
     pos_r[after] = np.einsum("tij,j->ti", o_rot, grasp.pos) + o_pos
     rot_r[after] = o_rot @ grasp.rot
+    if scene.task == "offhand":  # the left hand comes up to receive the object (no contact)
+        lw, lr, lpole = _receive(rig, times, keys, track, mesh, fwd, left, lw, lr, lpole)
     _arm_ik(rig, rot, g, p, 0, lw, lr, lpole)
     err_r = _arm_ik(rig, rot, g, p, 1, pos_r, rot_r, pole_r)
 
@@ -326,6 +347,9 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
     hold = np.arange(T) >= g_frame
     obj_rot[hold] = gw[hold, J["right_wrist"]] @ inv_r
     obj_pos[hold] = pw[hold, J["right_wrist"]] - np.einsum("tij,j->ti", obj_rot[hold], grasp.pos)
+    hit = table_penetration(rig, scene, rot, transl, int(gait.t_end * fps) - int(fps))
+    if hit > 0.005:
+        raise TableCollision(f"the body passes {hit * 1000:.0f} mm into the table")
     pen = reach_penetration(rig, rot, transl, obj_rot, obj_pos, sdf, g_frame)
     if pen > 0.004:
         raise SynthesisFailed(f"the hand passes {pen * 1000:.1f} mm into the object before the grasp")
@@ -340,6 +364,39 @@ def synthesize(scene: Scene, rig: Rig, fps: float = 30.0, sdf: ObjectSDF | None 
             "grasp_tips": grasp.tips_in_contact, "ankle_targets": gait.ankle.copy(),
             "foot_pitch": gait.foot_pitch.copy()}
     return Motion(fps, rot, transl, obj_rot, obj_pos, g_frame, grasp, stand_yaw, info)
+
+
+def _receive(rig: Rig, times: Array, keys, track: ObjectTrack, mesh, fwd: Array, left: Array,
+             lw: Array, lr: Array, lpole: Array) -> tuple[Array, Array, Array]:
+    """Left wrist targets that bring the open left palm beside the object at the end of offhand."""
+    t1 = keys.times[-1]
+    t0 = keys.times[-1] - 0.7 * (keys.times[-1] - keys.times[1])
+    w = min_jerk((times - t0) / (t1 - t0))
+    o_pos, _ = track(times)
+    radius = 0.5 * float(max(mesh.extents[0], mesh.extents[2]))
+    palm_off = rig.lhand.palm_local if rig.lhand.palm_local is not None else np.array([0.08, -0.02, 0.0])
+    target = o_pos + left * (radius + 0.1) - UP * 0.01 - fwd * 0.02
+    rot_t = _hand_rot(rig.lhand, np.repeat(-left[None], len(times), 0), np.repeat(fwd[None], len(times), 0))
+    pos = (1 - w)[:, None] * lw + w[:, None] * target
+    rot = _nlerp_rot(lr, rot_t, w)
+    pole = _unit((1 - w)[:, None] * lpole + w[:, None] * _unit(left * 0.6 - UP - fwd * 0.3)[None])
+    return pos, rot, pole
+
+
+def table_penetration(rig: Rig, scene: Scene, rot: Array, transl: Array, start: int) -> float:
+    """Deepest body vertex inside the table top slab (m) over frames from ``start`` (every 3rd)."""
+    from .scene import TABLE_TOP_THICKNESS
+    frames = np.arange(max(start, 0), rot.shape[0], 3)
+    b = torch.as_tensor(rig.betas)[None].expand(len(frames), -1)
+    with torch.no_grad():
+        v = rig.body(b, torch.as_tensor(rot[frames], dtype=torch.float32),
+                     torch.as_tensor(transl[frames], dtype=torch.float32)).vertices.double().numpy()
+    local = (v - scene.table_centre) @ rot_y(scene.table_yaw)             # table frame (R^T p)
+    w, d = scene.table_size
+    h = scene.table_height
+    depth = np.minimum.reduce([w / 2 - np.abs(local[..., 0]), d / 2 - np.abs(local[..., 2]),
+                               h - local[..., 1], local[..., 1] - (h - TABLE_TOP_THICKNESS)])
+    return float(max(0.0, depth.max()))
 
 
 def reach_penetration(rig: Rig, rot: Array, transl: Array, obj_rot: Array, obj_pos: Array,
@@ -426,8 +483,8 @@ def _look_targets(scene: Scene, times: Array, gait, bf: BodyFrame, c_w: Array, t
                   t_g: float, P: Array) -> Array:
     """Where the head looks: ahead while walking, then the object; forward while drinking."""
     T = len(times)
-    ahead = P + heading_dir(gait.pelvis_yaw) * 2.0
-    ahead[:, 1] = 0.9
+    ahead = P + heading_dir(gait.pelvis_yaw) * 3.0
+    ahead[:, 1] = 1.1
     obj = np.repeat(c_w[None], T, 0)
     after = times >= t_g
     obj[after] = track(times[after])[0]
