@@ -12,11 +12,19 @@ def bundled_weights() -> bool:
     return all((asset("weights") / f).is_file() for f in ("sampler.pt", "goalnet.pt", "inbetween.pt"))
 
 
-def load_pipeline(allow_untrained: bool = True, seed: int = 0) -> tuple[Any, str]:
-    """(pipeline, description)."""
+def pipeline_only() -> Any:
+    """Recipe target (picklable: the generation process builds the same pipeline)."""
+    return load_pipeline()[0]
+
+
+def load_pipeline(allow_untrained: bool = True, seed: int = 0, describe_only: bool = False) -> tuple[Any, str]:
+    """(pipeline, description); ``describe_only`` returns (None, description) without loading."""
     from toho_core.pipeline import Pipeline
     if bundled_weights():
-        return Pipeline.load(), "bundled trained weights (assets/weights)"
+        desc = "bundled trained weights (assets/weights)"
+        return (None if describe_only else Pipeline.load()), desc
+    if describe_only:
+        return None, "UNTRAINED full-size networks (no weights in assets/weights yet): timings valid, motions not"
     if not allow_untrained:
         raise SystemExit("no trained weights in assets/weights")
     import torch

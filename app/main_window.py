@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 from PySide6.QtCore import QByteArray, QSettings, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKeySequence
-from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QProgressBar,
+from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox,
                                QPushButton, QScrollArea, QStackedWidget, QTabWidget, QVBoxLayout, QWidget)
 
 from toho_core.errors import InputError
@@ -29,6 +29,7 @@ from .views.timeline import Timeline
 from .views.timing_editor import TimingPanel
 from .views.variants_panel import VariantsPanel
 from .views.viewport import Viewport
+from .views.widgets import ProgressStrip
 from .workers import Analyzer, FrameBaker, Generator, PipelineHost, default_loader
 
 APP_NAME = "TOHO Studio"
@@ -49,7 +50,8 @@ class MainWindow(QMainWindow):
 
     def __init__(self, loader: Callable[[], Any] | None = None, qsettings: QSettings | None = None,
                  autosave_s: float = 60.0, confirm_close: bool = True,
-                 weights_dir: str | None = None, smplx_dir: str | None = None) -> None:
+                 weights_dir: str | None = None, smplx_dir: str | None = None,
+                 generate_in_process: bool = True) -> None:
         super().__init__()
         self.setObjectName("mainWindow")
         self.settings = qsettings or settings()
@@ -63,11 +65,12 @@ class MainWindow(QMainWindow):
         self.smplx_dir: str | None = smplx
         self._custom_loader = loader is not None
         self.host = PipelineHost(loader or default_loader(weights_dir, smplx), self)
-        self.generator = Generator(self.doc, self.host, self)
+        self.generator = Generator(self.doc, self.host, self, use_process=generate_in_process)
         self.baker = FrameBaker(self)
         self.analyzer = Analyzer(self.doc, parent=self)
         self.autosaver = files.Autosaver(self.doc, autosave_s, parent=self)
         self.repro: dict[str, float] = {}
+        self._last_progress_text = ""
         self.last_error: tuple[str, str] | None = None
         self.export_dialog: ExportDialog | None = None
         self._build_central()
@@ -288,10 +291,9 @@ class MainWindow(QMainWindow):
         sb = self.statusBar()
         self.pipe_label = QLabel("loading models…")
         self.pipe_label.setObjectName("pipelineState")
-        self.progress = QProgressBar()
+        self.progress = ProgressStrip(height=16, show_text=True)
         self.progress.setObjectName("generationProgress")
-        self.progress.setRange(0, 100)
-        self.progress.setMaximumWidth(220)
+        self.progress.setFixedWidth(200)
         self.progress.setVisible(False)
         self.cancel_btn = QPushButton("Cancel")
         self.cancel_btn.setVisible(False)
@@ -398,7 +400,9 @@ class MainWindow(QMainWindow):
     def _gen_progress(self, frac: float, text: str) -> None:
         self.progress.setValue(int(100 * frac))
         self.progress.setFormat(f"{100 * frac:.0f}%")
-        self.statusBar().showMessage(text)
+        if text != self._last_progress_text:  # the status line repaints synchronously too
+            self._last_progress_text = text
+            self.statusBar().showMessage(text)
 
     def _variant_failed(self, uid: str, msg: str) -> None:
         v = self.doc.variant(uid)
@@ -668,10 +672,9 @@ class MainWindow(QMainWindow):
         self.doc.pause()
         self.autosaver.stop()
         self.autosaver.discard()
-        self.generator.cancel()
         self.baker.cancel()
         self.analyzer.enabled = False
-        self.generator.wait(30)
+        self.generator.shutdown()
         self.analyzer.wait(30)
         self.host.wait(30)
         self.side.close_all()

@@ -59,9 +59,12 @@ class PipelineHost(QObject):
 
     ready = Signal()
     failed = Signal(str)
+    reloaded = Signal()
     _done = Signal(object, str)
 
     def __init__(self, loader: Callable[[], Any] | None = None, parent: QObject | None = None) -> None:
+        """``loader`` builds the pipeline; a ``genproc.Recipe`` (picklable) also lets the
+        generator run the networks in a child process."""
         super().__init__(parent)
         self.loader = loader or default_loader()
         self.pipeline: Any = None
@@ -88,6 +91,12 @@ class PipelineHost(QObject):
     def set_loader(self, loader: Callable[[], Any]) -> None:
         """Use another loader (e.g. a new SMPL-X directory); the next ``start`` reloads."""
         self.loader, self.pipeline = loader, None
+        self.reloaded.emit()
+
+    @property
+    def recipe(self) -> Any:
+        from .genproc import Recipe
+        return self.loader if isinstance(self.loader, Recipe) else None
 
     def _on_done(self, pipe: Any, err: str) -> None:
         self.loading = False
@@ -114,13 +123,9 @@ class PipelineHost(QObject):
 
 
 def default_loader(weights_dir: str | None = None, smplx_dir: str | None = None) -> Callable[[], Any]:
-    def load() -> Any:
-        try:
-            from toho_core.pipeline import Pipeline  # type: ignore[attr-defined]
-        except ImportError as e:
-            raise InputError(f"the generation pipeline is not available in this build ({e})") from e
-        return Pipeline.load(weights_dir=weights_dir, smplx_dir=smplx_dir)
-    return load
+    """The bundled pipeline, as a picklable recipe (so generation can run in a child process)."""
+    from .genproc import Recipe
+    return Recipe("app.genproc", "load_pipeline", (weights_dir, smplx_dir))
 
 
 class Generator(QObject):
@@ -134,9 +139,24 @@ class Generator(QObject):
     _progress = Signal(str, str, float, str)  # uid, key, fraction, stage (from the worker)
     _result = Signal(str, str, object, str)   # uid, key, interaction | None, error ("" = ok, "cancel")
 
-    def __init__(self, doc: Document, host: PipelineHost, parent: QObject | None = None) -> None:
+    _proc_msg = Signal(object)                # a message from the generation process
+
+    def __init__(self, doc: Document, host: PipelineHost, parent: QObject | None = None,
+                 use_process: bool = True) -> None:
+        """``use_process``: run the networks in a child process when the host has a recipe
+        (else, or if the process fails, on a worker thread)."""
         super().__init__(parent)
         self.doc, self.host = doc, host
+        self.use_process = use_process
+        self.proc: Any = None
+        self._proc_ready = False
+        self._pqueue: list[tuple[int, dict, list, threading.Event]] = []
+        self._prunning: tuple[int, list, threading.Event] | None = None
+        self._job_ids = iter(range(1, 1 << 62))
+        self.batches: list[int] = []          # sizes of the batches sent to the networks
+        self._proc_msg.connect(self._on_proc_msg)
+        host.ready.connect(self._ensure_process)
+        host.reloaded.connect(self._stop_process)
         self.pool = QThreadPool(self)
         self.pool.setMaxThreadCount(1)
         self._jobs: dict[str, tuple[str, threading.Event]] = {}  # uid -> (key, cancel)
@@ -196,9 +216,93 @@ class Generator(QObject):
         """Cancel every queued and running job (the running one stops at its next check)."""
         for uid, (key, ev) in list(self._jobs.items()):
             ev.set()
+        if self.proc is not None and self._prunning is not None:
+            self.proc.cancel()
+        queued, self._pqueue = self._pqueue, []
+        for _job, _scene, batch, _ev in queued:
+            for uid, key, _ in batch:
+                self._on_result(uid, key, None, "cancel")
 
     def wait(self, timeout_s: float = 300.0) -> bool:
         return self.pool.waitForDone(int(timeout_s * 1000))
+
+    def shutdown(self) -> None:
+        self.cancel()
+        self.wait(30)
+        self._stop_process()
+
+    # ---------------------------------------------------------------- child process
+    @property
+    def process_mode(self) -> bool:
+        return self.proc is not None and self._proc_ready
+
+    def _ensure_process(self) -> None:
+        recipe = self.host.recipe
+        if not self.use_process or recipe is None or self.proc is not None:
+            return
+        from .genproc import GenerationProcess
+        try:
+            self.proc = GenerationProcess(recipe, self._proc_msg.emit, threads=1)
+        except Exception:  # noqa: BLE001 - e.g. no multiprocessing here: threads will do
+            traceback.print_exc()
+            self.proc = None
+
+    def _stop_process(self) -> None:
+        proc, self.proc, self._proc_ready = self.proc, None, False
+        if proc is not None:
+            proc.shutdown()
+        running, self._prunning = self._prunning, None
+        pending, self._pqueue = self._pqueue, []
+        for batch in ([running[1]] if running else []) + [b[2] for b in pending]:
+            for uid, key, _ in batch:
+                self._on_result(uid, key, None, "cancel")
+
+    def _on_proc_msg(self, msg: tuple) -> None:
+        kind = msg[0]
+        if kind == "ready":
+            self._proc_ready = True
+            self._pump()
+        elif kind == "fatal":
+            # the process could not build the pipeline or died: finish the work on threads
+            self.proc, self._proc_ready = None, False
+            running, self._prunning = self._prunning, None
+            pending, self._pqueue = self._pqueue, []
+            for batch, ev in ([(running[1], running[2])] if running else []) + [(b[2], b[3]) for b in pending]:
+                self._run_thread(batch, ev, copy.deepcopy(self.doc.scene))
+        elif self._prunning is not None and msg[1] == self._prunning[0]:
+            job, batch, ev = self._prunning
+            if kind == "progress":
+                for uid, key, _ in batch:
+                    self._on_progress(uid, key, msg[2], msg[3])
+                return
+            self._prunning = None
+            if kind == "done":
+                from .genproc import rebuild
+                pipe = self.host.pipeline
+                for (uid, key, _), fields in zip(batch, msg[2]):
+                    try:
+                        inter = rebuild(fields, pipe)
+                    except Exception as e:  # noqa: BLE001
+                        self._on_result(uid, key, None, user_message(e))
+                        continue
+                    self._on_result(uid, key, None if ev.is_set() else inter, "cancel" if ev.is_set() else "")
+            elif kind == "error":
+                for uid, key, _ in batch:
+                    self._on_result(uid, key, None, "cancel" if msg[3] else msg[2])
+            self._pump()
+
+    def _pump(self) -> None:
+        if not self.process_mode or self._prunning is not None:
+            return
+        while self._pqueue:
+            job, scene_d, batch, ev = self._pqueue.pop(0)
+            if ev.is_set():
+                for uid, key, _ in batch:
+                    self._on_result(uid, key, None, "cancel")
+                continue
+            self._prunning = (job, batch, ev)
+            self.proc.submit(job, scene_d, [spec.to_dict() for _, _, spec in batch])
+            return
 
     # ---------------------------------------------------------------- internals
     def _scene_changed(self, *_: Any) -> None:
@@ -254,8 +358,16 @@ class Generator(QObject):
             self.doc.set_job_state(uid, key, "queued")
         if was_idle:
             self.busyChanged.emit(True)
-        pipe = self.host.pipeline
+        self.batches.append(len(batch))
         scene = copy.deepcopy(self.doc.scene)
+        if self.proc is not None:  # the child process (queued until it has loaded)
+            self._pqueue.append((next(self._job_ids), scene.to_dict(), batch, ev))
+            self._pump()
+            return
+        self._run_thread(batch, ev, scene)
+
+    def _run_thread(self, batch: list, ev: threading.Event, scene: Any) -> None:
+        pipe = self.host.pipeline
 
         def fail_all(err: str) -> None:
             for uid, key, _ in batch:

@@ -40,6 +40,26 @@ def pct(xs: list[float], q: float) -> float:
     return xs[k]
 
 
+def run_loop(seconds: float, signal=None, cond=None) -> bool:
+    """Run the real Qt event loop for ``seconds`` or until ``signal`` fires / ``cond()`` holds."""
+    from PySide6.QtCore import QEventLoop, QTimer
+    if cond is not None and cond():
+        return True
+    loop = QEventLoop()
+    done = [False]
+
+    def finish(*_a) -> None:
+        if cond is None or cond():
+            done[0] = True
+            loop.quit()
+    conn = signal.connect(finish) if signal is not None else None
+    QTimer.singleShot(int(seconds * 1000), loop.quit)
+    loop.exec()
+    if conn is not None:
+        signal.disconnect(conn)
+    return done[0]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", help="write the results here")
@@ -59,21 +79,24 @@ def main(argv: list[str] | None = None) -> int:
 
     app = QApplication.instance() or QApplication(sys.argv[:1])
     from app.devpipe import load_pipeline
-    from app.main import wait_until
     from app.main_window import MainWindow
     from app.workers import configure_torch_threads
     configure_torch_threads()
 
-    pipe, pipe_desc = load_pipeline()
+    from app.genproc import Recipe
+    _, pipe_desc = load_pipeline(describe_only=True)
     settings = QSettings(os.path.join(os.environ["XDG_CONFIG_HOME"], "bench.ini"), QSettings.Format.IniFormat)
-    w = MainWindow(loader=lambda: pipe, qsettings=settings, autosave_s=3600, confirm_close=False)
+    w = MainWindow(loader=Recipe("app.devpipe", "pipeline_only"), qsettings=settings, autosave_s=3600,
+                   confirm_close=False)
     wd, ht = (int(x) for x in args.size.split("x"))
     w.resize(wd, ht)
     w.show()
     w.start_pipeline()
-    wait_until(app, lambda: w.host.pipeline is not None, 120)
+    run_loop(300, w.generator._proc_msg, lambda: w.host.pipeline is not None and w.generator.process_mode)
+    pipe = w.host.pipeline
     doc, vp, ed = w.doc, w.viewport, w.timing_panel.editor
-    res: dict = {"pipeline": pipe_desc, "body_vertices": int(pipe.body.num_vertices),
+    res: dict = {"pipeline": pipe_desc, "generation": "child process" if w.generator.process_mode else "thread",
+                 "body_vertices": int(pipe.body.num_vertices),
                  "window": args.size, "viewport_px": [vp.plotter.width(), vp.plotter.height()],
                  "renderer": vp.plotter.render_window.ReportCapabilities().splitlines()[1].strip()
                  if vp.plotter.render_window.ReportCapabilities() else "",
@@ -96,20 +119,17 @@ def main(argv: list[str] | None = None) -> int:
     last[0] = t0
     timer.start(10)
     w.sample(args.k)
-    ok = wait_until(app, lambda: len(doc.variants) == args.k and not w.generator.busy
-                    and not doc.needs_generation(), 900)
+    ok = run_loop(900, w.generator.allDone, lambda: len(doc.variants) == args.k and not w.generator.busy)
     gen_s = time.perf_counter() - t0
-    # keep probing a moment: the motions arriving are applied on the UI thread
-    end = time.perf_counter() + 1.0
-    wait_until(app, lambda: time.perf_counter() > end, 2.0)
+    run_loop(1.5)   # keep probing: arriving motions are applied, and analysed, meanwhile
     timer.stop()
     gms = [g * 1000 for g in gaps]
-    res["generation"] = {"k": args.k, "finished": ok, "wall_s": round(gen_s, 2),
+    res["generation_probe"] = {"k": args.k, "finished": ok, "wall_s": round(gen_s, 2),
                          "probe_interval_ms": 10, "probe_ticks": len(gms),
                          "max_gap_ms": round(max(gms), 1), "p99_gap_ms": round(pct(gms, 99), 1),
                          "median_gap_ms": round(statistics.median(gms), 1),
                          "gaps_over_100ms": sum(g > 100 for g in gms)}
-    print("generation", res["generation"], flush=True)
+    print("generation", res["generation_probe"], flush=True)
 
     # ---------------------------------------------------------------- 1. drag latency
     def send(kind: QEvent.Type, pos: QPointF, button=Qt.MouseButton.LeftButton) -> None:
@@ -126,36 +146,41 @@ def main(argv: list[str] | None = None) -> int:
         doc.apply_preset("uniform")
         doc.add_timing_point(0.5, 0.5)
         doc.set_frame(int(n * 0.6))
-        wait_until(app, lambda: False, 0.3)
+        run_loop(0.5)
         lat: list[float] = []
+        cpu: list[float] = []
         p = ed.point_px(1)
         send(QEvent.Type.MouseButtonPress, p)
         for i in range(args.drags):
             tau = 0.5 + 0.3 * ((i % 20) / 19 - 0.5)
             target = ed.to_px(0.5, tau)
             rendered.clear()
+            c = time.process_time()
             t = time.perf_counter()
             send(QEvent.Type.MouseMove, target)
-            wait_until(app, lambda: bool(rendered), 5.0)
+            run_loop(5.0, vp.frameRendered, lambda: bool(rendered))
             if rendered:
                 lat.append((rendered[0] - t) * 1000)
-            # let the rest of the UI (curve, hand-speed plot, timeline) catch up like a real drag
-            app.processEvents()
+                cpu.append((time.process_time() - c) * 1000)
+            # let the rest of the UI (curve, hand-speed plot, timeline) catch up, as between real
+            # mouse events (~60 Hz)
+            run_loop(0.016)
         send(QEvent.Type.MouseButtonRelease, ed.to_px(0.5, 0.5))
         t = time.perf_counter()
         rendered.clear()
-        wait_until(app, lambda: bool(rendered), 5.0)
+        run_loop(10.0, doc.analysisChanged, lambda: not doc.analysis_pending(doc.current_uid))
         release_ms = (time.perf_counter() - t) * 1000
         res["drag"][str(n)] = {"moves": len(lat), "median_ms": round(statistics.median(lat), 1),
+                               "cpu_median_ms": round(statistics.median(cpu), 1),
                                "p95_ms": round(pct(lat, 95), 1), "max_ms": round(max(lat), 1),
-                               "release_full_take_ms": round(release_ms, 1),
+                               "release_to_contact_and_figures_ms": round(release_ms, 1),
                                "last_render_only_ms": round(vp.last_render_s * 1000, 1)}
         print("drag", n, res["drag"][str(n)], flush=True)
 
     # ---------------------------------------------------------------- 2. playback
     doc.set_frames(n_frames=120, fps=30)
     doc.apply_preset("uniform")
-    wait_until(app, lambda: False, 0.2)
+    run_loop(0.3)
     src = vp.current_source()
     if src is not None:
         src.bake_all()   # what the background baker does after a take settles
@@ -167,14 +192,17 @@ def main(argv: list[str] | None = None) -> int:
         r0 = vp.render_count
         doc.set_frame(0)
         doc.play()
+        c = time.process_time()
         t = time.perf_counter()
-        wait_until(app, lambda: time.perf_counter() - t > seconds, seconds + 5)
+        run_loop(seconds)
         doc.pause()
         dt = time.perf_counter() - t
+        dc = time.process_time() - c
         doc.currentFrameChanged.disconnect(conn)
         drawn = vp.render_count - r0
         return {"fps_setting": fps, "seconds": round(dt, 2), "frames_drawn": drawn,
                 "drawn_per_s": round(drawn / dt, 1), "distinct_frames_shown": len(set(shown)),
+                "cpu_ms_per_frame": round(dc * 1000 / max(drawn, 1), 1),
                 "frames_expected": int(dt * fps)}
     res["playback_120"] = play(30.0, args.play_s)
     res["playback_120_unthrottled"] = play(240.0, args.play_s / 2)

@@ -123,6 +123,13 @@ def tiny_real_pipeline(body):
                     InbetweenINR(InbetweenConfig.tiny()).eval())
 
 
+def tiny_fixture_pipeline():
+    """Recipe target (``genproc.Recipe("test_app_fakes", "tiny_fixture_pipeline")``): the tiny real
+    pipeline on the fixture body, built identically in the UI process and the generation process."""
+    from toho_core.body import BodyModel, make_fixture_body
+    return tiny_real_pipeline(BodyModel(make_fixture_body()))
+
+
 def bundled_weights_available() -> bool:
     from toho_core.paths import asset
     return all((asset("weights") / f).is_file() for f in ("sampler.pt", "goalnet.pt", "inbetween.pt"))

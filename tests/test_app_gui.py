@@ -22,6 +22,7 @@ from PySide6.QtWidgets import QApplication, QMessageBox
 
 from app.main_window import MainWindow
 from app.views.dialogs import open_boxes
+from app.genproc import Recipe
 from test_app_fakes import bundled_weights_available, tiny_real_pipeline
 
 pytestmark = pytest.mark.gui
@@ -37,9 +38,10 @@ def _fit(w: MainWindow) -> None:
         w.tabifyDockWidget(w.setup_dock, w.variants_dock)
 
 
-def _make_window(qtbot, tmp_path, loader, name: str = "w") -> MainWindow:
+def _make_window(qtbot, tmp_path, loader, name: str = "w", process: bool = False) -> MainWindow:
     s = QSettings(str(tmp_path / f"{name}-settings.ini"), QSettings.Format.IniFormat)
-    w = MainWindow(loader=loader, qsettings=s, autosave_s=3600, confirm_close=False)
+    w = MainWindow(loader=loader, qsettings=s, autosave_s=3600, confirm_close=False,
+                   generate_in_process=process)
     qtbot.addWidget(w)
     _fit(w)
     w.show()
@@ -51,15 +53,16 @@ def _make_window(qtbot, tmp_path, loader, name: str = "w") -> MainWindow:
     return w
 
 
+TINY = Recipe("test_app_fakes", "tiny_fixture_pipeline")
+
+
 @pytest.fixture
-def win(qtbot, fixture_body, tmp_path, monkeypatch):
+def win(qtbot, tmp_path, monkeypatch, request):
+    """The window on the tiny real pipeline. The main story generates in the child process, like
+    the app; the other tests on a worker thread (saves a process start per test)."""
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
-    pipe = tiny_real_pipeline(fixture_body)
-    calls = []
-    orig = pipe.generate_variants
-    pipe.generate_variants = lambda *a, **k: calls.append(len(a[1])) or orig(*a, **k)
-    w = _make_window(qtbot, tmp_path, lambda: pipe)
-    w.pipe, w.gen_calls = pipe, calls
+    w = _make_window(qtbot, tmp_path, TINY, process=request.node.name.startswith("test_place"))
+    w.pipe, w.gen_calls = w.host.pipeline, w.generator.batches
     yield w
     for box in open_boxes():
         box.done(0)
@@ -134,7 +137,8 @@ def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path)
     w.variants_panel.k.setValue(3)
     with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):
         qtbot.mouseClick(w.variants_panel.sample_btn, Qt.MouseButton.LeftButton)
-    assert len(doc.variants) == 3 and w.gen_calls == [3]
+    assert len(doc.variants) == 3 and w.gen_calls == [3]   # one batch through the networks
+    assert w.generator.process_mode                        # ...in the generation process
     assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
     qtbot.waitUntil(lambda: len(vp.renderer.ghosts) == 3, timeout=5000)
     assert vp.current_source() is not None                  # the main viewport shows the motion
@@ -352,7 +356,7 @@ def test_recovery_is_offered_and_restores(win, qtbot, tmp_path, fixture_body):
     doc.set_beta(0, 1.25)
     assert w.autosaver.autosave()
     # a new session (same config dir) finds the autosave of the one that "crashed"
-    w2 = _make_window(qtbot, tmp_path, lambda: tiny_real_pipeline(fixture_body), name="w2")
+    w2 = _make_window(qtbot, tmp_path, TINY, name="w2")
     state = __import__("app.model.files", fromlist=["x"]).pending_recovery()
     state["recovery"]["pid"] = 0   # the first window is still alive in this process
     assert w2.offer_recovery(state)
@@ -393,7 +397,7 @@ def test_bundled_weights_generate_in_the_window(qtbot, tmp_path, monkeypatch):
     """The shipped models (Pipeline.load()) generate the demo and re-time it live."""
     from toho_core.pipeline import Pipeline
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
-    w = _make_window(qtbot, tmp_path, lambda: Pipeline.load())
+    w = _make_window(qtbot, tmp_path, Recipe("app.genproc", "load_pipeline"), process=True)
     with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):
         w.open_demo(k=1)
     doc = w.doc

@@ -452,3 +452,34 @@ def test_real_pipeline_batches_variants(doc, qtbot, fixture_body):
     with qtbot.waitSignal(g.allDone, timeout=120000):
         g.reroll(doc.variants[1].uid)
     assert doc.variants[1].seed != old and doc.rt(doc.variants[1].uid).state == "ready"
+
+
+def test_generation_process_matches_in_process_and_cancels(qapp, qtbot):
+    """The child-process backend gives the same motions as running the pipeline here."""
+    import torch
+
+    from app.genproc import Recipe
+    recipe = Recipe("test_app_fakes", "tiny_fixture_pipeline")
+    doc = Document()
+    host = PipelineHost(loader=recipe)
+    g = Generator(doc, host)
+    with qtbot.waitSignal(host.ready, timeout=60000):
+        host.start()
+    doc.set_body(host.pipeline.body)
+    qtbot.waitUntil(lambda: g.process_mode, timeout=120000)
+    with qtbot.waitSignal(g.allDone, timeout=120000):
+        g.sample(2, seed=7)
+    assert g.batches == [2] and all(doc.rt(v.uid).state == "ready" for v in doc.variants)
+    local = host.pipeline.generate_variants(doc.scene, [v.spec(doc.final_pose(v.uid)) for v in doc.variants])
+    for v, inter in zip(doc.variants, local):
+        a, b = doc.take(v.uid), inter.render(n_frames=doc.n_frames, timing=doc.timing, fps=doc.fps)
+        assert torch.allclose(a.pose, b.pose, atol=1e-5) and torch.allclose(a.obj_transl, b.obj_transl, atol=1e-5)
+    # cancel a running job in the child
+    doc.set_task("lift")
+    with qtbot.waitSignal(g.allDone, timeout=60000):
+        g.generate()
+        qtbot.waitUntil(lambda: g._prunning is not None, timeout=10000)
+        g.cancel()
+    assert all(doc.rt(v.uid).state in ("empty", "ready") for v in doc.variants)
+    g.shutdown()
+    assert g.proc is None

@@ -7,12 +7,13 @@ from typing import Any, Callable
 
 from PySide6.QtCore import QSignalBlocker, Qt, QTimer, Signal
 from PySide6.QtGui import QMouseEvent
-from PySide6.QtWidgets import (QCheckBox, QFrame, QHBoxLayout, QLabel, QLineEdit, QProgressBar, QPushButton,
+from PySide6.QtWidgets import (QCheckBox, QFrame, QHBoxLayout, QLabel, QLineEdit, QPushButton,
                                QScrollArea, QSpinBox, QToolButton, QVBoxLayout, QWidget)
 
 from toho_core.errors import InputError
 
 from ..model.document import Document
+from .widgets import ProgressStrip
 
 STATE_TEXT = {"empty": "not generated", "queued": "queued", "generating": "generating",
               "ready": "ready", "failed": "failed", "outdated": "outdated (scene changed)"}
@@ -74,10 +75,8 @@ class VariantRow(QFrame):
         outer.addLayout(top)
         self.state = QLabel()
         self.state.setStyleSheet("color: #555;")
-        self.progress = QProgressBar()
-        self.progress.setRange(0, 100)
-        self.progress.setMaximumHeight(10)
-        self.progress.setTextVisible(False)
+        self.progress = ProgressStrip(height=8)
+        self._style = ""
         self.figures = QLabel()
         outer.addWidget(self.state)
         outer.addWidget(self.progress)
@@ -134,8 +133,11 @@ class VariantRow(QFrame):
         self.progress.setVisible(rt.state in ("queued", "generating"))
         self.progress.setValue(int(100 * rt.progress))
         current = doc.current_uid == self.uid
-        self.setStyleSheet(f"VariantRow {{ border: 2px solid {v.colour if current else '#d0d0d8'}; "
-                           f"border-radius: 4px; background: {'#fffaf0' if current else 'palette(base)'}; }}")
+        style = (f"VariantRow {{ border: 2px solid {v.colour if current else '#d0d0d8'}; "
+                 f"border-radius: 4px; background: {'#fffaf0' if current else 'palette(base)'}; }}")
+        if style != self._style:  # re-polishing is not free: only when it changes
+            self._style = style
+            self.setStyleSheet(style)
         if rt.state != "ready":
             self.figures.setText("")
 

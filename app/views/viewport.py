@@ -105,9 +105,10 @@ class Viewport(QWidget):
         self._bake_timer.setInterval(300)
         self._bake_timer.timeout.connect(self._bake_current)
         self._clip_dirty = True
-        for sig in (doc.sceneChanged, doc.variantsChanged, doc.takeChanged, doc.currentVariantChanged,
+        for sig in (doc.sceneChanged, doc.variantsChanged, doc.currentVariantChanged,
                     doc.bodyChanged, doc.playingChanged):
             sig.connect(self._changed)
+        doc.takeChanged.connect(self._take_shown_changed)
         doc.variantStateChanged.connect(self._state_changed)
         doc.analysisChanged.connect(self._analysis_changed)
         doc.currentFrameChanged.connect(self.schedule)
@@ -144,12 +145,17 @@ class Viewport(QWidget):
         return self.variant_uid or self.doc.current_uid
 
     def _state_changed(self, uid: str) -> None:
-        """Redraw for a state change or a moved ghost, not for every progress tick."""
+        """Redraw for a state change of the shown variant or a moved ghost, not per progress tick."""
         rt = self.doc.rt(uid)
-        sig = (rt.state, tuple(self.doc.final_pose(uid) or ()))
+        shown = uid == self.uid()
+        sig = (rt.state if shown else rt.state == "ready", tuple(self.doc.final_pose(uid) or ()))
         if self._seen_state.get(uid) != sig:
             self._seen_state[uid] = sig
             self._changed()
+
+    def _take_shown_changed(self, uid: str) -> None:
+        if uid == self.uid():
+            self.schedule()  # same scene, new frames: no clipping-range reset needed
 
     def _analysis_changed(self, uid: str) -> None:
         if uid == self.uid():

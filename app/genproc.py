@@ -1,0 +1,147 @@
+"""Generation in a child process, so the UI thread never waits for the GIL.
+
+A worker *thread* running the pipeline stalls the UI thread for 0.3-0.5 s at a time (parts of
+the grasp refinement and the object's SDF build hold the GIL); a child process does not (measured:
+max UI gap 26 ms). The child builds its own pipeline from a picklable ``Recipe`` (the UI process
+builds the same one for display and re-timing), runs ``generate_variants`` and sends each
+Interaction back without its body and inbetweener (the UI side plugs in its own, identical ones).
+
+No Qt here: the child imports only the core.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import multiprocessing as mp
+import os
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+_SHARED = ("body", "inbetweener")  # Interaction fields the UI process supplies itself
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """``module.func(*args, **kwargs)`` builds the pipeline (picklable, so a child can run it)."""
+
+    module: str
+    func: str
+    args: tuple = ()
+    kwargs: dict = field(default_factory=dict)
+
+    def __call__(self) -> Any:
+        return getattr(importlib.import_module(self.module), self.func)(*self.args, **self.kwargs)
+
+
+def load_pipeline(weights_dir: str | None = None, smplx_dir: str | None = None) -> Any:
+    """The default recipe: ``Pipeline.load`` on the bundled (or given) weights and body."""
+    from toho_core.pipeline import Pipeline
+    return Pipeline.load(weights_dir=weights_dir, smplx_dir=smplx_dir)
+
+
+def lean(inter: Any) -> dict:
+    """An Interaction's fields without the shared body/inbetweener (what crosses the pipe)."""
+    return {f.name: getattr(inter, f.name) for f in dataclasses.fields(inter) if f.name not in _SHARED}
+
+
+def rebuild(fields: dict, pipe: Any) -> Any:
+    """The Interaction again, on the UI process's body and inbetweener."""
+    from toho_core.motion.interaction import Interaction
+    return Interaction(body=pipe.body, inbetweener=pipe.inbetweener, **fields)
+
+
+def _message(e: BaseException) -> str:
+    from toho_core.errors import InputError
+    return str(e) if isinstance(e, InputError) else f"{type(e).__name__}: {e}"
+
+
+def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: int) -> None:
+    import torch
+    torch.set_num_threads(threads)
+    try:
+        pipe = recipe()
+    except BaseException as e:  # noqa: BLE001 - reported to the parent
+        results.put(("fatal", _message(e)))
+        return
+    results.put(("ready", os.getpid()))
+    from toho_core.pipeline import VariantSpec
+    from toho_core.scene import Scene
+    while True:
+        msg = requests.get()
+        if msg[0] == "quit":
+            return
+        _, job, scene_d, specs_d = msg
+        last = [0.0]
+
+        def progress(frac: float, stage: str = "", job: int = job) -> None:
+            now = time.monotonic()
+            if now - last[0] > 0.05 or frac >= 1.0:
+                last[0] = now
+                results.put(("progress", job, float(frac), str(stage)))
+        try:
+            scene = Scene.from_dict(scene_d)
+            specs = [VariantSpec.from_dict(d) for d in specs_d]
+            inters = pipe.generate_variants(scene, specs, progress=progress, cancel=cancel)
+            results.put(("done", job, [lean(i) for i in inters]))
+        except BaseException as e:  # noqa: BLE001
+            cancelled = type(e).__name__ == "Cancelled" or cancel.is_set()
+            if not cancelled:
+                traceback.print_exc()
+            results.put(("error", job, _message(e), cancelled))
+
+
+class GenerationProcess:
+    """The child process and a reader thread that hands its messages to ``on_message``
+    (called on the reader thread: the Qt side re-emits them as queued signals)."""
+
+    def __init__(self, recipe: Recipe, on_message: Callable[[tuple], None], threads: int = 1) -> None:
+        ctx = mp.get_context("spawn")  # no fork of a process with Qt and GL state
+        self.requests = ctx.Queue()
+        self.results = ctx.Queue()
+        self.cancel_event = ctx.Event()
+        self.proc = ctx.Process(target=_child, args=(recipe, self.requests, self.results, self.cancel_event,
+                                                     threads), daemon=True, name="toho-generate")
+        self.on_message = on_message
+        self.proc.start()
+        self._reader = threading.Thread(target=self._read, daemon=True, name="toho-generate-reader")
+        self._reader.start()
+
+    def _read(self) -> None:
+        while True:
+            try:
+                msg = self.results.get(timeout=0.5)
+            except Exception:  # noqa: BLE001 - queue.Empty, or the queue closed at shutdown
+                if not self.proc.is_alive():
+                    if self.proc.exitcode not in (0, None):
+                        self.on_message(("fatal", f"the generation process exited (code {self.proc.exitcode})"))
+                    return
+                continue
+            if msg is None:
+                return
+            self.on_message(msg)
+
+    def submit(self, job: int, scene_dict: dict, spec_dicts: list[dict]) -> None:
+        self.cancel_event.clear()  # only called while no job runs: no race with the child
+        self.requests.put(("gen", job, scene_dict, spec_dicts))
+
+    def cancel(self) -> None:
+        self.cancel_event.set()
+
+    def shutdown(self, timeout_s: float = 3.0) -> None:
+        self.cancel_event.set()
+        try:
+            self.requests.put(("quit",))
+        except Exception:  # noqa: BLE001
+            pass
+        self.proc.join(timeout_s)
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(1.0)
+        try:
+            self.results.put(None)  # wake the reader
+        except Exception:  # noqa: BLE001
+            pass
