@@ -23,9 +23,18 @@ _W: dict = {}
 
 
 def _init(body_spec: str | None) -> None:
+    """Per process: the body, and SMPL-X's hand components when a real SMPL-X folder is given
+    (GRAB stores PCA hand poses)."""
+    from .grab import hand_components_from_smplx
     from .synth.writer import load_body_spec
     torch.set_num_threads(1)
     _W["body"] = load_body_spec(body_spec)
+    _W["hands"] = None
+    if body_spec and body_spec != "fixture":
+        try:
+            _W["hands"] = hand_components_from_smplx(body_spec)
+        except TohoError:
+            pass
 
 
 def _one(path: str) -> tuple[str, dict | None, object | None, str | None]:
@@ -50,12 +59,6 @@ def check_corpus(folder: str | os.PathLike, body_spec: str | None = None, worker
     results = []
     if workers <= 1:
         _init(body_spec)
-        if body_spec and body_spec != "fixture":
-            from .grab import hand_components_from_smplx
-            try:
-                _W["hands"] = hand_components_from_smplx(body_spec)
-            except TohoError:
-                _W["hands"] = None
         results = [_one(f) for f in tqdm(files, desc="check", unit="seq", disable=not progress)]
     else:
         import multiprocessing as mp

@@ -74,7 +74,7 @@ def task_keys(task: str, rng: np.random.Generator, bf: BodyFrame, verts: Array, 
         add(rng.uniform(0.8, 1.3), p, rot_y(rng.uniform(-0.2, 0.2)) @ r0)
     elif task == "pass":
         base = bf.shoulder_r.copy()
-        p = base + bf.fwd * rng.uniform(0.75, 0.9) * bf.arm_len + bf.left * rng.uniform(0.08, 0.2)
+        p = base + bf.fwd * rng.uniform(0.85, 1.0) * bf.arm_len + bf.left * rng.uniform(0.08, 0.2)
         p[1] = bf.chest[1] + rng.uniform(-0.06, 0.06)
         add(rng.uniform(1.0, 1.5), p, rot_y(rng.uniform(-0.25, 0.25)) @ r0)
     elif task == "offhand":
