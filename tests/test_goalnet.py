@@ -111,3 +111,16 @@ def test_loss_is_finite_and_has_all_terms(fixture_body):
     assert set(logs) == {"pose", "transl_m", "verts_m", "offsets_m", "head", "norm", "kl"}
     loss.backward()
     assert m.dec_out.weight.grad.abs().sum() > 0
+
+
+def test_object_bps_matches_the_datasets_convention():
+    from toho_core.geometry.bps import encode
+    from toho_core.geometry.rotations import rotation_about_y
+    from toho_core.models.goalnet import object_bps
+    g = torch.Generator().manual_seed(0)
+    samples = 0.05 * torch.randn(300, 3, generator=g)
+    rot = torch.cat([torch.eye(3)[None].expand(3, 3, 3), rotation_about_y(torch.tensor([0.4, 2.0]))])
+    out = object_bps(samples, rot)                         # duplicated rotations encoded once
+    ref = encode(samples[None] @ rot.transpose(1, 2))      # samples rotated into scene axes
+    assert out.shape == (5, 1024) and torch.allclose(out, ref)
+    assert not torch.allclose(out[0], out[3])

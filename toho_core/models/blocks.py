@@ -17,27 +17,29 @@ class ResBlock(nn.Module):
     """y = act(x W_s + F(x)), F = Linear-LN-act-Linear; a projection shortcut when sizes differ."""
 
     def __init__(self, d_in: int, d_out: int, hidden: int | None = None, slope: float = 0.2,
-                 norm: bool = True):
+                 norm: bool = True, dropout: float = 0.0):
         super().__init__()
         hidden = hidden or d_out
         self.fc1 = nn.Linear(d_in, hidden)
         self.fc2 = nn.Linear(hidden, d_out)
         self.norm = nn.LayerNorm(hidden) if norm else nn.Identity()
+        self.drop = nn.Dropout(dropout) if dropout > 0 else nn.Identity()
         self.short = nn.Identity() if d_in == d_out else nn.Linear(d_in, d_out, bias=False)
         self.act = nn.LeakyReLU(slope)
 
     def forward(self, x: Tensor) -> Tensor:  # (B, d_in) -> (B, d_out)
-        h = self.act(self.norm(self.fc1(x)))
+        h = self.drop(self.act(self.norm(self.fc1(x))))
         return self.act(self.short(x) + self.fc2(h))
 
 
 class ResMLP(nn.Module):
     """Input projection to ``width`` then ``n_blocks`` residual blocks (no output layer)."""
 
-    def __init__(self, d_in: int, width: int, n_blocks: int = 2, norm: bool = True):
+    def __init__(self, d_in: int, width: int, n_blocks: int = 2, norm: bool = True, dropout: float = 0.0):
         super().__init__()
         self.inp = nn.Sequential(nn.Linear(d_in, width), nn.LeakyReLU(0.2))
-        self.blocks = nn.Sequential(*[ResBlock(width, width, norm=norm) for _ in range(n_blocks)])
+        self.blocks = nn.Sequential(*[ResBlock(width, width, norm=norm, dropout=dropout)
+                                      for _ in range(n_blocks)])
         self.width = width
 
     def forward(self, x: Tensor) -> Tensor:  # (B, d_in) -> (B, width)

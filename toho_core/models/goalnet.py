@@ -252,5 +252,8 @@ def object_bps(samples: Tensor, obj_rot: Tensor) -> Tensor:
     """The goal net's BPS input, as the datasets compute it: object-frame samples (N, 3) rotated
     into scene axes by obj_rot (B, 3, 3), origin at the object's translation -> (B, 1024)."""
     from ..geometry.bps import encode
-    pts = samples.to(obj_rot)[None] @ obj_rot.transpose(1, 2)            # (B, N, 3)
-    return encode(pts)
+    # variants share the initial object pose: encode each distinct rotation once
+    uniq, inv = torch.unique(obj_rot.reshape(-1, 9), dim=0, return_inverse=True)
+    rot_u = uniq.reshape(-1, 3, 3)
+    pts = samples.to(obj_rot)[None] @ rot_u.transpose(1, 2)              # (U, N, 3)
+    return encode(pts)[inv]

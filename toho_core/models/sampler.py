@@ -35,6 +35,9 @@ class SamplerConfig:
     n_tasks: int = len(TASKS)
     n_betas: int = 10
     temperature: float = 1.0   # scale of z at sampling time
+    dropout: float = 0.0       # in the decoder's residual blocks (training only)
+    cond_noise: float = 0.0    # Gaussian noise (standardised units) on the continuous condition
+                               # while training: small corpora are otherwise memorised by betas
 
 
 class ObjectSampler(nn.Module):
@@ -49,7 +52,7 @@ class ObjectSampler(nn.Module):
         self.off_norm = Standardizer(OFFSET_DIM, min_std=0.01)
         self.encoder = ResMLP(self.cond_dim + OFFSET_DIM, cfg.hidden, cfg.n_blocks)
         self.enc_out = nn.Linear(cfg.hidden, 2 * cfg.latent)
-        self.decoder = ResMLP(self.cond_dim + cfg.latent, cfg.hidden, cfg.n_blocks)
+        self.decoder = ResMLP(self.cond_dim + cfg.latent, cfg.hidden, cfg.n_blocks, dropout=cfg.dropout)
         self.dec_out = nn.Linear(cfg.hidden, OFFSET_DIM)
         w = torch.tensor([cfg.w_transl] * 3 + [cfg.w_rot] * 6)
         self.register_buffer("recon_w", w, persistent=False)
@@ -69,7 +72,10 @@ class ObjectSampler(nn.Module):
 
     def _cond_n(self, cond: Tensor) -> Tensor:
         k = self.cfg.n_tasks
-        return torch.cat([cond[..., :k], self.cond_norm.norm(cond[..., k:])], -1)
+        c = self.cond_norm.norm(cond[..., k:])
+        if self.training and self.cfg.cond_noise > 0:
+            c = c + self.cfg.cond_noise * torch.randn_like(c)
+        return torch.cat([cond[..., :k], c], -1)
 
     @torch.no_grad()
     def fit_stats(self, cond: Tensor, offsets: Tensor) -> None:

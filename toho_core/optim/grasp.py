@@ -263,7 +263,13 @@ def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offset
 
     betas (B,10); pose (B,55,6) raw net pose; transl (B,3); pred_offsets (B,99,3) the net's
     hand-to-object offsets; obj_rot (B,3,3) and obj_t (B,3) the object pose of each grasp.
+    Works inside ``torch.no_grad()`` too (it enables grad for its own variables only).
     """
+    with torch.enable_grad():
+        return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg)
+
+
+def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg) -> RefineResult:
     cfg = cfg or RefineConfig()
     parts = body_parts(body, rhand99, cfg.n_hand_verts)
     ids, sl = parts.all_ids(full=False)
