@@ -97,8 +97,7 @@ class MainWindow(QMainWindow):
     def _build_central(self) -> None:
         self.stack = QStackedWidget()
         self.viewport = Viewport(self.doc, options=self.options, baker=self.baker)
-        self.side = SideBySide(self.doc, camera=self.viewport.plotter.renderer.GetActiveCamera(),
-                               options=self.options)
+        self.side = SideBySide(self.doc, options=self.options)  # its own camera, shared by its cards
         self.stack.addWidget(self.viewport)
         self.stack.addWidget(self.side)
         self.timeline = Timeline(self.doc)
@@ -583,8 +582,13 @@ class MainWindow(QMainWindow):
         if self.a_side.isChecked() != on:
             self.a_side.setChecked(on)
             return
+        if on:  # start from the main view's direction, framed for the smaller cards
+            self.side.camera.DeepCopy(self.viewport.plotter.renderer.GetActiveCamera())
         self.side.set_active(on)
         self.stack.setCurrentWidget(self.side if on else self.viewport)
+        if on and self.side.cards:
+            next(iter(self.side.cards.values())).viewport.frame_scene()
+            self.side.sync(None)
         if not on:
             self.viewport.schedule()
 

@@ -150,7 +150,14 @@ def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path)
     cards = w.side.cards
     assert len(cards) == 3
     cams = {id(c.viewport.plotter.renderer.GetActiveCamera()) for c in cards.values()}
-    assert cams == {id(vp.plotter.renderer.GetActiveCamera())}   # one shared camera
+    assert cams == {id(w.side.camera)}                       # one camera shared by the grid
+    # turning one card's view turns them all
+    r0 = {u: c.viewport.render_count for u, c in cards.items()}
+    first = next(iter(cards.values())).viewport
+    pos0 = w.side.camera.GetPosition()
+    _mouse_drag(qtbot, first.plotter, QPoint(20, 60), QPoint(90, 70))
+    assert w.side.camera.GetPosition() != pos0
+    qtbot.waitUntil(lambda: all(c.viewport.render_count > r0[u] for u, c in cards.items()), timeout=5000)
     qtbot.waitUntil(lambda: all(c.viewport.render_count > 0 for c in cards.values()), timeout=10000)
     qtbot.waitUntil(lambda: all("contact" in c.header.figures.text() for c in cards.values()), timeout=10000)
     doc.set_frame(doc.n_frames // 2)

@@ -123,7 +123,7 @@ class SideBySide(QWidget):
         self.placeholder.setVisible(n == 0)
         self.refresh_headers()
 
-    def sync(self, source: _Card) -> None:
+    def sync(self, source: _Card | None) -> None:
         """The shared camera moved in one card: redraw the others."""
         for c in self.cards.values():
             if c is not source:
@@ -143,7 +143,10 @@ class SideBySide(QWidget):
             card.header.choose.setChecked(doc.chosen_uid == uid)
             rt = doc.rt(uid)
             if rt.state == "ready":
-                card.header.figures.setText(metrics_text(doc.metrics(uid), short=True))
+                m = doc.metrics(uid)
+                if m is None and rt.metrics is not None and "error" not in rt.metrics:
+                    m = rt.metrics  # the last figures while the new ones are computed
+                card.header.figures.setText(metrics_text(m, short=True))
             else:
                 card.header.figures.setText(rt.state)
 

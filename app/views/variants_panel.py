@@ -144,7 +144,14 @@ class VariantRow(QFrame):
     def refresh_metrics(self) -> None:
         doc = self.panel.doc
         if doc.rt(self.uid).state == "ready":
-            self.figures.setText(metrics_text(doc.metrics(self.uid)))
+            m = doc.metrics(self.uid)
+            stale = doc.rt(self.uid).metrics
+            if m is None and stale is not None and "error" not in stale:
+                self.figures.setText(metrics_text(stale).replace("\n", " (updating)\n", 1))
+                self.figures.setStyleSheet("color: #8a8a96;")
+            else:
+                self.figures.setText(metrics_text(m))
+                self.figures.setStyleSheet("")
 
 
 class VariantsPanel(QWidget):
