@@ -23,7 +23,7 @@ import torch
 from ..io_utils import atomic_write_json, atomic_write_text
 from .loop import TrainConfig
 
-DEFAULT_N = 480          # sequences in the synthesized corpus
+DEFAULT_N = 240          # sequences in the synthesized corpus
 WEIGHT_FILES = ("sampler.pt", "sampler_nobetas.pt", "goalnet.pt", "inbetween.pt", "cnn_infill.pt")
 
 
@@ -33,10 +33,10 @@ class AllConfig:
 
     n: int = DEFAULT_N
     seed: int = 0
-    sampler_steps: int = 4000
-    goalnet_steps: int = 6000
-    inr_steps: int = 6000
-    cnn_steps: int = 3000
+    sampler_steps: int = 2000
+    goalnet_steps: int = 2000
+    inr_steps: int = 2000
+    cnn_steps: int = 600
     batch_size: int | None = None
     tiny_models: bool = False   # small networks (tests and smoke runs)
 
