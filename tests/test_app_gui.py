@@ -413,3 +413,76 @@ def test_bundled_weights_generate_in_the_window(qtbot, tmp_path, monkeypatch):
     take.validate()
     doc.apply_preset("ease-in-out")
     assert doc.take(doc.current_uid).n_frames == doc.n_frames
+
+
+def test_handles_buttons_and_view_toggles(win, qtbot):
+    w, doc = win, win.doc
+    vp = w.viewport
+    # ---- turn the object with its yellow ring: a quarter turn around it
+    o = doc.scene.object
+    mesh = doc.object_mesh()
+    c = np.array(o.position)
+    _look_at(w, c, dist=1.0)
+    ring = vp.renderer.actors["yaw_ring"]
+    r = float(max(mesh.extents[0], mesh.extents[2]) * 0.75 + 0.05)
+    y = float(np.asarray(ring.user_matrix)[1, 3])
+    cam = np.array(vp.plotter.renderer.GetActiveCamera().GetPosition())
+    d = (cam - c)[[0, 2]]
+    a0 = math.atan2(d[0], d[1])                      # the side of the ring facing the camera
+    pts = [c + [r * math.sin(a0 + k * math.pi / 16), 0, r * math.cos(a0 + k * math.pi / 16)] for k in range(9)]
+    pts = [np.array([p[0], y, p[2]]) for p in pts]
+    qtbot.mousePress(vp.plotter, Qt.MouseButton.LeftButton, pos=vp.widget_point(pts[0]))
+    for p in pts[1:]:
+        qtbot.mouseMove(vp.plotter, vp.widget_point(p))
+    qtbot.mouseRelease(vp.plotter, Qt.MouseButton.LeftButton, pos=vp.widget_point(pts[-1]))
+    assert doc.scene.object.rotation[1] == pytest.approx(math.pi / 2, abs=0.2)
+    assert doc.scene.object.rotation[0] == 0.0 and doc.scene.object.rotation[2] == 0.0
+    # ---- a pinned variant's ghost dragged across: its final pose follows, still pinned
+    w.tabs.setCurrentIndex(1)
+    w.scene_panel.set_pin_values([0.35, 1.25, 0.3, 0.0, 0.0, 0.0])
+    qtbot.mouseClick(w.scene_panel.pin_btn, Qt.MouseButton.LeftButton)
+    uid = doc.current_uid
+    g = np.array([0.35, 1.25, 0.3]) + np.asarray(mesh.bounds.mean(0))
+    _look_at(w, g, dist=0.9)
+    qtbot.waitUntil(lambda: uid in vp.renderer.ghosts, timeout=5000)
+    with qtbot.waitSignal(vp.dragFinished, timeout=5000) as drag:
+        _mouse_drag(qtbot, vp.plotter, vp.widget_point(g), vp.widget_point(g + [0.1, 0, 0.1]))
+    assert drag.args == [f"ghost:{uid}"]
+    fp = doc.variant(uid).final_obj_pose
+    assert fp[0] == pytest.approx(0.45, abs=0.03) and fp[2] == pytest.approx(0.4, abs=0.03)
+    assert fp[1] == pytest.approx(1.25) and doc.variant(uid).pinned
+    # ---- variant buttons: keep, re-roll, discard (and undo brings it back)
+    with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):
+        w.sample(1)
+    sampled = doc.variants[-1].uid
+    w.variants_dock.raise_()
+    row = w.variants_panel.rows[sampled]
+    qtbot.mouseClick(row.keep, Qt.MouseButton.LeftButton)
+    assert doc.variant(sampled).status == "kept"
+    seed = doc.variant(sampled).seed
+    with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):
+        qtbot.mouseClick(row.reroll, Qt.MouseButton.LeftButton)
+    assert doc.variant(sampled).seed != seed and doc.rt(sampled).state == "ready"
+    qtbot.mouseClick(w.variants_panel.rows[sampled].discard, Qt.MouseButton.LeftButton)
+    assert doc.variant(sampled).status == "discarded" and sampled not in w.variants_panel.rows
+    qtbot.keyClick(w, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert doc.variant(sampled).status != "discarded"
+    # ---- timing editor: double-click adds a point, right-click removes it
+    ed = w.timing_panel.editor
+    qtbot.mouseDClick(ed, Qt.MouseButton.LeftButton, pos=ed.to_px(0.3, 0.3).toPoint())
+    assert len(doc.timing.points) == 3
+    qtbot.mouseClick(ed, Qt.MouseButton.RightButton, pos=ed.point_px(1).toPoint())
+    assert len(doc.timing.points) == 2
+    # ---- view toggles: skeleton (K) and markers (M) show their actors
+    doc.set_current(sampled)
+    qtbot.keyClick(w, Qt.Key.Key_K)
+    qtbot.keyClick(w, Qt.Key.Key_M)
+    vp.render_now()
+    assert vp.renderer.actors["skeleton"].GetVisibility() and vp.renderer.actors["markers"].GetVisibility()
+    qtbot.keyClick(w, Qt.Key.Key_K)
+    vp.render_now()
+    assert not vp.renderer.actors["skeleton"].GetVisibility()
+    # ---- Ctrl+E opens the export dialog
+    qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
+    assert w.export_dialog is not None and w.export_dialog.isVisible()
+    w.export_dialog.close()
