@@ -52,10 +52,11 @@ def wait_until(app, cond, timeout_s: float) -> bool:
 def grab_window(window, path: str) -> None:
     """Save the window as the X server shows it (captures the OpenGL viewports too)."""
     from PySide6.QtWidgets import QApplication
-    QApplication.processEvents()
+    app = QApplication.instance()
+    wait_until(app, lambda: False, 0.2)
     for vp in [window.viewport] + window.side.viewports():
         vp.render_now()
-    QApplication.processEvents()
+    wait_until(app, lambda: False, 0.3)  # let every widget repaint and flush to the X server
     screen = window.screen() or QApplication.primaryScreen()
     pix = screen.grabWindow(window.winId())
     if pix.isNull() or pix.width() < 10:
@@ -79,6 +80,7 @@ def screenshot(window, app, args) -> int:
                     or bool(window.host.error), args.timeout)
     if window.host.error:
         print(f"toho-studio: models not loaded: {window.host.error}", file=sys.stderr)
+        wait_until(app, lambda: window.doc.body is not None, 30)  # the display body still loads
     elif not ok:
         print("toho-studio: generation did not finish in time; screenshot shows what is there", file=sys.stderr)
     if args.frame is not None:

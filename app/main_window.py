@@ -47,6 +47,7 @@ class MainWindow(QMainWindow):
     """The studio window over one Document."""
 
     errorShown = Signal(str, str)   # title, message (for tests and logs)
+    _body_loaded = Signal(object)
 
     def __init__(self, loader: Callable[[], Any] | None = None, qsettings: QSettings | None = None,
                  autosave_s: float = 60.0, confirm_close: bool = True,
@@ -323,6 +324,7 @@ class MainWindow(QMainWindow):
         doc.undo_stack.indexChanged.connect(self._undo_status)
         doc.loopChanged.connect(self.a_loop.setChecked)
         self.autosaver.failed.connect(self._autosave_failed)
+        self._body_loaded.connect(self._set_display_body)
 
     # ------------------------------------------------------------------ pipeline
     def start_pipeline(self) -> None:
@@ -336,12 +338,14 @@ class MainWindow(QMainWindow):
         self.pipe_label.setText(f"models ready · {name}")
         if body is not None and body is not self.doc.body:
             self.doc.set_body(body)
+            self.viewport.frame_scene()
         self.viewport.schedule()
 
     def _pipeline_failed(self, msg: str) -> None:
         self.pipe_label.setText("models not loaded")
         hint = "Generation is unavailable until this is fixed; you can still edit and save the scene."
-        if self.smplx_dir:
+        body_problem = "smpl" in msg.lower() or "body" in msg.lower()
+        if self.smplx_dir and body_problem:
             hint = (f"The SMPL-X directory '{self.smplx_dir}' is set in Edit > Set SMPL-X directory. Choose "
                     "the folder that holds SMPLX_NEUTRAL.npz (download it from smpl-x.is.tue.mpg.de), or "
                     "clear the setting to use the bundled default body. Falling back to the default body now.")
@@ -352,6 +356,27 @@ class MainWindow(QMainWindow):
                 QTimer.singleShot(0, self.host.start)
             return
         self.report_error("Could not load the generation models", msg, hint)
+        if self.doc.body is None:
+            self._load_display_body()
+
+    def _load_display_body(self) -> None:
+        """Without a pipeline, still show the body (for placement and framing)."""
+        from .workers import _Task
+
+        def work() -> None:
+            from toho_core.body import BodyModel
+            for d in ([self.smplx_dir] if self.smplx_dir else []) + [None]:
+                try:
+                    self._body_loaded.emit(BodyModel.load(d))
+                    return
+                except Exception:  # noqa: BLE001 - try the bundled body next
+                    continue
+        self.host.pool.start(_Task(work))
+
+    def _set_display_body(self, body: Any) -> None:
+        if self.doc.body is None:
+            self.doc.set_body(body)
+            self.viewport.frame_scene()
 
     def set_smplx_dir(self, path: str | None) -> bool:
         """Use real SMPL-X files from ``path`` (None/'' = bundled default body). False if refused."""
@@ -456,6 +481,7 @@ class MainWindow(QMainWindow):
             pass
         self.doc.undo_stack.clear()
         self.doc.undo_stack.setClean()
+        self.viewport.frame_scene()
         if generate:
             self.sample(k)
 
@@ -476,6 +502,7 @@ class MainWindow(QMainWindow):
         self.generator.cancel()
         self.repro.clear()
         self.doc.load_state(state, path=str(path))
+        self.viewport.frame_scene()
         self._add_recent(str(path))
         self.statusBar().showMessage(f"Opened {path}", 4000)
         if generate and self.doc.needs_generation():

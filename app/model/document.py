@@ -754,15 +754,13 @@ class Document(QObject):
         return not self.undo_stack.isClean()
 
     def start_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """(pose (55,6) rest with the heading on the root, transl (3,)) of the start human."""
+        """(pose (55,6), transl (3,)) of the start human: the pipeline's standing pose (arms
+        hanging) turned to the heading, feet on the floor at the start position."""
         import torch
 
-        from toho_core.geometry.rotations import matrix_to_rot6d
+        from toho_core.pipeline import standing_pose
         h = self.scene.human
-        pose = np.tile(np.array([1, 0, 0, 0, 1, 0], np.float32), (55, 1))
-        c, s = math.cos(h.heading), math.sin(h.heading)
-        ry = torch.tensor([[c, 0, s], [0, 1, 0], [-s, 0, c]], dtype=torch.float32)
-        pose[0] = matrix_to_rot6d(ry[None])[0].numpy()
+        pose = standing_pose(float(h.heading)).numpy().astype(np.float32)
         transl = np.array([h.position[0], 0.0, h.position[1]], np.float32)
         if self.body is not None:
             b = torch.tensor([h.betas], dtype=torch.float32)

@@ -246,7 +246,8 @@ class Viewport(QWidget):
             r.set_object_matrix(init)
             state = doc.rt(uid).state if uid else ""
             label = {"outdated": "scene changed: motion outdated (Generate)", "generating": "generating…",
-                     "queued": "queued…", "failed": "generation failed"}.get(state, "set-up")
+                     "queued": "queued…", "failed": "generation failed"}.get(
+                state, "scene set-up: pick a task, then Sample")
             r.set_text(f"{v.name + ':  ' if v and self.interactive else ''}{label}")
         r.set_handles(scene, init, visible=self.interactive and not doc.playing)
         if self.interactive:
