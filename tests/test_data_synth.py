@@ -129,3 +129,13 @@ def test_cli_synth_and_check(tmp_path, fixture_body):
     assert r["sequences"] == 2 and sum(r["per_task"].values()) == 2
     assert len(r["unreadable"]) == 1 and "broken_lift_9" in r["unreadable"][0]["path"]
     assert r["contact_ratio"] >= 0.95 and r["penetration_max_m"] < 0.01 and r["float_frames"] == 0
+
+
+def test_no_joint_flips_between_frames(lift):
+    """A limb whose IK pole runs along it used to flip 180 deg in one frame; nothing may jump."""
+    from scipy.spatial.transform import Rotation
+    _, m = lift
+    r = m.rot
+    rel = np.swapaxes(r[:-1], -1, -2) @ r[1:]                      # (T-1, 55, 3, 3)
+    step = np.degrees(np.linalg.norm(Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec(), axis=1))
+    assert step.max() < 45.0, f"largest per-frame joint rotation {step.max():.0f} deg"

@@ -134,17 +134,20 @@ class Skeleton:
 
 
 def two_bone_ik(root: Array, target: Array, pole: Array, len_a: float, len_b: float,
-                max_reach: float = 0.999) -> tuple[Array, Array, Array]:
+                max_reach: float = 0.999, max_bend_deg: float = 179.0) -> tuple[Array, Array, Array]:
     """Analytic two-bone IK over frames.
 
     root, target, pole: (T, 3) (pole = direction the middle joint should point to).
+    max_bend_deg: the most the middle joint may bend (an elbow: about 150).
     Returns mid-joint positions (T, 3), the end position actually reached (T, 3; equals the
-    target unless it was out of reach) and the reach ratio (T,) before clamping.
+    target unless it was out of reach or too close) and the reach ratio (T,) before clamping.
     """
     d = target - root
     dist = np.linalg.norm(d, axis=-1)
     ratio = dist / (len_a + len_b)
-    lo = abs(len_a - len_b) * 1.001 + 1e-6
+    inner = np.deg2rad(180.0 - max_bend_deg)
+    lo = max(abs(len_a - len_b) * 1.001 + 1e-6,
+             float(np.sqrt(len_a ** 2 + len_b ** 2 - 2 * len_a * len_b * np.cos(inner))))
     dist_c = np.clip(dist, lo, max_reach * (len_a + len_b))
     u = d / np.maximum(dist, 1e-9)[:, None]
     end = root + u * dist_c[:, None]
@@ -163,6 +166,11 @@ def chain_rotations(rest_root: Array, rest_mid: Array, rest_end: Array, rest_pol
     Each bone's rest direction goes exactly onto its new direction; the rest pole goes as close as
     possible onto ``pole`` (that fixes the twist), so the middle joint is a hinge.
     """
+    # use the pole's part orthogonal to root->end: a pole with a large component along the limb
+    # would otherwise flip sides of a bent bone from one frame to the next (a 180 deg twist)
+    u = end - root
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    pole = pole - (pole * u).sum(-1, keepdims=True) * u
     ga = look_rotation((rest_mid - rest_root)[None], rest_pole[None], mid - root, pole)
     gb = look_rotation((rest_end - rest_mid)[None], rest_pole[None], end - mid, pole)
     return ga, gb

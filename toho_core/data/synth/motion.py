@@ -315,14 +315,20 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     pos_r = np.where((times < t_r0)[:, None], rw, pos_r)
     pos_r = (1 - w2)[:, None] * pos_r + w2[:, None] * w_pos
     rot_r = _nlerp_rot(rr, np.repeat(w_rot[None], T, 0), smoothstep(w1 / 0.7))
-    reach_pole = _unit(-left * 0.7 - UP * 0.6 - fwd * 0.4)
-    pole_r = _unit((1 - w1)[:, None] * rpole + w1[:, None] * reach_pole)
     after = times >= t_g
     o_pos, o_rot = track(times[after])
     pos_r[after] = np.einsum("tij,j->ti", o_rot, grasp.pos) + o_pos
     rot_r[after] = o_rot @ grasp.rot
+    # elbow: from the hanging pole to one that lines the forearm up with the grasping hand
+    # (measured with the grasp orientation even while the hand is still turning towards it)
+    rot_for_pole = np.where(after[:, None, None], rot_r, w_rot[None])
+    pole_r = _unit((1 - w1)[:, None] * rpole + w1[:, None] * _unit(
+        _forearm_pole(rig, rig.rhand, pos_r, rot_for_pole, p[:, J["right_shoulder"]])))
     if scene.task == "offhand":  # the left hand comes up to receive the object (no contact)
-        lw, lr, lpole = _receive(rig, times, keys, track, mesh, fwd, left, lw, lr, lpole)
+        lw, lr, lpole_r = _receive(rig, times, keys, track, mesh, fwd, left, lw, lr, lpole)
+        w_l = min_jerk((times - keys.times[1]) / max(keys.times[-1] - keys.times[1], 1e-3))
+        lpole = _unit((1 - w_l)[:, None] * lpole + w_l[:, None] * _unit(
+            _forearm_pole(rig, rig.lhand, lw, lr, p[:, J["left_shoulder"]])))
     _arm_ik(rig, rot, g, p, 0, lw, lr, lpole)
     err_r = _arm_ik(rig, rot, g, p, 1, pos_r, rot_r, pole_r)
 
@@ -366,6 +372,23 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     return Motion(fps, rot, transl, obj_rot, obj_pos, g_frame, grasp, stand_yaw, info)
 
 
+def _forearm_pole(rig: Rig, hand: HandModel, wrist: Array, wrist_rot: Array, shoulder: Array) -> Array:
+    """Elbow pole that lines the forearm up with the hand (a neutral wrist).
+
+    The ideal elbow sits one forearm length behind the wrist along the hand's finger axis; the
+    IK swivels the elbow as close to it as the shoulder allows. A small downward bias keeps the
+    elbow low where the choice is ambiguous.
+    """
+    f = np.einsum("tij,j->ti", wrist_rot, hand.f_rest)
+    ideal = wrist - f * rig.fore
+    pole = _unit(ideal - shoulder)
+    out = 1.0 if hand.side == "left" else -1.0
+    yaw_left = np.cross(UP, f)  # not used for the sign; the body frame is not known here
+    del yaw_left
+    down_out = _unit(np.broadcast_to(-UP, pole.shape) + 0.0 * out)
+    return _unit(0.55 * pole + 0.45 * down_out)
+
+
 def _receive(rig: Rig, times: Array, keys, track: ObjectTrack, mesh, fwd: Array, left: Array,
              lw: Array, lr: Array, lpole: Array) -> tuple[Array, Array, Array]:
     """Left wrist targets that bring the open left palm beside the object at the end of offhand."""
@@ -379,8 +402,7 @@ def _receive(rig: Rig, times: Array, keys, track: ObjectTrack, mesh, fwd: Array,
     rot_t = _hand_rot(rig.lhand, np.repeat(-left[None], len(times), 0), np.repeat(fwd[None], len(times), 0))
     pos = (1 - w)[:, None] * lw + w[:, None] * target
     rot = _nlerp_rot(lr, rot_t, w)
-    pole = _unit((1 - w)[:, None] * lpole + w[:, None] * _unit(left * 0.6 - UP - fwd * 0.3)[None])
-    return pos, rot, pole
+    return pos, rot, lpole
 
 
 def table_penetration(rig: Rig, scene: Scene, rot: Array, transl: Array, start: int) -> float:
@@ -443,7 +465,8 @@ def _arm_ik(rig: Rig, rot: Array, g: Array, p: Array, side: int, wrist: Array, w
     """Two-bone IK shoulder->elbow->wrist, wrist orientation, half the forearm twist to the elbow."""
     name = "left" if side == 0 else "right"
     sh, el, wr, co = (J[f"{name}_shoulder"], J[f"{name}_elbow"], J[f"{name}_wrist"], J[f"{name}_collar"])
-    elbow, end, _ = two_bone_ik(p[:, sh], wrist, pole, rig.skel.bone_length(el), rig.skel.bone_length(wr))
+    elbow, end, _ = two_bone_ik(p[:, sh], wrist, pole, rig.skel.bone_length(el), rig.skel.bone_length(wr),
+                                max_bend_deg=150.0)
     rest_pole = np.array([0.0, 0.0, -1.0])
     g_sh, g_el = chain_rotations(rig.rest[sh], rig.rest[el], rig.rest[wr], rest_pole,
                                  p[:, sh], elbow, end, pole)
@@ -451,9 +474,9 @@ def _arm_ik(rig: Rig, rot: Array, g: Array, p: Array, side: int, wrist: Array, w
     r_el = np.swapaxes(g_sh, -1, -2) @ g_el
     r_wr = np.swapaxes(g_el, -1, -2) @ wrist_rot
     axis = rig.skel.offsets[wr] / np.linalg.norm(rig.skel.offsets[wr])
-    _, tw = twist_about(r_wr, axis)
-    half = Rotation.from_matrix(tw).as_rotvec() * 0.5
-    th = Rotation.from_rotvec(half).as_matrix()
+    q = Rotation.from_matrix(r_wr).as_quat()                    # (T, 4) xyzw
+    ang = np.unwrap(2 * np.arctan2(q[:, :3] @ axis, q[:, 3]))  # signed twist, continuous in time
+    th = rot_axis(axis, 0.5 * ang)                             # half of it goes to the elbow
     r_el = r_el @ th
     r_wr = np.swapaxes(th, -1, -2) @ r_wr
     rot[:, sh], rot[:, el], rot[:, wr] = r_sh, r_el, r_wr

@@ -34,13 +34,19 @@ class GraspRegion:
     sym_axis: Array = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
     sym_point: Array = field(default_factory=lambda: np.zeros(3))
     sym_range: tuple[float, float] = (-np.pi, np.pi)
+    oblique: float = 0.0           # turn the thumb axis about the palm normal (tool handles lie
+                                   # across the palm obliquely, not along the thumb)
 
     def at(self, angle: float) -> tuple[Array, Array, Array]:
-        """(centre, axis, normal) of the region rotated by ``angle`` about its symmetry axis."""
+        """(centre, thumb axis, palm normal) of the region rotated by ``angle`` about its symmetry axis."""
         from .kinematics import rot_axis
         r = rot_axis(self.sym_axis, angle)
         c = r @ (self.centre - self.sym_point) + self.sym_point
-        return c, r @ self.axis, r @ self.normal
+        n = r @ self.normal
+        a = r @ self.axis
+        if self.oblique:
+            a = rot_axis(n, self.oblique) @ a
+        return c, a, n
 
 
 @dataclass
@@ -314,7 +320,8 @@ def make_hammer(rng: np.random.Generator) -> ObjectShape:
     m = _combine(parts)
     c = np.array([0.0, 0.0, hl * rng.uniform(0.25, 0.4)]) + off
     g = [GraspRegion("handle", c, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), hr,
-                     sym_axis=np.array([0.0, 0.0, 1.0]), sym_point=c, sym_range=(-1.1, 0.2))]
+                     sym_axis=np.array([0.0, 0.0, 1.0]), sym_point=c, sym_range=(-1.1, 0.2),
+                     )]
     return ObjectShape("hammer", m, g, SOLID_TASKS, {"handle_radius": hr, "handle_length": hl},
                        facing=np.array([0.0, 0.0, -1.0]), overhang=0.08)
 
@@ -337,7 +344,8 @@ def make_fryingpan(rng: np.random.Generator) -> ObjectShape:
     ax = -(path[-1] - path[0]) / np.linalg.norm(path[-1] - path[0])
     n0 = np.cross(ax, np.array([0.0, 1.0, 0.0]))
     n0 = -n0 / np.linalg.norm(n0)
-    g = [GraspRegion("handle", c, ax, n0, hr, sym_axis=ax, sym_point=c, sym_range=(-1.1, 0.2))]
+    g = [GraspRegion("handle", c, ax, n0, hr, sym_axis=ax, sym_point=c, sym_range=(-1.1, 0.2),
+                     )]
     return ObjectShape("fryingpan", m, g, ("lift", "pass", "offhand", "pour", "inspect"),
                        {"radius": r, "handle_length": hl}, facing=np.array([0.0, 0.0, -1.0]),
                        overhang=0.07)
