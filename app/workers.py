@@ -320,10 +320,21 @@ class Generator(QObject):
                 pass
 
     def _spec_for(self, v: Any) -> Any:
+        """The spec to generate: a sampled variant's final pose is decoded from its latent for
+        the current scene, always by the same single-latent call, so a reloaded file regenerates
+        the same motion bit for bit (a batched sample can round differently in the last bits,
+        and the grasp refinement amplifies that)."""
         if v.pinned or v.latent is None:
             return v.spec()
-        return v.spec(self.doc.final_pose(v.uid) if self.doc.rt(v.uid).extra.get("decoded_for")
-                      == self.doc._scene_json() else None)
+        pipe = self.host.pipeline
+        pose = None
+        if pipe is not None and hasattr(pipe, "decode_variant"):
+            try:
+                pose = [float(x) for x in pipe.decode_variant(copy.deepcopy(self.doc.scene), v.latent)]
+                self.doc.set_decoded_pose(v.uid, pose)
+            except Exception:  # noqa: BLE001 - the pipeline reports it when generating
+                pose = None
+        return v.spec(pose)
 
     def _submit(self, uids: list[str]) -> None:
         """One job for ``uids``: batched through the pipeline when it can (one goal-net pass,
