@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import argparse
 import sys
 
 
@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
     syn.add_argument("--out", required=True, help="output folder")
     syn.add_argument("--workers", type=int, default=1, help="worker processes")
     syn.add_argument("--smplx-dir", help="SMPL-X folder (else TOHO_SMPLX_DIR, else the default body)")
-    syn.add_argument("--fixture-body", action="store_true", help=argparseSUPPRESS())
+    syn.add_argument("--fixture-body", action="store_true", help=argparse.SUPPRESS)  # tests only
     syn.add_argument("--no-progress", action="store_true", help="no progress bar")
     syn.set_defaults(func=run_synth)
 
@@ -24,17 +24,12 @@ def add_parser(sub) -> None:
     chk.add_argument("dir", help="corpus folder (ours or a GRAB root)")
     chk.add_argument("--json", help="write the report as JSON to this file")
     chk.add_argument("--smplx-dir", help="SMPL-X folder (needed for GRAB's PCA hand poses)")
-    chk.add_argument("--fixture-body", action="store_true", help=argparseSUPPRESS())
+    chk.add_argument("--fixture-body", action="store_true", help=argparse.SUPPRESS)  # tests only
     chk.add_argument("--workers", type=int, default=1, help="worker processes")
     chk.add_argument("--limit", type=int, help="check only the first N sequences")
     chk.add_argument("--no-progress", action="store_true", help="no progress bar")
     chk.set_defaults(func=run_check)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
-
-
-def argparseSUPPRESS() -> str:  # noqa: N802 - hidden test-only flag
-    import argparse
-    return argparse.SUPPRESS
 
 
 def _body_spec(args) -> str | None:
@@ -74,5 +69,3 @@ def run_check(args) -> int:
         print(f"report written to {args.json}")
     return 0 if report["sequences"] else 1
 
-
-__all__ = ["add_parser", "run_synth", "run_check", "json"]

@@ -211,7 +211,7 @@ class GraspSolver:
     _STAGES = ((0, 1, 2), (1, 2), (2,))
     _SHARE = {(0, 1, 2): (0.75, 0.85, 0.6), (1, 2): (1.0, 0.8), (2,): (1.0,)}
 
-    def close(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray, n: int = 40) -> np.ndarray:
+    def close(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray, n: int = 28) -> np.ndarray:
         """Curl the fingers until they touch: whole finger (natural wrap), then the middle and
         distal joints, then the distal joint alone, each stopped at first contact of the part it
         moves (SDF ~ ``touch``)."""

@@ -24,7 +24,7 @@ from ...geometry.sdf import ObjectSDF
 from .gait import Path, heading_dir, left_dir, plan_walk
 from .grasp import RELAXED_FLEX, Grasp, GraspSolver, HandModel, flex_vector, OPEN_FLEX
 from .kinematics import (Skeleton, chain_rotations, frame_from, min_jerk, rot_axis, rot_x, rot_y,
-                         smoothstep, twist_about, two_bone_ik)
+                         smoothstep, two_bone_ik)
 from .scene import Scene
 from .tasks import BodyFrame, ObjectTrack, task_keys
 
@@ -34,7 +34,7 @@ UP = np.array([0.0, 1.0, 0.0])
 
 def object_sdf(mesh, seed: int) -> ObjectSDF:
     """The signed-distance grid the synthesizer uses for one object (same settings everywhere)."""
-    return ObjectSDF(mesh, resolution=48, n_samples=20000, seed=int(seed) % 1000)
+    return ObjectSDF(mesh, resolution=40, n_samples=15000, seed=int(seed) % 1000)
 
 
 class SynthesisFailed(RuntimeError):
@@ -376,17 +376,13 @@ def _forearm_pole(rig: Rig, hand: HandModel, wrist: Array, wrist_rot: Array, sho
     """Elbow pole that lines the forearm up with the hand (a neutral wrist).
 
     The ideal elbow sits one forearm length behind the wrist along the hand's finger axis; the
-    IK swivels the elbow as close to it as the shoulder allows. A small downward bias keeps the
-    elbow low where the choice is ambiguous.
+    IK swivels the elbow as close to it as the shoulder allows. Blended with straight down, so
+    the elbow stays low (people do not raise the elbow to keep the wrist straight).
     """
     f = np.einsum("tij,j->ti", wrist_rot, hand.f_rest)
     ideal = wrist - f * rig.fore
     pole = _unit(ideal - shoulder)
-    out = 1.0 if hand.side == "left" else -1.0
-    yaw_left = np.cross(UP, f)  # not used for the sign; the body frame is not known here
-    del yaw_left
-    down_out = _unit(np.broadcast_to(-UP, pole.shape) + 0.0 * out)
-    return _unit(0.55 * pole + 0.45 * down_out)
+    return _unit(0.55 * pole - 0.45 * UP)
 
 
 def _receive(rig: Rig, times: Array, keys, track: ObjectTrack, mesh, fwd: Array, left: Array,
@@ -406,13 +402,14 @@ def _receive(rig: Rig, times: Array, keys, track: ObjectTrack, mesh, fwd: Array,
 
 
 def table_penetration(rig: Rig, scene: Scene, rot: Array, transl: Array, start: int) -> float:
-    """Deepest body vertex inside the table top slab (m) over frames from ``start`` (every 3rd)."""
+    """Deepest body vertex inside the table top slab (m) from frame ``start`` (every 4th frame)."""
     from .scene import TABLE_TOP_THICKNESS
-    frames = np.arange(max(start, 0), rot.shape[0], 3)
+    frames = np.arange(max(start, 0), rot.shape[0], 4)
     b = torch.as_tensor(rig.betas)[None].expand(len(frames), -1)
+    ids = torch.arange(0, rig.body.num_vertices, 3)  # every third vertex is dense enough (~1 cm)
     with torch.no_grad():
-        v = rig.body(b, torch.as_tensor(rot[frames], dtype=torch.float32),
-                     torch.as_tensor(transl[frames], dtype=torch.float32)).vertices.double().numpy()
+        v = rig.body.vertices_at(ids, b, torch.as_tensor(rot[frames], dtype=torch.float32),
+                                 torch.as_tensor(transl[frames], dtype=torch.float32)).double().numpy()
     local = (v - scene.table_centre) @ rot_y(scene.table_yaw)             # table frame (R^T p)
     w, d = scene.table_size
     h = scene.table_height

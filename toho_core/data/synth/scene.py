@@ -7,6 +7,7 @@ scene. World frame: +Y up, metres. The table's near edge (the person's side) fac
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import trimesh
@@ -40,9 +41,11 @@ class Scene:
                 "yaw": float(self.table_yaw)}
 
 
-def objects_for_task(task: str) -> list[str]:
+@lru_cache(maxsize=None)
+def objects_for_task(task: str) -> tuple[str, ...]:
+    """Object classes that can do ``task`` (a mug can be drunk from, a hammer cannot)."""
     from ..objects import list_objects, make_object
-    return [n for n in list_objects() if task in make_object(n, 0).tasks]
+    return tuple(n for n in list_objects() if task in make_object(n, 0).tasks)
 
 
 def sample_betas(rng: np.random.Generator, n: int = 10) -> Array:

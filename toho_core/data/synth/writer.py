@@ -33,7 +33,7 @@ from ..sequence import TASKS
 from .motion import Motion, Rig, SynthesisFailed, object_sdf, synthesize
 from .scene import Scene, sample_betas, sample_scene, table_mesh
 
-GENERATOR_VERSION = "toho-synth-1"
+GENERATOR_VERSION = "toho-synth-2"
 FPS = 30.0
 CONTACT_M = 0.005
 MAX_ATTEMPTS = 12
