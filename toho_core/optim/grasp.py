@@ -44,7 +44,7 @@ class RefineConfig:
     # whatever its gradient, so joints high in the chain (which swing the whole arm) get small steps
     lr_core: float = 0.0005        # global orient, spine, legs, left arm
     lr_head: float = 0.002         # neck, head (gaze)
-    lr_arm: float = 0.003          # right collar, shoulder, elbow, wrist
+    lr_arm: float = 0.008          # right collar, shoulder, elbow, wrist
     lr_hand: float = 0.01          # right-hand finger joints
     lr_transl: float = 0.002       # Adam step for the translation delta (m)
     w_offset: float = 20.0         # weighted L1 between current and predicted hand offsets (m)
