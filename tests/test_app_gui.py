@@ -18,7 +18,7 @@ import pytest
 import torch
 from PySide6.QtCore import QMimeData, QPoint, QPointF, QSettings, Qt, QUrl
 from PySide6.QtGui import QDragEnterEvent, QDropEvent
-from PySide6.QtWidgets import QApplication, QMessageBox
+from PySide6.QtWidgets import QApplication
 
 from app.main_window import MainWindow
 from app.views.dialogs import open_boxes
@@ -402,7 +402,6 @@ def test_screenshot_command(qtbot, tmp_path, monkeypatch, fixture_body):
 @pytest.mark.skipif(not bundled_weights_available(), reason="no trained weights in assets/weights yet")
 def test_bundled_weights_generate_in_the_window(qtbot, tmp_path, monkeypatch):
     """The shipped models (Pipeline.load()) generate the demo and re-time it live."""
-    from toho_core.pipeline import Pipeline
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
     w = _make_window(qtbot, tmp_path, Recipe("app.genproc", "load_pipeline"), process=True)
     with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):

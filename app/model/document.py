@@ -22,7 +22,7 @@ from PySide6.QtGui import QUndoStack
 
 from toho_core.data.sequence import TASKS
 from toho_core.errors import InputError
-from toho_core.scene import HumanSpec, ObjectSpec, Scene, TableSpec
+from toho_core.scene import Scene
 
 from . import assets
 from .commands import DocCommand
@@ -553,7 +553,13 @@ class Document(QObject):
         inter = rt.interaction
         if rt.take is None or rt.take_key != key:
             kw = {"with_contact": False} if _accepts(inter.render, "with_contact") else {}
-            take = inter.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
+            fast = inter
+            if kw:
+                if rt.extra.get("preview_of") is not inter:
+                    from .preview import fast_preview
+                    rt.extra["preview_of"], rt.extra["preview"] = inter, fast_preview(inter)
+                fast = rt.extra["preview"]
+            take = fast.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
             v = self.variant(uid)
             if v is not None:
                 take.name = v.name

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, QSignalBlocker, Qt, QTimer, Signal
-from PySide6.QtGui import QBrush, QColor, QFont, QMouseEvent, QPainter, QPainterPath, QPen, QPixmap
+from PySide6.QtGui import QBrush, QColor, QFont, QMouseEvent, QPainter, QPen, QPixmap, QPolygonF
 from PySide6.QtWidgets import (QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSpinBox, QVBoxLayout, QWidget)
 
 from toho_core.errors import InputError
@@ -45,6 +45,13 @@ class _Plot(QWidget):
             qp.end()
             self._layer, self._layer_key = pm, key
         return self._layer
+
+    def polyline(self, xs: np.ndarray, ys: np.ndarray, y_max: float = 1.0) -> QPolygonF:
+        """Pixel polygon of data points (vectorised: a drag redraws these every move)."""
+        r = self.plot_rect()
+        px = r.left() + np.asarray(xs, dtype=np.float64) * r.width()
+        py = r.bottom() - np.asarray(ys, dtype=np.float64) / y_max * r.height()
+        return QPolygonF([QPointF(a, b) for a, b in zip(px.tolist(), py.tolist())])
 
     def draw_cursor(self, qp: QPainter, f: float) -> None:
         r = self.plot_rect()
@@ -166,11 +173,8 @@ class TimingCurveEditor(_Plot):
             qp.drawText(QRectF(r.left() + 4, p.y() - 15, 80, 14), Qt.AlignmentFlag.AlignLeft, "grasp")
         u = np.linspace(0, 1, 161)
         tau = np.asarray(doc.timing.evaluate(u))
-        path = QPainterPath(self.to_px(u[0], tau[0]))
-        for a, b in zip(u[1:], tau[1:]):
-            path.lineTo(self.to_px(a, b))
         qp.setPen(QPen(QColor("#3182bd"), 2.2))
-        qp.drawPath(path)
+        qp.drawPolyline(self.polyline(u, tau))
         pts = doc.timing.points
         for i, (a, b) in enumerate(pts):
             c = self.to_px(a, b)
@@ -282,19 +286,16 @@ class VelocityPlot(_Plot):
                     "right-hand speed")
         if sp is not None and len(sp) > 1:
             x = np.linspace(0, 1, len(sp))
-            path = QPainterPath(self.to_px(0, 0, top))
-            for a, b in zip(x, sp):
-                path.lineTo(self.to_px(a, float(b), top))
-            path.lineTo(self.to_px(1, 0, top))
+            line = self.polyline(x, sp, top)
+            area = QPolygonF(line)
+            area.append(self.to_px(1, 0, top))
+            area.prepend(self.to_px(0, 0, top))
             qp.setPen(Qt.PenStyle.NoPen)
             qp.setBrush(QColor(230, 85, 13, 50))
-            qp.drawPath(path)
-            line = QPainterPath(self.to_px(0, float(sp[0]), top))
-            for a, b in zip(x[1:], sp[1:]):
-                line.lineTo(self.to_px(a, float(b), top))
+            qp.drawPolygon(area)
             qp.setBrush(Qt.BrushStyle.NoBrush)
             qp.setPen(QPen(QColor("#e6550d"), 1.8))
-            qp.drawPath(line)
+            qp.drawPolyline(line)
         else:
             qp.setPen(QColor("#808090"))
             qp.drawText(r, Qt.AlignmentFlag.AlignCenter, "no motion yet")
