@@ -485,3 +485,33 @@ def test_handles_buttons_and_view_toggles(win, qtbot):
     qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
     assert w.export_dialog is not None and w.export_dialog.isVisible()
     w.export_dialog.close()
+
+
+def test_library_object_and_body_shape_slider(win, qtbot):
+    w, doc = win, win.doc
+    # pick another library object: it lands resting on the table
+    w.tabs.setCurrentIndex(1)
+    combo = w.scene_panel.library
+    i = combo.findData("bottle")
+    assert i >= 0
+    combo.setCurrentIndex(i)
+    combo.activated.emit(i)
+    assert doc.scene.object.source == "bottle"
+    low = doc.scene.object.position[1] + doc.object_mesh().vertices[:, 1].min()
+    assert low == pytest.approx(doc.scene.table.height, abs=1e-5)
+    qtbot.waitUntil(lambda: w.viewport.renderer.object_key == ("bottle", 0), timeout=5000)
+    # drag the first shape slider's handle: one undo step for the whole drag
+    w.tabs.setCurrentIndex(2)
+    s = w.body_panel.sliders[0]
+    qtbot.waitExposed(s)
+    n = doc.undo_stack.count()
+    from PySide6.QtWidgets import QStyle, QStyleOptionSlider
+    opt = QStyleOptionSlider()
+    s.initStyleOption(opt)
+    handle = s.style().subControlRect(QStyle.ComplexControl.CC_Slider, opt,
+                                      QStyle.SubControl.SC_SliderHandle, s).center()
+    _mouse_drag(qtbot, s, handle, QPoint(handle.x() + s.width() // 4, handle.y()), steps=5)
+    assert doc.scene.human.betas[0] > 0.5
+    assert doc.undo_stack.count() == n + 1
+    doc.undo_stack.undo()
+    assert doc.scene.human.betas[0] == 0.0 and s.value() == 0
