@@ -39,6 +39,7 @@ class GoalNetConfig:
     latent: int = 16
     n_tasks: int = len(TASKS)
     n_betas: int = 10
+    dropout: float = 0.0       # in the decoder's residual blocks (training only)
     # loss weights
     w_pose: float = 1.0        # L1 on 6D pose
     w_transl: float = 2.0      # L1 on root translation (m)
@@ -83,7 +84,7 @@ class GoalNet(nn.Module):
             self.out_norm.mean[-1] = 1.0
         self.encoder = ResMLP(ENC_CONT + nt, cfg.enc_hidden, cfg.enc_blocks)
         self.enc_out = nn.Linear(cfg.enc_hidden, 2 * cfg.latent)
-        self.decoder = ResMLP(COND_CONT + nt + cfg.latent, cfg.dec_hidden, cfg.dec_blocks)
+        self.decoder = ResMLP(COND_CONT + nt + cfg.latent, cfg.dec_hidden, cfg.dec_blocks, dropout=cfg.dropout)
         self.dec_out = nn.Linear(cfg.dec_hidden, OUT_DIM)
         nn.init.zeros_(self.dec_out.weight)  # start at the training mean: stable first steps
         nn.init.zeros_(self.dec_out.bias)

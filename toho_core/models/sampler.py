@@ -25,18 +25,18 @@ OFFSET_DIM = 9  # t_off (3) + r_off 6D (6)
 
 @dataclass
 class SamplerConfig:
-    hidden: int = 256          # width of encoder and decoder
+    hidden: int = 128          # width of encoder and decoder
     n_blocks: int = 2          # residual blocks in each
     latent: int = 16
-    kl_weight: float = 0.05    # weight of KL (recon is in standardised units, summed over 9 dims)
+    kl_weight: float = 0.01    # weight of KL (recon is in standardised units, summed over 9 dims)
     w_transl: float = 1.0      # recon weight of the 3 translation dims
     w_rot: float = 0.5         # recon weight of the 6 rotation dims
     use_betas: bool = True     # False: the ablation without body shape in the condition
     n_tasks: int = len(TASKS)
     n_betas: int = 10
     temperature: float = 1.0   # scale of z at sampling time
-    dropout: float = 0.0       # in the decoder's residual blocks (training only)
-    cond_noise: float = 0.0    # Gaussian noise (standardised units) on the continuous condition
+    dropout: float = 0.2       # in the decoder's residual blocks (training only)
+    cond_noise: float = 0.5    # Gaussian noise (standardised units) on the continuous condition
                                # while training: small corpora are otherwise memorised by betas
 
 

@@ -20,7 +20,7 @@ from torch.utils.data import DataLoader, Dataset
 from ..models.sampler import KIND, ObjectSampler, SamplerConfig, sampler_loss
 from .loop import TrainConfig, train
 
-DEFAULT_TRAIN = TrainConfig(steps=4000, batch_size=128, lr=1e-3, log_every=50, ckpt_every=1000)
+DEFAULT_TRAIN = TrainConfig(steps=2000, batch_size=128, lr=1e-3, log_every=50, ckpt_every=500)
 TINY_MODEL = SamplerConfig(hidden=32, n_blocks=1)
 TINY_TRAIN = TrainConfig(steps=30, batch_size=16, lr=3e-3, log_every=5, ckpt_every=1000)
 
