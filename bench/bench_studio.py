@@ -105,18 +105,22 @@ def main(argv: list[str] | None = None) -> int:
 
     # ---------------------------------------------------------------- 3. UI stalls during generation
     gaps: list[float] = []
+    busy: list[float] = []   # UI-thread CPU inside each gap: work (vs. waiting for a core)
     last = [time.perf_counter()]
+    last_cpu = [time.thread_time()]
 
     def probe() -> None:
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.thread_time()
         gaps.append(now - last[0])
-        last[0] = now
+        busy.append(cpu - last_cpu[0])
+        last[0], last_cpu[0] = now, cpu
     timer = QTimer()
     timer.setTimerType(Qt.TimerType.PreciseTimer)
     timer.timeout.connect(probe)
     w.open_demo(generate=False)
     t0 = time.perf_counter()
     last[0] = t0
+    last_cpu[0] = time.thread_time()
     timer.start(10)
     w.sample(args.k)
     ok = run_loop(900, w.generator.allDone, lambda: len(doc.variants) == args.k and not w.generator.busy)
@@ -124,11 +128,14 @@ def main(argv: list[str] | None = None) -> int:
     run_loop(1.5)   # keep probing: arriving motions are applied, and analysed, meanwhile
     timer.stop()
     gms = [g * 1000 for g in gaps]
+    bms = [b * 1000 for b in busy]
     res["generation_probe"] = {"k": args.k, "finished": ok, "wall_s": round(gen_s, 2),
                          "probe_interval_ms": 10, "probe_ticks": len(gms),
                          "max_gap_ms": round(max(gms), 1), "p99_gap_ms": round(pct(gms, 99), 1),
                          "median_gap_ms": round(statistics.median(gms), 1),
-                         "gaps_over_100ms": sum(g > 100 for g in gms)}
+                         "gaps_over_100ms": sum(g > 100 for g in gms),
+                         "max_ui_thread_cpu_in_a_gap_ms": round(max(bms), 1),
+                         "gaps_with_ui_cpu_over_100ms": sum(b > 100 for b in bms)}
     print("generation", res["generation_probe"], flush=True)
 
     # ---------------------------------------------------------------- 1. drag latency

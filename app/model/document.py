@@ -118,6 +118,7 @@ class Document(QObject):
         self.path: str | None = None
         self.sample_seed = 0          # base seed of the next "Sample k"
         self.body: Any = None         # BodyModel used for display (set by the app)
+        self._body_id = ""
         self.cache = MotionCache()
         self.revision = 0             # bumps on every state change (autosave watches it)
         self.saved_fingerprints: dict[str, dict] = {}
@@ -441,7 +442,7 @@ class Document(QObject):
     # ------------------------------------------------------------------ motions (derived state)
     def motion_key(self, v: Variant) -> str:
         """What a variant's motion depends on: the scene and its spec (and the body)."""
-        body_id = self.body.model_id() if self.body is not None and hasattr(self.body, "model_id") else ""
+        body_id = self._body_id
         return json.dumps({"scene": self.scene.to_dict(), "spec": v.spec_dict(), "body": body_id},
                           sort_keys=True)
 
@@ -611,6 +612,8 @@ class Document(QObject):
 
     def set_body(self, body: Any) -> None:
         self.body = body
+        # model_id() hashes the body's arrays (~20 ms): once per body, not per motion key
+        self._body_id = body.model_id() if body is not None and hasattr(body, "model_id") else ""
         self._refresh_runtime()
         self.bodyChanged.emit()
 

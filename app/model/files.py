@@ -85,7 +85,7 @@ def document_to_dict(doc: Document, with_fingerprints: bool = True) -> dict:
         "chosen": doc.chosen_uid, "current": doc.current_uid,
         "timing": doc.timing.to_dict(), "n_frames": int(doc.n_frames), "fps": float(doc.fps),
         "sample_seed": int(doc.sample_seed),
-        "body": doc.body.model_id() if doc.body is not None and hasattr(doc.body, "model_id") else None,
+        "body": doc._body_id or None,
         "fingerprints": fps,
     }
 
