@@ -105,6 +105,8 @@ class Viewport(QWidget):
         self._bake_timer.setInterval(300)
         self._bake_timer.timeout.connect(self._bake_current)
         self._clip_dirty = True
+        self._static_dirty = True
+        self._static_src: Any = None
         for sig in (doc.sceneChanged, doc.variantsChanged, doc.currentVariantChanged,
                     doc.bodyChanged, doc.playingChanged):
             sig.connect(self._changed)
@@ -155,14 +157,16 @@ class Viewport(QWidget):
 
     def _take_shown_changed(self, uid: str) -> None:
         if uid == self.uid():
-            self.schedule()  # same scene, new frames: no clipping-range reset needed
+            self._static_dirty = True  # (cheap parts) but no clipping-range reset: same scene
+            self.schedule()
 
     def _analysis_changed(self, uid: str) -> None:
         if uid == self.uid():
-            self.schedule()  # the contact highlight arrived
+            self.schedule()  # the contact highlight arrived (read per frame)
 
     def _changed(self, *_: Any) -> None:
         self._clip_dirty = True
+        self._static_dirty = True
         self.schedule()
 
     def schedule(self, *_: Any) -> None:
@@ -216,10 +220,37 @@ class Viewport(QWidget):
         return res
 
     def render_now(self) -> None:
-        """Bring every actor up to date with the document and render once."""
+        """Bring the actors up to date with the document and render once. Only the body points,
+        normals and the object matrix change per frame; the rest only when the scene, the
+        variants or the shown take change."""
         self._pending = False
         if getattr(self.plotter, "_closed", False):
             return
+        doc, r = self.doc, self.renderer
+        src = self.current_source()
+        if self._static_dirty or src is not self._static_src:
+            self._static_dirty = False
+            self._static_src = src
+            self._update_static(src)
+        if src is not None:
+            f = min(doc.frame, src.n - 1)
+            verts, joints = src.frame(f)
+            r.show_body(verts, joints, contact=src.contact(f))
+            r.set_object_matrix(src.object_matrix(f))
+        if self._clip_dirty:  # not per frame: bounds of every actor cost a few ms
+            self._clip_dirty = False
+            ren = self.plotter.renderer
+            ren.ResetCameraClippingRange()
+            near, far = ren.GetActiveCamera().GetClippingRange()
+            ren.GetActiveCamera().SetClippingRange(near * 0.5, far * 1.5)  # room for the motion
+        t0 = time.perf_counter()
+        self.plotter._render()
+        now = time.perf_counter()
+        self.last_render_s = now - t0
+        self.render_count += 1
+        self.frameRendered.emit(now)
+
+    def _update_static(self, src: FrameSource | None) -> None:
         doc, r = self.doc, self.renderer
         scene = doc.scene
         try:
@@ -230,14 +261,9 @@ class Viewport(QWidget):
         r.set_table(scene.table)
         r.set_body(doc.body)
         init = _matrix(scene.object.position, scene.object.rotation)
-        src = self.current_source()
         uid = self.uid()
         v = doc.variant(uid)
         if src is not None:
-            f = min(doc.frame, src.n - 1)
-            verts, joints = src.frame(f)
-            r.show_body(verts, joints, contact=src.contact(f))
-            r.set_object_matrix(src.object_matrix(f))
             r.set_text(f"{v.name if v else ''}   {src.n} frames at {src.take.fps:g} fps"
                        if self.interactive else "")
         else:
@@ -257,22 +283,11 @@ class Viewport(QWidget):
             fp = doc.final_pose(v.uid) if v is not None else None
             ghosts = [(v.uid, pose6_matrix(fp), v.colour, True)] if fp is not None and src is None else []
         r.set_ghosts(ghosts)
-        if self._clip_dirty:  # not per frame: bounds of every actor cost a few ms
-            self._clip_dirty = False
-            ren = self.plotter.renderer
-            ren.ResetCameraClippingRange()
-            near, far = ren.GetActiveCamera().GetClippingRange()
-            ren.GetActiveCamera().SetClippingRange(near * 0.5, far * 1.5)  # room for the motion
-        t0 = time.perf_counter()
-        self.plotter._render()
-        now = time.perf_counter()
-        self.last_render_s = now - t0
-        self.render_count += 1
-        self.frameRendered.emit(now)
 
     def apply_options(self) -> None:
         self.renderer.apply_options()
         self._start_cache = None
+        self._static_dirty = True
         self.schedule()
 
     # ------------------------------------------------------------------ placement drags
