@@ -34,11 +34,12 @@ class AllConfig:
     n: int = DEFAULT_N
     seed: int = 0
     sampler_steps: int = 2000
-    goalnet_steps: int = 2000
-    inr_steps: int = 2000
-    cnn_steps: int = 600
+    goalnet_steps: int = 1500
+    inr_steps: int = 1500
+    cnn_steps: int = 400
     batch_size: int | None = None
     tiny_models: bool = False   # small networks (tests and smoke runs)
+    check_limit: int | None = 48  # sequences the data check reads (None: all)
 
     @classmethod
     def tiny(cls) -> "AllConfig":
@@ -83,7 +84,8 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
         from ..data.synth.writer import generate_corpus
         corpus = out / "corpus"
         summary_file = corpus / "corpus.json"
-        if resume and summary_file.exists() and json.loads(summary_file.read_text()).get("n") == cfg.n:
+        done = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+        if resume and done.get("requested") == cfg.n and done.get("seed") == cfg.seed:
             _log(f"corpus already at {corpus}")
         else:
             if corpus.exists() and not resume:
@@ -97,7 +99,9 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
     # 2. quality of the corpus
     t = time.perf_counter()
     from ..data.check import check_corpus
-    quality = check_corpus(corpus, workers=workers, progress=progress)
+    # the full check reads every sequence again (seconds each); the card reports a fixed sample,
+    # `toho data check CORPUS` gives the whole corpus
+    quality = check_corpus(corpus, workers=workers, limit=cfg.check_limit, progress=progress)
     atomic_write_json(out / "data_check.json", quality)
     times["check_s"] = time.perf_counter() - t
     _log(f"data check: {quality.get('sequences')} sequences, skating {quality.get('skating_ratio')}, "
