@@ -102,3 +102,10 @@ def test_feet_init_puts_the_lower_foot_on_the_floor(fixture_body, sphere):
                         cfg=RefineConfig(steps=0, snap=False))
     e = evaluate_grasps(fixture_body, betas, res.pose, res.transl, sphere, rot, ot)
     assert torch.allclose(torch.minimum(e.foot_l, e.foot_r), torch.zeros(2), atol=1e-5)
+
+
+def test_thread_setting_is_restored(fixture_body, sphere):
+    betas, (pose, tr), _, pred, rot, ot = _case(fixture_body, sphere)
+    torch.set_num_threads(2)
+    refine_grasps(fixture_body, betas, pose, tr, pred, sphere, rot, ot, cfg=RefineConfig(steps=1, threads=1))
+    assert torch.get_num_threads() == 2

@@ -64,6 +64,9 @@ class RefineConfig:
     lr_final: float = 0.1          # lr multiplier reached at the last step (cosine decay)
     adam_betas: tuple[float, float] = (0.3, 0.8)  # short memory: little overshoot in few steps
     feet_init: bool = True         # first shift the body vertically: the lower foot on the floor
+    threads: int | None = 1        # intra-op threads while refining (restored after): the tensors
+                                   # are small, and on a busy 2-core machine 2 threads ran ~10x
+                                   # slower than 1 (OpenMP waits); None leaves torch's setting
     n_hand_verts: int = 400        # right-hand vertices in the penetration/contact losses (subset)
     nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
 
@@ -265,8 +268,16 @@ def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offset
     hand-to-object offsets; obj_rot (B,3,3) and obj_t (B,3) the object pose of each grasp.
     Works inside ``torch.no_grad()`` too (it enables grad for its own variables only).
     """
-    with torch.enable_grad():
-        return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg)
+    cfg = cfg or RefineConfig()
+    before = torch.get_num_threads()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    try:
+        with torch.enable_grad():
+            return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg)
+    finally:
+        if cfg.threads:
+            torch.set_num_threads(before)
 
 
 def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg) -> RefineResult:
