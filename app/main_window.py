@@ -430,6 +430,9 @@ class MainWindow(QMainWindow):
 
     def _variant_failed(self, uid: str, msg: str) -> None:
         v = self.doc.variant(uid)
+        box = getattr(self, "last_error_box", None)
+        if self.last_error and self.last_error[1].endswith(msg) and box is not None and box.isVisible():
+            return  # a batch failed: one dialog, not one per variant
         self.report_error("Generation failed", f"{v.name + ': ' if v else ''}{msg}",
                           "The scene may be out of reach (move the object or the start position closer), or "
                           "re-roll the variant.")
@@ -586,7 +589,8 @@ class MainWindow(QMainWindow):
 
         def yes() -> None:
             files.restore_recovery(self.doc, state)
-            self.autosaver.autosave()
+            self.autosaver.autosave()        # now in this session's own autosave...
+            files.drop_recovery(state)       # ...so the old one can go
             self.statusBar().showMessage("Restored unsaved work from the last session", 5000)
             if self.doc.needs_generation():
                 self.generator.generate()
@@ -594,7 +598,7 @@ class MainWindow(QMainWindow):
                 on_done(True)
 
         def no() -> None:
-            self.autosaver.discard()
+            files.drop_recovery(state)
             if on_done:
                 on_done(False)
         self.recovery_box = ask(self, "Restore unsaved work?",

@@ -500,3 +500,19 @@ def test_fast_preview_matches_the_interaction(fixture_body):
     import torch
     for k in ("pose", "transl", "obj_transl", "obj_rot"):   # ...and renders the same motion
         assert torch.allclose(getattr(a, k), getattr(b, k), atol=1e-6), k
+
+
+def test_recovery_picks_the_autosave_of_a_dead_session(doc, tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path))
+    doc.set_task("pass")
+    for pid, task in ((1, "lift"), (999_999_999, "pass")):   # pid 1 is alive (another studio)
+        d = files.document_to_dict(doc, with_fingerprints=False)
+        d["scene"]["task"] = task
+        d["recovery"] = {"source_path": None, "saved_at": 0, "pid": pid}
+        (files.recovery_dir() / f"autosave-{pid}.toho.json").write_text(json.dumps(d))
+    found = files.pending_recovery()
+    assert found is not None and found["scene"]["task"] == "pass"
+    files.drop_recovery(found)
+    assert files.pending_recovery() is None                  # the live session's file stays
+    assert (files.recovery_dir() / "autosave-1.toho.json").exists()
+    assert files.recovery_path().name == f"autosave-{os.getpid()}.toho.json"

@@ -28,7 +28,6 @@ from .variant import Variant
 FORMAT = "toho-studio-scene"
 FILE_VERSION = 1
 SUFFIX = ".toho.json"
-RECOVERY_NAME = "autosave.toho.json"
 
 
 def config_dir() -> Path:
@@ -39,10 +38,15 @@ def config_dir() -> Path:
     return d
 
 
-def recovery_path() -> Path:
+def recovery_dir() -> Path:
     d = config_dir() / "recovery"
     d.mkdir(parents=True, exist_ok=True)
-    return d / RECOVERY_NAME
+    return d
+
+
+def recovery_path(pid: int | None = None) -> Path:
+    """This studio process's autosave file (one per process: two open studios never share one)."""
+    return recovery_dir() / f"autosave-{os.getpid() if pid is None else pid}{SUFFIX}"
 
 
 def take_fingerprint(take: Any) -> dict:
@@ -215,9 +219,17 @@ class Autosaver(QObject):
 
 
 def pending_recovery(path: Path | None = None) -> dict | None:
-    """The recovery file left by a session that did not exit cleanly, parsed; None if there is none
-    (or it belongs to a studio that is still running, or it is unreadable)."""
-    p = Path(path) if path is not None else recovery_path()
+    """The newest autosave left by a session that did not exit cleanly, parsed; None if there is
+    none (files of studios still running and unreadable files are skipped)."""
+    if path is None:
+        cands = sorted(recovery_dir().glob(f"autosave-*{SUFFIX}"), key=lambda q: q.stat().st_mtime,
+                       reverse=True)
+        for q in cands:
+            st = pending_recovery(q)
+            if st is not None:
+                return st
+        return None
+    p = Path(path)
     if not p.exists():
         return None
     try:
@@ -246,3 +258,13 @@ def restore_recovery(doc: Document, state: dict) -> None:
     src = (state.get("recovery") or {}).get("source_path")
     doc.load_state(state, path=src)
     doc.undo_stack.resetClean()  # restored work is not saved yet
+
+
+def drop_recovery(state: dict) -> None:
+    """Delete the autosave a recovery state came from (restored into our own, or discarded)."""
+    f = state.get("recovery_file")
+    if f and Path(f) != recovery_path():
+        try:
+            Path(f).unlink()
+        except FileNotFoundError:
+            pass
