@@ -26,6 +26,11 @@ from app.genproc import Recipe
 from test_app_fakes import bundled_weights_available, tiny_real_pipeline
 
 pytestmark = pytest.mark.gui
+if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) \
+        or os.environ.get("QT_QPA_PLATFORM") == "offscreen":
+    pytest.skip("the studio window needs a display: run pytest with pytest-xvfb (not -p no:xvfb) "
+                "or under xvfb-run; QT_QPA_PLATFORM=offscreen cannot host the 3D viewport",
+                allow_module_level=True)
 GEN_TIMEOUT = 180_000
 
 

@@ -12,6 +12,9 @@ import threading
 
 import pytest
 
+if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")  # the model needs no window
+
 from app.model import Document
 from app.model import files
 from toho_core.motion.timing import TimingCurve
