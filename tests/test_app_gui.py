@@ -59,14 +59,19 @@ def _make_window(qtbot, tmp_path, loader, name: str = "w", process: bool = False
 
 
 TINY = Recipe("test_app_fakes", "tiny_fixture_pipeline")
+BUNDLED = Recipe("app.genproc", "load_pipeline")
 
 
 @pytest.fixture
 def win(qtbot, tmp_path, monkeypatch, request):
-    """The window on the tiny real pipeline. The main story generates in the child process, like
-    the app; the other tests on a worker thread (saves a process start per test)."""
+    """The window on the real pipeline. The main story uses ``Pipeline.load()`` on the bundled
+    weights when they are there (else the tiny untrained networks on the fixture body) and
+    generates in the child process, like the app; the other tests use the tiny networks on a
+    worker thread (saves a process start and a weights load per test)."""
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
-    w = _make_window(qtbot, tmp_path, TINY, process=request.node.name.startswith("test_place"))
+    main_story = request.node.name.startswith("test_place")
+    recipe = BUNDLED if main_story and bundled_weights_available() else TINY
+    w = _make_window(qtbot, tmp_path, recipe, process=main_story)
     w.pipe, w.gen_calls = w.host.pipeline, w.generator.batches
     yield w
     for box in open_boxes():
