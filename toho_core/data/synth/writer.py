@@ -246,6 +246,38 @@ def make_one(job: Job, body=None) -> dict:
             "seconds": time.time() - t0}
 
 
+def _run_parallel(jobs: list[Job], workers: int, body_spec: str | None, bar) -> list[dict]:
+    """Run jobs in spawned worker processes; jobs lost to a crashed worker are run again.
+
+    (multiprocessing.Pool silently replaces a dead worker and waits forever for its task; the
+    executor reports it instead.) Every job is deterministic, so a rerun gives the same sequence.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+    results: list[dict] = []
+    pending = list(jobs)
+    for _ in range(3):
+        if not pending:
+            break
+        lost = []
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                 initargs=(body_spec,)) as ex:
+            futures = {ex.submit(make_one, j): j for j in pending}
+            for f in as_completed(futures):
+                try:
+                    results.append(f.result())
+                    bar.update(1)
+                except BrokenProcessPool:
+                    lost.append(futures[f])
+        pending = lost
+    for j in pending:
+        results.append({"index": j.index, "ok": False, "task": j.task or TASKS[j.index % len(TASKS)],
+                        "reason": "worker process crashed three times", "attempts": 0, "seconds": 0.0})
+        bar.update(1)
+    return results
+
+
 def generate_corpus(out: str | os.PathLike, n: int, seed: int = 0, workers: int = 1,
                     body_spec: str | None = None, progress: bool = True) -> dict:
     """Synthesize n sequences into ``out`` (GRAB layout). Returns the corpus summary (also saved)."""
@@ -265,12 +297,7 @@ def generate_corpus(out: str | os.PathLike, n: int, seed: int = 0, workers: int 
             results.append(make_one(j))
             bar.update(1)
     else:
-        import multiprocessing as mp
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(body_spec,)) as pool:
-            for r in pool.imap_unordered(make_one, jobs):
-                results.append(r)
-                bar.update(1)
+        results += _run_parallel(jobs, workers, body_spec, bar)
     bar.close()
     wall = time.time() - t0
     results.sort(key=lambda r: r["index"])
