@@ -213,3 +213,21 @@ def test_losses_backpropagate_into_both_networks(fixture_body):
     out0 = m(th1, thT, dt, torch.tensor([0.0, 1.0]))
     l0, logs0 = inbetween_losses(out0, batch, torch.tensor([0, 63]), fixture_body, cfg)
     assert logs0["pose"] < 1e-10 and logs0["transl"] < 1e-6 and logs0["marker"] < 1e-5
+
+
+def test_bundled_weights_load_and_keep_their_promises():
+    """The shipped checkpoints: present, < 20 MB, loadable safely, exact end frames."""
+    from toho_core.models.baselines import load_cnn_infill
+    from toho_core.models.inbetween import load_inbetween
+    from toho_core.paths import asset
+    for name in ("inbetween.pt", "cnn_infill.pt"):
+        assert asset("weights", name).stat().st_size < 20e6
+    inr, cnn = load_inbetween(), load_cnn_infill()
+    th1, thT, dt, t1 = _endpoints(2)
+    with torch.no_grad():
+        out = inr.query(inr.encode(th1, thT, dt, t1), torch.linspace(0, 1, 64))
+        w = cnn.encode(th1, thT, dt, t1)
+    assert torch.allclose(out.pose[:, 0], th1, atol=1e-5) and torch.allclose(out.pose[:, -1], thT, atol=1e-5)
+    assert torch.allclose(out.transl[:, -1], t1 + dt, atol=1e-5)
+    assert torch.allclose(w.pose[:, -1], thT, atol=1e-5)
+    assert inr.meta["step"] > 0 and cnn.meta["step"] > 0
