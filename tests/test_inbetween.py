@@ -231,3 +231,15 @@ def test_bundled_weights_load_and_keep_their_promises():
     assert torch.allclose(out.transl[:, -1], t1 + dt, atol=1e-5)
     assert torch.allclose(w.pose[:, -1], thT, atol=1e-5)
     assert inr.meta["step"] > 0 and cnn.meta["step"] > 0
+
+
+def test_encoded_weights_hold_no_denormals():
+    """Saturated FMM gates must not produce denormal floats (they slow CPU matmuls ~100x)."""
+    torch.manual_seed(0)
+    m = InbetweenINR(InbetweenConfig.tiny()).eval()
+    with torch.no_grad():
+        m.head.weight.mul_(200.0)              # drive A B^T far into the sigmoid's tails
+        w = m.encode(*_endpoints(2)[:3])
+    tiny = torch.finfo(torch.float32).tiny
+    for t in w.weights:
+        assert not ((t != 0) & (t.abs() < tiny)).any()

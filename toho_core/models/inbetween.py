@@ -286,7 +286,10 @@ class InbetweenINR(nn.Module):
         ws, bs = [], []
         for i, (a, b) in enumerate(zip(self.dims[:-1], self.dims[1:])):
             fa, fb, db = chunks[3 * i], chunks[3 * i + 1], chunks[3 * i + 2]
-            mod = 2 * torch.sigmoid(fb.reshape(-1, a, r) @ fa.reshape(-1, b, r).transpose(1, 2))
+            logit = fb.reshape(-1, a, r) @ fa.reshape(-1, b, r).transpose(1, 2)
+            # clamped: a saturated sigmoid would give exact zeros and *denormal* weights, which
+            # make the CPU matmuls of ``query`` ~100x slower (measured); 2 sigmoid(-30) ~ 2e-13
+            mod = 2 * torch.sigmoid(logit.clamp(-30.0, 30.0))
             ws.append(self.shared_w[i] * mod)                    # (B, in, out)
             bs.append((self.shared_b[i] + db)[:, None, :])        # (B, 1, out)
         return ws, bs
