@@ -21,8 +21,17 @@ from ..model.document import Document
 ErrorFn = Callable[[str, BaseException], None]
 
 
+def _form(group: QGroupBox) -> QFormLayout:
+    """Labels above their fields: three spin boxes per row fit a 300 px panel."""
+    f = QFormLayout(group)
+    f.setRowWrapPolicy(QFormLayout.RowWrapPolicy.WrapLongRows)
+    f.setFieldGrowthPolicy(QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+    return f
+
+
 def _spin(lo: float, hi: float, step: float, decimals: int = 3, suffix: str = "") -> QDoubleSpinBox:
     s = QDoubleSpinBox()
+    s.setMinimumWidth(60)
     s.setRange(lo, hi)
     s.setSingleStep(step)
     s.setDecimals(decimals)
@@ -72,7 +81,7 @@ class ScenePanel(_Panel):
         lay.setContentsMargins(6, 6, 6, 6)
         # --- object
         g = QGroupBox("Object")
-        f = QFormLayout(g)
+        f = _form(g)
         self.library = QComboBox()
         self.library.setObjectName("objectLibrary")
         for name in assets.library_objects():
@@ -108,7 +117,7 @@ class ScenePanel(_Panel):
         lay.addWidget(g)
         # --- table
         g = QGroupBox("Table")
-        f = QFormLayout(g)
+        f = _form(g)
         self.table_on = QCheckBox("Table in the scene")
         self.table_on.toggled.connect(lambda on: self.guard("Table", lambda: self.doc.set_table(enabled=on)))
         f.addRow(self.table_on)
@@ -123,7 +132,7 @@ class ScenePanel(_Panel):
         lay.addWidget(g)
         # --- start human
         g = QGroupBox("Start human")
-        f = QFormLayout(g)
+        f = _form(g)
         self.human_pos = [_spin(-6, 6, 0.05, 2) for _ in range(2)]
         self.heading = _spin(-180, 180, 5, 1, "°")
         self.heading.setWrapping(True)
@@ -138,7 +147,7 @@ class ScenePanel(_Panel):
         lay.addWidget(g)
         # --- pinned final pose
         g = QGroupBox("Pin a final object pose")
-        f = QFormLayout(g)
+        f = _form(g)
         self.pin_pos = [_spin(-5, 5, 0.01) for _ in range(3)]
         self.pin_rot = [_spin(-180, 180, 5, 1, "°") for _ in range(3)]
         f.addRow("Position x y z (m)", _row(*self.pin_pos))
