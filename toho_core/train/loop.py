@@ -132,7 +132,7 @@ def train(model: torch.nn.Module, loss_fn: Callable[[torch.nn.Module, dict], tup
             if bar is not None:
                 bar.update(1)
             if rank == 0 and (step % cfg.log_every == 0 or step == cfg.steps - 1):
-                row = {"step": step, "loss": float(loss), "lr": lr, "time_s": round(time.time() - t0, 2),
+                row = {"step": step, "loss": loss.item(), "lr": lr, "time_s": round(time.time() - t0, 2),
                        **{k: float(v) for k, v in logs.items()}}
                 if not header_done:
                     writer.writerow(list(row))
@@ -140,7 +140,7 @@ def train(model: torch.nn.Module, loss_fn: Callable[[torch.nn.Module, dict], tup
                 writer.writerow(list(row.values()))
                 log_f.flush()
                 if bar is not None:
-                    bar.set_postfix(loss=f"{float(loss):.4f}")
+                    bar.set_postfix(loss=f"{loss.item():.4f}")
             if rank == 0 and (step + 1) % cfg.ckpt_every == 0 and step + 1 < cfg.steps:
                 save_checkpoint(last_path, kind=kind, config=model_config, model=model,
                                 body_model_id=body_model_id, data_hash=data_hash, step=step + 1,
