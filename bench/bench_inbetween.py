@@ -32,7 +32,12 @@ from toho_core.paths import asset  # noqa: E402
 FRAMES = (64, 256, 512, 1024)
 
 
-def median_ms(fn, repeats: int, warmup: int = 10) -> float:
+P10: dict[str, float] = {}
+
+
+def median_ms(fn, repeats: int, warmup: int = 10, key: str | None = None) -> float:
+    """Median wall time (ms); the 10th percentile goes to ``P10[key]`` (on a shared machine the
+    median carries the other tenants' load, the p10 is close to what a quiet machine does)."""
     for _ in range(warmup):
         fn()
     ts = []
@@ -40,6 +45,8 @@ def median_ms(fn, repeats: int, warmup: int = 10) -> float:
         t = time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t)
+    if key is not None:
+        P10[key] = round(sorted(ts)[len(ts) // 10] * 1e3, 4)
     return statistics.median(ts) * 1e3
 
 
@@ -73,20 +80,23 @@ def main(argv=None) -> int:
         w1 = w6.select(0)
         for b, w in (("1", w1), ("6", w6)):
             res["encode_ms"][b] = round(median_ms(lambda b=int(b): model.encode(th1[:b], thT[:b], dt[:b]),
-                                                  max(20, args.repeats // 4)), 4)
+                                                  max(20, args.repeats // 4), key=f"encode_{b}"), 4)
         for n in FRAMES:
             tau = torch.linspace(0, 1, n)
             reps = args.repeats if n <= 512 else max(50, args.repeats // 2)
-            res["query_ms"][str(n)] = round(median_ms(lambda: model.query(w1, tau), reps), 4)
+            res["query_ms"][str(n)] = round(median_ms(lambda: model.query(w1, tau), reps,
+                                                      key=f"query_{n}"), 4)
             res["query_ms_6_variants"][str(n)] = round(median_ms(lambda: model.query(w6, tau),
-                                                                 max(30, reps // 3)), 4)
+                                                                 max(30, reps // 3), key=f"query6_{n}"), 4)
         flops = query_flops(model, 512)
         k = int(round(math.sqrt(flops / (2 * 512))))
         a, bm = torch.randn(512, k), torch.randn(k, k)
-        mm = median_ms(lambda: a @ bm, args.repeats)
+        mm = median_ms(lambda: a @ bm, args.repeats, key="dense_matmul_512")
     res["matmul_bound_ratio_512"] = round(res["query_ms"]["512"] / mm, 3)
     res["meta"] = {
         "dense_matmul_ms_512": round(mm, 4), "dense_matmul_shape": [512, k, k],
+        "p10_ms": dict(P10),
+        "matmul_bound_ratio_512_p10": round(P10["query_512"] / P10["dense_matmul_512"], 3),
         "query_gflop_512": round(flops / 1e9, 4),
         "query_gflops_512": round(flops / res["query_ms"]["512"] / 1e6, 1),
         "inr_dims": model.dims, "parameters": model.num_parameters(), "weights": source,
