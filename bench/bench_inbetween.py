@@ -4,8 +4,9 @@
 
 Medians of many runs (after warm-up), torch limited to ``--threads`` intra-op threads (2: the
 target machine). ``matmul_bound_ratio_512``: the 512-frame query time divided by the time of one
-dense float32 matmul with the same FLOPs, (512 x K) @ (K x K) -- how far the query is from what
-the hardware does at best with this much arithmetic (1.0 = no overhead at all).
+dense float32 matmul with the same FLOPs, (512 x K) @ (K x K), the two timed alternately (median
+of the pair ratios) -- how far the query is from what the hardware does at best with this much
+arithmetic (1.0 = no overhead at all).
 """
 
 from __future__ import annotations
@@ -50,6 +51,23 @@ def median_ms(fn, repeats: int, warmup: int = 10, key: str | None = None) -> flo
     return statistics.median(ts) * 1e3
 
 
+def paired_ms(fa, fb, repeats: int, warmup: int = 10) -> tuple[float, float, float]:
+    """Medians of fa and fb timed alternately (same load conditions for both) and the median of
+    their per-pair ratio."""
+    for _ in range(warmup):
+        fa(), fb()
+    ta, tb = [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fa()
+        t1 = time.perf_counter()
+        fb()
+        ta.append(t1 - t)
+        tb.append(time.perf_counter() - t1)
+    ratio = statistics.median(a / b for a, b in zip(ta, tb))
+    return statistics.median(ta) * 1e3, statistics.median(tb) * 1e3, ratio
+
+
 def query_flops(model: InbetweenINR, n: int, variants: int = 1) -> int:
     """Multiply-adds x 2 of one query: the matmul chain plus the 4-term tau basis."""
     per = sum(a * b for a, b in zip(model.dims[:-1], model.dims[1:])) + 4 * model.dims[-1]
@@ -91,10 +109,14 @@ def main(argv=None) -> int:
         flops = query_flops(model, 512)
         k = int(round(math.sqrt(flops / (2 * 512))))
         a, bm = torch.randn(512, k), torch.randn(k, k)
-        mm = median_ms(lambda: a @ bm, args.repeats, key="dense_matmul_512")
-    res["matmul_bound_ratio_512"] = round(res["query_ms"]["512"] / mm, 3)
+        tau512 = torch.linspace(0, 1, 512)
+        q512, mm, ratio = paired_ms(lambda: model.query(w1, tau512), lambda: a @ bm, args.repeats)
+        median_ms(lambda: a @ bm, args.repeats, key="dense_matmul_512")
+    # query and matmul timed alternately, so both see the same load: median of the pair ratios
+    res["matmul_bound_ratio_512"] = round(ratio, 3)
     res["meta"] = {
-        "dense_matmul_ms_512": round(mm, 4), "dense_matmul_shape": [512, k, k],
+        "dense_matmul_ms_512": round(mm, 4), "query_ms_512_paired": round(q512, 4),
+        "dense_matmul_shape": [512, k, k],
         "p10_ms": dict(P10),
         "matmul_bound_ratio_512_p10": round(P10["query_512"] / P10["dense_matmul_512"], 3),
         "query_gflop_512": round(flops / 1e9, 4),
