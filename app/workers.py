@@ -456,6 +456,14 @@ class Generator(QObject):
             self.allDone.emit()
 
 
+def _emit(signal, *args) -> None:
+    """Emit from a worker thread; if the receiving object is gone (window closed), drop it."""
+    try:
+        signal.emit(*args)
+    except RuntimeError:  # "Signal source has been deleted": nobody is left to tell
+        pass
+
+
 class Analyzer(QObject):
     """Contact flags, penetration and figures of the displayed takes, computed on a worker thread
     (a full render with the contact pass + ``Interaction.metrics``), newest request first; while a
@@ -508,10 +516,11 @@ class Analyzer(QObject):
             try:
                 full = inter.render(n_frames=n, timing=timing, fps=fps)
                 m = dict(inter.metrics(full))
-                self._done.emit(uid, key, full.contact, full.penetration, m)
             except Exception as e:  # noqa: BLE001 - figures are informative; report in the panel
                 traceback.print_exc()
-                self._done.emit(uid, key, None, None, {"error": user_message(e)})
+                _emit(self._done, uid, key, None, None, {"error": user_message(e)})
+                return
+            _emit(self._done, uid, key, full.contact, full.penetration, m)
         self.pool.start(_Task(work))
 
     def _on_done(self, uid: str, key: Any, contact: Any, pen: Any, metrics: Any) -> None:
