@@ -36,12 +36,13 @@ FPS = 30.0
 class InbetweenTrainConfig:
     """Everything ``train_inbetween`` needs; JSON-overridable (``--config``), stored in checkpoints."""
 
-    inr: InbetweenConfig = field(default_factory=lambda: InbetweenConfig(train_frames=32))
-    cnn: CnnInfillConfig = field(default_factory=lambda: CnnInfillConfig(train_frames=32))
+    # the defaults are what the bundled weights were trained with (docs/inbetween.md)
+    inr: InbetweenConfig = field(default_factory=lambda: InbetweenConfig(train_frames=16))
+    cnn: CnnInfillConfig = field(default_factory=lambda: CnnInfillConfig(train_frames=16))
     train_inr: TrainConfig = field(default_factory=lambda: TrainConfig(
-        steps=3000, batch_size=32, lr=1e-3, lr_decay_at=0.75, ckpt_every=500, log_every=25))
-    train_cnn: TrainConfig = field(default_factory=lambda: TrainConfig(
         steps=2000, batch_size=32, lr=1e-3, lr_decay_at=0.75, ckpt_every=500, log_every=25))
+    train_cnn: TrainConfig = field(default_factory=lambda: TrainConfig(
+        steps=1500, batch_size=32, lr=1e-3, lr_decay_at=0.75, ckpt_every=500, log_every=25))
     networks: tuple[str, ...] = ("inr", "cnn")
     split: str = "object"
     seed: int = 0
