@@ -617,8 +617,8 @@ class MainWindow(QMainWindow):
             self.side.camera.DeepCopy(self.viewport.plotter.renderer.GetActiveCamera())
         self.side.set_active(on)
         self.stack.setCurrentWidget(self.side if on else self.viewport)
-        if on and self.side.cards:
-            next(iter(self.side.cards.values())).viewport.frame_scene()
+        if on and self.side.cards:  # small cards: fit the interaction, not the walk from the start
+            next(iter(self.side.cards.values())).viewport.frame_scene(include_start=False)
             self.side.sync(None)
         if not on:
             self.viewport.schedule()

@@ -67,7 +67,12 @@ def main(argv: list[str] | None = None) -> int:
     take = doc.take(uid)
     grasp = int(take.meta.get("grasp_frame", doc.n_frames // 2)) if take is not None else doc.n_frames // 2
     doc.set_frame(min(doc.n_frames - 1, grasp + (doc.n_frames - grasp) // 2))
-    w.frame_scene()
+    cam = w.viewport.plotter.renderer.GetActiveCamera()   # a front-right three-quarter view
+    foc = (0.0, 0.9, -0.2)
+    cam.SetFocalPoint(*foc)
+    cam.SetPosition(foc[0] - 1.9, foc[1] + 0.9, foc[2] + 2.3)
+    cam.SetViewUp(0, 1, 0)
+    w.viewport.frame_scene(include_start=False)
     run_loop(0.5)
     grab_window(w, str(out / "studio_main.png"))
 

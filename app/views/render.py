@@ -417,10 +417,12 @@ class SceneRenderer:
                     return name
         return None
 
-    def scene_bounds(self, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-        """Box around the table, object and start human (what 'Frame scene' fits)."""
-        pts = [np.array(scene.object.position), [scene.human.position[0], 0, scene.human.position[1]],
-               [scene.human.position[0], 1.8, scene.human.position[1]]]
+    def scene_bounds(self, scene: Scene, include_start: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Box around the table, object, shown body and (unless not wanted) the start position."""
+        pts = [np.array(scene.object.position)]
+        if include_start:
+            pts += [[scene.human.position[0], 0, scene.human.position[1]],
+                    [scene.human.position[0], 1.8, scene.human.position[1]]]
         t = scene.table
         if t.enabled:
             pts += [[t.centre[0] - t.size[0] / 2, 0, t.centre[1] - t.size[1] / 2],

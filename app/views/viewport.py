@@ -127,9 +127,11 @@ class Viewport(QWidget):
         cam.SetViewAngle(35)
         self._clip_dirty = True
 
-    def frame_scene(self) -> None:
-        """Fit the table, object and human in view, keeping the view direction ('F')."""
-        lo, hi = self.renderer.scene_bounds(self.doc.scene)
+    def frame_scene(self, include_start: bool = True) -> None:
+        """Fit the table, object and human in view, keeping the view direction ('F');
+        ``include_start=False`` fits the interaction only (table, object, the body as shown)."""
+        self.render_now()  # the body actor at the current frame
+        lo, hi = self.renderer.scene_bounds(self.doc.scene, include_start)
         centre = (lo + hi) / 2
         radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.5)
         cam = self.plotter.renderer.GetActiveCamera()
