@@ -145,7 +145,8 @@ def run(args) -> int:
     seed = int(getattr(args, "seed", 0) or 0)
     ds = open_dataset("GraspDataset", args.data, body, split, "test" if split != "none" else "train")
     res = evaluate_goalnet(model, body, ds.corpus, list(ds.seqs), seed=seed, limit=getattr(args, "limit", None))
-    print(f"Goal net + refinement on {res['n_sequences']} held-out sequences ({split} split) of {args.data}")
+    what = "every sequence" if split == "none" else f"held-out sequences, {split} split"
+    print(f"Goal net + refinement on {res['n_sequences']} sequences ({what}) of {args.data}")
     print(format_table(res))
     print("timing:", res["timing"])
     if getattr(args, "json", None):

@@ -170,7 +170,8 @@ def run(args) -> int:
     if not results:
         raise InputError(f"{wdir}: no sampler.pt / sampler_nobetas.pt")
     gt = next(iter(results.values())).get("gt_plausible")
-    print(f"Sampler on {n} held-out sequences ({split} split) of {args.data}, seed {seed}")
+    what = "every sequence" if split == "none" else f"held-out sequences, {split} split"
+    print(f"Sampler on {n} sequences ({what}) of {args.data}, seed {seed}")
     print(format_table(results))
     print(f"ground truth plausible under the same rule: {gt:.3f}")
     if getattr(args, "json", None):

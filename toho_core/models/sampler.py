@@ -35,9 +35,10 @@ class SamplerConfig:
     n_tasks: int = len(TASKS)
     n_betas: int = 10
     temperature: float = 1.0   # scale of z at sampling time
-    dropout: float = 0.2       # in the decoder's residual blocks (training only)
-    cond_noise: float = 0.5    # Gaussian noise (standardised units) on the continuous condition
-                               # while training: small corpora are otherwise memorised by betas
+    dropout: float = 0.1       # in the decoder's residual blocks (training only)
+    cond_noise: float = 0.1    # Gaussian noise (standardised units) on the continuous condition
+                               # while training (more drowns the betas signal: chosen on the
+                               # dev corpus, 0.5 made with/without betas equal)
 
 
 class ObjectSampler(nn.Module):

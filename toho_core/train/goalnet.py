@@ -58,13 +58,18 @@ def train_goalnet(data_dir, out_dir, cfg: GoalNetConfig | None = None,
                   train_cfg: TrainConfig | None = None, *, split: str = "object",
                   resume: bool = True, progress: bool = True,
                   smplx_dir: str | None = None) -> dict[str, Path]:
-    """Train the goal net on a corpus folder -> {'goalnet': path}."""
+    """Train the goal net on a corpus folder -> {'goalnet': path}: logs and the resume checkpoint
+    in ``<out>/goalnet``, the final weights in ``<out>/goalnet.pt``."""
+    import os
     from ..body import BodyModel
     body = BodyModel.load(smplx_dir)
     ds = open_dataset("GraspDataset", data_dir, body, split, "train")
-    fit_goalnet(ds, body, out_dir, cfg, train_cfg, data_hash=dataset_hash(ds), resume=resume,
+    out, work = Path(out_dir), Path(out_dir) / KIND
+    fit_goalnet(ds, body, work, cfg, train_cfg, data_hash=dataset_hash(ds), resume=resume,
                 progress=progress)
-    return {"goalnet": Path(out_dir) / f"{KIND}.pt"}
+    if int(os.environ.get("RANK", "0")) == 0:
+        os.replace(work / f"{KIND}.pt", out / f"{KIND}.pt")
+    return {"goalnet": out / f"{KIND}.pt"}
 
 
 def run(args) -> int:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -106,9 +105,12 @@ def train_sampler(data_dir, out_dir, cfg: SamplerConfig | None = None,
                   smplx_dir: str | None = None) -> dict[str, Path]:
     """Train the sampler on a corpus folder -> {'sampler': path, 'sampler_nobetas': path}.
 
-    ``ablation`` also trains the same config with ``use_betas=False`` (in ``<out>/nobetas``, copied
-    to ``<out>/sampler_nobetas.pt``) for the paper's ablation.
+    Each network logs (``loss.csv``) and keeps its resume checkpoint in its own work folder
+    (``<out>/sampler``, ``<out>/sampler_nobetas``), so several networks can share ``<out>``; the
+    final weights land in ``<out>/sampler.pt`` and, with ``ablation`` (the same config with
+    ``use_betas=False``), ``<out>/sampler_nobetas.pt``.
     """
+    import os
     from ..body import BodyModel
     out = Path(out_dir)
     cfg = cfg or SamplerConfig()
@@ -116,13 +118,15 @@ def train_sampler(data_dir, out_dir, cfg: SamplerConfig | None = None,
     ds = open_dataset("SamplerDataset", data_dir, body, split, "train")
     kw = dict(data_hash=dataset_hash(ds), body_model_id=body.model_id(), resume=resume,
               progress=progress)
-    fit_sampler(ds, out, cfg, train_cfg, **kw)
-    paths = {"sampler": out / f"{KIND}.pt"}
-    if ablation:
-        sub = out / "nobetas"
-        fit_sampler(ds, sub, dataclasses.replace(cfg, use_betas=False), train_cfg, **kw)
-        shutil.copyfile(sub / f"{KIND}.pt", out / "sampler_nobetas.pt")
-        paths["sampler_nobetas"] = out / "sampler_nobetas.pt"
+    runs = [("sampler", cfg)] + ([("sampler_nobetas", dataclasses.replace(cfg, use_betas=False))]
+                                 if ablation else [])
+    paths = {}
+    for name, c in runs:
+        work = out / name
+        fit_sampler(ds, work, c, train_cfg, **kw)
+        if int(os.environ.get("RANK", "0")) == 0:
+            os.replace(work / f"{KIND}.pt", out / f"{name}.pt")
+        paths[name] = out / f"{name}.pt"
     return paths
 
 
