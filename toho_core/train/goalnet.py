@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 from torch.utils.data import Dataset
 
-from ..models.goalnet import KIND, GoalNet, GoalNetConfig, goalnet_loss_fn
+from ..models.goalnet import KIND, GoalNet, GoalNetConfig, goalnet_loss_fn, load_goalnet  # noqa: F401
 from .loop import TrainConfig, train
 from .sampler import configs_from_args, dataset_hash, open_dataset, stack_rows
 

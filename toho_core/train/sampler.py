@@ -16,7 +16,7 @@ from typing import Any
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from ..models.sampler import KIND, ObjectSampler, SamplerConfig, sampler_loss
+from ..models.sampler import KIND, ObjectSampler, SamplerConfig, load_sampler, sampler_loss  # noqa: F401
 from .loop import TrainConfig, train
 
 DEFAULT_TRAIN = TrainConfig(steps=2000, batch_size=128, lr=1e-3, log_every=50, ckpt_every=500)
