@@ -23,7 +23,7 @@ import torch
 from ..io_utils import atomic_write_json, atomic_write_text
 from .loop import TrainConfig
 
-DEFAULT_N = 240          # sequences in the synthesized corpus
+DEFAULT_N = 500          # sequences in the synthesized corpus (as the bundled stage-1-2 weights)
 WEIGHT_FILES = ("sampler.pt", "sampler_nobetas.pt", "goalnet.pt", "inbetween.pt", "cnn_infill.pt")
 
 
@@ -34,9 +34,9 @@ class AllConfig:
     n: int = DEFAULT_N
     seed: int = 0
     sampler_steps: int = 2000
-    goalnet_steps: int = 1500
-    inr_steps: int = 1500
-    cnn_steps: int = 400
+    goalnet_steps: int = 3000
+    inr_steps: int = 2000
+    cnn_steps: int = 1500
     batch_size: int | None = None
     tiny_models: bool = False   # small networks (tests and smoke runs)
     check_limit: int | None = 48  # sequences the data check reads (None: all)
@@ -116,20 +116,20 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
 
     from ..models.goalnet import GoalNetConfig
     from ..models.sampler import SamplerConfig
-    from .goalnet import train_goalnet
+    from .goalnet import DEFAULT_TRAIN as GOAL_TRAIN, train_goalnet
     from .inbetween import InbetweenTrainConfig, train_inbetween
-    from .sampler import train_sampler
+    from .sampler import DEFAULT_TRAIN as SAMPLER_TRAIN, train_sampler
     small = cfg.tiny_models
     t = time.perf_counter()
     _log("training the sampler (and the no-betas ablation)")
     train_sampler(corpus, out, SamplerConfig(hidden=32, n_blocks=1) if small else None,
-                  train_cfg=tc(TrainConfig(), cfg.sampler_steps), split=split,
+                  train_cfg=tc(SAMPLER_TRAIN, cfg.sampler_steps), split=split,
                   resume=resume, progress=progress, smplx_dir=smplx_dir)
     times["sampler_s"] = time.perf_counter() - t
     t = time.perf_counter()
     _log("training the goal net")
     gcfg = GoalNetConfig(enc_hidden=32, dec_hidden=32, enc_blocks=1, dec_blocks=1) if small else None
-    train_goalnet(corpus, out, gcfg, train_cfg=tc(TrainConfig(), cfg.goalnet_steps), split=split,
+    train_goalnet(corpus, out, gcfg, train_cfg=tc(GOAL_TRAIN, cfg.goalnet_steps), split=split,
                   resume=resume, progress=progress, smplx_dir=smplx_dir)
     times["goalnet_s"] = time.perf_counter() - t
     t = time.perf_counter()
