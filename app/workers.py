@@ -14,7 +14,7 @@ import time
 import traceback
 from typing import Any, Callable
 
-from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
+from PySide6.QtCore import QObject, QRunnable, QThreadPool, QTimer, Signal
 
 from toho_core.errors import InputError
 
@@ -277,15 +277,25 @@ class Generator(QObject):
                 return
             self._prunning = None
             if kind == "done":
-                from .genproc import rebuild
-                pipe = self.host.pipeline
-                for (uid, key, _), fields in zip(batch, msg[2]):
+                # one variant per event-loop turn: the UI breathes between them
+                items = list(zip(batch, msg[2]))
+
+                def next_one() -> None:
+                    from .genproc import rebuild
+                    (uid, key, _), fields = items.pop(0)
                     try:
-                        inter = rebuild(fields, pipe)
+                        inter = rebuild(fields, self.host.pipeline)
                     except Exception as e:  # noqa: BLE001
                         self._on_result(uid, key, None, user_message(e))
-                        continue
-                    self._on_result(uid, key, None if ev.is_set() else inter, "cancel" if ev.is_set() else "")
+                    else:
+                        self._on_result(uid, key, None if ev.is_set() else inter,
+                                        "cancel" if ev.is_set() else "")
+                    if items:
+                        QTimer.singleShot(0, next_one)
+                    else:
+                        self._pump()
+                next_one()
+                return
             elif kind == "error":
                 for uid, key, _ in batch:
                     self._on_result(uid, key, None, "cancel" if msg[3] else msg[2])

@@ -153,6 +153,8 @@ class SceneRenderer:
         self.object_mesh: trimesh.Trimesh | None = None
         self.ghosts: dict[str, Any] = {}
         self._contact_on = False
+        self._handles_on = False
+        self._decorations = True
         self._table_key: Any = None
         self._text = None
         self._build_static()
@@ -280,6 +282,8 @@ class SceneRenderer:
     def set_handles(self, scene: Scene, object_matrix: np.ndarray, visible: bool) -> None:
         """Yaw ring at the object's base; start disc and heading arrow at the start human."""
         on = visible and self.options.handles and self.interactive_handles
+        self._handles_on = on
+        on = on and getattr(self, "_decorations", True)
         ring = self.actors.get("yaw_ring")
         if ring is not None and self.object_mesh is not None:
             m = np.eye(4)
@@ -305,6 +309,19 @@ class SceneRenderer:
                 a.user_matrix = m
                 a.SetVisibility(on)
 
+    def set_decorations(self, on: bool) -> None:
+        """Show or hide the ghosts and handles together (hidden during a live timing drag)."""
+        on = bool(on)
+        if on == getattr(self, "_decorations", True):
+            return
+        self._decorations = on
+        for a in self.ghosts.values():
+            a.SetVisibility(on and self.options.ghosts)
+        for name in ("yaw_ring", "start_disc", "heading_arrow"):
+            a = self.actors.get(name)
+            if a is not None:
+                a.SetVisibility(on and self._handles_on)
+
     # ------------------------------------------------------------------ ghosts
     def set_ghosts(self, ghosts: list[tuple[str, np.ndarray, str, bool]]) -> None:
         """(uid, 4x4 final pose, colour, current) per variant; drawn translucent."""
@@ -326,6 +343,7 @@ class SceneRenderer:
             a.user_matrix = m
             a.prop.color = colour
             a.prop.opacity = 0.55 if current else 0.3
+            a.SetVisibility(self._decorations)
 
     # ------------------------------------------------------------------ body
     def set_body(self, body: Any) -> None:

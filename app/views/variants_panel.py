@@ -147,11 +147,13 @@ class VariantRow(QFrame):
             m = doc.metrics(self.uid)
             stale = doc.rt(self.uid).metrics
             if m is None and stale is not None and "error" not in stale:
-                self.figures.setText(metrics_text(stale).replace("\n", " (updating)\n", 1))
-                self.figures.setStyleSheet("color: #8a8a96;")
+                text, style = metrics_text(stale).replace("\n", " (updating)\n", 1), "color: #8a8a96;"
             else:
-                self.figures.setText(metrics_text(m))
-                self.figures.setStyleSheet("")
+                text, style = metrics_text(m), ""
+            if text != self.figures.text():
+                self.figures.setText(text)
+            if style != self.figures.styleSheet():  # re-polishing costs: only on a change
+                self.figures.setStyleSheet(style)
 
 
 class VariantsPanel(QWidget):

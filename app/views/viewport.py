@@ -97,6 +97,7 @@ class Viewport(QWidget):
         self._sources: dict[int, FrameSource] = {}
         self._start_cache: tuple[Any, Any] | None = None
         self._pending = False
+        self._rendering = False
         self._drag: dict | None = None
         self.render_count = 0
         self.last_render_s = 0.0
@@ -106,7 +107,7 @@ class Viewport(QWidget):
         self._bake_timer.timeout.connect(self._bake_current)
         self._clip_dirty = True
         self._static_dirty = True
-        self._static_src: Any = None
+        self._static_src: Any = "none"
         for sig in (doc.sceneChanged, doc.variantsChanged, doc.currentVariantChanged,
                     doc.bodyChanged, doc.playingChanged):
             sig.connect(self._changed)
@@ -114,6 +115,7 @@ class Viewport(QWidget):
         doc.variantStateChanged.connect(self._state_changed)
         doc.analysisChanged.connect(self._analysis_changed)
         doc.currentFrameChanged.connect(self.schedule)
+        doc.liveEnded.connect(self.schedule)
         self._seen_state: dict[str, tuple] = {}
         doc.takeChanged.connect(self._take_changed)
 
@@ -159,8 +161,7 @@ class Viewport(QWidget):
 
     def _take_shown_changed(self, uid: str) -> None:
         if uid == self.uid():
-            self._static_dirty = True  # (cheap parts) but no clipping-range reset: same scene
-            self.schedule()
+            self.schedule()  # new frames of the same scene: no static update, no clipping reset
 
     def _analysis_changed(self, uid: str) -> None:
         if uid == self.uid():
@@ -172,7 +173,16 @@ class Viewport(QWidget):
         self.schedule()
 
     def schedule(self, *_: Any) -> None:
-        """Ask for a redraw at the next event-loop turn (several changes -> one render)."""
+        """Ask for a redraw at the next event-loop turn (several changes -> one render). During a
+        live edit (a timing drag) the shown take's change renders at once instead, so the frame
+        goes out with the same window flush as the edited curve."""
+        if self.doc.live and self.isVisible() and not self._rendering:
+            self._rendering = True
+            try:
+                self.render_now()
+            finally:
+                self._rendering = False
+            return
         if not self._pending:
             self._pending = True
             QTimer.singleShot(0, self.render_now)
@@ -230,10 +240,12 @@ class Viewport(QWidget):
             return
         doc, r = self.doc, self.renderer
         src = self.current_source()
-        if self._static_dirty or src is not self._static_src:
+        skey = None if src is None else (src.n, float(src.take.fps))
+        if self._static_dirty or skey != self._static_src:
             self._static_dirty = False
-            self._static_src = src
+            self._static_src = skey
             self._update_static(src)
+        r.set_decorations(not (doc.live or doc.playing))  # mid-drag / playing: no ghosts, handles
         if src is not None:
             f = min(doc.frame, src.n - 1)
             verts, joints = src.frame(f)
