@@ -151,6 +151,7 @@ def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path)
     assert w.generator.process_mode                        # ...in the generation process
     assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
     qtbot.waitUntil(lambda: len(vp.renderer.ghosts) == 3, timeout=5000)
+    assert all(a.GetVisibility() for a in vp.renderer.ghosts.values())   # final poses as ghosts
     assert vp.current_source() is not None                  # the main viewport shows the motion
     assert not w.progress.isVisible()
 
@@ -185,8 +186,14 @@ def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path)
     n_gen = len(w.gen_calls)
     start = ed.point_px(1).toPoint()
     end = ed.to_px(0.5, 0.85).toPoint()
+    qtbot.mousePress(ed, Qt.MouseButton.LeftButton, pos=start)
+    for k in range(1, 9):
+        qtbot.mouseMove(ed, QPoint(round(start.x() + (end.x() - start.x()) * k / 8),
+                                   round(start.y() + (end.y() - start.y()) * k / 8)))
+    assert doc.live and all(c.viewport.renderer._decorations is False for c in cards.values())
     with qtbot.waitSignal(ed.dragFinished, timeout=5000):
-        _mouse_drag(qtbot, ed, start, end, steps=8)
+        qtbot.mouseRelease(ed, Qt.MouseButton.LeftButton, pos=end)
+    assert not doc.live
     u, tau = doc.timing.points[1]
     assert u == pytest.approx(0.5, abs=0.02) and tau == pytest.approx(0.85, abs=0.02)
     assert doc.undo_stack.count() == n_undo + 1             # one drag, one undo step
