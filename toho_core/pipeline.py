@@ -28,7 +28,6 @@ import trimesh
 from .body import BodyModel
 from .data.sequence import TASKS
 from .errors import InputError, TohoError
-from .geometry import bps as bps_mod
 from .geometry.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d,
                                  rot6d_to_matrix, rotation_about_y)
 from .motion.interaction import Interaction, Segment
@@ -107,10 +106,10 @@ class _ObjectCache:
     def put(self, source: str, mesh: trimesh.Trimesh, name: str | None = None, seed: int = 0) -> None:
         """Register a mesh under a source key (e.g. an evaluation sequence's own object)."""
         from .data.datasets import N_BPS_SAMPLES
+        from .models.goalnet import object_surface_samples
         from .optim.grasp import GraspObject
         gobj = GraspObject.from_mesh(mesh)
-        pts, _ = trimesh.sample.sample_surface(mesh, N_BPS_SAMPLES, seed=seed)
-        gobj.bps_surface = torch.as_tensor(np.asarray(pts), dtype=torch.float32)
+        gobj.bps_surface = object_surface_samples(mesh, N_BPS_SAMPLES, seed)
         self._items[(source, seed)] = (name or source, mesh, gobj)
 
     def get(self, source: str, seed: int):
@@ -263,7 +262,8 @@ class Pipeline:
         t = time.perf_counter()
         obj_t = torch.cat([t0_s.expand(k, 3), frame.to_scene(t1_w)])               # (2k, 3)
         obj_r = torch.cat([r0_s.expand(k, 3, 3), frame.rot.T @ rot1_w])            # (2k, 3, 3)
-        bps = self.object_bps(gobj.bps_surface, obj_r)                                 # (2k, 1024)
+        from .models.goalnet import object_bps
+        bps = object_bps(gobj.bps_surface, obj_r)                                      # (2k, 1024)
         b2 = betas[None].expand(2 * k, -1)
         from .models.blocks import latent_generator
         temp = self.goalnet.cfg.temperature
@@ -322,13 +322,6 @@ class Pipeline:
         pose[:, 0] = matrix_to_rot6d(root)
         pelvis_world = frame.to_world(j0 + transl)
         return pose, pelvis_world - j0
-
-    @staticmethod
-    def object_bps(surface: Tensor, obj_rot: Tensor) -> Tensor:
-        """BPS of the object (surface (M,3) in object frame) rotated by obj_rot (B,3,3), centred
-        on the object origin -> (B, 1024)."""
-        pts = surface[None] @ obj_rot.transpose(-1, -2)                          # (B, M, 3)
-        return bps_mod.encode(pts)
 
     # ------------------------------------------------------------------ both at once
     def generate(self, scene: Scene, k_variants: int = 1, seed: int = 0,
