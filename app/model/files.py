@@ -2,32 +2,29 @@
 
 A file holds the scene, each variant's seed/latent/pinned final pose, the timing curve and
 frames/fps: enough to regenerate the same motions. It also keeps a small fingerprint of each
-generated motion so a reload can tell whether regeneration reproduced it.
+generated motion so a reload can tell whether regeneration reproduced it. The format, reading and
+validation live in the core (``toho_core.scenefile``); this module writes files and recovers autosaves.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import time
 from pathlib import Path
-from typing import Any
 
-import numpy as np
 from PySide6.QtCore import QObject, QTimer, Signal
 
 from toho_core.errors import InputError
 from toho_core.io_utils import atomic_write_json
-from toho_core.scene import Scene
+# the format itself is Qt-free and shared with `toho export`: re-exported here for the studio
+from toho_core.scenefile import (FILE_VERSION, FORMAT, SUFFIX, fingerprint_distance,  # noqa: F401
+                                 parse_document_dict, read_document_file, take_fingerprint)
 
 from .document import Document
-from toho_core.motion.timing import TimingCurve
-from .variant import Variant
 
-FORMAT = "toho-studio-scene"
-FILE_VERSION = 1
-SUFFIX = ".toho.json"
+__all__ = ["FILE_VERSION", "FORMAT", "SUFFIX", "Autosaver", "document_to_dict", "drop_recovery",
+           "fingerprint_distance", "open_document", "parse_document_dict", "pending_recovery",
+           "read_document_file", "restore_recovery", "save_document", "take_fingerprint"]
 
 
 def config_dir() -> Path:
@@ -47,27 +44,6 @@ def recovery_dir() -> Path:
 def recovery_path(pid: int | None = None) -> Path:
     """This studio process's autosave file (one per process: two open studios never share one)."""
     return recovery_dir() / f"autosave-{os.getpid() if pid is None else pid}{SUFFIX}"
-
-
-def take_fingerprint(take: Any) -> dict:
-    """A few numbers that identify a baked motion (root and object tracks at 5 frames)."""
-    t = take.n_frames
-    idx = sorted({0, t // 4, t // 2, (3 * t) // 4, t - 1})
-    tr = take.transl.detach().cpu().numpy()[idx]
-    ot = take.obj_transl.detach().cpu().numpy()[idx]
-    pose = take.pose.detach().cpu().numpy()
-    return {"n_frames": t, "fps": float(take.fps), "frames": idx,
-            "transl": np.round(tr, 6).tolist(), "obj_transl": np.round(ot, 6).tolist(),
-            "pose_mean": round(float(pose.mean()), 7), "pose_abs_mean": round(float(np.abs(pose).mean()), 7)}
-
-
-def fingerprint_distance(a: dict, b: dict) -> float:
-    """Largest difference between two fingerprints (inf if not comparable)."""
-    if a.get("n_frames") != b.get("n_frames") or a.get("frames") != b.get("frames"):
-        return math.inf
-    d = [np.abs(np.asarray(a[k]) - np.asarray(b[k])).max() for k in ("transl", "obj_transl")]
-    d += [abs(a[k] - b[k]) for k in ("pose_mean", "pose_abs_mean")]
-    return float(max(d))
 
 
 def document_to_dict(doc: Document, with_fingerprints: bool = True) -> dict:
@@ -92,60 +68,6 @@ def document_to_dict(doc: Document, with_fingerprints: bool = True) -> dict:
         "body": doc._body_id or None,
         "fingerprints": fps,
     }
-
-
-def parse_document_dict(d: Any, where: str = "the file") -> dict:
-    """Validate a loaded JSON dict; raises InputError saying what is wrong and what to do."""
-    if not isinstance(d, dict):
-        raise InputError(f"{where} is not a TOHO scene (expected a JSON object)")
-    if d.get("format") != FORMAT:
-        if "task" in d and "object" in d:  # a bare core Scene (e.g. from `toho generate`)
-            d = {"format": FORMAT, "version": FILE_VERSION, "scene": d, "variants": []}
-        else:
-            raise InputError(f"{where} is not a TOHO Studio scene (no \"format\": \"{FORMAT}\")")
-    v = d.get("version")
-    if not isinstance(v, int) or v < 1:
-        raise InputError(f"{where} has no valid version number")
-    if v > FILE_VERSION:
-        raise InputError(f"{where} was written by a newer TOHO Studio (file version {v}, this build "
-                         f"reads up to {FILE_VERSION}); update the studio to open it")
-    try:
-        scene = Scene.from_dict(d["scene"])
-        variants = [Variant.from_dict(x) for x in d.get("variants", [])]
-        uids = [x.uid for x in variants]
-        if len(set(uids)) != len(uids):
-            raise InputError("two variants share one id")
-        timing = TimingCurve.from_dict(d.get("timing") or TimingCurve.preset("uniform").to_dict())
-        n_frames, fps = int(d.get("n_frames", 120)), float(d.get("fps", 30.0))
-        if not 2 <= n_frames <= 2048 or not 1 <= fps <= 240:
-            raise InputError(f"frames/fps out of range ({n_frames} frames at {fps} fps)")
-    except InputError as e:
-        raise InputError(f"{where} is damaged: {e}") from e
-    except (KeyError, TypeError, ValueError) as e:
-        raise InputError(f"{where} is damaged or incomplete ({type(e).__name__}: {e})") from e
-    return {"scene": scene.to_dict(), "variants": [x.to_dict() for x in variants],
-            "chosen": d.get("chosen"), "current": d.get("current"), "timing": timing.to_dict(),
-            "n_frames": n_frames, "fps": fps, "sample_seed": int(d.get("sample_seed", 0)),
-            "fingerprints": d.get("fingerprints") or {}, "body": d.get("body"),
-            "recovery": d.get("recovery")}
-
-
-def read_document_file(path: str | os.PathLike) -> dict:
-    """Read and validate a ``.toho.json`` file."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"'{p}' does not exist; pick another file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"could not read '{p}': {e}") from e
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise InputError(f"'{p.name}' is not valid JSON (line {e.lineno}, column {e.colno}: {e.msg}). "
-                         "The file may be truncated or edited by hand; open another file or "
-                         "restore a backup") from e
-    return parse_document_dict(d, f"'{p.name}'")
 
 
 def save_document(doc: Document, path: str | os.PathLike) -> Path:
