@@ -493,23 +493,6 @@ def test_generation_process_matches_in_process_and_cancels(qapp, qtbot):
     assert g.proc is None
 
 
-def test_fast_preview_matches_the_interaction(fixture_body):
-    from app.model.preview import fast_preview
-    from test_app_fakes import tiny_real_pipeline
-    from toho_core.motion.timing import TimingCurve
-    pipe = tiny_real_pipeline(fixture_body)
-    s = Scene()
-    inter = pipe.generate_variant(s, pipe.sample_variants(s, 1, 3)[0])
-    lite = fast_preview(inter)
-    assert lite is not inter                      # the fast path is in use...
-    c = TimingCurve.preset("ease-in-out")
-    a = inter.render(n_frames=77, timing=c, fps=30, with_contact=False)
-    b = lite.render(n_frames=77, timing=c, fps=30, with_contact=False)
-    import torch
-    for k in ("pose", "transl", "obj_transl", "obj_rot"):   # ...and renders the same motion
-        assert torch.allclose(getattr(a, k), getattr(b, k), atol=1e-6), k
-
-
 def test_recovery_picks_the_autosave_of_a_dead_session(doc, tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path))
     doc.set_task("pass")

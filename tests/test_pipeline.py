@@ -113,3 +113,37 @@ def test_bad_input_is_clear(pipe):
         pipe.generate_variant(s, VariantSpec(0, None, [0, 1, 0, 0, 0, 0]))
     with pytest.raises(InputError, match="6 finite numbers"):
         pipe.generate_variant(_scene(), VariantSpec(0, None, [0, float("nan"), 0, 0, 0, 0]))
+
+
+def test_object_track_matches_full_body_markers(pipe):
+    """The render skins only the six hand markers; the object must move as the full body's do."""
+    from toho_core.motion.object_motion import object_motion
+    inter = pipe.generate(_scene(), 1, seed=2)[0]
+    take = inter.render(50, TimingCurve.preset("ease-in-out"), with_contact=False)
+    assert take.contact is None
+    man = take.meta["manipulation"]
+    g = take.meta["grasp_frame"]
+    b = pipe.body
+    betas = take.betas[None].expand(take.n_frames, -1)
+    mk = b.markers(betas, take.pose, take.transl)                       # (T, 99, 3) full skinning
+    gp, gt = inter.meta["grasp_pose"][:1], inter.meta["grasp_transl"][:1]
+    mk0 = b.markers(betas[:1], gp, gt)
+    mk = torch.cat([mk0, mk[man]])
+    tips, palm = mk[:, list(b.fingertip_marker_idx)], mk[:, b.palm_marker_idx]
+    rot, t = object_motion(tips, palm, inter.obj_rot0, inter.obj_t0)
+    assert torch.allclose(rot[1:], take.obj_rot[g:], atol=1e-4)
+    assert torch.allclose(t[1:], take.obj_transl[g:], atol=1e-4)
+
+
+def test_contact_cull_is_exact():
+    """Frames culled by the palm-distance bound must agree with skinning the whole hand
+    (bundled weights, so that the hand really reaches the object)."""
+    inter = Pipeline.load().generate(_scene(), 1, seed=3)[0]
+    take = inter.render(60)
+    hand = inter.hand_vertices(take.pose, take.transl)
+    d = inter.obj_sdf.query_posed(hand, take.obj_rot, take.obj_transl).min(-1).values
+    from toho_core.motion.interaction import CONTACT_DIST
+    assert torch.equal(take.contact, d < CONTACT_DIST)
+    assert torch.allclose(take.penetration, (-d).clamp_min(0))
+    # not trivial: the hand reaches the object (near frames) and starts far from it (culled frames)
+    assert float(d.min()) < 0.03 and float(d.max()) > 0.5

@@ -554,13 +554,7 @@ class Document(QObject):
         inter = rt.interaction
         if rt.take is None or rt.take_key != key:
             kw = {"with_contact": False} if _accepts(inter.render, "with_contact") else {}
-            fast = inter
-            if kw:
-                if rt.extra.get("preview_of") is not inter:
-                    from .preview import fast_preview
-                    rt.extra["preview_of"], rt.extra["preview"] = inter, fast_preview(inter)
-                fast = rt.extra["preview"]
-            take = fast.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
+            take = inter.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
             v = self.variant(uid)
             if v is not None:
                 take.name = v.name

@@ -71,7 +71,7 @@ def _pen(d: dict) -> dict:
 
 def _take_figures(inter, take) -> dict:
     man = take.meta["manipulation"]
-    hand = inter._skin(rot6d_to_matrix(take.pose), take.transl)[0][:, 6:]
+    hand = inter.hand_vertices(take.pose, take.transl)
     sd = hand_signed_distances(inter.obj_sdf, hand, take.obj_rot, take.obj_transl)
     m = inter.metrics(take)
     return {"contact_ratio": float(contact_ratio(sd, man)), **_pen(penetration_depth(sd, man)),

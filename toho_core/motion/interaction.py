@@ -59,12 +59,21 @@ class Interaction:
     use_object_rotation: bool = True           # False: the paper's ablation without R_n
 
     def __post_init__(self) -> None:
-        b = self.betas.reshape(1, -1)
-        self._hand_ids = self.body.rhand_ids
         six = list(self.body.fingertip_marker_idx) + [self.body.palm_marker_idx]
-        self._six_ids = self.body.marker_ids[torch.as_tensor(six)]
-        ids = torch.cat([self._six_ids, self._hand_ids])
-        self._skin = PartialSkinner(self.body, ids, b.to(self.obj_t0))
+        # the object motion needs only the five fingertips and the palm: a re-timing skins these six
+        self._six_skin_ids = self.body.marker_ids[torch.as_tensor(six)]
+        self._six_skin = PartialSkinner(self.body, self._six_skin_ids,
+                                        self.betas.reshape(1, -1).to(self.obj_t0))
+        self._hand_skin: PartialSkinner | None = None   # every right-hand vertex, built on first use
+        v = torch.as_tensor(np.asarray(self.obj_mesh.vertices), dtype=self.obj_t0.dtype)
+        self._obj_centre = (v.amax(0) + v.amin(0)) / 2                # (3,) object frame
+        # palm -> any hand vertex, with fingers spread (rest pose) plus a margin for bent poses,
+        # plus the object's bounding radius around its centre
+        b = self.betas.reshape(1, -1).to(self.obj_t0)
+        rest = self.body.shaped_vertices(b, torch.cat([self.body.rhand_ids,
+                                                       self._six_skin_ids[5:]]))[0]
+        hand_r = float((rest[:-1] - rest[-1]).norm(dim=-1).max())
+        self._reach = 1.25 * hand_r + float((v - self._obj_centre).norm(dim=-1).max())
 
     # ------------------------------------------------------------------ timing
     @property
@@ -88,30 +97,28 @@ class Interaction:
             n_frames = self.default_frames(fps)
         if n_frames < 2:
             raise InputError(f"a take needs at least 2 frames, got {n_frames}")
-        tau = taus(timing, n_frames, dtype=self.obj_t0.dtype)            # (N,) global
+        tau = taus(timing, n_frames, dtype=self.obj_t0.dtype)            # (N,) global, non-decreasing
         a = self.grasp_tau
-        in_app = tau < a
-        tau_app = (tau[in_app] / a).clamp(0, 1)
-        # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
-        tau_man = torch.cat([tau.new_zeros(1), ((tau[~in_app] - a) / (1 - a)).clamp(0, 1)])
+        g = int((tau < a).sum())              # frames [0, g) approach, [g, N) manipulation
         pose = torch.empty(n_frames, 55, 6, dtype=tau.dtype)
         transl = torch.empty(n_frames, 3, dtype=tau.dtype)
-        if in_app.any():
-            out = self.inbetweener.query(self.approach.weights, tau_app)
-            pose[in_app], transl[in_app] = out.pose[0], out.transl[0]
+        if g:
+            out = self.inbetweener.query(self.approach.weights, (tau[:g] / a).clamp(0, 1))
+            pose[:g], transl[:g] = out.pose[0], out.transl[0]
+        # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
+        tau_man = torch.cat([tau.new_zeros(1), ((tau[g:] - a) / (1 - a)).clamp(0, 1)])
         out = self.inbetweener.query(self.manipulation.weights, tau_man)
-        pose[~in_app], transl[~in_app] = out.pose[0, 1:], out.transl[0, 1:]
-        grasp_pose, grasp_transl = out.pose[0, :1], out.transl[0, :1]
+        pose[g:], transl[g:] = out.pose[0, 1:], out.transl[0, 1:]
 
-        # skin fingertips + palm (+ the right hand for contact) for the manipulation frames
-        man_pose = torch.cat([grasp_pose, pose[~in_app]])                # (1+M, 55, 6)
-        man_transl = torch.cat([grasp_transl, transl[~in_app]])
-        verts, _, _ = self._skin(rot6d_to_matrix(man_pose), man_transl)  # (1+M, 6+H, 3)
-        tips, palm = verts[:, :5], verts[:, 5]
-        rot_m, t_m = object_motion(tips, palm, self.obj_rot0, self.obj_t0, self.use_object_rotation)
+        # skin fingertips + palm for the grasp frame and the manipulation frames: the object follows
+        verts, _, _ = self._six_skin.skin_6d(out.pose[0], out.transl[0])  # (1+M, 6, 3)
+        rot_m, t_m = object_motion(verts[:, :5], verts[:, 5], self.obj_rot0, self.obj_t0,
+                                   self.use_object_rotation)
         obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
         obj_t = self.obj_t0.expand(n_frames, 3).clone()
-        obj_rot[~in_app], obj_t[~in_app] = rot_m[1:], t_m[1:]
+        obj_rot[g:], obj_t[g:] = rot_m[1:], t_m[1:]
+        manipulation = torch.zeros(n_frames, dtype=torch.bool)
+        manipulation[g:] = True
 
         contact = penetration = None
         if with_contact:
@@ -119,18 +126,31 @@ class Interaction:
         return Take(name=self.name, fps=float(fps), betas=self.betas.clone(), pose=pose,
                     transl=transl, obj_transl=obj_t, obj_rot=obj_rot, obj_mesh=self.obj_mesh,
                     obj_name=self.obj_name, contact=contact, penetration=penetration,
-                    meta={"task": self.task, "grasp_frame": int((~in_app).nonzero()[0]) if
-                          (~in_app).any() else n_frames, "seed": self.seed,
-                          "manipulation": (~in_app).clone()})
+                    meta={"task": self.task, "grasp_frame": g, "seed": self.seed,
+                          "manipulation": manipulation})
+
+    def hand_vertices(self, pose: Tensor, transl: Tensor) -> Tensor:
+        """(T, 55, 6), (T, 3) -> (T, H, 3) world positions of every right-hand vertex."""
+        if self._hand_skin is None:
+            self._hand_skin = PartialSkinner(self.body, self.body.rhand_ids,
+                                             self.betas.reshape(1, -1).to(self.obj_t0))
+        return self._hand_skin(rot6d_to_matrix(pose), transl)[0]
 
     def _contact(self, pose: Tensor, transl: Tensor, obj_rot: Tensor, obj_t: Tensor
                  ) -> tuple[Tensor, Tensor]:
         """(T,) contact flags and penetration depth (m, >= 0) of the right hand vs the object."""
-        verts, _, _ = self._skin(rot6d_to_matrix(pose), transl)
-        hand = verts[:, 6:]                                              # (T, H, 3)
-        d = self.obj_sdf.query_posed(hand, obj_rot, obj_t)               # (T, H)
-        dmin = d.min(-1).values
-        return dmin < CONTACT_DIST, (-dmin).clamp_min(0)
+        # exact cull: a frame whose palm is farther from the object's centre than the hand's reach
+        # plus the object's radius has neither contact nor penetration; skin the hand only elsewhere
+        palm = self._six_skin.skin_6d(pose, transl)[0][:, 5]             # (T, 3)
+        centre = obj_t + (obj_rot @ self._obj_centre[:, None].to(obj_t))[..., 0]
+        near = (palm - centre).norm(dim=-1) <= self._reach + CONTACT_DIST
+        contact = torch.zeros(pose.shape[0], dtype=torch.bool)
+        penetration = torch.zeros(pose.shape[0], dtype=pose.dtype)
+        if near.any():
+            hand = self.hand_vertices(pose[near], transl[near])         # (T', H, 3)
+            dmin = self.obj_sdf.query_posed(hand, obj_rot[near], obj_t[near]).min(-1).values
+            contact[near], penetration[near] = dmin < CONTACT_DIST, (-dmin).clamp_min(0)
+        return contact, penetration
 
     # ------------------------------------------------------------------ figures
     def metrics(self, take: Take) -> dict:

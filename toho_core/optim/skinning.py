@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import torch
 
+from ..geometry.rotations import rot6d_to_matrix
+
 Tensor = torch.Tensor
 
 
@@ -47,6 +49,7 @@ class PartialSkinner:
                 needed.add(j)
                 j = parents[j]
         self.levels = _levels(parents, needed)
+        self.used = torch.tensor(sorted(needed))                        # joints the chain reads
         par = torch.tensor([max(p, 0) for p in parents])
         rel = self.j_rest.clone()
         rel[:, 1:] = self.j_rest[:, 1:] - self.j_rest[:, par[1:]]
@@ -56,6 +59,15 @@ class PartialSkinner:
         if getattr(body, "has_posedirs", False):
             cols = (ids[:, None] * 3 + torch.arange(3)).reshape(-1)
             self.posedirs = body.smplx.posedirs[:, cols].detach()      # (486, N*3)
+
+    def skin_6d(self, pose: Tensor, transl: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Like ``__call__`` from (B, 55, 6) 6D poses, converting only the joints the chain reads
+        (all of them when pose correctives are on: those read every joint's rotation)."""
+        if self.posedirs is not None:
+            return self(rot6d_to_matrix(pose), transl)
+        rot = torch.eye(3, dtype=pose.dtype, device=pose.device).repeat(pose.shape[0], pose.shape[1], 1, 1)
+        rot[:, self.used] = rot6d_to_matrix(pose[:, self.used])
+        return self(rot, transl)
 
     def __call__(self, rot: Tensor, transl: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         b, nj = rot.shape[:2]
