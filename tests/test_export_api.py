@@ -244,7 +244,7 @@ def test_cli_resamples_frames_and_reports_errors(tmp_path, motion, body, capsys)
     (tmp_path / "scene.toho.json").write_text("{}")
     assert main(["export", str(tmp_path / "scene.toho.json"), "--out", str(tmp_path / "x.glb"),
                  "--body-npz", str(tmp_path / "body.npz")]) == 2
-    assert "pipeline" in capsys.readouterr().err
+    assert "not a TOHO Studio scene" in capsys.readouterr().err   # read before any network loads
     assert not (tmp_path / "x.glb").exists()
 
 
@@ -253,7 +253,7 @@ def test_load_takes_dispatch(tmp_path, motion, body):
     assert t.n_frames == 5
     scene = tmp_path / "s.toho.json"
     scene.write_text("{}")
-    with pytest.raises(InputError, match="pipeline"):
+    with pytest.raises(InputError, match="not a TOHO Studio scene"):
         load_takes(scene, body=body)
     with pytest.raises(InputError, match="--variant"):
         load_takes(motion, body=body, variant="v2")

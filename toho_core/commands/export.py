@@ -1,27 +1,52 @@
-"""``toho export MOTION.npz --format glb|gltf|fbx|bvh|npz --out FILE [--frames N] [--fps F]``.
+"""``toho export SCENE_OR_MOTION --format glb|gltf|fbx|bvh|npz --out FILE [--frames N] [--fps F]
+[--variant NAME|all] [--weights DIR]``.
 
-Input types are dispatched by :func:`toho_core.export.load_takes` (today AMASS-style .npz; scene
-files and ``--variant`` arrive with the pipeline). Output is written atomically.
+Input types are dispatched by :func:`toho_core.export.load_takes`: a motion .npz (resampled) or a
+studio scene .toho.json (its variants regenerated and rendered). Output is written atomically.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import sys
+import warnings
+
+_EPILOG = """scene files (.toho.json): the variants are regenerated from their seeds with --weights on the
+body given (--smplx-dir/--body-npz, else the default body) and rendered at the scene's timing
+curve, frame count and fps, as the studio shows them. --variant picks which: none = the chosen
+variant (else the first one not discarded), NAME = that variant (by name or id, discarded or
+not), all = every variant not discarded. If a variant does not reproduce the motion saved in the
+file (other weights or body), a warning says so and the export goes on.
+
+several takes (--variant all): glb/gltf/fbx write one file with one animation per variant
+(--multiple files: one file each); bvh/npz always write one file per variant, named
+OUT-STEM_<variant name>.EXT (names reduced to letters, digits, '_', '-', '.').
+
+--frames/--fps: a motion .npz is resampled (slerp); a scene is rendered exactly. Both given:
+N frames played at F fps. Only one: the duration is kept (--fps F: as many frames as the
+duration needs at F; --frames N: N frames over the same duration)."""
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("export", help="export a motion to glTF/GLB, FBX, BVH or AMASS-style npz",
-                       description="Export a take (a motion .npz written by our tools or AMASS) "
-                       "with the body as a skinned mesh and the object as its own animated node.")
-    p.add_argument("input", help="motion .npz (AMASS-style; scene .toho.json files come later)")
+    p = sub.add_parser("export", help="export a scene or a motion to glTF/GLB, FBX, BVH or AMASS-style npz",
+                       description="Export takes (the variants of a studio scene .toho.json, or a "
+                       "motion .npz written by our tools or AMASS) with the body as a skinned mesh "
+                       "and the object as its own animated node.",
+                       epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("input", help="studio scene .toho.json or motion .npz (AMASS-style)")
     p.add_argument("--out", required=True, help="output file (its extension picks the format)")
     p.add_argument("--format", choices=("glb", "gltf", "fbx", "bvh", "npz"),
                    help="output format (default: from --out's extension)")
-    p.add_argument("--frames", type=int, help="resample to N frames (slerp)")
-    p.add_argument("--fps", type=float, help="resample to F frames per second (slerp)")
-    p.add_argument("--variant", help="scene files only: which variant (NAME or 'all')")
+    p.add_argument("--frames", type=int, help="N frames (see below)")
+    p.add_argument("--fps", type=float, help="F frames per second (see below)")
+    p.add_argument("--variant", help="scene files only: a variant's NAME (or id), or 'all' "
+                   "(default: the chosen variant)")
+    p.add_argument("--weights", help="scene files only: weights folder (default: the bundled "
+                   "assets/weights)")
     p.add_argument("--multiple", choices=("auto", "one", "files"), default="auto",
-                   help="several takes: one file with several animations, or one file each")
+                   help="several takes: auto (glb/gltf/fbx one file, bvh/npz one file each), "
+                   "one file with several animations, or one file each")
     p.add_argument("--no-bake-shape", action="store_true",
                    help="export the template body (betas 0) instead of the take's shaped body")
     p.add_argument("--bvh-unit", choices=("m", "cm"), default="m", help="BVH length unit")
@@ -43,10 +68,16 @@ def _body(args):
 
 def run_export(args) -> int:
     from ..export import export_take, format_from_path, load_takes
+    from ..export.common import check_output_path
     fmt = args.format or format_from_path(args.out)
+    check_output_path(args.out)  # before a scene's (slow) regeneration
     body = _body(args)
-    takes = load_takes(args.input, body=body, variant=args.variant, n_frames=args.frames,
-                       fps=args.fps)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)  # each one, as a line below
+        takes = load_takes(args.input, body=body, variant=args.variant, n_frames=args.frames,
+                           fps=args.fps, weights=args.weights)
+    for w in caught:
+        print(f"toho: warning: {w.message}", file=sys.stderr)
     opts: dict = {}
     if fmt in ("glb", "gltf", "fbx", "bvh"):
         opts["bake_shape"] = not args.no_bake_shape
@@ -57,7 +88,7 @@ def run_export(args) -> int:
     paths = export_take(takes, args.out, format=fmt, body=body, multiple=args.multiple, **opts)
     info = {"format": fmt, "files": [str(p) for p in paths],
             "takes": [{"name": t.name, "frames": t.n_frames, "fps": t.fps} for t in takes],
-            "body": body.name}
+            "body": body.name, "warnings": [str(w.message) for w in caught]}
     if args.json:
         print(json.dumps(info, indent=2))
     else:

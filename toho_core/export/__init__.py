@@ -173,8 +173,8 @@ def _encode(encoder, fmt: str, takes: list[Take], body, names: list[str], option
 
 
 from .amass import load_amass_npz  # noqa: E402
-from .inputs import load_takes  # noqa: E402
+from .inputs import SceneMismatchWarning, load_takes  # noqa: E402
 from .resample import resample_take  # noqa: E402
 
-__all__ = ["FORMATS", "export_take", "format_from_path", "load_amass_npz", "load_takes",
-           "resample_take"]
+__all__ = ["FORMATS", "SceneMismatchWarning", "export_take", "format_from_path", "load_amass_npz",
+           "load_takes", "resample_take"]

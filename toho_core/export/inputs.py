@@ -1,13 +1,16 @@
 """What ``toho export`` can read: turn an input file into Takes, dispatching on its type.
 
-Today: AMASS-style ``.npz`` motions (ours or AMASS's). Scene files (``.toho.json``) need the
-generation pipeline (an Interaction rendered at the scene's timing, per variant); the hook is
-``_LOADERS`` and the ``variant`` argument, so adding them does not change the command.
+- AMASS-style ``.npz`` motions (ours or AMASS's): one take, resampled with ``--frames/--fps``.
+- Studio scene files (``.toho.json``): the chosen variant (or ``--variant NAME|all``) regenerated
+  through the pipeline from its seed/latent/pinned pose, in one batched call, and rendered at the
+  file's timing curve, frame count and fps, as the studio shows it.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -16,36 +19,129 @@ from ..motion.take import Take
 from .amass import load_amass_npz
 from .resample import resample_take
 
+REPRO_TOL = 1e-4  # fingerprint distance above which a regenerated take "differs" from the saved one
 
-def _load_npz(path: Path, body, variant: str | None) -> list[Take]:
+
+class SceneMismatchWarning(UserWarning):
+    """A scene's variant regenerated to another motion than the one saved (other weights/body)."""
+
+
+def _load_npz(path: Path, body, variant: str | None, n_frames: int | None = None,
+              fps: float | None = None, weights: str | os.PathLike | None = None) -> list[Take]:
     if variant not in (None, "all"):
         raise InputError(f"{path.name} is a single motion; --variant only applies to scene files")
-    return [load_amass_npz(path, body=body)]
+    return [resample_take(load_amass_npz(path, body=body), n_frames, fps)]
 
 
-def _load_scene(path: Path, body, variant: str | None) -> list[Take]:
-    raise InputError(f"{path.name}: exporting scene files (.toho.json) needs the generation "
-                     "pipeline, which is not available yet; export a motion .npz instead")
+def pick_variants(state: dict, variant: str | None, where: str = "the scene") -> list:
+    """The ``Variant``s of a parsed scene file that ``variant`` selects.
+
+    None: the chosen variant, else the first one not discarded; 'all': every one not discarded;
+    otherwise the variant with that name (or uid), discarded or not. InputError when none fits.
+    """
+    from ..scenefile import Variant
+    vs = [Variant.from_dict(d) for d in state.get("variants", [])]
+    if not vs:
+        raise InputError(f"{where} has no variants to export: sample variants in the studio and "
+                         "save, or make the motion with `toho generate`")
+    live = [v for v in vs if v.status != "discarded"]
+    names = ", ".join(f"'{v.name}'" + (" (discarded)" if v.status == "discarded" else "") for v in vs)
+    if variant is None:
+        chosen = [v for v in vs if v.uid == state.get("chosen")]
+        if chosen or live:
+            return (chosen or live)[:1]
+        raise InputError(f"every variant of {where} is discarded; name one with --variant "
+                         f"(there are {names})")
+    if variant == "all":
+        if not live:
+            raise InputError(f"every variant of {where} is discarded; name one with --variant "
+                             f"(there are {names})")
+        return live
+    hits = [v for v in vs if v.name == variant] or [v for v in vs if v.uid == variant] \
+        or [v for v in vs if v.name.casefold() == variant.strip().casefold()]
+    if not hits:
+        raise InputError(f"{where} has no variant '{variant}'; there are {names} (or use --variant all)")
+    if len(hits) > 1:
+        raise InputError(f"{where} has {len(hits)} variants named '{variant}'; pick one by its id: "
+                         + ", ".join(v.uid for v in hits))
+    return hits
 
 
-# suffix -> loader(path, body, variant) -> [Take]
-_LOADERS: dict[str, Callable[[Path, object, str | None], list[Take]]] = {
+def scene_frames(n_file: int, fps_file: float, n_frames: int | None, fps: float | None
+                 ) -> tuple[int, float]:
+    """Frame count and rate to render a scene at: the file's, or ``--frames/--fps`` with the same
+    rules as :func:`resample_take` (one of them alone keeps the scene's duration)."""
+    if fps is not None and not (math.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be a positive number, got {fps}")
+    if n_frames is not None and int(n_frames) < 2:
+        raise InputError(f"a scene renders to at least 2 frames, got {n_frames}")
+    dur = (n_file - 1) / fps_file
+    if n_frames is None and fps is None:
+        return int(n_file), float(fps_file)
+    if n_frames is None:
+        return max(2, round(dur * fps) + 1), float(fps)
+    return int(n_frames), float(fps) if fps is not None else (int(n_frames) - 1) / dur
+
+
+def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = None,
+                fps: float | None = None, weights: str | os.PathLike | None = None) -> list[Take]:
+    from ..motion.timing import TimingCurve
+    from ..pipeline import Pipeline
+    from ..scene import Scene
+    from ..scenefile import fingerprint_distance, read_document_file, take_fingerprint
+    state = read_document_file(path)
+    where = f"'{path.name}'"
+    picked = pick_variants(state, variant, where)
+    n, f = scene_frames(state["n_frames"], state["fps"], n_frames, fps)
+    timing = TimingCurve.from_dict(state["timing"])
+    scene = Scene.from_dict(state["scene"])
+    pipe = Pipeline.load(weights, body=body)
+    inters = pipe.generate_variants(scene, [v.spec() for v in picked], names=[v.name for v in picked])
+    takes = [inter.render(n, timing, f) for inter in inters]
+    saved_body, body_id = state.get("body"), None
+    for v, inter, take in zip(picked, inters, takes):
+        saved = state["fingerprints"].get(v.uid)
+        if not isinstance(saved, dict):
+            continue
+        check = take if n == state["n_frames"] else \
+            inter.render(state["n_frames"], timing, state["fps"], with_contact=False)
+        try:
+            d = fingerprint_distance(saved, take_fingerprint(check))
+        except (KeyError, TypeError, ValueError):
+            continue  # an unreadable fingerprint is not worth a warning
+        if d > REPRO_TOL:
+            body_id = body_id or pipe.body.model_id()
+            why = (f"the scene was made with body '{saved_body}', this export uses '{body_id}'"
+                   if saved_body and saved_body != body_id else
+                   f"the weights ({pipe.weights_dir}) or the body differ from the ones that made it")
+            warnings.warn(f"{where}, variant '{v.name}': the regenerated motion differs from the "
+                          f"saved one by {d:.3g} ({why})", SceneMismatchWarning, stacklevel=2)
+    return takes
+
+
+# suffix -> loader(path, body, variant, n_frames, fps, weights) -> [Take] (resampled/rendered)
+_LOADERS: dict[str, Callable[..., list[Take]]] = {
     ".npz": _load_npz,
     ".toho.json": _load_scene,
 }
 
 
 def load_takes(path: str | os.PathLike, body=None, variant: str | None = None,
-               n_frames: int | None = None, fps: float | None = None) -> list[Take]:
-    """Takes from ``path`` (resampled to ``n_frames``/``fps`` when given)."""
+               n_frames: int | None = None, fps: float | None = None,
+               weights: str | os.PathLike | None = None) -> list[Take]:
+    """Takes from ``path`` at ``n_frames``/``fps`` when given.
+
+    A motion ``.npz`` is resampled; a scene ``.toho.json`` is regenerated with the networks in
+    ``weights`` (None: the bundled ones) on ``body`` and rendered (see :func:`pick_variants` for
+    ``variant``). Warns (``SceneMismatchWarning``) when a variant does not reproduce its saved motion.
+    """
     p = Path(path)
     name = p.name.lower()
     loader = next((f for suf, f in sorted(_LOADERS.items(), key=lambda kv: -len(kv[0]))
                    if name.endswith(suf)), None)
     if loader is None:
-        raise InputError(f"cannot export from '{p.name}': give a motion .npz "
-                         f"(or a scene .toho.json once the pipeline is in)")
+        raise InputError(f"cannot export from '{p.name}': give a motion .npz or a studio scene "
+                         ".toho.json")
     if not p.is_file():
         raise InputError(f"no such file: {p}")
-    takes = loader(p, body, variant)
-    return [resample_take(t, n_frames, fps) for t in takes]
+    return loader(p, body, variant, n_frames=n_frames, fps=fps, weights=weights)
