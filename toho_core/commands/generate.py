@@ -33,7 +33,8 @@ def add_parser(sub) -> None:
                    "fast-to-slow, slow-to-fast) or a timing-curve JSON file")
     p.add_argument("--smplx-dir", help="use real SMPL-X files from this folder")
     p.add_argument("--weights", help="weights folder (default: the bundled assets/weights)")
-    p.add_argument("--out", required=True, help="output file: .npz, .glb, .gltf, .fbx or .bvh")
+    p.add_argument("--out", required=True, help="output file: .glb, .gltf, .fbx (one file, an "
+                   "animation per variant), .bvh or .npz (one file per variant: STEM_variant_N.EXT)")
     p.add_argument("--report", help="write a JSON report with per-variant figures")
     p.set_defaults(func=run)
 
@@ -76,8 +77,11 @@ def scene_from_args(args):
 
 
 def run(args) -> int:
-    from ..export import export_take
+    from ..export import export_take, format_from_path
+    from ..export.common import check_output_path
     from ..pipeline import Pipeline
+    format_from_path(args.out)  # a bad --out fails now, not after the generation
+    check_output_path(args.out)
     if args.variants < 1:
         raise InputError(f"--variants must be >= 1, got {args.variants}")
     if args.frames is not None and args.frames < 2:
