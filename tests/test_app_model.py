@@ -507,3 +507,35 @@ def test_recovery_picks_the_autosave_of_a_dead_session(doc, tmp_path, monkeypatc
     assert files.pending_recovery() is None                  # the live session's file stays
     assert (files.recovery_dir() / "autosave-1.toho.json").exists()
     assert files.recovery_path().name == f"autosave-{os.getpid()}.toho.json"
+
+
+def test_a_saved_scene_exports_what_the_document_shows(doc, qtbot, fixture_body, tmp_path, monkeypatch):
+    """``toho export`` (core, no Qt) of a studio-saved file regenerates the takes the studio shows."""
+    import warnings
+
+    import torch
+
+    from test_app_fakes import tiny_real_pipeline
+    from toho_core.export import SceneMismatchWarning, load_takes
+    from toho_core.pipeline import Pipeline
+    pipe = tiny_real_pipeline(fixture_body)
+    g = Generator(doc, PipelineHost(loader=lambda: pipe))
+    with qtbot.waitSignal(g.allDone, timeout=120000):
+        g.sample(2, seed=3)
+    uids = [v.uid for v in doc.variants]
+    doc.rename_variant(uids[1], "Späte Tasse")
+    doc.set_chosen(uids[1])
+    doc.apply_preset("ease-in-out")
+    doc.set_frames(n_frames=33, fps=25)
+    path = files.save_document(doc, tmp_path / "saved.toho.json")
+    monkeypatch.setattr(Pipeline, "load", classmethod(lambda cls, *a, **k: pipe))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SceneMismatchWarning)  # the saved fingerprints must match
+        takes = load_takes(path, body=fixture_body, variant="all")
+        (chosen,) = load_takes(path, body=fixture_body)
+    assert [t.name for t in takes] == ["Variant 1", "Späte Tasse"] and chosen.name == "Späte Tasse"
+    for uid, t in zip(uids, takes):
+        shown = doc.take(uid)
+        assert (t.n_frames, t.fps) == (shown.n_frames, shown.fps) == (33, 25.0)
+        for k in ("pose", "transl", "obj_transl", "obj_rot"):
+            torch.testing.assert_close(getattr(t, k), getattr(shown, k), atol=1e-5, rtol=0)
