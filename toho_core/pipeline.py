@@ -295,23 +295,34 @@ class Pipeline:
         t_1 = torch.cat([start_transl.expand(k, 3), grasp_transl[:k]])
         dt = torch.cat([grasp_transl[:k], grasp_transl[k:]]) - t_1
         weights = self.inbetweener.encode(th1, thT, dt, t_1)
+        durations = [max(WINDOW_S, float(torch.linalg.norm(dt[i, [0, 2]])) / APPROACH_SPEED + 1.0)
+                     for i in range(k)]
+        plans = self._foot_plans(weights, betas, durations + [WINDOW_S] * k)
         stages["inbetween_s"] = time.perf_counter() - t
         stages["total_s"] = time.perf_counter() - t_start
         out = []
         for i, spec in enumerate(specs):
-            walk = float(torch.linalg.norm(dt[i, [0, 2]]))
             out.append(Interaction(
                 name=(names[i] if names else None) or f"variant {spec.seed}", task=scene.task,
                 body=self.body, betas=betas,
-                approach=Segment("approach", weights.select([i]), max(WINDOW_S, walk / APPROACH_SPEED + 1.0)),
-                manipulation=Segment("manipulation", weights.select([k + i]), WINDOW_S),
+                approach=Segment("approach", weights.select([i]), durations[i], plans[i]),
+                manipulation=Segment("manipulation", weights.select([k + i]), WINDOW_S, plans[k + i]),
                 inbetweener=self.inbetweener, obj_mesh=mesh, obj_sdf=gobj.sdf, obj_rot0=rot0_w,
                 obj_t0=t0_w, obj_name=obj_name, seed=spec.seed, latent=spec.latent,
-                final_obj_pose=list(spec.final_obj_pose), stage_s=dict(stages),
+                final_obj_pose=list(spec.final_obj_pose), stage_s=dict(stages), 
                 meta={"grasp_raw_pose": raw.pose[[i, k + i]], "grasp_pose": grasp_pose[[i, k + i]],
                       "grasp_transl": grasp_transl[[i, k + i]]}))
         step(1.0, "done")
         return out
+
+    def _foot_plans(self, weights, betas: Tensor, durations: list[float]) -> list:
+        """Planted feet of each segment (footplant.py), from its INR sampled densely."""
+        from .motion.footplant import N_SAMPLES, plan_feet
+        out = self.inbetweener.query(weights, torch.linspace(0, 1, N_SAMPLES))
+        joints = self.body.rest_joints(betas[None])[0]
+        scale = float(self.body.height(betas[None])[0]) / 1.7
+        return [plan_feet(out.pose[i], out.transl[i], joints, durations[i], scale)
+                for i in range(len(durations))]
 
     def _to_world(self, pose: Tensor, transl: Tensor, betas: Tensor, frame: SceneFrame
                   ) -> tuple[Tensor, Tensor]:

@@ -18,6 +18,7 @@ from ..errors import InputError
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..optim.skinning import PartialSkinner
+from .footplant import FootPlan, apply_plan
 from .object_motion import object_motion
 from .take import Take
 from .timing import TimingCurve, taus
@@ -33,6 +34,7 @@ class Segment:
     name: str
     weights: object          # models.inbetween.InrWeights (or a baseline's equivalent)
     duration_s: float
+    foot_plan: FootPlan | None = None   # planted feet over the segment (footplant.py)
 
 
 @dataclass
@@ -65,6 +67,7 @@ class Interaction:
         self._six_skin = PartialSkinner(self.body, self._six_skin_ids,
                                         self.betas.reshape(1, -1).to(self.obj_t0))
         self._hand_skin: PartialSkinner | None = None   # every right-hand vertex, built on first use
+        self._joints = self.body.rest_joints(self.betas.reshape(1, -1).to(self.obj_t0))[0]  # (55, 3)
         v = torch.as_tensor(np.asarray(self.obj_mesh.vertices), dtype=self.obj_t0.dtype)
         self._obj_centre = (v.amax(0) + v.amin(0)) / 2                # (3,) object frame
         # palm -> any hand vertex, with fingers spread (rest pose) plus a margin for bent poses,
@@ -91,8 +94,10 @@ class Interaction:
     # ------------------------------------------------------------------ render
     @torch.no_grad()
     def render(self, n_frames: int | None = None, timing: TimingCurve | None = None,
-               fps: float = 30.0, with_contact: bool = True) -> Take:
-        """Bake the motion at ``n_frames`` output frames spaced by ``timing`` (default uniform)."""
+               fps: float = 30.0, with_contact: bool = True, plant_feet: bool = True) -> Take:
+        """Bake the motion at ``n_frames`` output frames spaced by ``timing`` (default uniform).
+
+        ``plant_feet=False`` gives the INR's own legs during the approach (no foot planting)."""
         if n_frames is None:
             n_frames = self.default_frames(fps)
         if n_frames < 2:
@@ -103,15 +108,23 @@ class Interaction:
         pose = torch.empty(n_frames, 55, 6, dtype=tau.dtype)
         transl = torch.empty(n_frames, 3, dtype=tau.dtype)
         if g:
-            out = self.inbetweener.query(self.approach.weights, (tau[:g] / a).clamp(0, 1))
+            tau_app = (tau[:g] / a).clamp(0, 1)
+            out = self.inbetweener.query(self.approach.weights, tau_app)
             pose[:g], transl[:g] = out.pose[0], out.transl[0]
+            if plant_feet and self.approach.foot_plan is not None:
+                pose[:g], transl[:g] = apply_plan(self.approach.foot_plan, tau_app, pose[:g],
+                                                  transl[:g], self._joints)
         # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
         tau_man = torch.cat([tau.new_zeros(1), ((tau[g:] - a) / (1 - a)).clamp(0, 1)])
         out = self.inbetweener.query(self.manipulation.weights, tau_man)
-        pose[g:], transl[g:] = out.pose[0, 1:], out.transl[0, 1:]
+        man_pose, man_transl = out.pose[0], out.transl[0]                 # (1+M, 55, 6), (1+M, 3)
+        if plant_feet and self.manipulation.foot_plan is not None:
+            man_pose, man_transl = apply_plan(self.manipulation.foot_plan, tau_man, man_pose,
+                                              man_transl, self._joints)
+        pose[g:], transl[g:] = man_pose[1:], man_transl[1:]
 
         # skin fingertips + palm for the grasp frame and the manipulation frames: the object follows
-        verts, _, _ = self._six_skin.skin_6d(out.pose[0], out.transl[0])  # (1+M, 6, 3)
+        verts = self._six_skin.vertices_6d(man_pose, man_transl)          # (1+M, 6, 3)
         rot_m, t_m = object_motion(verts[:, :5], verts[:, 5], self.obj_rot0, self.obj_t0,
                                    self.use_object_rotation)
         obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
@@ -141,7 +154,7 @@ class Interaction:
         """(T,) contact flags and penetration depth (m, >= 0) of the right hand vs the object."""
         # exact cull: a frame whose palm is farther from the object's centre than the hand's reach
         # plus the object's radius has neither contact nor penetration; skin the hand only elsewhere
-        palm = self._six_skin.skin_6d(pose, transl)[0][:, 5]             # (T, 3)
+        palm = self._six_skin.vertices_6d(pose, transl)[:, 5]            # (T, 3)
         centre = obj_t + (obj_rot @ self._obj_centre[:, None].to(obj_t))[..., 0]
         near = (palm - centre).norm(dim=-1) <= self._reach + CONTACT_DIST
         contact = torch.zeros(pose.shape[0], dtype=torch.bool)

@@ -60,29 +60,39 @@ class PartialSkinner:
             cols = (ids[:, None] * 3 + torch.arange(3)).reshape(-1)
             self.posedirs = body.smplx.posedirs[:, cols].detach()      # (486, N*3)
 
-    def skin_6d(self, pose: Tensor, transl: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """Like ``__call__`` from (B, 55, 6) 6D poses, converting only the joints the chain reads
-        (all of them when pose correctives are on: those read every joint's rotation)."""
+        # the same chain over only the joints it reads (re-indexed), for the 6D fast path
+        used = self.used.tolist()
+        at = {j: i for i, j in enumerate(used)}
+        self._c_levels = [(torch.tensor([at[i] for i in idx.tolist()]), torch.tensor([at[q] for q in p.tolist()]))
+                          for idx, p in self.levels]
+        self._c = (self.rel[:, used], self.j_rest[:, used], w[:, used])
+
+    def vertices_6d(self, pose: Tensor, transl: Tensor) -> Tensor:
+        """(B, 55, 6) 6D poses, (B, 3) -> (B, N, 3) vertices, converting and chaining only the joints
+        the vertices depend on (all of them when pose correctives are on: those read every joint)."""
         if self.posedirs is not None:
-            return self(rot6d_to_matrix(pose), transl)
-        rot = torch.eye(3, dtype=pose.dtype, device=pose.device).repeat(pose.shape[0], pose.shape[1], 1, 1)
-        rot[:, self.used] = rot6d_to_matrix(pose[:, self.used])
-        return self(rot, transl)
+            return self(rot6d_to_matrix(pose), transl)[0]
+        rel, j_rest, w = self._c
+        return self._run(rot6d_to_matrix(pose[:, self.used]), transl, self._c_levels, rel, j_rest, w)[0]
 
     def __call__(self, rot: Tensor, transl: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        return self._run(rot, transl, self.levels, self.rel, self.j_rest, self.weights)
+
+    def _run(self, rot: Tensor, transl: Tensor, levels, rel: Tensor, j_rest: Tensor, weights: Tensor
+             ) -> tuple[Tensor, Tensor, Tensor]:
         b, nj = rot.shape[:2]
-        rel = self.rel.to(rot).expand(b, -1, -1)
+        rel = rel.to(rot).expand(b, -1, -1)
         bottom = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=rot.dtype, device=rot.device).expand(b, nj, 1, 4)
-        local = torch.cat([torch.cat([rot, rel[..., None]], -1), bottom], -2)  # (B, 55, 4, 4)
+        local = torch.cat([torch.cat([rot, rel[..., None]], -1), bottom], -2)  # (B, J, 4, 4)
         world = local  # filled level by level, out of place (autograd safe)
-        for idx, par in self.levels:
+        for idx, par in levels:
             world = world.index_copy(1, idx, world.index_select(1, par) @ local.index_select(1, idx))
-        g = world[..., :3, :3]                                           # (B, 55, 3, 3)
-        jpos = world[..., :3, 3]                                         # (B, 55, 3)
+        g = world[..., :3, :3]                                           # (B, J, 3, 3)
+        jpos = world[..., :3, 3]                                         # (B, J, 3)
         # LBS transform A = [G, jpos - G j_rest]
-        t = jpos - (g @ self.j_rest[..., None].to(rot)).squeeze(-1)      # (B, 55, 3)
-        a = torch.cat([g.reshape(b, -1, 9), t], -1)                      # (B, 55, 12)
-        blend = self.weights.to(rot) @ a                                 # (B, N, 12)
+        t = jpos - (g @ j_rest[..., None].to(rot)).squeeze(-1)           # (B, J, 3)
+        a = torch.cat([g.reshape(b, -1, 9), t], -1)                      # (B, J, 12)
+        blend = weights.to(rot) @ a                                      # (B, N, 12)
         v = self.v_shaped.to(rot)
         if self.posedirs is not None:
             eye = torch.eye(3, dtype=rot.dtype, device=rot.device)

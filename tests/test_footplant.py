@@ -1,0 +1,86 @@
+"""Planted feet (motion/footplant.py): footsteps on the INR's root path, leg IK at render time."""
+
+import pytest
+import torch
+
+from toho_core.metrics import heel_marker_idx
+from toho_core.motion.footplant import N_SAMPLES, apply_plan, leg_chain, plan_feet
+from toho_core.motion.timing import TimingCurve
+from toho_core.geometry.rotations import rot6d_to_matrix
+from toho_core.pipeline import Pipeline, standing_pose
+from toho_core.scene import Scene
+
+
+@pytest.fixture(scope="module")
+def real():
+    pipe = Pipeline.load()
+    s = Scene(task="pour")
+    s.object.source = "wineglass"     # a held-out class
+    return pipe, pipe.generate(s, 2, seed=11)
+
+
+def test_a_gliding_root_gets_planted_feet(fixture_body):
+    """A standing pose dragged 2 m along +Z (pure skating) walks with feet fixed while they stand."""
+    body = fixture_body
+    betas = torch.zeros(1, 10)
+    joints = body.rest_joints(betas)[0]
+    tau = torch.linspace(0, 1, N_SAMPLES)
+    pose = standing_pose(0.0).expand(N_SAMPLES, 55, 6).clone()
+    floor = float(body.floor_offset(betas)[0])
+    transl = torch.stack([torch.zeros_like(tau), torch.full_like(tau, -floor), 2.0 * tau], -1)
+    plan = plan_feet(pose, transl, joints, duration_s=3.0, scale=float(body.height(betas)[0]) / 1.7)
+    assert plan.steps >= 4
+    n = 91
+    t = torch.linspace(0, 1, n)
+    p0 = plan.at(t)[0]
+    pose_n = standing_pose(0.0).expand(n, 55, 6).clone()
+    tr = torch.stack([torch.zeros(n), torch.full((n,), -floor), 2.0 * t], -1)
+    new_pose, new_tr = apply_plan(plan, t, pose_n, tr, joints)
+    assert torch.isfinite(new_pose).all() and torch.isfinite(new_tr).all()
+    ankles = leg_chain(rot6d_to_matrix(new_pose), new_tr, joints)["ankle"]      # (n, 2, 3)
+    err = (ankles - p0).norm(dim=-1)                                             # (n, 2)
+    still = torch.zeros_like(err, dtype=torch.bool)
+    still[1:] = (p0[1:] - p0[:-1]).norm(dim=-1) < 1e-5
+    assert still.float().mean() > 0.4
+    assert float(err[still].max()) < 2e-3     # the IK reaches every planted ankle (a swinging one
+    assert float(err.max()) < 0.06            # may fall a little short of its arc)
+    mk = body.markers(betas.expand(n, -1), new_pose, new_tr)
+    before = body.markers(betas.expand(n, -1), pose_n, tr)
+    def heel_steps(m):                                    # (n-1, 2) horizontal heel motion per frame
+        h = m[:, heel_marker_idx()]
+        return (h[1:] - h[:-1])[..., [0, 2]].norm(dim=-1)
+    assert float(heel_steps(before).min()) > 0.02         # the input glides (2 m in 90 frames)
+    assert float(heel_steps(mk)[still[1:]].max()) < 1e-3  # the output's standing heels are fixed
+    # the feet really travel (a walk, not a freeze)
+    heel = mk[:, heel_marker_idx()]
+    assert float(heel[-1, :, 2].min() - heel[0, :, 2].max()) > 1.5
+
+
+def test_generated_walks_do_not_skate_and_keep_the_keyframes(real):
+    pipe, inters = real
+    for inter in inters:
+        planted = inter.render()
+        raw = inter.render(plant_feet=False)
+        assert torch.isfinite(planted.pose).all()
+        assert inter.metrics(planted)["skating_ratio"] <= 0.1 < inter.metrics(raw)["skating_ratio"]
+        # the start pose and the keyframes are the networks' (feet planted where they stand)
+        for f in (0, planted.n_frames - 1):
+            assert torch.allclose(planted.pose[f], raw.pose[f], atol=1e-5), f
+            assert torch.allclose(planted.transl[f], raw.transl[f], atol=1e-5), f
+        for seg in (inter.approach, inter.manipulation):
+            ends = torch.tensor([0.0, 1.0])
+            out = inter.inbetweener.query(seg.weights, ends)
+            p, t = apply_plan(seg.foot_plan, ends, out.pose[0], out.transl[0], inter._joints)
+            assert torch.allclose(p, out.pose[0], atol=1e-5) and torch.allclose(t, out.transl[0], atol=1e-5)
+        # only the legs change
+        legs = [1, 2, 4, 5, 7, 8]
+        other = [j for j in range(55) if j not in legs]
+        assert torch.allclose(planted.pose[:, other], raw.pose[:, other])
+
+
+def test_footsteps_follow_the_timing_curve(real):
+    """The plan lives in tau: a re-timed render has the same footsteps, only at other times."""
+    _, inters = real
+    inter = inters[0]
+    fast = inter.render(200, TimingCurve.preset("fast-to-slow"))
+    assert inter.metrics(fast)["skating_ratio"] <= 0.1

@@ -1,0 +1,269 @@
+"""Planted feet for the approach walk: footsteps on the INR's own root path, leg IK at render time.
+
+A regressed walk drifts towards the average of its phases: both feet glide while the root moves
+(foot skating). We keep everything the INR decides (root path, its speed, torso, arms, the endpoint
+poses) and re-plant only the legs. Once per variant, the approach is sampled densely in tau; the
+footsteps go on the root path (alternating feet, each landing when the root is half-way past it),
+the first stance is the start pose's feet and the last two are the grasp keyframe's feet. Each foot
+is fixed while it stands and swings on an arc that clears the floor before it moves horizontally.
+The plan is a function of tau, so every timing curve and frame count renders the same footsteps.
+At render time a two-bone IK per leg (hip -> knee -> ankle) reaches the planned ankles and the
+planned foot orientation; the pelvis drops only where a leg could not reach its planted foot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+
+Tensor = torch.Tensor
+HIP, KNEE, ANKLE = (1, 2), (4, 5), (7, 8)   # SMPL-X joint ids, [left, right]
+N_SAMPLES = 257          # tau samples of the plan
+STEP_LEN = 0.42          # m of root travel per step, for a 1.7 m body
+SWING_S = 0.36           # longest swing (s)
+LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
+REACH = 0.995            # fraction of the straight leg a planted foot may need
+
+
+@dataclass
+class FootPlan:
+    """Planned ankle tracks over the approach. tau (S,), ankle (S, 2, 3) world, ankle_rot (S, 2, 6)
+    world 6D, drop (S,) pelvis lowering (m) where a leg could not reach; steps: number of steps."""
+
+    tau: Tensor
+    ankle: Tensor
+    ankle_rot: Tensor
+    drop: Tensor
+    steps: int
+
+    def at(self, tau: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Linear interpolation at tau (N,) -> ankle (N,2,3), rotation (N,2,3,3), drop (N,)."""
+        x = tau.clamp(0, 1) * (len(self.tau) - 1)
+        i0 = x.floor().long().clamp(max=len(self.tau) - 2)
+        w = (x - i0)[:, None, None]
+        ank = self.ankle[i0] * (1 - w) + self.ankle[i0 + 1] * w
+        rot = rot6d_to_matrix(self.ankle_rot[i0] * (1 - w) + self.ankle_rot[i0 + 1] * w)
+        drop = self.drop[i0] * (1 - w[:, 0, 0]) + self.drop[i0 + 1] * w[:, 0, 0]
+        return ank, rot, drop
+
+
+def _smoothstep(s: Tensor) -> Tensor:
+    s = s.clamp(0, 1)
+    return s * s * (3 - 2 * s)
+
+
+def _yaw_rot(yaw: float) -> Tensor:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return torch.tensor([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+LEG = (0,) + HIP + KNEE + ANKLE          # the joints a leg chain reads
+
+
+def leg_chain(rot: Tensor, transl: Tensor, joints: Tensor) -> dict[str, Tensor]:
+    """World hip/knee/ankle positions (T, 2, 3) and global rotations (T, 2, 3, 3) of both legs.
+
+    rot (T, 55, 3, 3) local rotations, or (T, 7, 3, 3) those of ``LEG`` only; transl (T, 3);
+    joints (55, 3) rest joints of the body shape.
+    """
+    if rot.shape[1] == len(LEG):                                   # compact: scatter to joint ids
+        full = rot.new_zeros(rot.shape[0], max(LEG) + 1, 3, 3)
+        full[:, list(LEG)] = rot
+        rot = full
+    r0 = rot[:, 0]
+    pelvis = transl + joints[0]
+    out: dict[str, list] = {k: [] for k in ("hip", "knee", "ankle", "g_hip", "g_knee", "g_ankle")}
+    for h, k, a in zip(HIP, KNEE, ANKLE):
+        g_h = r0 @ rot[:, h]
+        g_k = g_h @ rot[:, k]
+        hip = pelvis + (r0 @ (joints[h] - joints[0]))
+        knee = hip + g_h @ (joints[k] - joints[h])
+        out["hip"].append(hip)
+        out["knee"].append(knee)
+        out["ankle"].append(knee + g_k @ (joints[a] - joints[k]))
+        out["g_hip"].append(g_h)
+        out["g_knee"].append(g_k)
+        out["g_ankle"].append(g_k @ rot[:, a])
+    return {k: torch.stack(v, 1) for k, v in out.items()}
+
+
+def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
+              scale: float = 1.0) -> FootPlan:
+    """Plan the footsteps of an approach sampled at N_SAMPLES uniform taus.
+
+    pose (S, 55, 6), transl (S, 3) world; joints (55, 3) rest joints; scale = body height / 1.7.
+    A root that hardly travels (a manipulation) gets no walk: each foot holds its place and
+    settles into the end pose's (a step when that is more than 3 cm away).
+    """
+    s_n = pose.shape[0]
+    rot = rot6d_to_matrix(pose)
+    ch = leg_chain(rot, transl, joints)
+    xz = (transl + joints[0])[:, [0, 2]]
+    seg = (xz[1:] - xz[:-1]).norm(dim=-1)
+    arc = torch.cat([seg.new_zeros(1), seg.cumsum(0)])            # (S,) root travel
+    length = float(arc[-1])
+    u = torch.linspace(0, duration_s, s_n)                        # seconds at uniform timing
+
+    def at_arc(s: float) -> tuple[Tensor, float]:
+        """Root point (2,) and travel direction (yaw) at arc length s."""
+        s = min(max(s, 0.0), length)
+        i = int(torch.searchsorted(arc, torch.tensor(s)).clamp(1, s_n - 1))
+        w = (s - float(arc[i - 1])) / max(float(arc[i] - arc[i - 1]), 1e-9)
+        p = xz[i - 1] * (1 - w) + xz[i] * w
+        lo = int(torch.searchsorted(arc, torch.tensor(max(s - 0.15, 0.0))).clamp(0, s_n - 1))
+        hi = int(torch.searchsorted(arc, torch.tensor(min(s + 0.15, length))).clamp(0, s_n - 1))
+        d = xz[hi] - xz[lo]
+        return p, math.atan2(float(d[0]), float(d[1]))
+
+    def time_at_arc(s: float) -> float:
+        i = int(torch.searchsorted(arc, torch.tensor(s)).clamp(1, s_n - 1))
+        w = (s - float(arc[i - 1])) / max(float(arc[i] - arc[i - 1]), 1e-9)
+        return float(u[i - 1] * (1 - w) + u[i] * w)
+
+    start_a, end_a = ch["ankle"][0], ch["ankle"][-1]             # (2, 3)
+    start_r, end_r = ch["g_ankle"][0], ch["g_ankle"][-1]         # (2, 3, 3)
+    lift_h = LIFT * scale
+    # footsteps: (foot, land time, swing time, ankle target (3,), ankle rotation (3, 3), lift)
+    steps: list[tuple[int, float, float, Tensor, Tensor, float]] = []
+    if length < 0.2 * scale:
+        # standing (a manipulation, a short approach): each foot keeps its place and settles into
+        # the end pose's; a step if that is more than 3 cm away, else a slow slide over the 2nd half
+        t = 0.35 * duration_s
+        for f in (0, 1):
+            d = float((end_a[f] - start_a[f])[[0, 2]].norm())
+            if d > 0.03:
+                t = min(t + SWING_S, duration_s - 0.02)
+                steps.append((f, t, SWING_S, end_a[f].clone(), end_r[f].clone(), lift_h))
+            else:
+                steps.append((f, duration_s, 0.5 * duration_s, end_a[f].clone(), end_r[f].clone(), 0.0))
+    else:
+        n = max(1, math.ceil(length / (STEP_LEN * scale)))
+        ln = length / n
+        width = 0.5 * float((start_a[0] - start_a[1])[[0, 2]].norm())
+        stance_y = float(start_a[:, 1].mean())
+        lands = [time_at_arc(min((k - 0.5) * ln, 0.999 * length)) for k in range(1, n + 1)]
+        # the closing step must land inside the segment: the root slows down at its end, so the
+        # last landings are pulled earlier where they would come later than that leaves room for
+        latest = duration_s - 0.4
+        for k in range(n - 1, -1, -1):
+            lands[k] = min(lands[k], latest - 0.3 * (n - 1 - k))
+        first, prev_land = 1, 0.0
+        for k, t_land in enumerate(lands, start=1):
+            f = first if k % 2 else 1 - first
+            t_sw = min(SWING_S, 0.65 * (t_land - prev_land))
+            if k < n:
+                p, yaw = at_arc(k * ln)
+                side = 1.0 if f == 0 else -1.0                    # left foot on the body's left
+                q = p + side * width * torch.tensor([math.cos(yaw), -math.sin(yaw)])
+                steps.append((f, t_land, t_sw, torch.tensor([float(q[0]), stance_y, float(q[1])]),
+                              _yaw_rot(yaw), lift_h))
+            else:
+                steps.append((f, t_land, t_sw, end_a[f].clone(), end_r[f].clone(), lift_h))
+            prev_land = t_land
+        t_close = min(prev_land + 0.5, duration_s - 0.05)
+        f = 1 - steps[-1][0]                                      # the trailing foot closes up
+        steps.append((f, t_close, min(SWING_S, 0.65 * (t_close - prev_land)), end_a[f].clone(),
+                      end_r[f].clone(), lift_h))
+
+    ankle = torch.empty(s_n, 2, 3)
+    arot = torch.empty(s_n, 2, 3, 3)
+    ankle[:] = start_a
+    arot[:] = start_r
+    cur = [(start_a[f], start_r[f]) for f in (0, 1)]
+    swinging = torch.zeros(s_n, 2, dtype=torch.bool)
+    for f, t_land, t_sw, a_new, r_new, lift in steps:
+        t_lift = t_land - t_sw
+        a_old, r_old = cur[f]
+        ph = ((u - t_lift) / max(t_sw, 1e-6)).clamp(0, 1)         # (S,)
+        # horizontal motion only once the foot is off the floor (a lifted step)
+        sig = (_smoothstep((ph - 0.15) / 0.65) if lift > 0 else _smoothstep(ph))[:, None]
+        pos = a_old + (a_new - a_old) * sig
+        arc_h = torch.sin(math.pi * ph).clamp_min(0) ** 0.4       # sin(pi) < 0 in float32
+        pos[:, 1] = a_old[1] + (a_new[1] - a_old[1]) * _smoothstep(ph) + lift * arc_h
+        r6 = matrix_to_rot6d(r_old)[None] * (1 - sig) + matrix_to_rot6d(r_new)[None] * sig
+        live = u > t_lift
+        ankle[live, f] = pos[live]
+        arot[live, f] = rot6d_to_matrix(r6[live])
+        swinging[:, f] |= live & (u < t_land)
+        cur[f] = (a_new, r_new)
+
+    # lower the pelvis where a planted foot is out of the leg's reach (smoothly, never above it)
+    lmax = REACH * ((joints[list(KNEE)] - joints[list(HIP)]).norm(dim=-1)
+                    + (joints[list(ANKLE)] - joints[list(KNEE)]).norm(dim=-1))   # (2,)
+    d = ch["hip"] - ankle                                          # (S, 2, 3)
+    dxz2 = (d[..., [0, 2]] ** 2).sum(-1)
+    need = d[..., 1] - (lmax ** 2 - dxz2).clamp_min(0).sqrt()      # (S, 2) drop needed per leg
+    drop = need.masked_fill(swinging, 0.0).amax(-1).clamp_min(0)   # a swinging foot may fall short
+    if bool((drop > 0).any()):
+        drop = F.max_pool1d(drop[None, None], 9, 1, 4)[0, 0]
+        k = torch.exp(-0.5 * (torch.arange(-6, 7) / 2.0) ** 2)
+        drop = F.conv1d(F.pad(drop[None, None], (6, 6), mode="replicate"), (k / k.sum())[None, None])[0, 0]
+        # the end poses are the keyframes themselves (their feet are reachable): never move them
+        tau = torch.linspace(0, 1, s_n)
+        drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
+    return FootPlan(torch.linspace(0, 1, s_n), ankle, matrix_to_rot6d(arot), drop, len(steps))
+
+
+def _frame(a: Tensor, b: Tensor) -> Tensor:
+    """(..., 3, 3) orthonormal frame with columns [a, b made orthogonal to a, a x b]."""
+    x = F.normalize(a, dim=-1)
+    y = F.normalize(b - (b * x).sum(-1, keepdim=True) * x, dim=-1, eps=1e-12)
+    return torch.stack([x, y, torch.linalg.cross(x, y)], -1)
+
+
+def apply_plan(plan: FootPlan, tau: Tensor, pose: Tensor, transl: Tensor, joints: Tensor
+               ) -> tuple[Tensor, Tensor]:
+    """Re-pose the legs (hips, knees, ankles) of approach frames at ``tau`` (N,) onto the plan.
+
+    pose (N, 55, 6), transl (N, 3) -> new pose and transl (pelvis lowered where needed).
+    """
+    ank, rot_a, drop = plan.at(tau)
+    transl = transl.clone()
+    transl[:, 1] -= drop
+    rot = rot6d_to_matrix(pose[:, list(LEG)])                      # (N, 7, 3, 3)
+    ch = leg_chain(rot, transl, joints)
+    hip = ch["hip"]                                                # (N, 2, 3)
+    j = joints
+    la = (j[list(KNEE)] - j[list(HIP)]).norm(dim=-1)               # (2,) thigh
+    lb = (j[list(ANKLE)] - j[list(KNEE)]).norm(dim=-1)             # (2,) shin
+    d = ank - hip
+    dist = d.norm(dim=-1)
+    dist_c = torch.minimum(dist.clamp_min(1e-6), 0.999 * (la + lb))
+    dist_c = torch.maximum(dist_c, (la - lb).abs() * 1.001 + 1e-4)
+    ud = d / dist.clamp_min(1e-9)[..., None]
+    end = hip + ud * dist_c[..., None]
+    cos_a = (la ** 2 + dist_c ** 2 - lb ** 2) / (2 * la * dist_c)
+    ang = torch.arccos(cos_a.clamp(-1, 1))
+    # the knee points where the INR's knee pointed (exact at the keyframes, where the plan keeps
+    # the legs), and where the foot points when the INR's leg is straight
+    fwd = rot_a[..., :, 2]                                         # foot forward (rest +Z)
+    mid = 0.5 * (hip + ch["ankle"])
+    pole = (ch["knee"] - mid) / (la + lb)[..., None] + 0.02 * fwd
+    v = F.normalize(pole - (pole * ud).sum(-1, keepdim=True) * ud, dim=-1, eps=1e-12)
+    knee = hip + la[..., None] * (torch.cos(ang)[..., None] * ud + torch.sin(ang)[..., None] * v)
+    rest_pole = torch.tensor([0.0, 0.0, 1.0])
+    # bone rotations: rest bone direction exactly onto the new one, rest pole as close as possible
+    v2 = pole - (pole * ud).sum(-1, keepdim=True) * ud
+    r_rest_a = _frame(j[list(KNEE)] - j[list(HIP)], rest_pole.expand(2, 3))
+    r_rest_b = _frame(j[list(ANKLE)] - j[list(KNEE)], rest_pole.expand(2, 3))
+    g_hip = _frame(knee - hip, v2) @ r_rest_a.transpose(-1, -2)
+    g_knee = _frame(end - knee, v2) @ r_rest_b.transpose(-1, -2)
+    r0 = rot[:, 0]                                                 # LEG[0] is the pelvis
+    # where the INR's own leg already stands on the plan (the keyframes, most of a manipulation)
+    # keep it as it is, blending to the IK over the first 2 mm of difference
+    off = (ank - ch["ankle"]).norm(dim=-1) + (rot_a - ch["g_ankle"]).flatten(-2).norm(dim=-1) * 0.05
+    w = _smoothstep(off / 0.002)                                   # (N, 2)
+    pose = pose.clone()
+    for s, (h, k, a) in enumerate(zip(HIP, KNEE, ANKLE)):
+        ik = torch.stack([r0.transpose(-1, -2) @ g_hip[:, s],
+                          g_hip[:, s].transpose(-1, -2) @ g_knee[:, s],
+                          g_knee[:, s].transpose(-1, -2) @ rot_a[:, s]], 1)  # (N, 3, 3, 3)
+        ws = w[:, s, None, None]
+        mixed = pose[:, [h, k, a]] * (1 - ws) + matrix_to_rot6d(ik) * ws
+        pose[:, [h, k, a]] = mixed          # 6D: any blend is a rotation after Gram-Schmidt
+    return pose, transl
