@@ -1,4 +1,4 @@
-"""``toho eval sampler|goalnet|inbetween|all``: paper-style evaluation tables on a held-out split."""
+"""``toho eval sampler|goalnet|inbetween|all|generate``: paper-style evaluation tables on a held-out split."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ EVALS = {
     "goalnet": "contact ratio, penetration, foot height of grasps before/after refinement",
     "inbetween": "Table 2: SLERP vs CNN vs TOHO-INR (ADE, skate, PSKL-J) at 1x and 4x",
     "all": "every table (inbetweening, whole interaction, object-motion ablation)",
+    "generate": "the pipeline on unseen object classes x the six tasks (contact, penetration, "
+                "skating, APD), as `toho generate` runs it",
 }
 
 

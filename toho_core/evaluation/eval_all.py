@@ -113,7 +113,7 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         raise InputError(f"{data}: the '{split}' split has no held-out sequences")
     res: dict = {"data": str(data), "weights": str(weights), "split": split, "n_test": len(test),
                  "date": time.strftime("%Y-%m-%d %H:%M"), "body": body.name}
-    gt_rows, ours_rows, norot_rows, pred_rows, per_task = [], [], [], [], {}
+    gt_rows, ours_rows, raw_rows, norot_rows, pred_rows, per_task = [], [], [], [], [], {}
     for n, i in enumerate(test):
         seq = seqs[i]
         scene = _scene_of(seq, body)
@@ -125,6 +125,7 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         ours = _take_figures(inter, take)
         ours_rows.append(ours)
         per_task.setdefault(seq.task, []).append(ours)
+        raw_rows.append(_take_figures(inter, inter.render(plant_feet=False)))
         inter.use_object_rotation = False
         norot_rows.append(_take_figures(inter, inter.render()))
         # the pose predictor alone: the refined keyframes against the object at its two poses
@@ -137,9 +138,9 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         pen = ev.penetration
         pred_rows.append({"contact_ratio": float(ev.contact.float().mean()),
                           "penetration_max_m": float(pen.max()), "penetration_min_m": float(pen.min()),
-                          "penetration_mean_m": float(pen.mean()), "skating_ratio": 0.0})
+                          "penetration_mean_m": float(pen.mean())})   # keyframes: no skating
     res["table3"] = {"ground_truth": _mean(gt_rows), "ours": _mean(ours_rows),
-                     "pose_predictor": _mean(pred_rows)}
+                     "ours_inr_legs": _mean(raw_rows), "pose_predictor": _mean(pred_rows)}
     res["table5"] = {"with_R": _mean(ours_rows), "without_R": _mean(norot_rows)}
     res["per_task"] = {t: _mean(r) for t, r in sorted(per_task.items())}
     res["held_out_objects"] = sorted({seqs[i].object_name for i in test})
@@ -166,6 +167,7 @@ def format_tables(res: dict) -> str:
     lines = [f"Held-out split '{res['split']}' ({res['n_test']} sequences; objects "
              f"{', '.join(res['held_out_objects'])})", "", "Table 3 (whole interaction)", "", head,
              row("ground truth", t3["ground_truth"]), row("TOHO (ours)", t3["ours"]),
+             row("TOHO, the INR's own legs (no planted feet)", t3["ours_inr_legs"]),
              row("pose predictor (keyframes)", t3["pose_predictor"]), "",
              "Table 5 (object motion)", "", head, row("with R_n", res["table5"]["with_R"]),
              row("without R_n", res["table5"]["without_R"]), "", "Per task (ours)", "", head]

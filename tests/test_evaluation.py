@@ -1,0 +1,40 @@
+"""The evaluation commands on the bundled weights: they run, report what they claim, and are honest
+about the parts (the INR's own legs) the planted feet replace."""
+
+import json
+
+import pytest
+
+from toho_core.evaluation.eval_all import evaluate_all, format_tables
+from toho_core.evaluation.generate import check_generate, format_table
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    from toho_core.data.synth.writer import generate_corpus
+    out = tmp_path_factory.mktemp("corpus")
+    generate_corpus(out, 3, seed=5, workers=1, progress=False)
+    return out
+
+
+def test_eval_all_tables(corpus):
+    res = evaluate_all(corpus, split="none", limit=2, with_inbetween=False)
+    t3 = res["table3"]
+    assert set(t3) == {"ground_truth", "ours", "ours_inr_legs", "pose_predictor"}
+    assert t3["ours"]["n"] == 2 and 0.0 <= t3["ours"]["contact_ratio"] <= 1.0
+    assert t3["ground_truth"]["contact_ratio"] > 0.9          # the synthesized data holds its objects
+    assert "skating_ratio" not in t3["pose_predictor"]        # keyframes have no skating to report
+    assert set(res["table5"]) == {"with_R", "without_R"}
+    text = format_tables(res)
+    assert "Table 3" in text and "no planted feet" in text
+    json.dumps(res, allow_nan=False)                          # the report is valid JSON
+
+
+def test_generate_check_on_an_unseen_class():
+    res = check_generate(objects=("mug",), tasks=("drink",), k=2, seed=3)
+    row = res["rows"]["mug/drink"]
+    assert res["same_seed_identical"]
+    assert row["contact_ratio"] >= 0.85 and row["penetration_mean_m"] <= 0.01
+    assert row["skating_ratio"] <= 0.1 < row["skating_ratio_unplanted"]
+    assert row["apd_final_m"] > 0.0
+    assert "mug / drink" in format_table(res)
