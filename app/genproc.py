@@ -61,6 +61,10 @@ def _message(e: BaseException) -> str:
 
 def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: int) -> None:
     import torch
+    try:  # below the studio's UI thread: generation takes the CPU the UI leaves
+        os.nice(10)
+    except (AttributeError, OSError):
+        pass
     torch.set_num_threads(threads)
     try:
         pipe = recipe()

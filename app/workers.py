@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import inspect
+import sys
 import threading
 import time
 import traceback
@@ -44,13 +45,33 @@ def user_message(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
+BACKGROUND_NICE = 10
+
+
+def lower_priority(pid: int | None = None) -> None:
+    """Give the calling thread (or process ``pid``) a lower CPU priority: on two cores the UI thread
+    must win every time it has work. Linux only (its threads are scheduled one by one); elsewhere
+    lowering the calling thread would lower the whole studio, UI included, so nothing is done."""
+    import os
+    if pid is None and not sys.platform.startswith("linux"):
+        return
+    try:
+        who = pid if pid is not None else threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, who, max(os.getpriority(os.PRIO_PROCESS, who), BACKGROUND_NICE))
+    except (AttributeError, OSError):  # no setpriority (Windows) or not allowed: run as is
+        pass
+
+
 class _Task(QRunnable):
+    """Background work on a pool thread, at a lower CPU priority than the UI thread."""
+
     def __init__(self, fn: Callable[[], None]) -> None:
         super().__init__()
         self.fn = fn
         self.setAutoDelete(True)
 
     def run(self) -> None:
+        lower_priority()
         self.fn()
 
 
