@@ -539,3 +539,23 @@ def test_a_saved_scene_exports_what_the_document_shows(doc, qtbot, fixture_body,
         assert (t.n_frames, t.fps) == (shown.n_frames, shown.fps) == (33, 25.0)
         for k in ("pose", "transl", "obj_transl", "obj_rot"):
             torch.testing.assert_close(getattr(t, k), getattr(shown, k), atol=1e-5, rtol=0)
+
+
+def test_frame_source_bakes_vertices_and_normals(fixture_body):
+    """Playback reads baked frames; their normals equal what the viewer would compute per frame."""
+    import numpy as np
+    from app.model.frames import FrameSource, normals_op
+    from test_app_fakes import tiny_real_pipeline
+    pipe = tiny_real_pipeline(fixture_body)
+    s = Scene()
+    take = pipe.generate_variant(s, pipe.sample_variants(s, 1, 3)[0]).render(n_frames=20, with_contact=False)
+    src = FrameSource(take, fixture_body)
+    v5, _ = src.frame(5)
+    assert src.normals(5) is None and not src.complete
+    assert src.bake_all(chunk=7) and src.complete
+    n = src.normals(5)
+    assert n.shape == v5.shape
+    assert np.allclose(n, normals_op(fixture_body)(v5), atol=1e-6)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-4)
+    out = fixture_body(take.betas[None].expand(20, -1), take.pose, take.transl).vertices.numpy()
+    assert np.allclose(src.frame(13)[0], out[13], atol=1e-5)

@@ -10,6 +10,7 @@ import threading
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 import torch
 
 RIGHT_WRIST = 21
@@ -36,6 +37,40 @@ def joint_track(body: Any, betas: torch.Tensor, pose: torch.Tensor, transl: torc
     return pos
 
 
+class NormalsOp:
+    """Per-vertex normals of a fixed triangle topology: a sparse vertex-face incidence product."""
+
+    def __init__(self, faces: np.ndarray, n_vertices: int) -> None:
+        f = np.asarray(faces, dtype=np.int64)
+        self.faces = f
+        rows = f.ravel()
+        cols = np.repeat(np.arange(len(f)), 3)
+        self.incidence = sp.csr_matrix((np.ones(len(rows), np.float32), (rows, cols)),
+                                       shape=(n_vertices, len(f)))
+
+    def __call__(self, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        a, b, c = v[self.faces[:, 0]], v[self.faces[:, 1]], v[self.faces[:, 2]]
+        fn = np.cross(b - a, c - a)  # area-weighted face normals
+        vn = self.incidence @ fn
+        vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
+        if out is not None:
+            out[:] = vn
+            return out
+        return vn.astype(np.float32)
+
+
+
+_NORMAL_OPS: dict[int, NormalsOp] = {}
+
+
+def normals_op(body: Any) -> NormalsOp:
+    """One NormalsOp per body model (its topology never changes)."""
+    op = _NORMAL_OPS.get(id(body))
+    if op is None or op.incidence.shape[0] != int(body.num_vertices):
+        op = _NORMAL_OPS[id(body)] = NormalsOp(np.asarray(body.faces), int(body.num_vertices))
+    return op
+
+
 class FrameSource:
     """Lazily skinned frames of one take on one body."""
 
@@ -50,6 +85,7 @@ class FrameSource:
         self._pose = take.pose.detach().float()
         self._transl = take.transl.detach().float()
         self._hand_speed: np.ndarray | None = None
+        self._normals: np.ndarray | None = None   # (T, V, 3), filled by bake_all
         self.cancelled = False
 
     def _compute(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
@@ -80,7 +116,9 @@ class FrameSource:
         return v[self.body.marker_ids.numpy()]
 
     def bake_all(self, chunk: int = 16) -> bool:
-        """Skin every frame not cached yet; stops early (False) when ``cancelled`` is set."""
+        """Skin every frame not cached yet (and its normals); stops early (False) when ``cancelled``."""
+        if self._normals is not None:
+            return True
         i = 0
         while i < self.n:
             if self.cancelled:
@@ -92,7 +130,20 @@ class FrameSource:
             v, j = self._compute(i, b)
             self._store(i, v, j)
             i = b
+        # vertex normals too: playback then only copies arrays on the UI thread
+        op = normals_op(self.body)
+        normals = np.empty_like(self._verts)
+        for f in range(self.n):
+            if self.cancelled:
+                return False
+            op(self._verts[f], out=normals[f])
+        self._normals = normals
         return True
+
+    def normals(self, i: int) -> np.ndarray | None:
+        """(V, 3) vertex normals of frame ``i`` once baked, else None (the viewer computes them)."""
+        n = self._normals
+        return None if n is None else n[int(min(max(i, 0), self.n - 1))]
 
     @property
     def complete(self) -> bool:

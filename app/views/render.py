@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 import pyvista as pv
-import scipy.sparse as sp
 import trimesh
 import vtk
 from vtk.util.numpy_support import vtk_to_numpy
@@ -23,6 +22,7 @@ from vtk.util.numpy_support import vtk_to_numpy
 from toho_core.scene import Scene
 
 from ..model import assets
+from ..model.frames import NormalsOp
 
 BODY_RGB = np.array([196, 170, 150], np.uint8)
 HAND_CONTACT_RGB = np.array([255, 70, 50], np.uint8)
@@ -71,28 +71,6 @@ def pose6_matrix(pose6) -> np.ndarray:
     return _matrix(pose6[:3], pose6[3:6])
 
 
-class NormalsOp:
-    """Per-vertex normals of a fixed triangle topology: a sparse vertex-face incidence product."""
-
-    def __init__(self, faces: np.ndarray, n_vertices: int) -> None:
-        f = np.asarray(faces, dtype=np.int64)
-        self.faces = f
-        rows = f.ravel()
-        cols = np.repeat(np.arange(len(f)), 3)
-        self.incidence = sp.csr_matrix((np.ones(len(rows), np.float32), (rows, cols)),
-                                       shape=(n_vertices, len(f)))
-
-    def __call__(self, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        a, b, c = v[self.faces[:, 0]], v[self.faces[:, 1]], v[self.faces[:, 2]]
-        fn = np.cross(b - a, c - a)  # area-weighted face normals
-        vn = self.incidence @ fn
-        vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
-        if out is not None:
-            out[:] = vn
-            return out
-        return vn.astype(np.float32)
-
-
 class _LiveMesh:
     """A PolyData whose points (and normals, colours) are numpy views into its VTK arrays."""
 
@@ -119,11 +97,15 @@ class _LiveMesh:
             self.mesh.point_data["rgb"] = np.ascontiguousarray(colours, dtype=np.uint8)
             self.colours = vtk_to_numpy(self.mesh.GetPointData().GetArray("rgb"))
 
-    def update(self, points: np.ndarray) -> None:
+    def update(self, points: np.ndarray, normals: np.ndarray | None = None) -> None:
+        """New points; normals given (baked) or computed here."""
         self.points[:] = points
         self.mesh.GetPoints().Modified()
         if self.normal_op is not None:
-            self.normal_op(self.points, out=self.normals)
+            if normals is not None:
+                self.normals[:] = normals
+            else:
+                self.normal_op(self.points, out=self.normals)
             self.mesh.GetPointData().GetNormals().Modified()
         self.mesh.Modified()
 
@@ -383,15 +365,16 @@ class SceneRenderer:
         self.apply_options()
 
     def show_body(self, vertices: np.ndarray | None, joints: np.ndarray | None,
-                  contact: bool = False) -> None:
-        """Move the body to ``vertices`` (V,3) / ``joints`` (55,3); hide it if None."""
+                  contact: bool = False, normals: np.ndarray | None = None) -> None:
+        """Move the body to ``vertices`` (V,3) / ``joints`` (55,3) (``normals`` (V,3) if baked);
+        hide it if None."""
         if self.body_mesh is None:
             return
         if vertices is None:
             for n in ("body", "skeleton", "joints", "markers"):
                 self._visible(n, False)
             return
-        self.body_mesh.update(vertices)
+        self.body_mesh.update(vertices, normals)
         self._visible("body", True)
         if self.options.skeleton and joints is not None:
             self.skel_mesh.update(joints)

@@ -249,7 +249,7 @@ class Viewport(QWidget):
         if src is not None:
             f = min(doc.frame, src.n - 1)
             verts, joints = src.frame(f)
-            r.show_body(verts, joints, contact=src.contact(f))
+            r.show_body(verts, joints, contact=src.contact(f), normals=src.normals(f))
             r.set_object_matrix(src.object_matrix(f))
         if self._clip_dirty:  # not per frame: bounds of every actor cost a few ms
             self._clip_dirty = False

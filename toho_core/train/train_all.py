@@ -183,6 +183,9 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
 
 def _card_markdown(card: dict) -> str:
     lines = ["# TOHO Studio model card", "", card["note"], "",
+             "Made by one run of `toho train all --out DIR` (corpus synthesis, data check, the three "
+             "networks and the CNN baseline, held-out evaluation); rerun it to reproduce these files. "
+             "The held-out object classes (mug, wineglass, fryingpan) are never seen in training.", "",
              f"- date: {card['date']}; machine: {card['machine']}",
              f"- body: {card['body']['name']} ({card['body']['model_id']})",
              f"- data: {card['data']['folder']} ({card['data']['n']} sequences, seed "
