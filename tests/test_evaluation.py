@@ -20,13 +20,13 @@ def corpus(tmp_path_factory):
 def test_eval_all_tables(corpus):
     res = evaluate_all(corpus, split="none", limit=2, with_inbetween=False)
     t3 = res["table3"]
-    assert set(t3) == {"ground_truth", "ours", "ours_inr_legs", "pose_predictor"}
+    assert set(t3) == {"ground_truth", "ours", "ours_inr_legs", "ours_no_contact_hold", "pose_predictor"}
     assert t3["ours"]["n"] == 2 and 0.0 <= t3["ours"]["contact_ratio"] <= 1.0
     assert t3["ground_truth"]["contact_ratio"] > 0.9          # the synthesized data holds its objects
     assert "skating_ratio" not in t3["pose_predictor"]        # keyframes have no skating to report
     assert set(res["table5"]) == {"with_R", "without_R"}
     text = format_tables(res)
-    assert "Table 3" in text and "no planted feet" in text
+    assert "Table 3" in text and "no planted feet" in text and "no contact hold" in text
     json.dumps(res, allow_nan=False)                          # the report is valid JSON
 
 

@@ -119,7 +119,7 @@ def test_object_track_matches_full_body_markers(pipe):
     """The render skins only the six hand markers; the object must move as the full body's do."""
     from toho_core.motion.object_motion import object_motion
     inter = pipe.generate(_scene(), 1, seed=2)[0]
-    take = inter.render(50, TimingCurve.preset("ease-in-out"), with_contact=False)
+    take = inter.render(50, TimingCurve.preset("ease-in-out"), with_contact=False, hold_contact=False)
     assert take.contact is None
     man = take.meta["manipulation"]
     g = take.meta["grasp_frame"]
@@ -147,3 +147,18 @@ def test_contact_cull_is_exact():
     assert torch.allclose(take.penetration, (-d).clamp_min(0))
     # not trivial: the hand reaches the object (near frames) and starts far from it (culled frames)
     assert float(d.min()) < 0.03 and float(d.max()) > 0.5
+
+
+def test_contact_hold_keeps_the_grasp_and_only_shifts_the_object():
+    """The hold is zero at the grasp frame, small, smooth, and moves the object only."""
+    inter = Pipeline.load().generate(_scene(task="drink"), 1, seed=3)[0]
+    hold = inter.contact_hold
+    assert hold.shape == (33, 3) and float(hold[0].abs().max()) == 0.0
+    assert float(hold.norm(dim=-1).max()) <= 0.03 + 1e-6
+    assert float((hold[1:] - hold[:-1]).norm(dim=-1).max()) < 0.005      # no jumps between samples
+    a, b = inter.render(90), inter.render(90, hold_contact=False)
+    assert torch.equal(a.pose, b.pose) and torch.equal(a.obj_rot, b.obj_rot)
+    g = a.meta["grasp_frame"]
+    assert torch.equal(a.obj_transl[:g], b.obj_transl[:g])
+    m = inter.metrics(a)
+    assert m["contact_ratio"] >= inter.metrics(b)["contact_ratio"] and m["penetration_max_m"] < 0.005

@@ -30,6 +30,7 @@ from .data.sequence import TASKS
 from .errors import InputError, TohoError
 from .geometry.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d,
                                  rot6d_to_matrix, rotation_about_y)
+from .motion.contact_hold import plan_contact_hold
 from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
@@ -299,7 +300,6 @@ class Pipeline:
                      for i in range(k)]
         plans = self._foot_plans(weights, betas, durations + [WINDOW_S] * k)
         stages["inbetween_s"] = time.perf_counter() - t
-        stages["total_s"] = time.perf_counter() - t_start
         out = []
         for i, spec in enumerate(specs):
             out.append(Interaction(
@@ -309,9 +309,18 @@ class Pipeline:
                 manipulation=Segment("manipulation", weights.select([k + i]), WINDOW_S, plans[k + i]),
                 inbetweener=self.inbetweener, obj_mesh=mesh, obj_sdf=gobj.sdf, obj_rot0=rot0_w,
                 obj_t0=t0_w, obj_name=obj_name, seed=spec.seed, latent=spec.latent,
-                final_obj_pose=list(spec.final_obj_pose), stage_s=dict(stages), 
+                final_obj_pose=list(spec.final_obj_pose), stage_s=dict(stages),
                 meta={"grasp_raw_pose": raw.pose[[i, k + i]], "grasp_pose": grasp_pose[[i, k + i]],
                       "grasp_transl": grasp_transl[[i, k + i]]}))
+        # ---- stage 4: the object follows the fingertips (in render); its contact hold, once
+        step(0.9, "object motion")
+        t = time.perf_counter()
+        for inter in out:
+            inter.contact_hold = plan_contact_hold(inter)
+        stages["object_motion_s"] = time.perf_counter() - t
+        stages["total_s"] = time.perf_counter() - t_start
+        for inter in out:
+            inter.stage_s = dict(stages)
         step(1.0, "done")
         return out
 

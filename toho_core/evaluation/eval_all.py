@@ -4,7 +4,8 @@
   (``toho_core.evaluation.inbetween``);
 - Table 3 (whole human-object motion): contact ratio and interpenetration depth (max/min/avg) for
   the ground truth, our full pipeline, and the pose predictor (refined goal-net keyframes);
-- Table 5 (object motion ablation): the closed-form object motion with and without R_n;
+- Table 5 (object motion ablation): the closed-form object motion with and without R_n (both
+  without our contact hold, as in the paper; Table 3 has ours with and without it);
 - per task with held-out object classes: contact ratio, penetration and skating of generated
   motions (the pipeline's acceptance figures).
 
@@ -113,7 +114,7 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         raise InputError(f"{data}: the '{split}' split has no held-out sequences")
     res: dict = {"data": str(data), "weights": str(weights), "split": split, "n_test": len(test),
                  "date": time.strftime("%Y-%m-%d %H:%M"), "body": body.name}
-    gt_rows, ours_rows, raw_rows, norot_rows, pred_rows, per_task = [], [], [], [], [], {}
+    gt_rows, ours_rows, raw_rows, nohold_rows, norot_rows, pred_rows, per_task = [], [], [], [], [], [], {}
     for n, i in enumerate(test):
         seq = seqs[i]
         scene = _scene_of(seq, body)
@@ -126,8 +127,9 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         ours_rows.append(ours)
         per_task.setdefault(seq.task, []).append(ours)
         raw_rows.append(_take_figures(inter, inter.render(plant_feet=False)))
-        inter.use_object_rotation = False
-        norot_rows.append(_take_figures(inter, inter.render()))
+        nohold_rows.append(_take_figures(inter, inter.render(hold_contact=False)))
+        inter.use_object_rotation = False   # the paper's ablation: the plain fit without R_n
+        norot_rows.append(_take_figures(inter, inter.render(hold_contact=False)))
         # the pose predictor alone: the refined keyframes against the object at its two poses
         g = inter.meta
         fp = torch.tensor(inter.final_obj_pose)
@@ -140,8 +142,9 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
                           "penetration_max_m": float(pen.max()), "penetration_min_m": float(pen.min()),
                           "penetration_mean_m": float(pen.mean())})   # keyframes: no skating
     res["table3"] = {"ground_truth": _mean(gt_rows), "ours": _mean(ours_rows),
-                     "ours_inr_legs": _mean(raw_rows), "pose_predictor": _mean(pred_rows)}
-    res["table5"] = {"with_R": _mean(ours_rows), "without_R": _mean(norot_rows)}
+                     "ours_inr_legs": _mean(raw_rows), "ours_no_contact_hold": _mean(nohold_rows),
+                     "pose_predictor": _mean(pred_rows)}
+    res["table5"] = {"with_R": _mean(nohold_rows), "without_R": _mean(norot_rows)}
     res["per_task"] = {t: _mean(r) for t, r in sorted(per_task.items())}
     res["held_out_objects"] = sorted({seqs[i].object_name for i in test})
     if with_inbetween:
@@ -168,6 +171,7 @@ def format_tables(res: dict) -> str:
              f"{', '.join(res['held_out_objects'])})", "", "Table 3 (whole interaction)", "", head,
              row("ground truth", t3["ground_truth"]), row("TOHO (ours)", t3["ours"]),
              row("TOHO, the INR's own legs (no planted feet)", t3["ours_inr_legs"]),
+             row("TOHO, fingertip fit only (no contact hold)", t3["ours_no_contact_hold"]),
              row("pose predictor (keyframes)", t3["pose_predictor"]), "",
              "Table 5 (object motion)", "", head, row("with R_n", res["table5"]["with_R"]),
              row("without R_n", res["table5"]["without_R"]), "", "Per task (ours)", "", head]

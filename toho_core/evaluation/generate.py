@@ -3,8 +3,8 @@
 For every task and each unseen class (mug, wineglass by default: held out of every training split),
 the default scene (the object on a 0.75 m table at the origin, the human starting 2 m away) is
 generated with k variants, exactly as ``toho generate`` does. Per (class, task): contact ratio and
-penetration over the manipulation frames, foot skating over the whole motion (with the planted
-feet, and of the INR's own legs for reference), and the APD of the sampled final object positions.
+penetration over the manipulation frames (also without the contact hold), foot skating over the
+whole motion (with the planted feet, and of the INR's own legs for reference), and the APD of the sampled final object positions.
 Also checks that the same seed reproduces the motion bit for bit.
 """
 
@@ -50,9 +50,11 @@ def check_generate(weights: str | Path | None = None, objects=DEFAULT_OBJECTS, t
             for inter in inters:
                 m = inter.metrics(inter.render())
                 m["skating_ratio_unplanted"] = inter.metrics(inter.render(plant_feet=False))["skating_ratio"]
+                m["contact_ratio_no_hold"] = inter.metrics(inter.render(hold_contact=False))["contact_ratio"]
                 figs.append(m)
             row = {key: float(np.mean([f[key] for f in figs])) for key in
-                   ("contact_ratio", "penetration_mean_m", "skating_ratio", "skating_ratio_unplanted")}
+                   ("contact_ratio", "penetration_mean_m", "skating_ratio", "skating_ratio_unplanted",
+                    "contact_ratio_no_hold")}
             row["penetration_max_m"] = float(max(f["penetration_max_m"] for f in figs))
             row["apd_final_m"] = _apd(np.array([i.final_obj_pose[:3] for i in inters]))
             row["generate_s"] = round(gen_s, 3)
@@ -75,10 +77,10 @@ def _holds(x: float, op: str, v: float) -> bool:
 
 
 def format_table(res: dict) -> str:
-    lines = ["| object / task | contact | pen. mean (mm) | pen. max (mm) | skating | skating, INR legs "
-             "| APD final (m) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| object / task | contact | contact, no hold | pen. mean (mm) | pen. max (mm) | skating "
+             "| skating, INR legs | APD final (m) |", "|---|---|---|---|---|---|---|---|"]
     for name, r in res["rows"].items():
-        lines.append(f"| {name.replace('/', ' / ')} | {r['contact_ratio']:.2f} | "
+        lines.append(f"| {name.replace('/', ' / ')} | {r['contact_ratio']:.2f} | {r['contact_ratio_no_hold']:.2f} | "
                      f"{1000 * r['penetration_mean_m']:.1f} | {1000 * r['penetration_max_m']:.1f} | "
                      f"{r['skating_ratio']:.3f} | {r['skating_ratio_unplanted']:.2f} | {r['apd_final_m']:.2f} |")
     lines.append("")

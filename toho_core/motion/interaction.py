@@ -18,6 +18,7 @@ from ..errors import InputError
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..optim.skinning import PartialSkinner
+from .contact_hold import hold_at
 from .footplant import FootPlan, apply_plan
 from .object_motion import object_motion
 from .take import Take
@@ -59,6 +60,7 @@ class Interaction:
     stage_s: dict = field(default_factory=dict)  # time of each pipeline stage (s)
     meta: dict = field(default_factory=dict)
     use_object_rotation: bool = True           # False: the paper's ablation without R_n
+    contact_hold: Tensor | None = None         # (S, 3) object shifts over the manipulation (contact_hold.py)
 
     def __post_init__(self) -> None:
         six = list(self.body.fingertip_marker_idx) + [self.body.palm_marker_idx]
@@ -94,10 +96,12 @@ class Interaction:
     # ------------------------------------------------------------------ render
     @torch.no_grad()
     def render(self, n_frames: int | None = None, timing: TimingCurve | None = None,
-               fps: float = 30.0, with_contact: bool = True, plant_feet: bool = True) -> Take:
+               fps: float = 30.0, with_contact: bool = True, plant_feet: bool = True,
+               hold_contact: bool = True) -> Take:
         """Bake the motion at ``n_frames`` output frames spaced by ``timing`` (default uniform).
 
-        ``plant_feet=False`` gives the INR's own legs during the approach (no foot planting)."""
+        ``plant_feet=False`` gives the INR's own legs (no foot planting); ``hold_contact=False``
+        the plain fingertip fit of the object (no contact hold): the paper's pipeline as it is."""
         if n_frames is None:
             n_frames = self.default_frames(fps)
         if n_frames < 2:
@@ -130,6 +134,8 @@ class Interaction:
         obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
         obj_t = self.obj_t0.expand(n_frames, 3).clone()
         obj_rot[g:], obj_t[g:] = rot_m[1:], t_m[1:]
+        if hold_contact and self.contact_hold is not None:
+            obj_t[g:] += hold_at(self.contact_hold, tau_man[1:])
         manipulation = torch.zeros(n_frames, dtype=torch.bool)
         manipulation[g:] = True
 

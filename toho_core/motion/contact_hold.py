@@ -1,0 +1,74 @@
+"""Contact hold: a small per-frame shift of the object that keeps the grasp's hand-object contact.
+
+The closed-form object motion (stage 4) is the rigid fit of the five fingertips and the palm
+against the grasp frame. When the fingers change shape during the manipulation (the INR goes from
+one grasp keyframe to the other), the fitted object drifts off the hand by a few millimetres, and
+the hand no longer touches it. Once per variant we sample the manipulation at a few taus and solve,
+per sample, the translation that puts the hand vertices touching the object at the grasp frame
+back at their grasp-frame distances (damped Gauss-Newton on the SDF, 5 steps); a render interpolates it.
+It is zero at the grasp frame, so the hand takes the object exactly where the grasp put it.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from .object_motion import object_motion
+
+Tensor = torch.Tensor
+N_SAMPLES = 33
+TOUCH_M = 0.005        # hand vertices this close at the grasp frame are the ones that hold it
+MAX_SHIFT_M = 0.03     # never move the object more than this from the fingertip fit
+DAMPING = 0.3         # of the mean curvature of the least-squares problem
+BAND = 0.0015          # a holding vertex may drift this much from its grasp distance
+
+
+def plan_contact_hold(inter, n_samples: int = N_SAMPLES, iters: int = 5) -> Tensor:
+    """(S,) taus' object shifts (S, 3), world frame, for ``inter``'s manipulation segment."""
+    from .footplant import apply_plan
+    tau = torch.linspace(0, 1, n_samples)
+    seg = inter.manipulation
+    with torch.no_grad():
+        out = inter.inbetweener.query(seg.weights, tau)
+        pose, transl = out.pose[0], out.transl[0]
+        if seg.foot_plan is not None:
+            pose, transl = apply_plan(seg.foot_plan, tau, pose, transl, inter._joints)
+        six = inter._six_skin.vertices_6d(pose, transl)
+        rot, t = object_motion(six[:, :5], six[:, 5], inter.obj_rot0, inter.obj_t0, inter.use_object_rotation)
+        hand = inter.hand_vertices(pose, transl)                                # (S, H, 3)
+        d0 = inter.obj_sdf.query_posed(hand[:1], rot[:1], t[:1])[0]             # (H,)
+    touch = d0 < TOUCH_M
+    if int(touch.sum()) < 8:                                                    # a loose grasp
+        touch = torch.zeros_like(touch)
+        touch[d0.topk(8, largest=False).indices] = True
+    pts, target = hand[:, touch], d0[touch]                                     # (S, C, 3), (C,)
+    shift = torch.zeros(n_samples, 3)
+    eye = torch.eye(3)
+    for _ in range(iters):
+        p = pts.clone().requires_grad_(True)
+        with torch.enable_grad():
+            d = inter.obj_sdf.query_posed(p, rot, t + shift)                   # (S, C)
+            g, = torch.autograd.grad(d.sum(), p)                               # dd/dp (S, C, 3)
+        # moving the object by s moves its distance field by -s: d(p - s) ~ d - g.s; only the
+        # vertices that left a band of +-BAND around their grasp distance pull (a deadband: the
+        # fingers change shape, the exact distances cannot all hold)
+        d = d.detach()
+        r = ((d - target - BAND).clamp_min(0) - (target - BAND - d).clamp_min(0))[..., None]  # (S, C, 1)
+        g = g * (r != 0)
+        a = g.transpose(1, 2) @ g                                               # (S, 3, 3)
+        # Levenberg-Marquardt damping: no sliding along the surface where the contacts leave a
+        # direction free (they often share one normal), only the shift they ask for
+        a = a + eye * (DAMPING * a.diagonal(dim1=1, dim2=2).sum(-1) / 3 + 1e-6)[:, None, None]
+        shift = shift + torch.linalg.solve(a, g.transpose(1, 2) @ r)[..., 0]
+        n = shift.norm(dim=-1, keepdim=True)
+        shift = shift * (MAX_SHIFT_M / n.clamp_min(MAX_SHIFT_M))
+    shift[0] = 0.0
+    return shift.detach()
+
+
+def hold_at(shift: Tensor, tau: Tensor) -> Tensor:
+    """Linear interpolation of the (S, 3) plan at tau (N,) -> (N, 3)."""
+    x = tau.clamp(0, 1) * (len(shift) - 1)
+    i0 = x.floor().long().clamp(max=len(shift) - 2)
+    w = (x - i0)[:, None]
+    return shift[i0] * (1 - w) + shift[i0 + 1] * w
