@@ -84,3 +84,18 @@ def test_footsteps_follow_the_timing_curve(real):
     inter = inters[0]
     fast = inter.render(200, TimingCurve.preset("fast-to-slow"))
     assert inter.metrics(fast)["skating_ratio"] <= 0.1
+
+
+def test_a_long_walk_in_little_time_still_plans_ordered_steps(fixture_body):
+    """4 m in 2.2 s (more steps than fit): landings stay in order and nothing is NaN."""
+    body = fixture_body
+    betas = torch.zeros(1, 10)
+    joints = body.rest_joints(betas)[0]
+    tau = torch.linspace(0, 1, N_SAMPLES)
+    pose = standing_pose(0.3).expand(N_SAMPLES, 55, 6).clone()
+    transl = torch.stack([4.0 * tau ** 2, torch.zeros_like(tau), 0.5 * tau], -1)
+    plan = plan_feet(pose, transl, joints, duration_s=2.2)
+    assert torch.isfinite(plan.ankle).all() and torch.isfinite(plan.ankle_rot).all()
+    assert torch.isfinite(plan.drop).all() and float(plan.drop.min()) >= 0.0
+    new_pose, new_tr = apply_plan(plan, tau, pose, transl, joints)
+    assert torch.isfinite(new_pose).all() and torch.isfinite(new_tr).all()

@@ -26,6 +26,7 @@ HIP, KNEE, ANKLE = (1, 2), (4, 5), (7, 8)   # SMPL-X joint ids, [left, right]
 N_SAMPLES = 257          # tau samples of the plan
 STEP_LEN = 0.42          # m of root travel per step, for a 1.7 m body
 SWING_S = 0.36           # longest swing (s)
+MIN_STEP_S = 0.2         # shortest time between two landings (s)
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
 
@@ -152,6 +153,8 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         latest = duration_s - 0.4
         for k in range(n - 1, -1, -1):
             lands[k] = min(lands[k], latest - 0.3 * (n - 1 - k))
+        for k in range(n):                                        # a short segment: keep them
+            lands[k] = max(lands[k], (lands[k - 1] if k else 0.0) + MIN_STEP_S)   # in order
         first, prev_land = 1, 0.0
         for k, t_land in enumerate(lands, start=1):
             f = first if k % 2 else 1 - first
@@ -165,7 +168,7 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
             else:
                 steps.append((f, t_land, t_sw, end_a[f].clone(), end_r[f].clone(), lift_h))
             prev_land = t_land
-        t_close = min(prev_land + 0.5, duration_s - 0.05)
+        t_close = max(min(prev_land + 0.5, duration_s - 0.05), prev_land + MIN_STEP_S)
         f = 1 - steps[-1][0]                                      # the trailing foot closes up
         steps.append((f, t_close, min(SWING_S, 0.65 * (t_close - prev_land)), end_a[f].clone(),
                       end_r[f].clone(), lift_h))
