@@ -26,7 +26,7 @@ HIP, KNEE, ANKLE = (1, 2), (4, 5), (7, 8)   # SMPL-X joint ids, [left, right]
 N_SAMPLES = 257          # tau samples of the plan
 STEP_LEN = 0.42          # m of root travel per step, for a 1.7 m body
 SWING_S = 0.36           # longest swing (s)
-MIN_STEP_S = 0.2         # shortest time between two landings (s)
+MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in order
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
 
