@@ -1,7 +1,10 @@
 """Benchmark: end-to-end `generate` for 1 and 6 variants at 120 frames, each stage's share, re-timing.
 
 Prints JSON: generate_s {"1": s, "6": s} (median of --runs), stage_share (fractions of the 6-variant
-run), retime_ms_512 (new timing curve, 512 frames, median; no network runs), and the machine.
+run), retime_ms_512 (new timing curve, 512 frames, median; no network runs: the body and object
+tracks, what a timing drag re-renders), retime_with_contact_ms_512 (the same plus the exact
+per-frame hand-object contact and penetration, which the studio computes off the UI thread), and
+the machine with its load average.
 """
 
 from __future__ import annotations
@@ -51,14 +54,16 @@ def main() -> int:
     out["stage_share"] = {k.removesuffix("_s"): round(v / total, 3) for k, v in stage_tot.items()}
     inter = pipe.generate(scene, 1, seed=7)[0]
     curve = TimingCurve.preset("ease-in-out")
-    rt = []
-    for i in range(max(10, 4 * a.runs)):
-        curve.move_point(1, curve.points[1][0], min(0.99, curve.points[1][1] + 1e-4))  # a drag
-        t = time.perf_counter()
-        inter.render(512, curve)
-        rt.append(time.perf_counter() - t)
-    out["retime_ms_512"] = round(1000 * statistics.median(rt), 2)
+    for key, contact in (("retime_ms_512", False), ("retime_with_contact_ms_512", True)):
+        rt = []
+        for i in range(max(10, 4 * a.runs)):
+            curve.move_point(1, curve.points[1][0], min(0.99, curve.points[1][1] + 1e-4))  # a drag
+            t = time.perf_counter()
+            inter.render(512, curve, with_contact=contact)
+            rt.append(time.perf_counter() - t)
+        out[key] = round(1000 * statistics.median(rt), 2)
     out["takes_frames"] = takes[0].n_frames
+    out["load_avg_end"] = os.getloadavg()
     s = json.dumps(out, indent=2)
     print(s)
     if a.json:

@@ -35,7 +35,7 @@ def test_a_gliding_root_gets_planted_feet(fixture_body):
     p0 = plan.at(t)[0]
     pose_n = standing_pose(0.0).expand(n, 55, 6).clone()
     tr = torch.stack([torch.zeros(n), torch.full((n,), -floor), 2.0 * t], -1)
-    new_pose, new_tr = apply_plan(plan, t, pose_n, tr, joints)
+    new_pose, new_tr = apply_plan(plan, t, pose_n, tr)
     assert torch.isfinite(new_pose).all() and torch.isfinite(new_tr).all()
     ankles = leg_chain(rot6d_to_matrix(new_pose), new_tr, joints)["ankle"]      # (n, 2, 3)
     err = (ankles - p0).norm(dim=-1)                                             # (n, 2)
@@ -70,7 +70,7 @@ def test_generated_walks_do_not_skate_and_keep_the_keyframes(real):
         for seg in (inter.approach, inter.manipulation):
             ends = torch.tensor([0.0, 1.0])
             out = inter.inbetweener.query(seg.weights, ends)
-            p, t = apply_plan(seg.foot_plan, ends, out.pose[0], out.transl[0], inter._joints)
+            p, t = apply_plan(seg.foot_plan, ends, out.pose[0], out.transl[0])
             assert torch.allclose(p, out.pose[0], atol=1e-5) and torch.allclose(t, out.transl[0], atol=1e-5)
         # only the legs change
         legs = [1, 2, 4, 5, 7, 8]
@@ -97,5 +97,5 @@ def test_a_long_walk_in_little_time_still_plans_ordered_steps(fixture_body):
     plan = plan_feet(pose, transl, joints, duration_s=2.2)
     assert torch.isfinite(plan.ankle).all() and torch.isfinite(plan.ankle_rot).all()
     assert torch.isfinite(plan.drop).all() and float(plan.drop.min()) >= 0.0
-    new_pose, new_tr = apply_plan(plan, tau, pose, transl, joints)
+    new_pose, new_tr = apply_plan(plan, tau, pose, transl)
     assert torch.isfinite(new_pose).all() and torch.isfinite(new_tr).all()

@@ -32,7 +32,7 @@ def plan_contact_hold(inter, n_samples: int = N_SAMPLES, iters: int = 5) -> Tens
         out = inter.inbetweener.query(seg.weights, tau)
         pose, transl = out.pose[0], out.transl[0]
         if seg.foot_plan is not None:
-            pose, transl = apply_plan(seg.foot_plan, tau, pose, transl, inter._joints)
+            pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
         six = inter._six_skin.vertices_6d(pose, transl)
         rot, t = object_motion(six[:, :5], six[:, 5], inter.obj_rot0, inter.obj_t0, inter.use_object_rotation)
         hand = inter.hand_vertices(pose, transl)                                # (S, H, 3)

@@ -33,13 +33,15 @@ REACH = 0.995            # fraction of the straight leg a planted foot may need
 
 @dataclass
 class FootPlan:
-    """Planned ankle tracks over the approach. tau (S,), ankle (S, 2, 3) world, ankle_rot (S, 2, 6)
-    world 6D, drop (S,) pelvis lowering (m) where a leg could not reach; steps: number of steps."""
+    """Planned feet over a segment. tau (S,), ankle (S, 2, 3) world, ankle_rot (S, 2, 6) world 6D,
+    drop (S,) pelvis lowering (m) where a leg could not reach, legs (S, 6, 6) the solved local 6D
+    rotations of LEGS (hips, knees, ankles); steps: number of steps."""
 
     tau: Tensor
     ankle: Tensor
     ankle_rot: Tensor
     drop: Tensor
+    legs: Tensor
     steps: int
 
     def at(self, tau: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -64,6 +66,7 @@ def _yaw_rot(yaw: float) -> Tensor:
 
 
 LEG = (0,) + HIP + KNEE + ANKLE          # the joints a leg chain reads
+LEGS = HIP + KNEE + ANKLE                # the joints the plan re-poses
 
 
 def leg_chain(rot: Tensor, transl: Tensor, joints: Tensor) -> dict[str, Tensor]:
@@ -209,7 +212,10 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         # the end poses are the keyframes themselves (their feet are reachable): never move them
         tau = torch.linspace(0, 1, s_n)
         drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
-    return FootPlan(torch.linspace(0, 1, s_n), ankle, matrix_to_rot6d(arot), drop, len(steps))
+    # the IK is solved here, at the plan's samples; a render interpolates its result
+    solved, _ = solve_legs(ankle, arot, drop, pose, transl, joints)
+    return FootPlan(torch.linspace(0, 1, s_n), ankle, matrix_to_rot6d(arot), drop,
+                    solved[:, list(LEGS)].clone(), len(steps))
 
 
 def _frame(a: Tensor, b: Tensor) -> Tensor:
@@ -219,13 +225,26 @@ def _frame(a: Tensor, b: Tensor) -> Tensor:
     return torch.stack([x, y, torch.linalg.cross(x, y)], -1)
 
 
-def apply_plan(plan: FootPlan, tau: Tensor, pose: Tensor, transl: Tensor, joints: Tensor
-               ) -> tuple[Tensor, Tensor]:
-    """Re-pose the legs (hips, knees, ankles) of approach frames at ``tau`` (N,) onto the plan.
+def apply_plan(plan: FootPlan, tau: Tensor, pose: Tensor, transl: Tensor) -> tuple[Tensor, Tensor]:
+    """Re-pose the legs (hips, knees, ankles) of frames at ``tau`` (N,) onto the plan: the leg
+    rotations solved at the plan's samples, interpolated (a re-timing costs no IK).
 
     pose (N, 55, 6), transl (N, 3) -> new pose and transl (pelvis lowered where needed).
     """
-    ank, rot_a, drop = plan.at(tau)
+    x = tau.clamp(0, 1) * (len(plan.tau) - 1)
+    i0 = x.floor().long().clamp(max=len(plan.tau) - 2)
+    w = x - i0
+    pose = pose.clone()
+    pose[:, list(LEGS)] = plan.legs[i0] * (1 - w[:, None, None]) + plan.legs[i0 + 1] * w[:, None, None]
+    transl = transl.clone()
+    transl[:, 1] -= plan.drop[i0] * (1 - w) + plan.drop[i0 + 1] * w
+    return pose, transl
+
+
+def solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, transl: Tensor, joints: Tensor
+               ) -> tuple[Tensor, Tensor]:
+    """Two-bone IK of both legs onto ankle targets ank (N, 2, 3) with world rotations rot_a
+    (N, 2, 3, 3), the pelvis lowered by drop (N,). pose (N, 55, 6), transl (N, 3) -> new ones."""
     transl = transl.clone()
     transl[:, 1] -= drop
     rot = rot6d_to_matrix(pose[:, list(LEG)])                      # (N, 7, 3, 3)

@@ -116,15 +116,13 @@ class Interaction:
             out = self.inbetweener.query(self.approach.weights, tau_app)
             pose[:g], transl[:g] = out.pose[0], out.transl[0]
             if plant_feet and self.approach.foot_plan is not None:
-                pose[:g], transl[:g] = apply_plan(self.approach.foot_plan, tau_app, pose[:g],
-                                                  transl[:g], self._joints)
+                pose[:g], transl[:g] = apply_plan(self.approach.foot_plan, tau_app, pose[:g], transl[:g])
         # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
         tau_man = torch.cat([tau.new_zeros(1), ((tau[g:] - a) / (1 - a)).clamp(0, 1)])
         out = self.inbetweener.query(self.manipulation.weights, tau_man)
         man_pose, man_transl = out.pose[0], out.transl[0]                 # (1+M, 55, 6), (1+M, 3)
         if plant_feet and self.manipulation.foot_plan is not None:
-            man_pose, man_transl = apply_plan(self.manipulation.foot_plan, tau_man, man_pose,
-                                              man_transl, self._joints)
+            man_pose, man_transl = apply_plan(self.manipulation.foot_plan, tau_man, man_pose, man_transl)
         pose[g:], transl[g:] = man_pose[1:], man_transl[1:]
 
         # skin fingertips + palm for the grasp frame and the manipulation frames: the object follows
