@@ -162,3 +162,20 @@ def test_contact_hold_keeps_the_grasp_and_only_shifts_the_object():
     assert torch.equal(a.obj_transl[:g], b.obj_transl[:g])
     m = inter.metrics(a)
     assert m["contact_ratio"] >= inter.metrics(b)["contact_ratio"] and m["penetration_max_m"] < 0.005
+
+
+def test_same_seed_same_motion_whatever_the_thread_count(tmp_path):
+    """A process with 1 intra-op thread and one with 2 regenerate a scene bit for bit."""
+    import subprocess
+    import sys
+    code = ("import sys, torch; torch.set_num_threads(int(sys.argv[1]))\n"
+            "from toho_core.pipeline import Pipeline\nfrom toho_core.scene import Scene\n"
+            "s = Scene(task='drink'); p = Pipeline.load()\n"
+            "t = p.generate(s, 1, seed=3)[0].render(40)\n"
+            "torch.save({'pose': t.pose, 'obj': t.obj_transl}, sys.argv[2])\n")
+    outs = []
+    for n in (1, 2):
+        f = tmp_path / f"{n}.pt"
+        subprocess.run([sys.executable, "-c", code, str(n), str(f)], check=True, timeout=300)
+        outs.append(torch.load(f, weights_only=True))
+    assert torch.equal(outs[0]["pose"], outs[1]["pose"]) and torch.equal(outs[0]["obj"], outs[1]["obj"])

@@ -34,6 +34,7 @@ from .motion.contact_hold import plan_contact_hold
 from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
+from .threads import single_threaded
 
 Tensor = torch.Tensor
 Progress = Callable[[float, str], None]
@@ -143,6 +144,7 @@ class Pipeline:
 
     # ------------------------------------------------------------------ construction
     @classmethod
+    @single_threaded
     def load(cls, weights_dir: str | Path | None = None, smplx_dir: str | None = None,
              body: BodyModel | None = None) -> "Pipeline":
         from .models.goalnet import load_goalnet
@@ -182,6 +184,7 @@ class Pipeline:
             raise InputError(f"the object is {dist:.1f} m from the start position; the approach "
                              "covers at most 8 m: move the human or the object closer")
 
+    @single_threaded
     @torch.no_grad()
     def sample_variants(self, scene: Scene, k: int, seed: int) -> list[VariantSpec]:
         """k variants: seeded sampler latents and the final object poses they decode to."""
@@ -197,6 +200,7 @@ class Pipeline:
         return [VariantSpec(seed + i, z[i].tolist(), self._final_pose(frame, t0_s, r0_s, offsets[i]))
                 for i in range(k)]
 
+    @single_threaded
     @torch.no_grad()
     def decode_variant(self, scene: Scene, latent: list[float]) -> list[float]:
         """The final object pose a kept latent decodes to in (possibly edited) ``scene``."""
@@ -221,6 +225,7 @@ class Pipeline:
         """One variant's Interaction. progress(fraction, stage); cancel.set() aborts (Cancelled)."""
         return self.generate_variants(scene, [spec], progress, cancel, [name] if name else None)[0]
 
+    @single_threaded
     @torch.no_grad()
     def generate_variants(self, scene: Scene, specs: list[VariantSpec],
                           progress: Progress | None = None, cancel: threading.Event | None = None,

@@ -18,6 +18,7 @@ from torch import nn
 
 from ..errors import InputError
 from ..geometry.rotations import rot6d_to_matrix
+from ..threads import single_threaded
 from .data import NUM_BETAS, BodyData
 from .markers import FOOT_CONTACT, RIGHT_FINGERTIPS, RIGHT_PALM, marker_names
 from .skeleton import NUM_JOINTS
@@ -120,6 +121,7 @@ class BodyModel(nn.Module):
 
     # ------------------------------------------------------------------ factory
     @classmethod
+    @single_threaded  # its cached tensors must not depend on the core count (threads.py)
     def load(cls, smplx_dir: str | None = None, gender: str = "neutral",
              trust_pickle: bool = False) -> "BodyModel":
         """Real SMPL-X if a directory is given (or in TOHO_SMPLX_DIR), else the bundled default body."""

@@ -20,6 +20,7 @@ N_SAMPLES = 33
 TOUCH_M = 0.005        # hand vertices this close at the grasp frame are the ones that hold it
 MAX_SHIFT_M = 0.03     # never move the object more than this from the fingertip fit
 DAMPING = 0.3         # of the mean curvature of the least-squares problem
+PUSH_OUT_WEIGHT = 3.0  # of a penetrating vertex's row against a holding one's
 BAND = 0.0015          # a holding vertex may drift this much from its grasp distance
 
 
@@ -41,20 +42,24 @@ def plan_contact_hold(inter, n_samples: int = N_SAMPLES, iters: int = 5) -> Tens
     if int(touch.sum()) < 8:                                                    # a loose grasp
         touch = torch.zeros_like(touch)
         touch[d0.topk(8, largest=False).indices] = True
-    pts, target = hand[:, touch], d0[touch]                                     # (S, C, 3), (C,)
     shift = torch.zeros(n_samples, 3)
     eye = torch.eye(3)
     for _ in range(iters):
-        p = pts.clone().requires_grad_(True)
+        p = hand.clone().requires_grad_(True)
         with torch.enable_grad():
-            d = inter.obj_sdf.query_posed(p, rot, t + shift)                   # (S, C)
-            g, = torch.autograd.grad(d.sum(), p)                               # dd/dp (S, C, 3)
-        # moving the object by s moves its distance field by -s: d(p - s) ~ d - g.s; only the
-        # vertices that left a band of +-BAND around their grasp distance pull (a deadband: the
-        # fingers change shape, the exact distances cannot all hold)
+            d = inter.obj_sdf.query_posed(p, rot, t + shift)                   # (S, H)
+            g, = torch.autograd.grad(d.sum(), p)                               # dd/dp (S, H, 3)
+        # moving the object by s moves its distance field by -s: d(p - s) ~ d - g.s. The vertices
+        # that held the object pull it back when they leave a band of +-BAND around their grasp
+        # distance (a deadband: the fingers change shape, the exact distances cannot all hold);
+        # any other vertex pushes it out when it goes deeper than BAND inside
         d = d.detach()
-        r = ((d - target - BAND).clamp_min(0) - (target - BAND - d).clamp_min(0))[..., None]  # (S, C, 1)
-        g = g * (r != 0)
+        r_touch = (d - d0 - BAND).clamp_min(0) - (d0 - BAND - d).clamp_min(0)
+        r_other = -(-BAND - d).clamp_min(0)
+        # (weighted rows: not pushing the hand into the object matters more than touching it)
+        wt = torch.where(touch, 1.0, PUSH_OUT_WEIGHT)[..., None]
+        r = torch.where(touch, r_touch, r_other)[..., None] * wt               # (S, H, 1)
+        g = g * (r != 0) * wt
         a = g.transpose(1, 2) @ g                                               # (S, 3, 3)
         # Levenberg-Marquardt damping: no sliding along the surface where the contacts leave a
         # direction free (they often share one normal), only the shift they ask for
