@@ -168,7 +168,8 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
                         "train": blob.get("extra", {}).get("train")}
     card = {"format": "toho-model-card-1", "date": time.strftime("%Y-%m-%d %H:%M"),
             "machine": f"{platform.machine()}, {torch.get_num_threads()} torch threads",
-            "data": {"folder": str(corpus), "synthesized": data is None, "n": quality.get("sequences"),
+            "data": {"folder": str(corpus), "synthesized": data is None, "n": _n_sequences(corpus),
+                     "checked": quality.get("sequences"),
                      "seed": cfg.seed, "split": split, "quality": quality},
             "body": {"name": body.name, "model_id": body.model_id()},
             "config": dataclasses.asdict(cfg), "checkpoints": ckpts, "metrics": metrics,
@@ -181,6 +182,11 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
     return 0
 
 
+def _n_sequences(corpus: Path) -> int:
+    from ..data.grab import grab_files
+    return len(grab_files(corpus))
+
+
 def _card_markdown(card: dict) -> str:
     lines = ["# TOHO Studio model card", "", card["note"], "",
              "Made by one run of `toho train all --out DIR` (corpus synthesis, data check, the three "
@@ -189,7 +195,8 @@ def _card_markdown(card: dict) -> str:
              f"- date: {card['date']}; machine: {card['machine']}",
              f"- body: {card['body']['name']} ({card['body']['model_id']})",
              f"- data: {card['data']['folder']} ({card['data']['n']} sequences, seed "
-             f"{card['data']['seed']}, held-out split: {card['data']['split']})", "",
+             f"{card['data']['seed']}, held-out split: {card['data']['split']}; quality figures "
+             f"from {card['data'].get('checked')} of them)", "",
              "## Checkpoints", "", "| file | kind | steps | data hash | size (MB) |", "|---|---|---|---|---|"]
     for f, c in card["checkpoints"].items():
         lines.append(f"| {f} | {c['kind']} | {c['step']} | {c['data_hash']} | {c['size_mb']} |")
