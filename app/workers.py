@@ -46,6 +46,7 @@ def user_message(exc: BaseException) -> str:
 
 
 BACKGROUND_NICE = 10
+ARRIVAL_GAP_MS = 30   # between two generated variants taken into the document
 
 
 def lower_priority(pid: int | None = None) -> None:
@@ -208,8 +209,8 @@ class Generator(QObject):
                 return
             self.doc.sample_seed = s + int(k)
             uids = self.doc.add_variants(list(specs))
-            if generate:
-                self.generate(uids)
+            if generate:  # next turn: the new cards and ghosts get drawn before the job is sent
+                QTimer.singleShot(0, lambda: self.generate(uids))
         self.host.when_ready(go)
 
     def reroll(self, uid: str) -> None:
@@ -311,8 +312,8 @@ class Generator(QObject):
                     else:
                         self._on_result(uid, key, None if ev.is_set() else inter,
                                         "cancel" if ev.is_set() else "")
-                    if items:
-                        QTimer.singleShot(0, next_one)
+                    if items:  # a pause between arrivals: input and timers get a turn
+                        QTimer.singleShot(ARRIVAL_GAP_MS, next_one)
                     else:
                         self._pump()
                 next_one()

@@ -123,7 +123,10 @@ def main(argv: list[str] | None = None) -> int:
     last_cpu[0] = time.thread_time()
     timer.start(10)
     w.sample(args.k)
-    ok = run_loop(900, w.generator.allDone, lambda: len(doc.variants) == args.k and not w.generator.busy)
+    def all_generated() -> bool:
+        return len(doc.variants) == args.k and not w.generator.busy and \
+            all(doc.rt(v.uid).state in ("ready", "failed") for v in doc.variants)
+    ok = run_loop(900, w.generator.allDone, all_generated)
     gen_s = time.perf_counter() - t0
     run_loop(1.5)   # keep probing: arriving motions are applied, and analysed, meanwhile
     timer.stop()

@@ -55,7 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     doc.sample_seed = args.seed
     w.variants_panel.k.setValue(args.k)
     w.sample(args.k)
-    run_loop(900, w.generator.allDone, lambda: len(doc.variants) == args.k and not w.generator.busy)
+    run_loop(900, w.generator.allDone, lambda: len(doc.variants) == args.k and not w.generator.busy
+             and all(doc.rt(v.uid).state in ("ready", "failed") for v in doc.variants))
     run_loop(120, doc.analysisChanged, lambda: not any(doc.analysis_pending(v.uid) for v in doc.variants))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,7 @@ from ..model.frames import FrameSource
 from ..workers import FrameBaker
 from .render import DisplayOptions, SceneRenderer, _matrix, display_point, pose6_matrix, ray_plane_y, world_ray
 
+RENDER_BREATH_MS = 10   # a render queued right behind another waits this long
 DEFAULT_VIEW = (np.array([-2.6, 1.9, 1.7]), np.array([0.0, 0.75, -0.9]))  # camera position, focal point
 
 
@@ -101,6 +102,7 @@ class Viewport(QWidget):
         self._drag: dict | None = None
         self.render_count = 0
         self.last_render_s = 0.0
+        self._last_render_end = 0.0
         self._bake_timer = QTimer(self)
         self._bake_timer.setSingleShot(True)
         self._bake_timer.setInterval(300)
@@ -185,7 +187,18 @@ class Viewport(QWidget):
             return
         if not self._pending:
             self._pending = True
-            QTimer.singleShot(0, self.render_now)
+            QTimer.singleShot(0, self._scheduled_render)
+
+    def _scheduled_render(self) -> None:
+        """A queued render; one that comes right behind another render waits a moment first, so
+        input and timers get a turn (queued renders back to back hold the UI thread for their sum)."""
+        if not self._pending:
+            return
+        if (time.perf_counter() - self._last_render_end < 0.005 and not self.doc.live
+                and not self.doc.playing):
+            QTimer.singleShot(RENDER_BREATH_MS, self.render_now)
+            return
+        self.render_now()
 
     def _take_changed(self, uid: str) -> None:
         if uid == self.uid():
@@ -260,6 +273,7 @@ class Viewport(QWidget):
         t0 = time.perf_counter()
         self.plotter._render()
         now = time.perf_counter()
+        self._last_render_end = now
         self.last_render_s = now - t0
         self.render_count += 1
         self.frameRendered.emit(now)
