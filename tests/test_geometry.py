@@ -102,3 +102,10 @@ def test_sdf_is_differentiable_and_posed():
     assert float(d.detach()) == pytest.approx(0.0, abs=2e-3)
     d.sum().backward()
     assert float(p.grad[0, 0, 0]) < -0.5  # moving left (-x) increases the distance
+
+
+def test_axis_angle_to_matrix_is_exact_at_tiny_angles():
+    """A 3e-9 rad turn about +Z has sin(t) off the diagonal (hypothesis found the old cut-off)."""
+    for t in (0.0, 2.869336230297874e-09, 1e-6, 9e-5, 1.1e-4, 0.5):
+        m = axis_angle_to_matrix(torch.tensor([0.0, 0.0, t], dtype=torch.float64))
+        assert abs(float(m[1, 0]) - math.sin(t)) < 1e-15 and abs(float(m[0, 0]) - math.cos(t)) < 1e-15

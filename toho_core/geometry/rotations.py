@@ -27,17 +27,18 @@ def matrix_to_rot6d(m: Tensor) -> Tensor:
 
 
 def axis_angle_to_matrix(aa: Tensor) -> Tensor:
-    """(..., 3) -> (..., 3, 3), Rodrigues; exact at zero angle."""
+    """(..., 3) -> (..., 3, 3), Rodrigues; below 1e-8 rad on the unnormalised axis with the series
+    sin(t) ~ t, 1 - cos(t) ~ t^2 / 2 (exact in float64 there, and at zero)."""
     angle = aa.norm(dim=-1, keepdim=True)  # (..., 1)
     small = angle < 1e-8
-    axis = aa / torch.where(small, torch.ones_like(angle), angle)
+    axis = aa / torch.where(small, torch.ones_like(angle), angle)   # small: aa itself (= t * axis)
     x, y, z = axis.unbind(-1)
     zero = torch.zeros_like(x)
     k = torch.stack((zero, -z, y, z, zero, -x, -y, x, zero), dim=-1).reshape(aa.shape[:-1] + (3, 3))
-    s = torch.sin(angle)[..., None]
-    c = torch.cos(angle)[..., None]
+    s = torch.where(small, torch.ones_like(angle), torch.sin(angle))[..., None]
+    c = torch.where(small, torch.full_like(angle, 0.5), 1 - torch.cos(angle))[..., None]
     eye = torch.eye(3, dtype=aa.dtype, device=aa.device).expand(k.shape)
-    return eye + s * k + (1 - c) * (k @ k)
+    return eye + s * k + c * (k @ k)
 
 
 def matrix_to_quaternion(m: Tensor) -> Tensor:
