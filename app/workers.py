@@ -210,7 +210,7 @@ class Generator(QObject):
             self.doc.sample_seed = s + int(k)
             uids = self.doc.add_variants(list(specs))
             if generate:  # next turn: the new cards and ghosts get drawn before the job is sent
-                QTimer.singleShot(0, lambda: self.generate(uids))
+                QTimer.singleShot(1, lambda: self.generate(uids))
         self.host.when_ready(go)
 
     def reroll(self, uid: str) -> None:

@@ -134,6 +134,7 @@ class SceneRenderer:
         self.object_key: Any = None
         self.object_mesh: trimesh.Trimesh | None = None
         self.ghosts: dict[str, Any] = {}
+        self._ghost_mapper: Any = None
         self._contact_on = False
         self._handles_on = False
         self._decorations = True
@@ -245,6 +246,12 @@ class SceneRenderer:
         for uid in list(self.ghosts):  # ghosts share the object's shape
             self._remove(f"ghost:{uid}")
         self.ghosts.clear()
+        # one mapper for every ghost: a new variant's ghost is a bare actor (no mesh copy, no new
+        # mapper; a few hundred microseconds instead of ~4 ms each)
+        gm = pm.compute_normals(auto_orient_normals=False, split_vertices=False)
+        self._ghost_mapper = vtk.vtkPolyDataMapper()
+        self._ghost_mapper.SetInputData(gm)
+        self._ghost_mapper.ScalarVisibilityOff()
         self._build_handles(mesh)
 
     def set_object_matrix(self, m: np.ndarray) -> None:
@@ -319,8 +326,12 @@ class SceneRenderer:
         for uid, m, colour, current in ghosts:
             a = self.ghosts.get(uid)
             if a is None:
-                a = self._add(f"ghost:{uid}", pv_mesh(self.object_mesh), color=colour, opacity=0.35,
-                              smooth_shading=True, pickable=self.interactive_handles)
+                a = pv.Actor(mapper=self._ghost_mapper)
+                a.prop.interpolation = "gouraud"
+                a.SetPickable(self.interactive_handles)
+                self._activate()
+                self.renderer.AddActor(a)
+                self.actors[f"ghost:{uid}"] = a
                 self.ghosts[uid] = a
             a.user_matrix = m
             a.prop.color = colour

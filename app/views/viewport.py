@@ -176,9 +176,9 @@ class Viewport(QWidget):
 
     def schedule(self, *_: Any) -> None:
         """Ask for a redraw at the next event-loop turn (several changes -> one render). During a
-        live edit (a timing drag) the shown take's change renders at once instead, so the frame
-        goes out with the same window flush as the edited curve."""
-        if self.doc.live and self.isVisible() and not self._rendering:
+        live edit (a timing drag) and playback the change renders at once instead, so the frame
+        goes out with the same window flush as the edited curve or the moved playhead."""
+        if (self.doc.live or self.doc.playing) and self.isVisible() and not self._rendering:
             self._rendering = True
             try:
                 self.render_now()
@@ -187,7 +187,9 @@ class Viewport(QWidget):
             return
         if not self._pending:
             self._pending = True
-            QTimer.singleShot(0, self._scheduled_render)
+            # a 1 ms timer, not a 0 ms one: zero timers run in the same pass as the event that
+            # queued them, so a click handler and the render it asks for would block as one
+            QTimer.singleShot(1, self._scheduled_render)
 
     def _scheduled_render(self) -> None:
         """A queued render; one that comes right behind another render waits a moment first, so
