@@ -19,13 +19,17 @@ def real():
     return pipe, pipe.generate(s, 2, seed=11)
 
 
+def _standing(body, heading: float):
+    """Rest joints, the plan's taus and a standing pose held at every one of them."""
+    betas = torch.zeros(1, 10)
+    tau = torch.linspace(0, 1, N_SAMPLES)
+    return betas, body.rest_joints(betas)[0], tau, standing_pose(heading).expand(N_SAMPLES, 55, 6).clone()
+
+
 def test_a_gliding_root_gets_planted_feet(fixture_body):
     """A standing pose dragged 2 m along +Z (pure skating) walks with feet fixed while they stand."""
     body = fixture_body
-    betas = torch.zeros(1, 10)
-    joints = body.rest_joints(betas)[0]
-    tau = torch.linspace(0, 1, N_SAMPLES)
-    pose = standing_pose(0.0).expand(N_SAMPLES, 55, 6).clone()
+    betas, joints, tau, pose = _standing(body, 0.0)
     floor = float(body.floor_offset(betas)[0])
     transl = torch.stack([torch.zeros_like(tau), torch.full_like(tau, -floor), 2.0 * tau], -1)
     plan = plan_feet(pose, transl, joints, duration_s=3.0, scale=float(body.height(betas)[0]) / 1.7)
@@ -88,11 +92,7 @@ def test_footsteps_follow_the_timing_curve(real):
 
 def test_a_long_walk_in_little_time_still_plans_ordered_steps(fixture_body):
     """4 m in 2.2 s (more steps than fit): landings stay in order and nothing is NaN."""
-    body = fixture_body
-    betas = torch.zeros(1, 10)
-    joints = body.rest_joints(betas)[0]
-    tau = torch.linspace(0, 1, N_SAMPLES)
-    pose = standing_pose(0.3).expand(N_SAMPLES, 55, 6).clone()
+    _, joints, tau, pose = _standing(fixture_body, 0.3)
     transl = torch.stack([4.0 * tau ** 2, torch.zeros_like(tau), 0.5 * tau], -1)
     plan = plan_feet(pose, transl, joints, duration_s=2.2)
     assert torch.isfinite(plan.ankle).all() and torch.isfinite(plan.ankle_rot).all()
