@@ -1,4 +1,4 @@
-"""Planted feet for the approach walk: footsteps on the INR's own root path, leg IK at render time.
+"""Planted feet: footsteps on the INR's own root path, and the leg IK that stands on them.
 
 A regressed walk drifts towards the average of its phases: both feet glide while the root moves
 (foot skating). We keep everything the INR decides (root path, its speed, torso, arms, the endpoint
@@ -6,9 +6,12 @@ poses) and re-plant only the legs. Once per variant, the approach is sampled den
 footsteps go on the root path (alternating feet, each landing when the root is half-way past it),
 the first stance is the start pose's feet and the last two are the grasp keyframe's feet. Each foot
 is fixed while it stands and swings on an arc that clears the floor before it moves horizontally.
-The plan is a function of tau, so every timing curve and frame count renders the same footsteps.
-At render time a two-bone IK per leg (hip -> knee -> ankle) reaches the planned ankles and the
-planned foot orientation; the pelvis drops only where a leg could not reach its planted foot.
+A two-bone IK per leg (hip -> knee -> ankle) reaches the planned ankles and foot orientations at
+the plan's samples; the pelvis drops only where a leg could not reach its planted foot. A render
+interpolates the solved leg rotations at its taus: the plan is a function of tau, so every timing
+curve and frame count renders the same footsteps, and a re-timing runs no IK. A segment whose root
+hardly travels (a manipulation) gets no walk: its feet hold their places and settle into the end
+pose's.
 """
 
 from __future__ import annotations
