@@ -164,3 +164,12 @@ def test_serialization_round_trip_and_validation():
         TimingCurve.from_json("{not json")
     with pytest.raises(InputError):
         preset("warp-speed")
+
+
+def test_sample_at_interpolates_a_uniform_tau_table():
+    from toho_core.motion.timing import sample_at
+    table = torch.tensor([[0.0, 10.0], [1.0, 20.0], [4.0, 40.0]])          # taus 0, 0.5, 1
+    got = sample_at(table, torch.tensor([0.0, 0.25, 0.5, 0.75, 1.0, 1.5, -1.0]))
+    want = torch.tensor([[0.0, 10.0], [0.5, 15.0], [1.0, 20.0], [2.5, 30.0], [4.0, 40.0],
+                         [4.0, 40.0], [0.0, 10.0]])                          # clamped outside [0, 1]
+    assert torch.allclose(got, want)

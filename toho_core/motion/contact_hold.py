@@ -69,11 +69,3 @@ def plan_contact_hold(inter, n_samples: int = N_SAMPLES, iters: int = 5) -> Tens
         shift = shift * (MAX_SHIFT_M / n.clamp_min(MAX_SHIFT_M))
     shift[0] = 0.0
     return shift.detach()
-
-
-def hold_at(shift: Tensor, tau: Tensor) -> Tensor:
-    """Linear interpolation of the (S, 3) plan at tau (N,) -> (N, 3)."""
-    x = tau.clamp(0, 1) * (len(shift) - 1)
-    i0 = x.floor().long().clamp(max=len(shift) - 2)
-    w = (x - i0)[:, None]
-    return shift[i0] * (1 - w) + shift[i0 + 1] * w

@@ -23,6 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from .timing import sample_at
 
 Tensor = torch.Tensor
 HIP, KNEE, ANKLE = (1, 2), (4, 5), (7, 8)   # SMPL-X joint ids, [left, right]
@@ -36,11 +37,10 @@ REACH = 0.995            # fraction of the straight leg a planted foot may need
 
 @dataclass
 class FootPlan:
-    """Planned feet over a segment. tau (S,), ankle (S, 2, 3) world, ankle_rot (S, 2, 6) world 6D,
-    drop (S,) pelvis lowering (m) where a leg could not reach, legs (S, 6, 6) the solved local 6D
-    rotations of LEGS (hips, knees, ankles); steps: number of steps."""
+    """Planned feet over a segment, sampled at S uniform taus: ankle (S, 2, 3) world, ankle_rot
+    (S, 2, 6) world 6D, drop (S,) pelvis lowering (m) where a leg could not reach, legs (S, 6, 6)
+    the solved local 6D rotations of LEGS (hips, knees, ankles); steps: number of steps."""
 
-    tau: Tensor
     ankle: Tensor
     ankle_rot: Tensor
     drop: Tensor
@@ -48,14 +48,9 @@ class FootPlan:
     steps: int
 
     def at(self, tau: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """Linear interpolation at tau (N,) -> ankle (N,2,3), rotation (N,2,3,3), drop (N,)."""
-        x = tau.clamp(0, 1) * (len(self.tau) - 1)
-        i0 = x.floor().long().clamp(max=len(self.tau) - 2)
-        w = (x - i0)[:, None, None]
-        ank = self.ankle[i0] * (1 - w) + self.ankle[i0 + 1] * w
-        rot = rot6d_to_matrix(self.ankle_rot[i0] * (1 - w) + self.ankle_rot[i0 + 1] * w)
-        drop = self.drop[i0] * (1 - w[:, 0, 0]) + self.drop[i0 + 1] * w[:, 0, 0]
-        return ank, rot, drop
+        """The planned targets at tau (N,) -> ankle (N,2,3), rotation (N,2,3,3), drop (N,)."""
+        return (sample_at(self.ankle, tau), rot6d_to_matrix(sample_at(self.ankle_rot, tau)),
+                sample_at(self.drop, tau))
 
 
 def _smoothstep(s: Tensor) -> Tensor:
@@ -68,20 +63,20 @@ def _yaw_rot(yaw: float) -> Tensor:
     return torch.tensor([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-LEG = (0,) + HIP + KNEE + ANKLE          # the joints a leg chain reads
 LEGS = HIP + KNEE + ANKLE                # the joints the plan re-poses
+
+
+def _bone_lengths(joints: Tensor) -> tuple[Tensor, Tensor]:
+    """(2,) thigh and (2,) shin lengths, [left, right], of rest joints (55, 3)."""
+    return ((joints[list(KNEE)] - joints[list(HIP)]).norm(dim=-1),
+            (joints[list(ANKLE)] - joints[list(KNEE)]).norm(dim=-1))
 
 
 def leg_chain(rot: Tensor, transl: Tensor, joints: Tensor) -> dict[str, Tensor]:
     """World hip/knee/ankle positions (T, 2, 3) and global rotations (T, 2, 3, 3) of both legs.
 
-    rot (T, 55, 3, 3) local rotations, or (T, 7, 3, 3) those of ``LEG`` only; transl (T, 3);
-    joints (55, 3) rest joints of the body shape.
+    rot (T, 55, 3, 3) local rotations, transl (T, 3), joints (55, 3) rest joints of the body shape.
     """
-    if rot.shape[1] == len(LEG):                                   # compact: scatter to joint ids
-        full = rot.new_zeros(rot.shape[0], max(LEG) + 1, 3, 3)
-        full[:, list(LEG)] = rot
-        rot = full
     r0 = rot[:, 0]
     pelvis = transl + joints[0]
     out: dict[str, list] = {k: [] for k in ("hip", "knee", "ankle", "g_hip", "g_knee", "g_ankle")}
@@ -202,8 +197,8 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         cur[f] = (a_new, r_new)
 
     # lower the pelvis where a planted foot is out of the leg's reach (smoothly, never above it)
-    lmax = REACH * ((joints[list(KNEE)] - joints[list(HIP)]).norm(dim=-1)
-                    + (joints[list(ANKLE)] - joints[list(KNEE)]).norm(dim=-1))   # (2,)
+    thigh, shin = _bone_lengths(joints)
+    lmax = REACH * (thigh + shin)                                  # (2,)
     d = ch["hip"] - ankle                                          # (S, 2, 3)
     dxz2 = (d[..., [0, 2]] ** 2).sum(-1)
     need = d[..., 1] - (lmax ** 2 - dxz2).clamp_min(0).sqrt()      # (S, 2) drop needed per leg
@@ -216,9 +211,8 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         tau = torch.linspace(0, 1, s_n)
         drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
     # the IK is solved here, at the plan's samples; a render interpolates its result
-    solved, _ = solve_legs(ankle, arot, drop, pose, transl, joints)
-    return FootPlan(torch.linspace(0, 1, s_n), ankle, matrix_to_rot6d(arot), drop,
-                    solved[:, list(LEGS)].clone(), len(steps))
+    solved = _solve_legs(ankle, arot, drop, pose, rot, transl, joints)
+    return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps))
 
 
 def _frame(a: Tensor, b: Tensor) -> Tensor:
@@ -234,28 +228,24 @@ def apply_plan(plan: FootPlan, tau: Tensor, pose: Tensor, transl: Tensor) -> tup
 
     pose (N, 55, 6), transl (N, 3) -> new pose and transl (pelvis lowered where needed).
     """
-    x = tau.clamp(0, 1) * (len(plan.tau) - 1)
-    i0 = x.floor().long().clamp(max=len(plan.tau) - 2)
-    w = x - i0
     pose = pose.clone()
-    pose[:, list(LEGS)] = plan.legs[i0] * (1 - w[:, None, None]) + plan.legs[i0 + 1] * w[:, None, None]
+    pose[:, list(LEGS)] = sample_at(plan.legs, tau)
     transl = transl.clone()
-    transl[:, 1] -= plan.drop[i0] * (1 - w) + plan.drop[i0 + 1] * w
+    transl[:, 1] -= sample_at(plan.drop, tau)
     return pose, transl
 
 
-def solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, transl: Tensor, joints: Tensor
-               ) -> tuple[Tensor, Tensor]:
+def _solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, rot: Tensor, transl: Tensor,
+                joints: Tensor) -> Tensor:
     """Two-bone IK of both legs onto ankle targets ank (N, 2, 3) with world rotations rot_a
-    (N, 2, 3, 3), the pelvis lowered by drop (N,). pose (N, 55, 6), transl (N, 3) -> new ones."""
+    (N, 2, 3, 3), the pelvis lowered by drop (N,). pose (N, 55, 6) and its matrices rot
+    (N, 55, 3, 3), transl (N, 3) -> the new pose (legs changed)."""
     transl = transl.clone()
     transl[:, 1] -= drop
-    rot = rot6d_to_matrix(pose[:, list(LEG)])                      # (N, 7, 3, 3)
     ch = leg_chain(rot, transl, joints)
     hip = ch["hip"]                                                # (N, 2, 3)
     j = joints
-    la = (j[list(KNEE)] - j[list(HIP)]).norm(dim=-1)               # (2,) thigh
-    lb = (j[list(ANKLE)] - j[list(KNEE)]).norm(dim=-1)             # (2,) shin
+    la, lb = _bone_lengths(joints)                                 # (2,) thigh, shin
     d = ank - hip
     dist = d.norm(dim=-1)
     dist_c = torch.minimum(dist.clamp_min(1e-6), 0.999 * (la + lb))
@@ -269,16 +259,16 @@ def solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, transl: T
     fwd = rot_a[..., :, 2]                                         # foot forward (rest +Z)
     mid = 0.5 * (hip + ch["ankle"])
     pole = (ch["knee"] - mid) / (la + lb)[..., None] + 0.02 * fwd
-    v = F.normalize(pole - (pole * ud).sum(-1, keepdim=True) * ud, dim=-1, eps=1e-12)
+    v2 = pole - (pole * ud).sum(-1, keepdim=True) * ud             # the pole across the leg
+    v = F.normalize(v2, dim=-1, eps=1e-12)
     knee = hip + la[..., None] * (torch.cos(ang)[..., None] * ud + torch.sin(ang)[..., None] * v)
     rest_pole = torch.tensor([0.0, 0.0, 1.0])
     # bone rotations: rest bone direction exactly onto the new one, rest pole as close as possible
-    v2 = pole - (pole * ud).sum(-1, keepdim=True) * ud
     r_rest_a = _frame(j[list(KNEE)] - j[list(HIP)], rest_pole.expand(2, 3))
     r_rest_b = _frame(j[list(ANKLE)] - j[list(KNEE)], rest_pole.expand(2, 3))
     g_hip = _frame(knee - hip, v2) @ r_rest_a.transpose(-1, -2)
     g_knee = _frame(end - knee, v2) @ r_rest_b.transpose(-1, -2)
-    r0 = rot[:, 0]                                                 # LEG[0] is the pelvis
+    r0 = rot[:, 0]
     # where the INR's own leg already stands on the plan (the keyframes, most of a manipulation)
     # keep it as it is, blending to the IK over the first 2 mm of difference
     off = (ank - ch["ankle"]).norm(dim=-1) + (rot_a - ch["g_ankle"]).flatten(-2).norm(dim=-1) * 0.05
@@ -291,4 +281,4 @@ def solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, transl: T
         ws = w[:, s, None, None]
         mixed = pose[:, [h, k, a]] * (1 - ws) + matrix_to_rot6d(ik) * ws
         pose[:, [h, k, a]] = mixed          # 6D: any blend is a rotation after Gram-Schmidt
-    return pose, transl
+    return pose

@@ -18,11 +18,10 @@ from ..errors import InputError
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..optim.skinning import PartialSkinner
-from .contact_hold import hold_at
 from .footplant import FootPlan, apply_plan
 from .object_motion import object_motion
 from .take import Take
-from .timing import TimingCurve, taus
+from .timing import TimingCurve, sample_at, taus
 
 Tensor = torch.Tensor
 CONTACT_DIST = 0.005  # a frame is in contact when a right-hand vertex is within 5 mm (or inside)
@@ -133,7 +132,7 @@ class Interaction:
         obj_t = self.obj_t0.expand(n_frames, 3).clone()
         obj_rot[g:], obj_t[g:] = rot_m[1:], t_m[1:]
         if hold_contact and self.contact_hold is not None:
-            obj_t[g:] += hold_at(self.contact_hold, tau_man[1:])
+            obj_t[g:] += sample_at(self.contact_hold, tau_man[1:])
         manipulation = torch.zeros(n_frames, dtype=torch.bool)
         manipulation[g:] = True
 

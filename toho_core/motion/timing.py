@@ -283,3 +283,12 @@ def taus(curve: TimingCurve | None, n_frames: int, dtype=torch.float32) -> torch
     u = np.linspace(0.0, 1.0, n_frames)
     t = u if curve is None else curve.evaluate(u)
     return torch.as_tensor(np.asarray(t, np.float64), dtype=dtype)
+
+
+def sample_at(table: torch.Tensor, tau: torch.Tensor) -> torch.Tensor:
+    """Linear interpolation of ``table`` (S, ...), sampled at S uniform taus on [0, 1], at tau (N,)
+    -> (N, ...). What a variant plans once over a segment (feet, contact hold), a render reads."""
+    x = tau.clamp(0, 1) * (table.shape[0] - 1)
+    i0 = x.floor().long().clamp(max=table.shape[0] - 2)
+    w = (x - i0).to(table.dtype).reshape((-1,) + (1,) * (table.dim() - 1))
+    return table[i0] * (1 - w) + table[i0 + 1] * w
