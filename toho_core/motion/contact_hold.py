@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import torch
 
-from .object_motion import object_motion
 
 Tensor = torch.Tensor
 N_SAMPLES = 33
@@ -26,16 +25,9 @@ BAND = 0.0015          # a holding vertex may drift this much from its grasp dis
 
 def plan_contact_hold(inter, n_samples: int = N_SAMPLES, iters: int = 5) -> Tensor:
     """(S,) taus' object shifts (S, 3), world frame, for ``inter``'s manipulation segment."""
-    from .footplant import apply_plan
     tau = torch.linspace(0, 1, n_samples)
-    seg = inter.manipulation
     with torch.no_grad():
-        out = inter.inbetweener.query(seg.weights, tau)
-        pose, transl = out.pose[0], out.transl[0]
-        if seg.foot_plan is not None:
-            pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
-        six = inter._six_skin.vertices_6d(pose, transl)
-        rot, t = object_motion(six[:, :5], six[:, 5], inter.obj_rot0, inter.obj_t0, inter.use_object_rotation)
+        pose, transl, rot, t = inter.manipulation_at(tau)
         hand = inter.hand_vertices(pose, transl)                                # (S, H, 3)
         d0 = inter.obj_sdf.query_posed(hand[:1], rot[:1], t[:1])[0]             # (H,)
     touch = d0 < TOUCH_M

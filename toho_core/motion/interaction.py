@@ -62,20 +62,17 @@ class Interaction:
     contact_hold: Tensor | None = None         # (S, 3) object shifts over the manipulation (contact_hold.py)
 
     def __post_init__(self) -> None:
+        b = self.betas.reshape(1, -1).to(self.obj_t0)
         six = list(self.body.fingertip_marker_idx) + [self.body.palm_marker_idx]
         # the object motion needs only the five fingertips and the palm: a re-timing skins these six
-        self._six_skin_ids = self.body.marker_ids[torch.as_tensor(six)]
-        self._six_skin = PartialSkinner(self.body, self._six_skin_ids,
-                                        self.betas.reshape(1, -1).to(self.obj_t0))
+        six_ids = self.body.marker_ids[torch.as_tensor(six)]
+        self._six_skin = PartialSkinner(self.body, six_ids, b)
         self._hand_skin: PartialSkinner | None = None   # every right-hand vertex, built on first use
-        self._joints = self.body.rest_joints(self.betas.reshape(1, -1).to(self.obj_t0))[0]  # (55, 3)
         v = torch.as_tensor(np.asarray(self.obj_mesh.vertices), dtype=self.obj_t0.dtype)
         self._obj_centre = (v.amax(0) + v.amin(0)) / 2                # (3,) object frame
         # palm -> any hand vertex, with fingers spread (rest pose) plus a margin for bent poses,
         # plus the object's bounding radius around its centre
-        b = self.betas.reshape(1, -1).to(self.obj_t0)
-        rest = self.body.shaped_vertices(b, torch.cat([self.body.rhand_ids,
-                                                       self._six_skin_ids[5:]]))[0]
+        rest = self.body.shaped_vertices(b, torch.cat([self.body.rhand_ids, six_ids[5:]]))[0]
         hand_r = float((rest[:-1] - rest[-1]).norm(dim=-1).max())
         self._reach = 1.25 * hand_r + float((v - self._obj_centre).norm(dim=-1).max())
 
@@ -111,23 +108,11 @@ class Interaction:
         pose = torch.empty(n_frames, 55, 6, dtype=tau.dtype)
         transl = torch.empty(n_frames, 3, dtype=tau.dtype)
         if g:
-            tau_app = (tau[:g] / a).clamp(0, 1)
-            out = self.inbetweener.query(self.approach.weights, tau_app)
-            pose[:g], transl[:g] = out.pose[0], out.transl[0]
-            if plant_feet and self.approach.foot_plan is not None:
-                pose[:g], transl[:g] = apply_plan(self.approach.foot_plan, tau_app, pose[:g], transl[:g])
+            pose[:g], transl[:g] = self._segment(self.approach, (tau[:g] / a).clamp(0, 1), plant_feet)
         # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
         tau_man = torch.cat([tau.new_zeros(1), ((tau[g:] - a) / (1 - a)).clamp(0, 1)])
-        out = self.inbetweener.query(self.manipulation.weights, tau_man)
-        man_pose, man_transl = out.pose[0], out.transl[0]                 # (1+M, 55, 6), (1+M, 3)
-        if plant_feet and self.manipulation.foot_plan is not None:
-            man_pose, man_transl = apply_plan(self.manipulation.foot_plan, tau_man, man_pose, man_transl)
+        man_pose, man_transl, rot_m, t_m = self.manipulation_at(tau_man, plant_feet)
         pose[g:], transl[g:] = man_pose[1:], man_transl[1:]
-
-        # skin fingertips + palm for the grasp frame and the manipulation frames: the object follows
-        verts = self._six_skin.vertices_6d(man_pose, man_transl)          # (1+M, 6, 3)
-        rot_m, t_m = object_motion(verts[:, :5], verts[:, 5], self.obj_rot0, self.obj_t0,
-                                   self.use_object_rotation)
         obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
         obj_t = self.obj_t0.expand(n_frames, 3).clone()
         obj_rot[g:], obj_t[g:] = rot_m[1:], t_m[1:]
@@ -144,6 +129,25 @@ class Interaction:
                     obj_name=self.obj_name, contact=contact, penetration=penetration,
                     meta={"task": self.task, "grasp_frame": g, "seed": self.seed,
                           "manipulation": manipulation})
+
+    def _segment(self, seg: Segment, tau: Tensor, plant_feet: bool) -> tuple[Tensor, Tensor]:
+        """One segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3)."""
+        out = self.inbetweener.query(seg.weights, tau)
+        pose, transl = out.pose[0], out.transl[0]
+        if plant_feet and seg.foot_plan is not None:
+            pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
+        return pose, transl
+
+    def manipulation_at(self, tau: Tensor, plant_feet: bool = True
+                        ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """The manipulation at its own taus (N,), tau[0] = 0 (the grasp frame: the reference of the
+        object fit) -> pose (N, 55, 6), transl (N, 3) and the object following the five fingertips
+        and the palm, rot (N, 3, 3), position (N, 3) (stage 4, without the contact hold)."""
+        pose, transl = self._segment(self.manipulation, tau, plant_feet)
+        verts = self._six_skin.vertices_6d(pose, transl)                  # (N, 6, 3)
+        rot, t = object_motion(verts[:, :5], verts[:, 5], self.obj_rot0, self.obj_t0,
+                               self.use_object_rotation)
+        return pose, transl, rot, t
 
     def hand_vertices(self, pose: Tensor, transl: Tensor) -> Tensor:
         """(T, 55, 6), (T, 3) -> (T, H, 3) world positions of every right-hand vertex."""
