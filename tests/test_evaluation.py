@@ -38,3 +38,21 @@ def test_generate_check_on_an_unseen_class():
     assert row["skating_ratio"] <= 0.1 < row["skating_ratio_unplanted"]
     assert row["apd_final_m"] > 0.0
     assert "mug / drink" in format_table(res)
+
+
+@pytest.mark.parametrize("stage", ["sampler", "goalnet", "inbetween"])
+def test_stage_commands_write_their_reports(corpus, tmp_path, stage):
+    """``toho eval <stage>`` on the bundled weights: the shared argument handling and the report."""
+    import importlib
+    import types
+    mod = importlib.import_module(f"toho_core.evaluation.{stage}")
+    out = tmp_path / "sub" / "r.json"                 # the report's folder is made if needed
+    args = types.SimpleNamespace(data=str(corpus), weights=None, json=str(out), split="none",
+                                 smplx_dir=None, seed=0, limit=2)
+    assert mod.run(args) == 0
+    res = json.loads(out.read_text())
+    key = {"sampler": "results", "goalnet": "refined", "inbetween": "1x"}[stage]
+    assert key in res and res["meta"]["split"] == "none"
+    from toho_core.errors import InputError
+    with pytest.raises(InputError, match=f"toho eval {stage} needs --data"):
+        mod.run(types.SimpleNamespace(data=None, json=None))

@@ -16,15 +16,14 @@ refined (``toho_core.optim.grasp``). Per keyframe and method (ground truth, raw 
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from ..errors import InputError
+from . import eval_inputs, note_trained_body, write_report
 from ..geometry.rotations import rot6d_to_matrix
 from ..models.goalnet import GoalNet, load_goalnet
 from ..optim.grasp import GraspEval, GraspObject, RefineConfig, evaluate_grasps, refine_grasps
@@ -130,30 +129,19 @@ def format_table(res: dict) -> str:
 
 def run(args) -> int:
     """``toho eval goalnet --data DIR [--weights DIR] [--json FILE] [--split S] [--seed N] [--limit N]``."""
-    from ..body import BodyModel
-    from ..paths import asset
     from ..train.sampler import open_dataset
-    if not getattr(args, "data", None):
-        raise InputError("toho eval goalnet needs --data (a corpus folder)")
-    wdir = Path(args.weights) if getattr(args, "weights", None) else asset("weights")
-    body = BodyModel.load(getattr(args, "smplx_dir", None))
-    model = load_goalnet(wdir / "goalnet.pt")
-    trained_on = model.checkpoint_info.get("body_model_id")
-    if trained_on and trained_on != body.model_id():
-        print(f"note: goalnet.pt was trained with body {trained_on}, evaluating with {body.model_id()}")
-    split = getattr(args, "split", "object") or "object"
-    seed = int(getattr(args, "seed", 0) or 0)
-    ds = open_dataset("GraspDataset", args.data, body, split, "test" if split != "none" else "train")
-    res = evaluate_goalnet(model, body, ds.corpus, list(ds.seqs), seed=seed, limit=getattr(args, "limit", None))
-    what = "every sequence" if split == "none" else f"held-out sequences, {split} split"
-    print(f"Goal net + refinement on {res['n_sequences']} sequences ({what}) of {args.data}")
+    a = eval_inputs(args, "goalnet")
+    model = load_goalnet(a.weights / "goalnet.pt")
+    note_trained_body("goalnet.pt", model.checkpoint_info.get("body_model_id"), a.body)
+    ds = open_dataset("GraspDataset", a.data, a.body, a.split, a.part)
+    res = evaluate_goalnet(model, a.body, ds.corpus, list(ds.seqs), seed=a.seed, limit=a.limit)
+    what = "every sequence" if a.split == "none" else f"held-out sequences, {a.split} split"
+    print(f"Goal net + refinement on {res['n_sequences']} sequences ({what}) of {a.data}")
     print(format_table(res))
     print("timing:", res["timing"])
     if getattr(args, "json", None):
         res["meta"] = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "machine": platform.node(),
-                       "data": str(args.data), "split": split, "seed": seed, "weights": str(wdir / "goalnet.pt"),
-                       "data_hash": model.checkpoint_info.get("data_hash")}
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(res, indent=2))
-        print(f"wrote {args.json}")
+                       "data": str(a.data), "split": a.split, "seed": a.seed,
+                       "weights": str(a.weights / "goalnet.pt"), "data_hash": model.checkpoint_info.get("data_hash")}
+    write_report(getattr(args, "json", None), res)
     return 0

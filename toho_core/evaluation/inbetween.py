@@ -13,15 +13,14 @@ directions. Foot-contact accuracy and the ground truth's own skating go under "m
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import platform
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from .. import metrics as M
 from ..errors import InputError
+from . import eval_inputs, note_trained_body, write_report
 from ..models.baselines import SlerpInbetweener, load_cnn_infill, resample
 from ..models.inbetween import load_inbetween, window_endpoints
 
@@ -141,29 +140,16 @@ def format_table(res: dict) -> str:
 
 def run(args) -> int:
     """``toho eval inbetween --data DIR [--weights DIR] [--json FILE] [--split S] [--limit N]``."""
-    from ..body import BodyModel
-    from ..paths import asset
     from ..train.inbetween import open_windows
-    if not getattr(args, "data", None):
-        raise InputError("toho eval inbetween needs --data (a corpus folder, ours or GRAB)")
-    wdir = Path(args.weights) if getattr(args, "weights", None) else asset("weights")
-    body = BodyModel.load(getattr(args, "smplx_dir", None))
-    inr = load_inbetween(wdir / "inbetween.pt")
-    cnn = load_cnn_infill(wdir / "cnn_infill.pt")
+    a = eval_inputs(args, "inbetween", "a corpus folder, ours or GRAB")
+    inr = load_inbetween(a.weights / "inbetween.pt")
+    cnn = load_cnn_infill(a.weights / "cnn_infill.pt")
     for name, m in (("inbetween.pt", inr), ("cnn_infill.pt", cnn)):
-        trained_on = (m.meta or {}).get("body_model_id")
-        if trained_on and trained_on != body.model_id():
-            print(f"note: {name} was trained with body {trained_on}, evaluating with {body.model_id()}")
-    split = getattr(args, "split", "object") or "object"
-    ds = open_windows(args.data, body, split, "test" if split != "none" else "train",
-                      seed=getattr(args, "seed", 0) or 0)
-    res = evaluate_inbetween(ds, body, inr, cnn, limit=getattr(args, "limit", None),
-                             seed=getattr(args, "seed", 0) or 0)
-    res["meta"].update({"data": str(args.data), "weights": str(wdir), "split": split})
-    print(f"Inbetweening on {res['meta']['n_windows']} held-out windows ({split} split) of {args.data}")
+        note_trained_body(name, (m.meta or {}).get("body_model_id"), a.body)
+    ds = open_windows(a.data, a.body, a.split, a.part, seed=a.seed)
+    res = evaluate_inbetween(ds, a.body, inr, cnn, limit=a.limit, seed=a.seed)
+    res["meta"].update({"data": str(a.data), "weights": str(a.weights), "split": a.split})
+    print(f"Inbetweening on {res['meta']['n_windows']} held-out windows ({a.split} split) of {a.data}")
     print(format_table(res))
-    if getattr(args, "json", None):
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(res, indent=2))
-        print(f"wrote {args.json}")
+    write_report(getattr(args, "json", None), res)
     return 0

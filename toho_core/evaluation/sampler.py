@@ -16,7 +16,6 @@ The no-betas ablation (``sampler_nobetas.pt``) is evaluated with the same seeds 
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import platform
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
+from . import eval_inputs, write_report
 from ..geometry.rotations import rot6d_to_matrix
 from ..models.sampler import ObjectSampler, load_sampler, offsets_to_final
 
@@ -147,37 +147,26 @@ def format_table(results: dict[str, dict]) -> str:
 
 def run(args) -> int:
     """``toho eval sampler --data DIR [--weights DIR] [--json FILE] [--split S] [--seed N] [--limit N]``."""
-    from ..body import BodyModel
-    from ..paths import asset
     from ..train.sampler import open_dataset
-    if not getattr(args, "data", None):
-        raise InputError("toho eval sampler needs --data (a corpus folder)")
-    wdir = Path(args.weights) if getattr(args, "weights", None) else asset("weights")
-    body = BodyModel.load(getattr(args, "smplx_dir", None))
-    split = getattr(args, "split", "object") or "object"
-    seed = int(getattr(args, "seed", 0) or 0)
-    ds = open_dataset("SamplerDataset", args.data, body, split, "test" if split != "none" else "train")
-    limit = getattr(args, "limit", None)
-    n = len(ds) if limit is None else min(limit, len(ds))
-    ctx = scene_context(ds.corpus, ds.seqs[:n], body)
+    a = eval_inputs(args, "sampler")
+    ds = open_dataset("SamplerDataset", a.data, a.body, a.split, a.part)
+    n = len(ds) if a.limit is None else min(a.limit, len(ds))
+    ctx = scene_context(ds.corpus, ds.seqs[:n], a.body)
     results = {}
     for name, fname in (("with betas", "sampler.pt"), ("without betas (ablation)", "sampler_nobetas.pt")):
-        if (wdir / fname).exists():
-            m = load_sampler(wdir / fname)
-            results[name] = evaluate_sampler(m, ds, ctx, seed=seed, limit=n)
-            results[name]["weights"] = str(wdir / fname)
+        if (a.weights / fname).exists():
+            m = load_sampler(a.weights / fname)
+            results[name] = evaluate_sampler(m, ds, ctx, seed=a.seed, limit=n)
+            results[name]["weights"] = str(a.weights / fname)
             results[name]["data_hash"] = m.checkpoint_info.get("data_hash")
     if not results:
-        raise InputError(f"{wdir}: no sampler.pt / sampler_nobetas.pt")
+        raise InputError(f"{a.weights}: no sampler.pt / sampler_nobetas.pt")
     gt = next(iter(results.values())).get("gt_plausible")
-    what = "every sequence" if split == "none" else f"held-out sequences, {split} split"
-    print(f"Sampler on {n} sequences ({what}) of {args.data}, seed {seed}")
+    what = "every sequence" if a.split == "none" else f"held-out sequences, {a.split} split"
+    print(f"Sampler on {n} sequences ({what}) of {a.data}, seed {a.seed}")
     print(format_table(results))
     print(f"ground truth plausible under the same rule: {gt:.3f}")
-    if getattr(args, "json", None):
-        meta = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "machine": platform.node(),
-                "data": str(args.data), "split": split, "seed": seed, "n": n}
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({"meta": meta, "results": results}, indent=2))
-        print(f"wrote {args.json}")
+    meta = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "machine": platform.node(),
+            "data": str(a.data), "split": a.split, "seed": a.seed, "n": n}
+    write_report(getattr(args, "json", None), {"meta": meta, "results": results})
     return 0
