@@ -393,7 +393,6 @@ def _receive(rig: Rig, times: Array, keys, track: ObjectTrack, mesh, fwd: Array,
     w = min_jerk((times - t0) / (t1 - t0))
     o_pos, _ = track(times)
     radius = 0.5 * float(max(mesh.extents[0], mesh.extents[2]))
-    palm_off = rig.lhand.palm_local if rig.lhand.palm_local is not None else np.array([0.08, -0.02, 0.0])
     target = o_pos + left * (radius + 0.1) - UP * 0.01 - fwd * 0.02
     rot_t = _hand_rot(rig.lhand, np.repeat(-left[None], len(times), 0), np.repeat(fwd[None], len(times), 0))
     pos = (1 - w)[:, None] * lw + w[:, None] * target
