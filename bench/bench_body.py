@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import statistics
@@ -24,6 +23,7 @@ sys.path.insert(0, str(ROOT))
 from toho_core.body import BodyModel, load_body_npz  # noqa: E402
 from toho_core.body.data import load_default_body  # noqa: E402
 from toho_core.geometry.rotations import axis_angle_to_rot6d  # noqa: E402
+from _report import emit  # noqa: E402  (bench/ is the script's folder)
 
 
 def _median_ms(fn, runs: int) -> tuple[float, list[float]]:
@@ -76,11 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(a.threads)
     body = BodyModel(load_body_npz(a.body) if a.body else load_default_body())
     res = bench(body, runs=max(7, a.runs))
-    text = json.dumps(res, indent=2)
-    print(text)
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(text + "\n", encoding="utf-8")
+    emit(res, a.json)
 
 
 if __name__ == "__main__":

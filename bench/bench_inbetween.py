@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import math
 import os
 import platform
@@ -29,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from toho_core.geometry.rotations import axis_angle_to_rot6d  # noqa: E402
 from toho_core.models.inbetween import InbetweenINR, load_inbetween  # noqa: E402
 from toho_core.paths import asset  # noqa: E402
+from _report import emit  # noqa: E402  (bench/ is the script's folder)
 
 FRAMES = (64, 256, 512, 1024)
 
@@ -127,10 +127,7 @@ def main(argv=None) -> int:
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, torch {torch.__version__}",
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
     }
-    print(json.dumps(res, indent=2))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(res, indent=2))
+    emit(res, args.json)
     return 0
 
 

@@ -10,7 +10,6 @@ the machine with its load average.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -18,6 +17,7 @@ import sys
 import time
 
 import torch
+from _report import emit  # bench/ is the script's folder
 
 
 def main() -> int:
@@ -64,11 +64,7 @@ def main() -> int:
         out[key] = round(1000 * statistics.median(rt), 2)
     out["takes_frames"] = takes[0].n_frames
     out["load_avg_end"] = os.getloadavg()
-    s = json.dumps(out, indent=2)
-    print(s)
-    if a.json:
-        with open(a.json, "w") as f:
-            f.write(s + "\n")
+    emit(out, a.json)
     return 0
 
 

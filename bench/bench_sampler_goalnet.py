@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import statistics
@@ -34,6 +33,7 @@ from toho_core.models.goalnet import (GoalNet, load_goalnet, object_bps,  # noqa
                                       object_surface_samples)
 from toho_core.models.sampler import ObjectSampler, load_sampler, offsets_to_final  # noqa: E402
 from toho_core.optim.grasp import GraspObject, RefineConfig, refine_grasps  # noqa: E402
+from _report import emit  # noqa: E402  (bench/ is the script's folder)
 
 
 def _models(wdir: Path, body) -> tuple[ObjectSampler, GoalNet, bool]:
@@ -112,10 +112,7 @@ def main(argv=None) -> int:
            "object": a.object, "machine": platform.node(), "cpus": os.cpu_count(),
            "load_avg_1m": round(os.getloadavg()[0], 2), "torch": torch.__version__,
            "date": datetime.datetime.now().isoformat(timespec="seconds")}
-    print(json.dumps(res, indent=2))
-    if a.json:
-        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.json).write_text(json.dumps(res, indent=2))
+    emit(res, a.json)
     return 0
 
 

@@ -19,7 +19,6 @@ machines are shared, and software GL (llvmpipe) timings move with the load.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -27,6 +26,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from _report import emit  # bench/ is the script's folder
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -220,11 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     res["load_avg_end"] = os.getloadavg()
     res["targets"] = {"drag_median_ms": 33, "playback_fps": 30, "ui_gap_ms": 100}
     w.shutdown()
-    out = json.dumps(res, indent=2)
-    print(out)
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(out + "\n")
+    emit(res, args.json)
     return 0
 
 
