@@ -282,9 +282,9 @@ class Pipeline:
         step(0.3, "grasp refinement")
         t = time.perf_counter()
         from .optim.grasp import refine_grasps
-        with torch.enable_grad():
-            ref = refine_grasps(self.body, b2, raw.pose, raw.transl, raw.rhand_offsets, gobj,
-                                obj_r, obj_t, rhand99=getattr(self.goalnet, "rhand_ids", None))
+        # refine_grasps enables autograd for its own variables inside this no_grad generation
+        ref = refine_grasps(self.body, b2, raw.pose, raw.transl, raw.rhand_offsets, gobj,
+                            obj_r, obj_t, rhand99=getattr(self.goalnet, "rhand_ids", None))
         grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), b2, frame)
         stages["refine_s"] = time.perf_counter() - t
 

@@ -8,10 +8,24 @@ computed on one intra-op thread.
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from typing import Callable
+from typing import Callable, Iterator
 
 import torch
+
+
+@contextlib.contextmanager
+def intra_op_threads(n: int | None) -> Iterator[None]:
+    """Run the block on ``n`` intra-op threads, restored after (None: leave the setting alone)."""
+    before = torch.get_num_threads()
+    if n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if n:
+            torch.set_num_threads(before)
 
 
 def single_threaded(fn: Callable) -> Callable:
@@ -20,10 +34,6 @@ def single_threaded(fn: Callable) -> Callable:
     grasp: without this the same seed gives another motion on a machine with another core count."""
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        before = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
+        with intra_op_threads(1):
             return fn(*args, **kwargs)
-        finally:
-            torch.set_num_threads(before)
     return wrapper

@@ -29,6 +29,7 @@ from ..body.data import farthest_point_ids
 from ..body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS, RIGHT_HAND_JOINTS
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
+from ..threads import intra_op_threads
 from .skinning import PartialSkinner
 
 Tensor = torch.Tensor
@@ -269,19 +270,11 @@ def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offset
     Works inside ``torch.no_grad()`` too (it enables grad for its own variables only).
     """
     cfg = cfg or RefineConfig()
-    before = torch.get_num_threads()
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    try:
-        with torch.enable_grad():
-            return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg)
-    finally:
-        if cfg.threads:
-            torch.set_num_threads(before)
+    with intra_op_threads(cfg.threads), torch.enable_grad():
+        return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg)
 
 
 def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg) -> RefineResult:
-    cfg = cfg or RefineConfig()
     parts = body_parts(body, rhand99, cfg.n_hand_verts)
     ids, sl = parts.all_ids(full=False)
     b = pose.shape[0]
