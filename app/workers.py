@@ -49,17 +49,18 @@ BACKGROUND_NICE = 10
 ARRIVAL_GAP_MS = 30   # between two generated variants taken into the document
 
 
-def lower_priority(pid: int | None = None) -> None:
-    """Give the calling thread (or process ``pid``) a lower CPU priority: on two cores the UI thread
-    must win every time it has work. Linux only (its threads are scheduled one by one); elsewhere
-    lowering the calling thread would lower the whole studio, UI included, so nothing is done."""
+def lower_priority() -> None:
+    """Give the calling thread a lower CPU priority: on two cores the UI thread must win every time
+    it has work. Linux only (its threads are scheduled one by one); elsewhere lowering the calling
+    thread would lower the whole studio, UI included, so nothing is done. (The generation process
+    lowers itself with ``os.nice``.)"""
     import os
-    if pid is None and not sys.platform.startswith("linux"):
+    if not sys.platform.startswith("linux"):
         return
     try:
-        who = pid if pid is not None else threading.get_native_id()
+        who = threading.get_native_id()
         os.setpriority(os.PRIO_PROCESS, who, max(os.getpriority(os.PRIO_PROCESS, who), BACKGROUND_NICE))
-    except (AttributeError, OSError):  # no setpriority (Windows) or not allowed: run as is
+    except (AttributeError, OSError):  # not allowed: run as is
         pass
 
 
@@ -241,9 +242,7 @@ class Generator(QObject):
         if self.proc is not None and self._prunning is not None:
             self.proc.cancel()
         queued, self._pqueue = self._pqueue, []
-        for _job, _scene, batch, _ev in queued:
-            for uid, key, _ in batch:
-                self._on_result(uid, key, None, "cancel")
+        self._end([batch for _job, _scene, batch, _ev in queued])
 
     def wait(self, timeout_s: float = 300.0) -> bool:
         return self.pool.waitForDone(int(timeout_s * 1000))
@@ -275,9 +274,13 @@ class Generator(QObject):
             proc.shutdown()
         running, self._prunning = self._prunning, None
         pending, self._pqueue = self._pqueue, []
-        for batch in ([running[1]] if running else []) + [b[2] for b in pending]:
+        self._end(([running[1]] if running else []) + [b[2] for b in pending])
+
+    def _end(self, batches: list[list], err: str = "cancel") -> None:
+        """Every variant of ``batches`` ends without a motion: cancelled, or ``err``."""
+        for batch in batches:
             for uid, key, _ in batch:
-                self._on_result(uid, key, None, "cancel")
+                self._on_result(uid, key, None, err)
 
     def _on_proc_msg(self, msg: tuple) -> None:
         kind = msg[0]
@@ -319,8 +322,7 @@ class Generator(QObject):
                 next_one()
                 return
             elif kind == "error":
-                for uid, key, _ in batch:
-                    self._on_result(uid, key, None, "cancel" if msg[3] else msg[2])
+                self._end([batch], "cancel" if msg[3] else msg[2])
             self._pump()
 
     def _pump(self) -> None:
@@ -329,8 +331,7 @@ class Generator(QObject):
         while self._pqueue:
             job, scene_d, batch, ev = self._pqueue.pop(0)
             if ev.is_set():
-                for uid, key, _ in batch:
-                    self._on_result(uid, key, None, "cancel")
+                self._end([batch])
                 continue
             self._prunning = (job, batch, ev)
             self.proc.submit(job, scene_d, [spec.to_dict() for _, _, spec in batch])
@@ -508,10 +509,8 @@ class Analyzer(QObject):
         self.doc = doc
         self.pool = QThreadPool(self)
         self.pool.setMaxThreadCount(1)
-        self._want: dict[str, tuple] = {}
         self._running: tuple[str, tuple] | None = None
         self.enabled = True
-        from PySide6.QtCore import QTimer
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(delay_ms)
