@@ -54,13 +54,10 @@ def rebuild(fields: dict, pipe: Any) -> Any:
     return Interaction(body=pipe.body, inbetweener=pipe.inbetweener, **fields)
 
 
-def _message(e: BaseException) -> str:
-    from toho_core.errors import InputError
-    return str(e) if isinstance(e, InputError) else f"{type(e).__name__}: {e}"
-
-
 def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: int) -> None:
     import torch
+
+    from toho_core.errors import user_message
     try:  # below the studio's UI thread: generation takes the CPU the UI leaves
         os.nice(10)
     except (AttributeError, OSError):
@@ -69,7 +66,7 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
     try:
         pipe = recipe()
     except BaseException as e:  # noqa: BLE001 - reported to the parent
-        results.put(("fatal", _message(e)))
+        results.put(("fatal", user_message(e)))
         return
     results.put(("ready", os.getpid()))
     from toho_core.pipeline import VariantSpec
@@ -95,7 +92,7 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
             cancelled = type(e).__name__ == "Cancelled" or cancel.is_set()
             if not cancelled:
                 traceback.print_exc()
-            results.put(("error", job, _message(e), cancelled))
+            results.put(("error", job, user_message(e), cancelled))
 
 
 class GenerationProcess:

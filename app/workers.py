@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 from PySide6.QtCore import QObject, QRunnable, QThreadPool, QTimer, Signal
 
-from toho_core.errors import InputError
+from toho_core.errors import InputError, user_message
 
 from .model.document import Document
 
@@ -36,13 +36,6 @@ def configure_torch_threads() -> int:
     n = max(1, int(os.environ.get("TOHO_STUDIO_THREADS", "1")))
     torch.set_num_threads(n)
     return n
-
-
-def user_message(exc: BaseException) -> str:
-    """A message for a dialog: the core's InputError text as is, others with their type."""
-    if isinstance(exc, InputError):
-        return str(exc)
-    return f"{type(exc).__name__}: {exc}"
 
 
 BACKGROUND_NICE = 10

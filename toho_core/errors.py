@@ -11,3 +11,11 @@ class InputError(TohoError, ValueError):
 
 class UnsafeFileError(InputError):
     """A file would need pickle (code execution) to load and the user did not say they trust it."""
+
+
+def user_message(exc: BaseException) -> str:
+    """The text to show a person for ``exc``: an InputError's own message (it says what was wrong
+    and what was expected), anything else with its type."""
+    if isinstance(exc, InputError):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}"

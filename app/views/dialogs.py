@@ -8,7 +8,7 @@ from typing import Callable
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QMessageBox, QWidget
 
-from toho_core.errors import InputError
+from toho_core.errors import user_message
 
 _open_boxes: list[QMessageBox] = []
 
@@ -28,11 +28,9 @@ def error_box(parent: QWidget | None, title: str, message: str, hint: str = "") 
 
 def describe(exc: BaseException) -> str:
     """The message to show for an exception (the core's InputError carries a readable one)."""
-    if isinstance(exc, InputError):
-        return str(exc)
     if isinstance(exc, OSError):
         return f"{exc.strerror or exc} ({exc.filename})" if exc.filename else str(exc)
-    return f"{type(exc).__name__}: {exc}"
+    return user_message(exc)
 
 
 def ask(parent: QWidget | None, title: str, text: str, on_yes: Callable[[], None],
