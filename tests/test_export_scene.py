@@ -150,3 +150,11 @@ def test_generate_writes_every_format(tmp_path, shared_pipeline, ext, files, cap
     assert main(["generate", "--task", "lift", "--variants", "2", "--frames", "8",
                  "--out", str(tmp_path / f"g.{ext}")]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == files
+
+
+def test_scene_frames_follow_the_resample_rules():
+    """--fps alone: frames at k / fps up to the end, for a scene as for a motion .npz."""
+    from toho_core.export.resample import target_frames
+    assert target_frames(40, 24.0, None, 31.2) == (51, 31.2)        # 1.625 s * 31.2 = 50.7 -> 51
+    assert scene_frames(40, 24.0, None, 31.2) == (51, 31.2)
+    assert scene_frames(40, 24.0, None, 0.1) == (2, 0.1)             # never fewer than 2 frames

@@ -17,7 +17,7 @@ from typing import Callable
 from ..errors import InputError
 from ..motion.take import Take
 from .amass import load_amass_npz
-from .resample import resample_take
+from .resample import resample_take, target_frames
 
 REPRO_TOL = 1e-4  # fingerprint distance above which a regenerated take "differs" from the saved one
 
@@ -69,18 +69,14 @@ def pick_variants(state: dict, variant: str | None, where: str = "the scene") ->
 
 def scene_frames(n_file: int, fps_file: float, n_frames: int | None, fps: float | None
                  ) -> tuple[int, float]:
-    """Frame count and rate to render a scene at: the file's, or ``--frames/--fps`` with the same
-    rules as :func:`resample_take` (one of them alone keeps the scene's duration)."""
+    """Frame count and rate to render a scene at: the file's, or ``--frames/--fps`` by the rules of
+    :func:`resample_take` (:func:`target_frames`; one of them alone keeps the scene's duration)."""
     if fps is not None and not (math.isfinite(fps) and fps > 0):
         raise InputError(f"fps must be a positive number, got {fps}")
     if n_frames is not None and int(n_frames) < 2:
         raise InputError(f"a scene renders to at least 2 frames, got {n_frames}")
-    dur = (n_file - 1) / fps_file
-    if n_frames is None and fps is None:
-        return int(n_file), float(fps_file)
-    if n_frames is None:
-        return max(2, round(dur * fps) + 1), float(fps)
-    return int(n_frames), float(fps) if fps is not None else (int(n_frames) - 1) / dur
+    n, f = target_frames(n_file, fps_file, n_frames, fps)
+    return max(2, n), f
 
 
 def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = None,

@@ -29,6 +29,21 @@ def _slerp_track(q: torch.Tensor, i0: torch.Tensor, i1: torch.Tensor, a: torch.T
     return slerp_quaternion(q0, q1, w)
 
 
+def target_frames(n_src: int, fps_src: float, n_frames: int | None, fps: float | None
+                  ) -> tuple[int, float]:
+    """Frame count and rate of a motion of ``n_src`` frames at ``fps_src`` re-baked at
+    ``n_frames`` and/or ``fps`` (the module's rules; None for both: unchanged)."""
+    if n_frames is None and fps is None:
+        return int(n_src), float(fps_src)
+    dur = (n_src - 1) / fps_src if n_src > 1 else 0.0
+    if n_frames is None:
+        return int(np.floor(dur * fps + 1e-6)) + 1, float(fps)
+    n = int(n_frames)
+    if fps is not None:
+        return n, float(fps)
+    return n, (n - 1) / dur if dur > 0 and n > 1 else float(fps_src)
+
+
 def resample_take(take: Take, n_frames: int | None = None, fps: float | None = None) -> Take:
     """A new Take at ``n_frames`` and/or ``fps`` (see module doc); the input is not modified."""
     if n_frames is None and fps is None:
@@ -39,18 +54,11 @@ def resample_take(take: Take, n_frames: int | None = None, fps: float | None = N
     if n_frames is not None and int(n_frames) < 1:
         raise InputError(f"frame count must be >= 1, got {n_frames}")
     src_t = take.n_frames
-    dur = take.duration
-    if n_frames is None:
-        n = int(np.floor(dur * fps + 1e-6)) + 1
-        new_fps = float(fps)
-        src_pos = np.minimum(np.arange(n) * take.fps / new_fps, src_t - 1)  # in source frames
-    else:
-        n = int(n_frames)
+    n, new_fps = target_frames(src_t, take.fps, n_frames, fps)
+    if n_frames is None:   # the new rate over the same duration: source frames at k / fps
+        src_pos = np.minimum(np.arange(n) * take.fps / new_fps, src_t - 1)
+    else:                  # n frames spanning the whole motion
         src_pos = np.linspace(0.0, src_t - 1, n) if n > 1 else np.zeros(1)
-        if fps is not None:
-            new_fps = float(fps)
-        else:
-            new_fps = (n - 1) / dur if dur > 0 and n > 1 else float(take.fps)
     pos = torch.as_tensor(src_pos, dtype=torch.float64)
     i0 = pos.floor().long().clamp(0, src_t - 1)
     i1 = (i0 + 1).clamp(max=src_t - 1)
