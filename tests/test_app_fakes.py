@@ -36,7 +36,9 @@ class FakeInteraction:
         self.mesh = trimesh.creation.cylinder(radius=0.04, height=0.1, sections=16)
         self.renders = 0
 
-    def render(self, n_frames: int = 120, timing=None, fps: float = 30.0) -> Take:
+    def render(self, n_frames: int = 120, timing=None, fps: float = 30.0, with_contact: bool = True,
+               plant_feet: bool = True, hold_contact: bool = True) -> Take:
+        """The Interaction.render signature; without contact the take has none (as the real one)."""
         self.renders += 1
         u = np.linspace(0, 1, n_frames)
         tau = np.asarray(timing.evaluate(u), np.float32) if timing is not None else u.astype(np.float32)
@@ -62,7 +64,8 @@ class FakeInteraction:
         contact = tau_t > 0.5
         return Take(name=f"fake-{self.seed}", fps=fps, betas=torch.tensor(h.betas, dtype=torch.float32),
                     pose=pose, transl=transl, obj_transl=obj_t, obj_rot=obj_r, obj_mesh=self.mesh,
-                    contact=contact, penetration=torch.zeros(n_frames))
+                    contact=contact if with_contact else None,
+                    penetration=torch.zeros(n_frames) if with_contact else None)
 
     def metrics(self, take: Take) -> dict:
         return {"contact_ratio": float(take.contact.float().mean()), "penetration_mean_m": 0.001,

@@ -35,14 +35,6 @@ MAX_FRAMES = 2048
 _token_counter = itertools.count(1)
 
 
-def _accepts(fn: Any, name: str) -> bool:
-    import inspect
-    try:
-        return name in inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        return False
-
-
 def new_drag_token() -> int:
     """A token that groups the commands of one drag into a single undo step."""
     return next(_token_counter)
@@ -553,8 +545,7 @@ class Document(QObject):
         key = self.take_key()
         inter = rt.interaction
         if rt.take is None or rt.take_key != key:
-            kw = {"with_contact": False} if _accepts(inter.render, "with_contact") else {}
-            take = inter.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, **kw)
+            take = inter.render(n_frames=self.n_frames, timing=self.timing, fps=self.fps, with_contact=False)
             v = self.variant(uid)
             if v is not None:
                 take.name = v.name
