@@ -8,7 +8,6 @@ Headless (Qt-core): the generator is tested without a window.
 from __future__ import annotations
 
 import copy
-import inspect
 import sys
 import threading
 import time
@@ -570,18 +569,10 @@ class ExportJob(QObject):
         self.running = False
 
     def start(self, takes: list[Any], path: str, fmt: str, options: dict, exporter: Callable | None = None) -> None:
+        """Export on the worker; ``exporter`` (default ``export_take``) takes its arguments."""
         if exporter is None:
-            try:
-                from toho_core.export import export_take  # type: ignore[attr-defined]
-            except ImportError as e:
-                self.failed.emit(f"the exporters are not available in this build ({e})")
-                return
-            exporter = export_take
-        params = inspect.signature(exporter).parameters
-        has_var_kw = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-        kwargs = {k: v for k, v in options.items() if has_var_kw or k in params}
-        if "progress" in params or has_var_kw:
-            kwargs["progress"] = lambda f, stage="": self.progress.emit(float(f), str(stage))
+            from toho_core.export import export_take as exporter
+        kwargs = dict(options, progress=lambda f, stage="": self.progress.emit(float(f), str(stage)))
         self.running = True
 
         def work() -> None:

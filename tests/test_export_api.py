@@ -268,3 +268,11 @@ def test_progress_callback(tmp_path, body, take):
     fr = [f for f, _ in seen]
     assert fr == sorted(fr) and fr[0] == 0.0 and fr[-1] == 1.0 and seen[-1][1] == "done"
     assert len(seen) == 4                                   # 2 encodes, writing, done
+
+
+def test_format_options_list_what_export_take_accepts():
+    from toho_core.export import FORMATS, format_options
+    assert format_options("fbx") == {"bake_shape", "compress"}
+    assert all(format_options(f) for f in FORMATS)
+    with pytest.raises(InputError, match="unknown export format 'obj'"):
+        format_options("obj")

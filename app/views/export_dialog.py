@@ -154,14 +154,8 @@ class ExportDialog(QDialog):
     @staticmethod
     def allowed_options(fmt: str) -> set[str]:
         """The options the core's exporter accepts for ``fmt``."""
-        try:
-            from toho_core import export as ex
-            if not ex._ENCODERS:
-                ex._register()
-            return set(ex._ENCODERS[fmt][1])
-        except Exception:  # noqa: BLE001 - fall back to what the exporter documents
-            return {"glb": {"bake_shape"}, "gltf": {"bake_shape"}, "fbx": {"bake_shape", "compress"},
-                    "bvh": {"bake_shape", "unit"}, "npz": {"gender", "up"}}.get(fmt, set())
+        from toho_core.export import format_options
+        return set(format_options(fmt))
 
     def options(self) -> dict:
         fmt = self.format.currentData()

@@ -40,6 +40,15 @@ FORMATS = ("glb", "gltf", "fbx", "bvh", "npz")
 MULTIPLE = ("auto", "one", "files")
 
 
+def format_options(fmt: str) -> frozenset[str]:
+    """The options ``export_take`` accepts for format ``fmt`` (InputError for an unknown one)."""
+    if not _ENCODERS:
+        _register()
+    if fmt not in _ENCODERS:
+        raise InputError(f"unknown export format {fmt!r}: use one of {', '.join(FORMATS)}")
+    return _ENCODERS[fmt][1]
+
+
 def format_from_path(path: str | os.PathLike) -> str:
     """'glb' for 'walk.glb', ... ; InputError for an extension we do not write."""
     ext = Path(os.fspath(path)).suffix.lower().lstrip(".")
@@ -176,5 +185,5 @@ from .amass import load_amass_npz  # noqa: E402
 from .inputs import SceneMismatchWarning, load_takes  # noqa: E402
 from .resample import resample_take  # noqa: E402
 
-__all__ = ["FORMATS", "SceneMismatchWarning", "export_take", "format_from_path", "load_amass_npz",
-           "load_takes", "resample_take"]
+__all__ = ["FORMATS", "SceneMismatchWarning", "export_take", "format_from_path", "format_options",
+           "load_amass_npz", "load_takes", "resample_take"]
