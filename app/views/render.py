@@ -272,7 +272,7 @@ class SceneRenderer:
         """Yaw ring at the object's base; start disc and heading arrow at the start human."""
         on = visible and self.options.handles and self.interactive_handles
         self._handles_on = on
-        on = on and getattr(self, "_decorations", True)
+        on = on and self._decorations
         ring = self.actors.get("yaw_ring")
         if ring is not None and self.object_mesh is not None:
             m = np.eye(4)
@@ -301,7 +301,7 @@ class SceneRenderer:
     def set_decorations(self, on: bool) -> None:
         """Show or hide the ghosts and handles together (hidden during a live timing drag)."""
         on = bool(on)
-        if on == getattr(self, "_decorations", True):
+        if on == self._decorations:
             return
         self._decorations = on
         for a in self.ghosts.values():
