@@ -16,7 +16,7 @@ from torch.utils.data import Dataset
 
 from ..models.goalnet import KIND, GoalNet, GoalNetConfig, goalnet_loss_fn, load_goalnet  # noqa: F401
 from .loop import TrainConfig, train
-from .sampler import configs_from_args, dataset_hash, open_dataset, stack_rows
+from .sampler import dataset_hash, open_dataset, run_cli, stack_rows
 
 DEFAULT_TRAIN = TrainConfig(steps=3000, batch_size=64, lr=1e-3, log_every=50, ckpt_every=500)
 TINY_MODEL = GoalNetConfig(enc_hidden=32, enc_blocks=1, dec_hidden=32, dec_blocks=1)
@@ -74,11 +74,4 @@ def train_goalnet(data_dir, out_dir, cfg: GoalNetConfig | None = None,
 
 def run(args) -> int:
     """CLI entry (``toho train goalnet``)."""
-    cfg, tcfg = configs_from_args(args, GoalNetConfig(), DEFAULT_TRAIN, TINY_MODEL, TINY_TRAIN)
-    paths = train_goalnet(args.data, args.out, cfg, tcfg, split=getattr(args, "split", "object"),
-                          resume=not getattr(args, "no_resume", False),
-                          progress=not getattr(args, "quiet", False),
-                          smplx_dir=getattr(args, "smplx_dir", None))
-    for name, p in paths.items():
-        print(f"{name}: {p}")
-    return 0
+    return run_cli(args, train_goalnet, GoalNetConfig(), DEFAULT_TRAIN, TINY_MODEL, TINY_TRAIN)

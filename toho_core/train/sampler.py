@@ -130,13 +130,19 @@ def train_sampler(data_dir, out_dir, cfg: SamplerConfig | None = None,
     return paths
 
 
-def run(args) -> int:
-    """CLI entry (``toho train sampler``)."""
-    cfg, tcfg = configs_from_args(args, SamplerConfig(), DEFAULT_TRAIN, TINY_MODEL, TINY_TRAIN)
-    paths = train_sampler(args.data, args.out, cfg, tcfg, split=getattr(args, "split", "object"),
-                          resume=not getattr(args, "no_resume", False),
-                          progress=not getattr(args, "quiet", False),
-                          smplx_dir=getattr(args, "smplx_dir", None))
+def run_cli(args: Any, train_fn, model_default, train_default: TrainConfig, tiny_model, tiny_train) -> int:
+    """``toho train <network>`` for a ``train_fn(data, out, cfg, tcfg, split=, resume=, progress=,
+    smplx_dir=) -> {name: path}``: configs from the arguments, train, print what was written."""
+    cfg, tcfg = configs_from_args(args, model_default, train_default, tiny_model, tiny_train)
+    paths = train_fn(args.data, args.out, cfg, tcfg, split=getattr(args, "split", "object"),
+                     resume=not getattr(args, "no_resume", False),
+                     progress=not getattr(args, "quiet", False),
+                     smplx_dir=getattr(args, "smplx_dir", None))
     for name, p in paths.items():
         print(f"{name}: {p}")
     return 0
+
+
+def run(args) -> int:
+    """CLI entry (``toho train sampler``)."""
+    return run_cli(args, train_sampler, SamplerConfig(), DEFAULT_TRAIN, TINY_MODEL, TINY_TRAIN)
