@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import importlib
+from . import module_runner
+
 
 EVALS = {
     "sampler": "best-of-k distance, APD, plausibility, with/without betas ablation",
@@ -26,12 +27,5 @@ def add_parser(sub) -> None:
         q.add_argument("--smplx-dir")
         q.add_argument("--seed", type=int, default=0)
         q.add_argument("--limit", type=int, help="evaluate at most this many items")
-        q.set_defaults(func=_runner(name))
+        q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
-
-
-def _runner(name: str):
-    def run(args) -> int:
-        mod = importlib.import_module(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}")
-        return int(mod.run(args) or 0)
-    return run

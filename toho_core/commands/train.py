@@ -6,7 +6,8 @@ command under ``torchrun --nproc_per_node N -m toho_core.cli train ...``.
 
 from __future__ import annotations
 
-import importlib
+from . import module_runner
+
 
 NETWORKS = {
     "sampler": "the object-parameters sampler (cVAE, stage 1)",
@@ -39,12 +40,5 @@ def add_parser(sub) -> None:
         if name == "all":
             q.add_argument("--n", type=int, default=None, help="corpus size to synthesize")
             q.add_argument("--workers", type=int, default=2)
-        q.set_defaults(func=_runner(name))
+        q.set_defaults(func=module_runner(f"toho_core.train.{name if name != 'all' else 'train_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
-
-
-def _runner(name: str):
-    def run(args) -> int:
-        mod = importlib.import_module(f"toho_core.train.{name if name != 'all' else 'train_all'}")
-        return int(mod.run(args) or 0)
-    return run
