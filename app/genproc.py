@@ -3,7 +3,8 @@
 A worker *thread* running the pipeline stalls the UI thread for 0.3-0.5 s at a time (parts of
 the grasp refinement and the object's SDF build hold the GIL); a child process does not (measured:
 max UI gap 26 ms). The child builds its own pipeline from a picklable ``Recipe`` (the UI process
-builds the same one for display and re-timing), runs ``generate_variants`` and sends each
+builds the same one for display and re-timing), runs ``generate_variants`` (each variant from
+its plan, or planned anew) and sends each
 Interaction back without its body and inbetweener (the UI side plugs in its own, identical ones).
 
 No Qt here: the child imports only the core.
@@ -69,8 +70,8 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
         results.put(("fatal", user_message(e)))
         return
     results.put(("ready", os.getpid()))
-    from toho_core.pipeline import VariantSpec
     from toho_core.scene import Scene
+    from toho_core.variant import Variant
     while True:
         msg = requests.get()
         if msg[0] == "quit":
@@ -85,8 +86,8 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
                 results.put(("progress", job, float(frac), str(stage)))
         try:
             scene = Scene.from_dict(scene_d)
-            specs = [VariantSpec.from_dict(d) for d in specs_d]
-            inters = pipe.generate_variants(scene, specs, progress=progress, cancel=cancel)
+            variants = [Variant.from_dict(d) for d in specs_d]
+            inters = pipe.generate_variants(scene, variants, progress=progress, cancel=cancel)
             results.put(("done", job, [lean(i) for i in inters]))
         except BaseException as e:  # noqa: BLE001
             cancelled = type(e).__name__ == "Cancelled" or cancel.is_set()

@@ -224,6 +224,10 @@ class Generator(QObject):
         """Queue generation of ``uids`` (default: every visible variant without a current motion)."""
         def go(_pipe: Any) -> None:
             todo = self.doc.needs_generation() if uids is None else list(uids)
+            if uids is not None:  # asked for by name: an unusable saved plan is replaced on purpose
+                for uid in todo:
+                    if "plan_error" in self.doc.rt(uid).extra:
+                        self.doc.clear_plan_error(uid)
             self._submit(todo)
         self.host.when_ready(go)
 
@@ -326,7 +330,7 @@ class Generator(QObject):
                 self._end([batch])
                 continue
             self._prunning = (job, batch, ev)
-            self.proc.submit(job, scene_d, [spec.to_dict() for _, _, spec in batch])
+            self.proc.submit(job, scene_d, [variant.to_dict() for _, _, variant in batch])
             return
 
     # ---------------------------------------------------------------- internals
@@ -344,26 +348,21 @@ class Generator(QObject):
             except Exception:  # noqa: BLE001 - an unreachable scene is reported when generating
                 pass
 
-    def _spec_for(self, v: Any) -> Any:
-        """The spec to generate: a sampled variant's final pose is decoded from its latent for
-        the current scene, always by the same single-latent call, so a reloaded file regenerates
-        the same motion bit for bit (a batched sample can round differently in the last bits,
-        and the grasp refinement amplifies that)."""
-        if v.pinned or v.latent is None:
-            return v.spec()
-        pipe = self.host.pipeline
-        pose = None
-        if pipe is not None and hasattr(pipe, "decode_variant"):
-            try:
-                pose = [float(x) for x in pipe.decode_variant(copy.deepcopy(self.doc.scene), v.latent)]
-                self.doc.set_decoded_pose(v.uid, pose)
-            except Exception:  # noqa: BLE001 - the pipeline reports it when generating
-                pose = None
-        return v.spec(pose)
+    def _job_variant(self, uid: str, v: Any, key: str) -> Any:
+        """The variant to hand the pipeline (``Document.job_variant``: its plan when it is still
+        valid), or None when its plan was made with another body (the variant is marked failed
+        with the reason; regenerating it on purpose clears that)."""
+        from toho_core.variant import PlanError
+        try:
+            return self.doc.job_variant(v)
+        except PlanError as e:
+            self.doc.set_plan_error(uid, str(e))
+            self.variantFailed.emit(uid, str(e))
+            return None
 
     def _submit(self, uids: list[str]) -> None:
-        """One job for ``uids``: batched through the pipeline when it can (one goal-net pass,
-        one refinement, one INR encode for all), else one variant after another."""
+        """One job for ``uids`` through ``generate_variants``: each variant rebuilt from its plan or
+        planned anew (a variant's result never depends on the others in its job)."""
         batch: list[tuple[str, str, Any]] = []
         ev = threading.Event()
         for uid in uids:
@@ -380,7 +379,9 @@ class Generator(QObject):
             if cached is not None:
                 self.doc.store_motion(uid, key, cached)
                 continue
-            batch.append((uid, key, self._spec_for(v)))
+            jv = self._job_variant(uid, v, key)
+            if jv is not None:
+                batch.append((uid, key, jv))
         if not batch:
             return
         if self._total == self._finished:
@@ -413,23 +414,13 @@ class Generator(QObject):
             if ev.is_set():
                 return fail_all("cancel")
             try:
-                if len(batch) > 1 and hasattr(pipe, "generate_variants"):
-                    def cb_all(fraction: float, stage: str = "") -> None:
-                        for uid, key, _ in batch:
-                            self._progress.emit(uid, key, float(fraction), str(stage))
-                    inters = pipe.generate_variants(scene, [b[2] for b in batch], progress=cb_all, cancel=ev)
-                    if ev.is_set():
-                        return fail_all("cancel")
-                    for (uid, key, _), inter in zip(batch, inters):
-                        self._result.emit(uid, key, inter, "")
-                    return
-                for uid, key, spec in batch:
-                    def cb(fraction: float, stage: str = "", uid: str = uid, key: str = key) -> None:
+                def cb_all(fraction: float, stage: str = "") -> None:
+                    for uid, key, _ in batch:
                         self._progress.emit(uid, key, float(fraction), str(stage))
-                    self._progress.emit(uid, key, 0.0, "starting")
-                    inter = pipe.generate_variant(scene, spec, progress=cb, cancel=ev)
-                    if ev.is_set():
-                        return fail_all("cancel")
+                inters = pipe.generate_variants(scene, [b[2] for b in batch], progress=cb_all, cancel=ev)
+                if ev.is_set():
+                    return fail_all("cancel")
+                for (uid, key, _), inter in zip(batch, inters):
                     self._result.emit(uid, key, inter, "")
             except BaseException as e:  # noqa: BLE001 - reported per variant
                 if _is_cancel(e, ev):

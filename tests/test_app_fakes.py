@@ -6,6 +6,8 @@ so the viewport and the timing editor are exercised. No tests in this module.
 
 from __future__ import annotations
 
+import copy
+
 import math
 import threading
 import time
@@ -17,9 +19,10 @@ from toho_core.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from toho_core.motion.take import Take
 
 
-from toho_core.pipeline import Cancelled, VariantSpec
+from toho_core.pipeline import Cancelled
+from toho_core.variant import Variant
 
-FakeSpec = VariantSpec
+FakeSpec = Variant
 
 
 FakeCancelled = Cancelled
@@ -81,12 +84,12 @@ class FakePipeline:
         self.generated: list[int] = []
         self.gate: threading.Event | None = None  # when set by a test, generation waits for it
 
-    def sample_variants(self, scene, k: int, seed: int) -> list[VariantSpec]:
+    def sample_variants(self, scene, k: int, seed: int) -> list[Variant]:
         out = []
         for i in range(k):
             rng = np.random.default_rng(seed + i)
             lat = rng.normal(size=16).round(6).tolist()
-            out.append(VariantSpec(seed=seed + i, latent=lat, final_obj_pose=self.decode_variant(scene, lat)))
+            out.append(Variant(seed=seed + i, latent=lat, final_obj_pose=self.decode_variant(scene, lat)))
         return out
 
     def decode_variant(self, scene, latent) -> list[float]:
@@ -106,9 +109,20 @@ class FakePipeline:
             if progress:
                 progress((s + 1) / self.steps, ["sampler", "goal net", "grasp", "inbetween", "object"][s % 5])
         self.generated.append(spec.seed)
-        if spec.final_obj_pose is None:
+        spec = copy.copy(spec)
+        if not spec.is_pinned:
             spec.final_obj_pose = self.decode_variant(scene, spec.latent)
         return FakeInteraction(scene, spec, self.body)
+
+    def generate_variants(self, scene, variants, progress=None, cancel=None, names=None) -> list:
+        """The real pipeline's one path from variants to motions: one after another."""
+        out = []
+        if progress is not None:
+            progress(0.0, "object")  # as the real pipeline: a first report before any work
+        for i, v in enumerate(variants):
+            cb = None if progress is None else (lambda f, s="", i=i: progress((i + f) / len(variants), s))
+            out.append(self.generate_variant(scene, v, progress=cb, cancel=cancel))
+        return out
 
 
 def tiny_real_pipeline(body):

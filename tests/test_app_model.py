@@ -20,7 +20,7 @@ from app.model import files
 from toho_core.motion.timing import TimingCurve
 from app.workers import Generator, PipelineHost
 from test_app_fakes import FakePipeline
-from toho_core.pipeline import VariantSpec
+from toho_core.variant import Variant
 from toho_core.errors import InputError
 from toho_core.scene import Scene
 
@@ -39,8 +39,8 @@ def doc(qapp, fixture_body):
     return d
 
 
-def _spec(seed: int) -> VariantSpec:
-    return VariantSpec(seed=seed, latent=[0.1 * seed] * 16, final_obj_pose=[0.1, 1.1, -0.2, 0, 0, 0])
+def _spec(seed: int) -> Variant:
+    return Variant(seed=seed, latent=[0.1 * seed] * 16, final_obj_pose=[0.1, 1.1, -0.2, 0, 0, 0])
 
 
 EDITS = {
@@ -478,7 +478,7 @@ def test_generation_process_matches_in_process_and_cancels(qapp, qtbot):
     with qtbot.waitSignal(g.allDone, timeout=120000):
         g.sample(2, seed=7)
     assert g.batches == [2] and all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-    local = host.pipeline.generate_variants(doc.scene, [v.spec(doc.final_pose(v.uid)) for v in doc.variants])
+    local = host.pipeline.generate_variants(doc.scene, [v.without_plan() for v in doc.variants])
     for v, inter in zip(doc.variants, local):
         a, b = doc.take(v.uid), inter.render(n_frames=doc.n_frames, timing=doc.timing, fps=doc.fps)
         assert torch.allclose(a.pose, b.pose, atol=1e-5) and torch.allclose(a.obj_transl, b.obj_transl, atol=1e-5)

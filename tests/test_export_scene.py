@@ -45,13 +45,13 @@ def made(tmp_path_factory):
                          status="discarded"))
     timing = TimingCurve.preset("ease-in-out")
     # one variant at a time, as the studio's jobs may run them; the export batches them
-    inters = [pipe.generate_variant(scene, v.spec(), name=v.name) for v in vs[:2]]
+    inters = [pipe.generate_variant(scene, v, name=v.name) for v in vs[:2]]
+    for v, inter in zip(vs, inters):
+        v.plan = inter.plan
     refs = {v.name: i.render(N, timing, FPS) for v, i in zip(vs, inters)}
-    doc = {"format": sf.FORMAT, "version": sf.FILE_VERSION, "scene": scene.to_dict(),
-           "variants": [v.to_dict() for v in vs], "chosen": "uid1", "current": "uid0",
-           "timing": timing.to_dict(), "n_frames": N, "fps": FPS, "sample_seed": 7,
-           "body": pipe.body.model_id(),
-           "fingerprints": {v.uid: sf.take_fingerprint(refs[v.name]) for v in vs[:2]}}
+    doc = sf.scene_file_dict(scene, vs, chosen="uid1", current="uid0", timing=timing, n_frames=N,
+                             fps=FPS, sample_seed=7, body=pipe.body.model_id(),
+                             fingerprints={v.uid: sf.take_fingerprint(refs[v.name]) for v in vs[:2]})
     path = tmp_path_factory.mktemp("scene") / "lift.toho.json"
     path.write_text(json.dumps(doc))
     return path, sf.read_document_file(path), pipe, refs

@@ -15,7 +15,8 @@ from toho_core.models.inbetween import InbetweenConfig, InbetweenINR
 from toho_core.models.sampler import ObjectSampler, SamplerConfig
 from toho_core.motion.timing import TimingCurve
 from toho_core.optim.grasp import default_rhand99
-from toho_core.pipeline import Pipeline, VariantSpec, scene_frame
+from toho_core.pipeline import Pipeline, scene_frame
+from toho_core.variant import Variant
 from toho_core.scene import Scene
 
 
@@ -110,9 +111,9 @@ def test_bad_input_is_clear(pipe):
     s = _scene()
     s.object.source = "teapot-that-does-not-exist"
     with pytest.raises(InputError, match="unknown object"):
-        pipe.generate_variant(s, VariantSpec(0, None, [0, 1, 0, 0, 0, 0]))
+        pipe.generate_variant(s, Variant(0, None, [0, 1, 0, 0, 0, 0]))
     with pytest.raises(InputError, match="6 finite numbers"):
-        pipe.generate_variant(_scene(), VariantSpec(0, None, [0, float("nan"), 0, 0, 0, 0]))
+        pipe.generate_variant(_scene(), Variant(0, None, [0, float("nan"), 0, 0, 0, 0]))
 
 
 def test_object_track_matches_full_body_markers(pipe):

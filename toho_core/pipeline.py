@@ -3,8 +3,14 @@
 Per variant: (1) the sampler draws the object's final pose offset (or the user pins it); (2) the goal
 net makes grasp keyframes at the object's initial and final poses, refined by the post-optimisation;
 (3) the INR inbetweens approach (start -> first grasp) and manipulation (first grasp -> final grasp);
-(4) the object follows the fingertips (closed form, in ``Interaction.render``). Each variant keeps
-its seed, latent and INR weights, so re-timing never re-runs a network.
+(4) the object follows the fingertips (closed form, in ``Interaction.render``).
+
+Stages 1-2 make a variant's ``VariantPlan`` (final object pose, goal-net latents, refined grasp
+keyframes, durations): the results the refinement makes chaotic, which are saved and never
+regenerated. ``realize`` turns a plan into an ``Interaction`` with the hypernetwork and the planners
+only. Every variant runs on its own (batch of its two grasps), so its result never depends on
+which variants share its call: the same seed gives the same bytes alone, in a batch or in any
+order, and re-timing never re-runs a network.
 
 Frames (ARCHITECTURE.md): the sampler and the goal net work in the *scene frame*: origin on the
 floor under the object's initial position, +Z the horizontal direction from the human's start to
@@ -35,6 +41,7 @@ from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
 from .threads import single_threaded
+from .variant import Variant, VariantPlan, plan_key
 
 Tensor = torch.Tensor
 Progress = Callable[[float, str], None]
@@ -45,24 +52,6 @@ WINDOW_S = 63 / 30         # one INR window at 30 fps
 
 class Cancelled(TohoError):
     """The user cancelled a generation."""
-
-
-@dataclass
-class VariantSpec:
-    """What makes a variant reproducible: its seed, its sampler latent, the final object pose."""
-
-    seed: int
-    latent: list[float] | None = None
-    final_obj_pose: list[float] | None = None   # world x y z rx ry rz (axis-angle)
-    pinned: bool = False
-
-    def to_dict(self) -> dict:
-        return {"seed": self.seed, "latent": self.latent, "final_obj_pose": self.final_obj_pose,
-                "pinned": self.pinned}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "VariantSpec":
-        return cls(int(d["seed"]), d.get("latent"), d.get("final_obj_pose"), bool(d.get("pinned", False)))
 
 
 @dataclass
@@ -133,7 +122,6 @@ class Pipeline:
         self.inbetweener = inbetweener
         self.weights_dir = weights_dir
         self.objects = _ObjectCache()
-        self._lock = threading.Lock()
         for name, net in (("sampler", sampler), ("goal net", goalnet), ("inbetweener", inbetweener)):
             info = getattr(net, "checkpoint_info", None) or getattr(net, "meta", None) or {}
             trained = info.get("body_model_id")
@@ -186,19 +174,20 @@ class Pipeline:
 
     @single_threaded
     @torch.no_grad()
-    def sample_variants(self, scene: Scene, k: int, seed: int) -> list[VariantSpec]:
-        """k variants: seeded sampler latents and the final object poses they decode to."""
+    def sample_variants(self, scene: Scene, k: int, seed: int) -> list[Variant]:
+        """k variants with seeds ``seed .. seed+k-1``: each one's sampler latent comes from its own
+        seed and decodes on its own, so variant ``s`` is the same whether drawn alone or with others."""
         self._check_scene(scene)
         if k < 1:
             raise InputError(f"the number of variants must be >= 1, got {k}")
         if scene.object.pinned_final is not None:
-            return [VariantSpec(seed + i, None, list(scene.object.pinned_final), True) for i in range(k)]
-        frame = scene_frame(scene)
-        task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
-        cond = self.sampler.condition(task[None], betas[None], t0_s[None], matrix_to_rot6d(r0_s)[None])
-        offsets, z = self.sampler.sample(cond, k, seed)
-        return [VariantSpec(seed + i, z[i].tolist(), self._final_pose(frame, t0_s, r0_s, offsets[i]))
-                for i in range(k)]
+            return [Variant(seed + i, None, list(scene.object.pinned_final), True) for i in range(k)]
+        out = []
+        for i in range(k):
+            z = self.sampler.latents(1, seed + i)[0]
+            latent = z.tolist()
+            out.append(Variant(seed + i, latent, self.decode_variant(scene, latent)))
+        return out
 
     @single_threaded
     @torch.no_grad()
@@ -219,18 +208,37 @@ class Pipeline:
         r_w = frame.rot @ r_s
         return t_w.tolist() + matrix_to_axis_angle(r_w).tolist()
 
-    # ------------------------------------------------------------------ stages 2-3
-    def generate_variant(self, scene: Scene, spec: VariantSpec, progress: Progress | None = None,
+    def final_pose_of(self, scene: Scene, variant: Variant) -> list[float]:
+        """The variant's final object pose in ``scene``: pinned, or its latent decoded."""
+        if variant.is_pinned:
+            if variant.final_obj_pose is None:
+                raise InputError(f"variant '{variant.name or variant.seed}' needs a sampler latent "
+                                 "or a final object pose")
+            fp = list(variant.final_obj_pose)
+        else:
+            fp = self.decode_variant(scene, variant.latent)
+        t = torch.tensor(fp, dtype=torch.float32)
+        if t.shape != (6,) or not torch.isfinite(t).all():
+            raise InputError(f"final object pose must be 6 finite numbers x y z rx ry rz, got {fp}")
+        return fp
+
+    # ------------------------------------------------------------------ stages 2-4
+    def generate_variant(self, scene: Scene, variant: Variant, progress: Progress | None = None,
                          cancel: threading.Event | None = None, name: str | None = None) -> Interaction:
         """One variant's Interaction. progress(fraction, stage); cancel.set() aborts (Cancelled)."""
-        return self.generate_variants(scene, [spec], progress, cancel, [name] if name else None)[0]
+        return self.generate_variants(scene, [variant], progress, cancel, [name] if name else None)[0]
 
     @single_threaded
     @torch.no_grad()
-    def generate_variants(self, scene: Scene, specs: list[VariantSpec],
+    def generate_variants(self, scene: Scene, variants: list[Variant],
                           progress: Progress | None = None, cancel: threading.Event | None = None,
                           names: list[str] | None = None) -> list[Interaction]:
-        """Several variants of one scene, batched through the goal net, refinement and INR."""
+        """The Interactions of ``variants``: each one from its saved plan when it has one (checked
+        against the scene and the body: PlanError otherwise), else planned now. The one path from
+        a variant to a motion, shared by the studio, ``toho generate`` and ``toho export``."""
+        self._check_scene(scene)
+        k = len(variants)
+        names = [(names[i] if names else None) or v.name or f"variant {v.seed}" for i, v in enumerate(variants)]
         stages: dict[str, float] = {}
         t_start = time.perf_counter()
 
@@ -240,94 +248,137 @@ class Pipeline:
             if progress is not None:
                 progress(frac, stage)
 
-        self._check_scene(scene)
-        k = len(specs)
-        step(0.0, "object")
-        t = time.perf_counter()
-        obj_name, mesh, gobj = self.objects.get(scene.object.source, scene.object.seed)
-        frame = scene_frame(scene)
-        task, betas, t0_s, r0_s, t0_w, rot0_w = self._condition(scene, frame)
-        finals = []
-        for spec in specs:
-            if spec.final_obj_pose is None:
-                if spec.latent is None:
-                    raise InputError("a variant needs a sampler latent or a final object pose")
-                spec.final_obj_pose = self.decode_variant(scene, spec.latent)
-            fp = torch.tensor(spec.final_obj_pose, dtype=torch.float32)
-            if fp.shape != (6,) or not torch.isfinite(fp).all():
-                raise InputError(f"final object pose must be 6 finite numbers x y z rx ry rz, got "
-                                 f"{spec.final_obj_pose}")
-            finals.append(fp)
-        fp = torch.stack(finals)                                                   # (k, 6)
-        t1_w, rot1_w = fp[:, :3], axis_angle_to_matrix(fp[:, 3:])
-        stages["object_s"] = time.perf_counter() - t
-
-        # ---- stage 2: grasps at the initial and final object poses (scene frame), refined.
-        # Batch layout: rows 0..k-1 = grasp at the initial pose (one per variant seed), k..2k-1 final.
-        step(0.15, "grasp keyframes")
-        t = time.perf_counter()
-        obj_t = torch.cat([t0_s.expand(k, 3), frame.to_scene(t1_w)])               # (2k, 3)
-        obj_r = torch.cat([r0_s.expand(k, 3, 3), frame.rot.T @ rot1_w])            # (2k, 3, 3)
-        from .models.goalnet import object_bps
-        bps = object_bps(gobj.bps_surface, obj_r)                                      # (2k, 1024)
-        b2 = betas[None].expand(2 * k, -1)
-        from .models.blocks import latent_generator
-        temp = self.goalnet.cfg.temperature
-        z = torch.stack([torch.randn(self.goalnet.cfg.latent,
-                                     generator=latent_generator(specs[i % k].seed * 2 + i // k))
-                         for i in range(2 * k)]) * temp                    # per-variant seeds
-        raw, _ = self.goalnet.generate(b2, bps, obj_t, matrix_to_rot6d(obj_r),
-                                       task[None].expand(2 * k, -1), z=z)
-        stages["goalnet_s"] = time.perf_counter() - t
-        step(0.3, "grasp refinement")
-        t = time.perf_counter()
-        from .optim.grasp import refine_grasps
-        # refine_grasps enables autograd for its own variables inside this no_grad generation
-        ref = refine_grasps(self.body, b2, raw.pose, raw.transl, raw.rhand_offsets, gobj,
-                            obj_r, obj_t, rhand99=getattr(self.goalnet, "rhand_ids", None))
-        grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), b2, frame)
-        stages["refine_s"] = time.perf_counter() - t
-
-        # ---- stage 3: inbetween approach and manipulation with the INR (2k segments at once)
-        step(0.7, "motion")
-        t = time.perf_counter()
-        j0 = self.body.rest_joints(betas[None])[0, 0]
-        floor = float(self.body.floor_offset(betas[None])[0])
-        sx, sz = scene.human.position
-        start_transl = torch.tensor([sx - float(j0[0]), -floor, sz - float(j0[2])])
-        start_pose = standing_pose(scene.human.heading)
-        th1 = torch.cat([start_pose.expand(k, 55, 6), grasp_pose[:k]])
-        thT = torch.cat([grasp_pose[:k], grasp_pose[k:]])
-        t_1 = torch.cat([start_transl.expand(k, 3), grasp_transl[:k]])
-        dt = torch.cat([grasp_transl[:k], grasp_transl[k:]]) - t_1
-        weights = self.inbetweener.encode(th1, thT, dt, t_1)
-        durations = [max(WINDOW_S, float(torch.linalg.norm(dt[i, [0, 2]])) / APPROACH_SPEED + 1.0)
-                     for i in range(k)]
-        plans = self._foot_plans(weights, betas, durations + [WINDOW_S] * k)
-        stages["inbetween_s"] = time.perf_counter() - t
+        plans: list[VariantPlan | None] = []
+        for v, name in zip(variants, names):
+            if v.plan is not None:
+                v.plan.check(plan_key(scene, v), self.body.model_id(), v.seed, f"variant '{name}'")
+            plans.append(v.plan)
+        todo = [i for i in range(k) if plans[i] is None]
+        if todo:
+            made = self.plan_variants(scene, [variants[i] for i in todo],
+                                      lambda f, s: step(0.7 * f * len(todo) / k, s), stages)
+            for i, plan in zip(todo, made):
+                plans[i] = plan
         out = []
-        for i, spec in enumerate(specs):
-            out.append(Interaction(
-                name=(names[i] if names else None) or f"variant {spec.seed}", task=scene.task,
-                body=self.body, betas=betas,
-                approach=Segment("approach", weights.select([i]), durations[i], plans[i]),
-                manipulation=Segment("manipulation", weights.select([k + i]), WINDOW_S, plans[k + i]),
-                inbetweener=self.inbetweener, obj_mesh=mesh, obj_sdf=gobj.sdf, obj_rot0=rot0_w,
-                obj_t0=t0_w, obj_name=obj_name, seed=spec.seed, latent=spec.latent,
-                final_obj_pose=list(spec.final_obj_pose), stage_s=dict(stages),
-                meta={"grasp_raw_pose": raw.pose[[i, k + i]], "grasp_pose": grasp_pose[[i, k + i]],
-                      "grasp_transl": grasp_transl[[i, k + i]]}))
-        # ---- stage 4: the object follows the fingertips (in render); its contact hold, once
-        step(0.9, "object motion")
-        t = time.perf_counter()
-        for inter in out:
-            inter.contact_hold = plan_contact_hold(inter)
-        stages["object_motion_s"] = time.perf_counter() - t
+        for i, (v, plan) in enumerate(zip(variants, plans)):
+            done = 0.7 * len(todo) / k
+            out.append(self.realize(scene, v, plan, names[i],
+                                    lambda f, s, i=i: step(done + (1 - done) * (i + f) / k, s), stages))
         stages["total_s"] = time.perf_counter() - t_start
         for inter in out:
             inter.stage_s = dict(stages)
         step(1.0, "done")
         return out
+
+    def plan_variants(self, scene: Scene, variants: list[Variant],
+                      step: Callable[[float, str], None] | None = None,
+                      stages: dict[str, float] | None = None) -> list[VariantPlan]:
+        """Stages 1-2: final object pose, grasp keyframes (goal net + refinement) and segment
+        durations of each variant. Batch invariance, measured (tests/test_variant_plan.py): the
+        goal net's matrix products round differently with the batch shape, so it runs on each
+        variant's two grasps alone; the refinement (per-element ops, per-item tiny bmm, grid
+        samples) gives the same bits in any batch, so all grasps refine together (6x faster)."""
+        stages = {} if stages is None else stages
+        step = step or (lambda f, s: None)
+
+        def timed(key: str, t: float) -> None:
+            stages[key] = stages.get(key, 0.0) + time.perf_counter() - t
+
+        from .models.blocks import latent_generator
+        from .models.goalnet import object_bps
+        from .optim.grasp import refine_grasps
+        step(0.0, "object")
+        t = time.perf_counter()
+        _, _, gobj = self.objects.get(scene.object.source, scene.object.seed)
+        frame = scene_frame(scene)
+        task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
+        finals = [self.final_pose_of(scene, v) for v in variants]
+        timed("object_s", t)
+
+        # stage 2: per variant, grasps at the initial and final object poses (scene frame)
+        step(0.15, "grasp keyframes")
+        t = time.perf_counter()
+        b2 = betas[None].expand(2, -1)
+        temp = self.goalnet.cfg.temperature
+        rows, obj_ts, obj_rs, zs = [], [], [], []
+        for v, final in zip(variants, finals):
+            fp = torch.tensor(final, dtype=torch.float32)
+            obj_t = torch.stack([t0_s, frame.to_scene(fp[:3])])                     # (2, 3)
+            obj_r = torch.stack([r0_s, frame.rot.T @ axis_angle_to_matrix(fp[3:])])  # (2, 3, 3)
+            z = torch.stack([torch.randn(self.goalnet.cfg.latent, generator=latent_generator(v.seed * 2 + j))
+                             for j in range(2)]) * temp                            # (2, L)
+            raw, _ = self.goalnet.generate(b2, object_bps(gobj.bps_surface, obj_r), obj_t,
+                                           matrix_to_rot6d(obj_r), task[None].expand(2, -1), z=z)
+            rows.append(raw)
+            obj_ts.append(obj_t)
+            obj_rs.append(obj_r)
+            zs.append(z)
+        timed("goalnet_s", t)
+        step(0.3, "grasp refinement")
+        t = time.perf_counter()
+        n = len(variants)
+        bb = betas[None].expand(2 * n, -1)
+        ref = refine_grasps(self.body, bb, torch.cat([r.pose for r in rows]),
+                            torch.cat([r.transl for r in rows]), torch.cat([r.rhand_offsets for r in rows]),
+                            gobj, torch.cat(obj_rs), torch.cat(obj_ts),
+                            rhand99=getattr(self.goalnet, "rhand_ids", None))
+        grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), betas, frame)
+        timed("refine_s", t)
+        start_transl = self.start_transl(scene, betas)
+        plans = []
+        for i, v in enumerate(variants):
+            gp, gt = grasp_pose[2 * i:2 * i + 2].clone(), grasp_transl[2 * i:2 * i + 2].clone()
+            approach_s = max(WINDOW_S, float(torch.linalg.norm((gt[0] - start_transl)[[0, 2]]))
+                             / APPROACH_SPEED + 1.0)
+            plans.append(VariantPlan(key=plan_key(scene, v), body=self.body.model_id(), seed=int(v.seed),
+                                     final_obj_pose=[float(x) for x in finals[i]], goal_z=zs[i].clone(),
+                                     grasp_pose=gp, grasp_transl=gt, durations=(approach_s, WINDOW_S)))
+        step(1.0, "grasps refined")
+        return plans
+
+    def start_transl(self, scene: Scene, betas: Tensor) -> Tensor:
+        """(3,) root translation of the start human: feet on the floor at the start position."""
+        j0 = self.body.rest_joints(betas[None])[0, 0]
+        floor = float(self.body.floor_offset(betas[None])[0])
+        sx, sz = scene.human.position
+        return torch.tensor([sx - float(j0[0]), -floor, sz - float(j0[2])])
+
+    @single_threaded
+    @torch.no_grad()
+    def realize(self, scene: Scene, variant: Variant, plan: VariantPlan, name: str | None = None,
+                step: Callable[[float, str], None] | None = None,
+                stages: dict[str, float] | None = None) -> Interaction:
+        """A plan -> its Interaction: the hypernetwork (approach and manipulation), the foot plans
+        and the contact hold. No sampling, no refinement: smooth, cheap functions of the plan."""
+        stages = {} if stages is None else stages
+        step = step or (lambda f, s: None)
+        step(0.0, "motion")
+        t = time.perf_counter()
+        obj_name, mesh, gobj = self.objects.get(scene.object.source, scene.object.seed)
+        frame = scene_frame(scene)
+        task, betas, t0_s, r0_s, t0_w, rot0_w = self._condition(scene, frame)
+        grasp_pose, grasp_transl = plan.grasp_pose.float(), plan.grasp_transl.float()
+        start_transl = self.start_transl(scene, betas)
+        th1 = torch.stack([standing_pose(scene.human.heading), grasp_pose[0]])     # (2, 55, 6)
+        t_1 = torch.stack([start_transl, grasp_transl[0]])                         # (2, 3)
+        weights = self.inbetweener.encode(th1, grasp_pose, grasp_transl - t_1, t_1)
+        durations = [float(d) for d in plan.durations]
+        plans = self._foot_plans(weights, betas, durations)
+        stages["inbetween_s"] = stages.get("inbetween_s", 0.0) + time.perf_counter() - t
+        inter = Interaction(
+            name=name or variant.name or f"variant {variant.seed}", task=scene.task, body=self.body,
+            betas=betas, approach=Segment("approach", weights.select([0]), durations[0], plans[0]),
+            manipulation=Segment("manipulation", weights.select([1]), durations[1], plans[1]),
+            inbetweener=self.inbetweener, obj_mesh=mesh, obj_sdf=gobj.sdf, obj_rot0=rot0_w,
+            obj_t0=t0_w, obj_name=obj_name, seed=int(variant.seed), latent=variant.latent,
+            final_obj_pose=list(plan.final_obj_pose), plan=plan,
+            meta={"grasp_pose": grasp_pose, "grasp_transl": grasp_transl})
+        # stage 4: the object follows the fingertips (in render); its contact hold, once
+        step(0.6, "object motion")
+        t = time.perf_counter()
+        inter.contact_hold = plan_contact_hold(inter)
+        stages["object_motion_s"] = stages.get("object_motion_s", 0.0) + time.perf_counter() - t
+        return inter
 
     def _foot_plans(self, weights, betas: Tensor, durations: list[float]) -> list:
         """Planted feet of each segment (footplant.py), from its INR sampled densely."""
@@ -340,8 +391,8 @@ class Pipeline:
 
     def _to_world(self, pose: Tensor, transl: Tensor, betas: Tensor, frame: SceneFrame
                   ) -> tuple[Tensor, Tensor]:
-        """Scene-frame body params -> world. pose (B,55,6), transl (B,3)."""
-        j0 = self.body.rest_joints(betas)[:, 0]                                  # (B, 3)
+        """Scene-frame body params -> world. pose (B,55,6), transl (B,3), betas (10,) of every row."""
+        j0 = self.body.rest_joints(betas[None])[:, 0]                            # (1, 3)
         root = frame.rot @ rot6d_to_matrix(pose[:, 0])
         pose = pose.clone()
         pose[:, 0] = matrix_to_rot6d(root)

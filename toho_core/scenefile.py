@@ -1,9 +1,13 @@
-"""Studio scene files (``.toho.json``): the format, its variants, reading and validation (no Qt).
+"""Studio scene files (``.toho.json``): the format, reading, validation and the dict a writer saves (no Qt).
 
-A file holds the scene, each variant's seed/latent/pinned final pose, the timing curve and
-frames/fps: enough to regenerate the same motions (the studio and ``toho export`` both do). It also
-keeps a small fingerprint of each generated motion so a reader can tell whether regeneration
-reproduced it. Writing lives with the studio's document (``app.model.files``).
+A file holds the scene, each variant (seed, latent or pinned final pose, name, status) with its
+``VariantPlan`` (the refined grasp keyframes and what else the motion is rebuilt from, see
+``variant.py``), the timing curve and frames/fps. Opening a file rebuilds each motion from its
+plan, so the studio and ``toho export`` show exactly what was saved, on any machine. A small
+fingerprint of each motion lets a reader check that it did.
+
+Version 1 files (before plans) still open: their variants are regenerated once from their seeds,
+and the reader says so (``state["legacy"]``), since a regenerated grasp can differ from the saved one.
 """
 
 from __future__ import annotations
@@ -11,7 +15,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,76 +23,15 @@ import numpy as np
 from .errors import InputError
 from .motion.timing import TimingCurve
 from .scene import Scene
+from .variant import STATUSES, Variant  # noqa: F401 - re-exported: the file's variant type
 
 FORMAT = "toho-studio-scene"
-FILE_VERSION = 1
+FILE_VERSION = 2           # 2: variants carry their plans
 SUFFIX = ".toho.json"
-STATUSES = ("candidate", "kept", "discarded")
-
-
-@dataclass
-class Variant:
-    """Persistent description of one variant: enough to regenerate its motion."""
-
-    uid: str
-    name: str
-    colour: str
-    seed: int
-    latent: list[float] | None = None
-    final_obj_pose: list[float] | None = None  # x y z rx ry rz (world)
-    pinned: bool = False                         # final pose set by hand, not sampled
-    status: str = "candidate"                    # candidate | kept | discarded
-
-    def spec(self, final_pose: list[float] | None = None) -> Any:
-        """The pipeline's VariantSpec. A sampled variant's final pose follows from the scene and
-        its latent (``final_pose``: that pose decoded for the current scene, or None to let the
-        pipeline decode it); a pinned variant's is its own."""
-        if self.pinned or self.latent is None:
-            return make_spec(self.seed, self.latent, self.final_obj_pose, True)
-        return make_spec(self.seed, self.latent, final_pose, False)
-
-    def spec_dict(self) -> dict:
-        """What the motion depends on (besides the scene): seed, latent, and a pinned pose."""
-        pinned = self.pinned or self.latent is None
-        return {"seed": int(self.seed), "latent": self.latent, "pinned": bool(pinned),
-                "final_obj_pose": self.final_obj_pose if pinned else None}
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Variant":
-        if not isinstance(d, dict):
-            raise InputError("a variant entry must be a JSON object")
-        try:
-            v = cls(**d)
-        except TypeError as e:
-            raise InputError(f"a variant entry has unexpected or missing fields: {e}") from e
-        v.seed = int(v.seed)
-        if v.latent is not None:
-            v.latent = [float(x) for x in v.latent]
-        if v.final_obj_pose is not None:
-            v.final_obj_pose = [float(x) for x in v.final_obj_pose]
-            if len(v.final_obj_pose) != 6 or not all(math.isfinite(x) for x in v.final_obj_pose):
-                raise InputError(f"variant '{v.name}': final_obj_pose needs 6 finite numbers")
-        if v.status not in STATUSES:
-            raise InputError(f"variant '{v.name}': status '{v.status}' is not one of {STATUSES}")
-        return v
-
-
-def make_spec(seed: int, latent, final_obj_pose, pinned: bool = False) -> Any:
-    """Build the pipeline's ``VariantSpec``."""
-    from .pipeline import VariantSpec
-    return VariantSpec(seed=int(seed), latent=None if latent is None else list(latent),
-                       final_obj_pose=None if final_obj_pose is None else [float(x) for x in final_obj_pose],
-                       pinned=bool(pinned))
-
-
-def spec_fields(spec: Any) -> tuple[int, list[float] | None, list[float] | None]:
-    """(seed, latent, final_obj_pose) of a VariantSpec as plain lists."""
-    def conv(x: Any) -> list[float] | None:
-        return None if x is None else [float(v) for v in (x.tolist() if hasattr(x, "tolist") else x)]
-    return int(spec.seed), conv(getattr(spec, "latent", None)), conv(getattr(spec, "final_obj_pose", None))
+MAX_FRAMES = 2048
+LEGACY_NOTE = ("was written by an older TOHO Studio (file version {v}) without variant plans: its "
+               "variants are regenerated from their seeds, so a grasp can differ from the one that "
+               "was saved. Save the scene to keep the motions as they are now")
 
 
 # ------------------------------------------------------------------ fingerprints
@@ -119,7 +61,9 @@ def parse_document_dict(d: Any, where: str = "the file") -> dict:
     """Validate a loaded JSON dict; raises InputError saying what is wrong and what to do.
 
     Returns the normalised state: scene, variants (dicts), chosen, current, timing, n_frames, fps,
-    sample_seed, fingerprints, body, recovery. A bare core Scene dict reads as a file without variants.
+    sample_seed, fingerprints, body, recovery, plan_errors ({uid: message} of plans that could not
+    be used: those variants load without a plan, the rest of the scene opens) and legacy (a note
+    when the file predates plans, else None). A bare core Scene dict reads as a file without variants.
     """
     if not isinstance(d, dict):
         raise InputError(f"{where} is not a TOHO scene (expected a JSON object)")
@@ -136,23 +80,50 @@ def parse_document_dict(d: Any, where: str = "the file") -> dict:
                          f"reads up to {FILE_VERSION}); update the studio to open it")
     try:
         scene = Scene.from_dict(d["scene"])
-        variants = [Variant.from_dict(x) for x in d.get("variants", [])]
+        plan_errors: dict[str, str] = {}
+        raw = d.get("variants", [])
+        if not isinstance(raw, list):
+            raise InputError("\"variants\" must be a list")
+        variants = [Variant.from_dict(x, plan_errors) for x in raw]
         uids = [x.uid for x in variants]
         if len(set(uids)) != len(uids):
             raise InputError("two variants share one id")
         timing = TimingCurve.from_dict(d.get("timing") or TimingCurve.preset("uniform").to_dict())
         n_frames, fps = int(d.get("n_frames", 120)), float(d.get("fps", 30.0))
-        if not 2 <= n_frames <= 2048 or not 1 <= fps <= 240:
+        if not 2 <= n_frames <= MAX_FRAMES or not 1 <= fps <= 240:
             raise InputError(f"frames/fps out of range ({n_frames} frames at {fps} fps)")
     except InputError as e:
         raise InputError(f"{where} is damaged: {e}") from e
     except (KeyError, TypeError, ValueError) as e:
         raise InputError(f"{where} is damaged or incomplete ({type(e).__name__}: {e})") from e
+    legacy = LEGACY_NOTE.format(v=v) if v < 2 and variants else None
     return {"scene": scene.to_dict(), "variants": [x.to_dict() for x in variants],
             "chosen": d.get("chosen"), "current": d.get("current"), "timing": timing.to_dict(),
             "n_frames": n_frames, "fps": fps, "sample_seed": int(d.get("sample_seed", 0)),
             "fingerprints": d.get("fingerprints") or {}, "body": d.get("body"),
-            "recovery": d.get("recovery")}
+            "recovery": d.get("recovery"), "plan_errors": plan_errors, "legacy": legacy}
+
+
+def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None = None,
+                    current: str | None = None, timing: TimingCurve | None = None,
+                    n_frames: int = 120, fps: float = 30.0, sample_seed: int = 0,
+                    body: str | None = None, fingerprints: dict | None = None) -> dict:
+    """The JSON dict of a scene file (what the studio saves and ``toho generate --scene-out`` writes).
+
+    Only plans made for this scene and these variants are written: a stale plan (the scene was
+    edited after generation) would rebuild another motion, so such a variant is saved without one."""
+    from .variant import plan_key
+    out = []
+    for v in variants:
+        d = v.to_dict()
+        if v.plan is not None and v.plan.key != plan_key(scene, v):
+            d["plan"] = None
+        out.append(d)
+    return {"format": FORMAT, "version": FILE_VERSION, "scene": scene.to_dict(), "variants": out,
+            "chosen": chosen, "current": current,
+            "timing": (timing or TimingCurve.preset("uniform")).to_dict(),
+            "n_frames": int(n_frames), "fps": float(fps), "sample_seed": int(sample_seed),
+            "body": body or None, "fingerprints": fingerprints or {}}
 
 
 def read_document_file(path: str | os.PathLike) -> dict:

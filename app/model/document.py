@@ -11,6 +11,7 @@ import copy
 import itertools
 import json
 import math
+import sys
 import uuid
 from collections import OrderedDict
 from dataclasses import asdict
@@ -23,11 +24,12 @@ from PySide6.QtGui import QUndoStack
 from toho_core.data.sequence import TASKS
 from toho_core.errors import InputError
 from toho_core.scene import Scene
+from toho_core.variant import plan_key
 
 from . import assets
 from .commands import DocCommand
 from toho_core.motion.timing import TimingCurve
-from .variant import PALETTE, Variant, VariantRuntime, spec_fields
+from .variant import PALETTE, Variant, VariantRuntime
 
 DEFAULT_FRAMES = 120
 DEFAULT_FPS = 30.0
@@ -328,15 +330,15 @@ class Document(QObject):
                 return f"Variant {i}"
         raise AssertionError
 
-    def add_variants(self, specs: list[Any], text: str | None = None) -> list[str]:
-        """Add variants from pipeline ``VariantSpec``s (one undo step). Returns their uids."""
+    def add_variants(self, specs: list[Variant], text: str | None = None) -> list[str]:
+        """Add sampled ``Variant``s (one undo step), each with a new id, name and colour. Returns their uids."""
         vs = [copy.deepcopy(v) for v in self.variants]
         uids = []
         for spec in specs:
-            seed, latent, final = spec_fields(spec)
+            final = None if spec.final_obj_pose is None else [float(x) for x in spec.final_obj_pose]
             v = Variant(uid=uuid.uuid4().hex[:10], name=self._next_name(vs), colour=self._next_colour(vs),
-                        seed=seed, latent=latent, final_obj_pose=final,
-                        pinned=bool(getattr(spec, "pinned", False)))
+                        seed=int(spec.seed), latent=None if spec.latent is None else list(spec.latent),
+                        final_obj_pose=final, pinned=bool(spec.pinned), plan=spec.plan)
             vs.append(v)
             uids.append(v.uid)
             if final is not None and not v.pinned:
@@ -377,11 +379,12 @@ class Document(QObject):
     def restore_variant(self, uid: str) -> None:
         self._edit_variant(uid, f"Restore {self.variant(uid).name}", status="candidate")
 
-    def reroll_variant(self, uid: str, spec: Any) -> None:
-        """Replace a variant's seed/latent/final pose with a freshly sampled spec."""
-        seed, latent, final = spec_fields(spec)
-        self._edit_variant(uid, f"Re-roll {self.variant(uid).name}", seed=seed, latent=latent,
-                           final_obj_pose=final, pinned=False)
+    def reroll_variant(self, uid: str, spec: Variant) -> None:
+        """Replace a variant's seed/latent/final pose with a freshly sampled one (its plan goes)."""
+        self._edit_variant(uid, f"Re-roll {self.variant(uid).name}", seed=int(spec.seed),
+                           latent=None if spec.latent is None else list(spec.latent),
+                           final_obj_pose=None if spec.final_obj_pose is None else list(spec.final_obj_pose),
+                           pinned=False, plan=None)
 
     def pin_final_pose(self, uid: str | None, pose, token: int | None = None) -> str:
         """Pin a final object pose by hand: on ``uid``, or on a new pinned variant. Returns the uid."""
@@ -400,7 +403,7 @@ class Document(QObject):
             self._set_current(v.uid)
             return v.uid
         self._edit_variant(uid, "Pin final pose", token=token, final_obj_pose=pose, pinned=True,
-                           latent=None)
+                           latent=None, plan=None)
         return uid
 
     def set_chosen(self, uid: str | None) -> None:
@@ -463,6 +466,11 @@ class Document(QObject):
     def _attach(self, uid: str, key: str, interaction: Any) -> None:
         rt = self.rt(uid)
         rt.interaction, rt.key, rt.state, rt.progress, rt.error = interaction, key, "ready", 1.0, ""
+        rt.extra.pop("plan_error", None)
+        v = self.variant(uid)
+        plan = getattr(interaction, "plan", None)
+        if v is not None and plan is not None and plan.key == plan_key(self.scene, v):
+            v.plan = plan   # derived, not an edit: what a save writes, so a reopen shows this motion
         rt.take, rt.take_key, rt.metrics = None, None, None
         self.variantStateChanged.emit(uid)
         self.takeChanged.emit(uid)
@@ -494,9 +502,40 @@ class Document(QObject):
         return json.dumps(self.scene.to_dict(), sort_keys=True)
 
     def needs_generation(self) -> list[str]:
-        """uids of visible variants with no up-to-date motion and no job running."""
+        """uids of visible variants with no up-to-date motion and no job running (a variant whose
+        saved plan could not be read waits for the user: regenerating it would replace the take
+        that was approved)."""
         return [v.uid for v in self.visible_variants()
-                if self.rt(v.uid).state in ("empty", "outdated", "failed")]
+                if self.rt(v.uid).state in ("empty", "outdated", "failed")
+                and "plan_error" not in self.rt(v.uid).extra]
+
+    def job_variant(self, v: Variant) -> Variant:
+        """What to hand the pipeline for ``v``: a copy that keeps its plan only when the plan was
+        made for the current scene and variant (else it is regenerated). A plan made with another
+        body raises PlanError (the user must load that body or regenerate on purpose)."""
+        out = copy.deepcopy(v)
+        if out.plan is not None:
+            if out.plan.key != plan_key(self.scene, out):
+                out.plan = None
+            elif self._body_id and out.plan.body != self._body_id:
+                out.plan.check(out.plan.key, self._body_id, out.seed, f"variant '{v.name}'")
+        return out
+
+    def set_plan_error(self, uid: str, message: str) -> None:
+        """The variant's saved plan is unusable: it shows as failed with ``message`` until the user
+        regenerates it (``clear_plan_error``)."""
+        rt = self.rt(uid)
+        rt.extra["plan_error"] = message
+        rt.state, rt.error = "failed", message
+        self.variantStateChanged.emit(uid)
+
+    def clear_plan_error(self, uid: str) -> None:
+        """Regenerate from the seed on purpose: drop the unusable plan and its error."""
+        rt = self.rt(uid)
+        rt.extra.pop("plan_error", None)
+        v = self.variant(uid)
+        if v is not None:
+            v.plan = None
 
     def set_job_state(self, uid: str, key: str, state: str, progress: float = 0.0,
                       stage: str = "", error: str = "") -> None:
@@ -722,14 +761,25 @@ class Document(QObject):
         self.sample_seed = int(state.get("sample_seed", 0))
         self.saved_fingerprints = dict(state.get("fingerprints", {}))
         self.runtime = {}
+        plan_errors = dict(state.get("plan_errors") or {})
         self.frame = 0
         self.path = path
         cur = state.get("current")
         vis = self.visible_variants()
         self.current_uid = cur if self.variant(cur) else (vis[0].uid if vis else None)
         self._refresh_runtime()
+        for uid, msg in plan_errors.items():
+            if self.variant(uid) is not None:
+                self.set_plan_error(uid, msg)
         self.undo_stack.setClean()
         self._bump()
+        where = f"'{path}'" if path else "the scene"
+        notes = ([f"{where} {state['legacy']}"] if state.get("legacy") else []) \
+            + [f"{where}: {m}" for m in plan_errors.values()]
+        if notes:
+            for n in notes:
+                print(n, file=sys.stderr)
+            self.message.emit(" | ".join(notes))
         self.sceneChanged.emit("all")
         self.variantsChanged.emit()
         self.timingChanged.emit()

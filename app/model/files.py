@@ -1,9 +1,10 @@
 """Scene files (``.toho.json``), autosave and crash recovery.
 
-A file holds the scene, each variant's seed/latent/pinned final pose, the timing curve and
-frames/fps: enough to regenerate the same motions. It also keeps a small fingerprint of each
-generated motion so a reload can tell whether regeneration reproduced it. The format, reading and
-validation live in the core (``toho_core.scenefile``); this module writes files and recovers autosaves.
+A file holds the scene, each variant with its plan (seed, latent or pinned pose, refined grasp
+keyframes: see ``toho_core.variant``), the timing curve and frames/fps: a reopen rebuilds exactly
+the motions that were saved. A small fingerprint of each motion lets a reader check that. The
+format, reading, validation and the file's dict live in the core (``toho_core.scenefile``); this
+module writes files atomically and recovers autosaves.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from toho_core.errors import InputError
 from toho_core.io_utils import atomic_write_json
 # the format itself is Qt-free and shared with `toho export`: re-exported here for the studio
 from toho_core.scenefile import (FILE_VERSION, FORMAT, SUFFIX, fingerprint_distance,  # noqa: F401
-                                 parse_document_dict, read_document_file, take_fingerprint)
+                                 parse_document_dict, read_document_file, scene_file_dict,
+                                 take_fingerprint)
 
 from .document import Document
 
@@ -47,6 +49,7 @@ def recovery_path(pid: int | None = None) -> Path:
 
 
 def document_to_dict(doc: Document, with_fingerprints: bool = True) -> dict:
+    """The scene file of ``doc``: the scene, each variant with its plan, timing, frames."""
     fps = {}
     if with_fingerprints:
         for v in doc.variants:
@@ -58,16 +61,9 @@ def document_to_dict(doc: Document, with_fingerprints: bool = True) -> dict:
                     pass
             elif v.uid in doc.saved_fingerprints:
                 fps[v.uid] = doc.saved_fingerprints[v.uid]
-    return {
-        "format": FORMAT, "version": FILE_VERSION,
-        "scene": doc.scene.to_dict(),
-        "variants": [v.to_dict() for v in doc.variants],
-        "chosen": doc.chosen_uid, "current": doc.current_uid,
-        "timing": doc.timing.to_dict(), "n_frames": int(doc.n_frames), "fps": float(doc.fps),
-        "sample_seed": int(doc.sample_seed),
-        "body": doc._body_id or None,
-        "fingerprints": fps,
-    }
+    return scene_file_dict(doc.scene, doc.variants, chosen=doc.chosen_uid, current=doc.current_uid,
+                           timing=doc.timing, n_frames=doc.n_frames, fps=doc.fps,
+                           sample_seed=doc.sample_seed, body=doc._body_id or None, fingerprints=fps)
 
 
 def save_document(doc: Document, path: str | os.PathLike) -> Path:

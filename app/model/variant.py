@@ -1,9 +1,9 @@
 """A variant: one sampled (or pinned) outcome of the scene, and what the studio knows at run time.
 
-``Variant`` is the persistent part (saved in ``.toho.json``, edited through undo commands); it lives
-in the core (``toho_core.scenefile``, shared with ``toho export``) and is re-exported here.
-``VariantRuntime`` holds derived data (the Interaction, the current Take, job progress) that is
-never saved and is rebuilt from the seed.
+``Variant`` is the persistent part (saved in ``.toho.json`` with its plan, edited through undo
+commands); it lives in the core (``toho_core.variant``, shared with the pipeline and ``toho
+export``) and is re-exported here. ``VariantRuntime`` holds derived data (the Interaction, the
+current Take, job progress) that is never saved and is rebuilt from the plan.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from toho_core.scenefile import STATUSES, Variant, make_spec, spec_fields
+from toho_core.variant import STATUSES, Variant, VariantPlan
 
-__all__ = ["PALETTE", "STATUSES", "Variant", "VariantRuntime", "make_spec", "spec_fields"]
+__all__ = ["PALETTE", "STATUSES", "Variant", "VariantPlan", "VariantRuntime"]
 
 PALETTE = ("#e6550d", "#3182bd", "#31a354", "#756bb1", "#d6616b", "#17becf", "#bcbd22", "#8c564b")
 

@@ -1,9 +1,10 @@
 """What ``toho export`` can read: turn an input file into Takes, dispatching on its type.
 
 - AMASS-style ``.npz`` motions (ours or AMASS's): one take, resampled with ``--frames/--fps``.
-- Studio scene files (``.toho.json``): the chosen variant (or ``--variant NAME|all``) regenerated
-  through the pipeline from its seed/latent/pinned pose, in one batched call, and rendered at the
-  file's timing curve, frame count and fps, as the studio shows it.
+- Studio scene files (``.toho.json``): the chosen variant (or ``--variant NAME|all``) rebuilt
+  from its saved plan (``Pipeline.generate_variants``, the path the studio opens a file with) and
+  rendered at the file's timing curve, frame count and fps, as the studio shows it. A variant
+  without a plan (a version-1 file) is regenerated from its seed, with a warning.
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ class SceneMismatchWarning(UserWarning):
     """A scene's variant regenerated to another motion than the one saved (other weights/body)."""
 
 
+class LegacySceneWarning(UserWarning):
+    """A scene's variant had no saved plan and was regenerated from its seed."""
+
+
 def _load_npz(path: Path, body, variant: str | None, n_frames: int | None = None,
               fps: float | None = None, weights: str | os.PathLike | None = None) -> list[Take]:
     if variant not in (None, "all"):
@@ -39,7 +44,7 @@ def pick_variants(state: dict, variant: str | None, where: str = "the scene") ->
     None: the chosen variant, else the first one not discarded; 'all': every one not discarded;
     otherwise the variant with that name (or uid), discarded or not. InputError when none fits.
     """
-    from ..scenefile import Variant
+    from ..variant import Variant
     vs = [Variant.from_dict(d) for d in state.get("variants", [])]
     if not vs:
         raise InputError(f"{where} has no variants to export: sample variants in the studio and "
@@ -91,8 +96,19 @@ def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = No
     n, f = scene_frames(state["n_frames"], state["fps"], n_frames, fps)
     timing = TimingCurve.from_dict(state["timing"])
     scene = Scene.from_dict(state["scene"])
+    for v in picked:
+        if v.uid in state["plan_errors"]:
+            raise InputError(f"{where}: {state['plan_errors'][v.uid]}")
+    if state["legacy"]:
+        warnings.warn(f"{where} {state['legacy']}", LegacySceneWarning, stacklevel=2)
+    else:
+        for v in picked:
+            if v.plan is None:
+                warnings.warn(f"{where}, variant '{v.name}': no saved plan (it was not generated "
+                              "when the scene was saved); regenerated from its seed",
+                              LegacySceneWarning, stacklevel=2)
     pipe = Pipeline.load(weights, body=body)
-    inters = pipe.generate_variants(scene, [v.spec() for v in picked], names=[v.name for v in picked])
+    inters = pipe.generate_variants(scene, picked, names=[v.name for v in picked])
     takes = [inter.render(n, timing, f) for inter in inters]
     saved_body, body_id = state.get("body"), None
     for v, inter, take in zip(picked, inters, takes):

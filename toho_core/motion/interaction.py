@@ -60,6 +60,7 @@ class Interaction:
     meta: dict = field(default_factory=dict)
     use_object_rotation: bool = True           # False: the paper's ablation without R_n
     contact_hold: Tensor | None = None         # (S, 3) object shifts over the manipulation (contact_hold.py)
+    plan: object = None                        # the VariantPlan it was realised from (variant.py)
 
     def __post_init__(self) -> None:
         b = self.betas.reshape(1, -1).to(self.obj_t0)

@@ -5,6 +5,12 @@ matmuls) on every call; inside a 100-step Adam loop that dominates the time. Her
 so the shaped vertices and rest joints are computed once, the chain runs level by level (one batched
 4x4 matmul per tree depth) and only over the joints the requested vertices depend on. Results equal
 ``vertices_at`` (tested).
+
+Row invariance: a row's result never depends on the other rows of its batch (the grasp refinement
+amplifies last-bit differences into another grasp). Rows that share their betas get the shape of
+one row, expanded; the skinning product is a batched matmul per row (``bmm``, never one matrix
+product folded over the batch, whose rounding depends on the row count); pose correctives multiply
+row by row.
 """
 
 from __future__ import annotations
@@ -38,9 +44,12 @@ class PartialSkinner:
 
     def __init__(self, body, ids: Tensor, betas: Tensor, extra_joints: tuple[int, ...] = ()):
         ids = ids.long()
+        b = betas.shape[0]
+        shared = bool((betas == betas[:1]).all())                       # one shape for every row
+        src = betas[:1] if shared else betas
         with torch.no_grad():
-            self.v_shaped = body.shaped_vertices(betas, ids)            # (B, N, 3)
-            self.j_rest = body.rest_joints(betas)                       # (B, 55, 3)
+            self.v_shaped = body.shaped_vertices(src, ids).expand(b, -1, -1)   # (B, N, 3)
+            self.j_rest = body.rest_joints(src).expand(b, -1, -1)             # (B, 55, 3)
         parents = [int(p) for p in body.parents.tolist()]
         w = body.smplx.lbs_weights[ids].detach()                        # (N, 55)
         needed = set(torch.nonzero(w.abs().sum(0) > 0).flatten().tolist()) | set(extra_joints) | {0}
@@ -92,12 +101,13 @@ class PartialSkinner:
         # LBS transform A = [G, jpos - G j_rest]
         t = jpos - (g @ j_rest[..., None].to(rot)).squeeze(-1)           # (B, J, 3)
         a = torch.cat([g.reshape(b, -1, 9), t], -1)                      # (B, J, 12)
-        blend = weights.to(rot) @ a                                      # (B, N, 12)
+        blend = torch.bmm(weights.to(rot).expand(b, -1, -1), a)          # (B, N, 12)
         v = self.v_shaped.to(rot)
         if self.posedirs is not None:
             eye = torch.eye(3, dtype=rot.dtype, device=rot.device)
             feat = (rot[:, 1:] - eye).reshape(b, -1)                     # (B, 486)
-            v = v + (feat @ self.posedirs.to(rot)).reshape(b, -1, 3)
+            pd = self.posedirs.to(rot)
+            v = v + torch.cat([feat[i:i + 1] @ pd for i in range(b)]).reshape(b, -1, 3)
         r = blend[..., :9].reshape(b, -1, 3, 3)
         verts = (r @ v[..., None]).squeeze(-1) + blend[..., 9:] + transl[:, None]
         return verts, jpos + transl[:, None], g

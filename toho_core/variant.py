@@ -1,0 +1,236 @@
+"""A variant and its plan: what a scene's variant is, and the results it is rebuilt from.
+
+``Variant`` is the one variant type of the core, the studio and the scene files: the designer's
+intent (seed, sampler latent or pinned final object pose, name, colour, status) plus, once it has
+been generated, its ``VariantPlan``.
+
+``VariantPlan`` holds what is expensive or chaotic to recompute: the final object pose the latent
+decoded to, the goal net's latents and the *refined* grasp keyframes, and the two segment
+durations. The grasp refinement amplifies last-bit differences (another CPU family, another batch
+shape) into another grasp, so a plan is saved, never regenerated: an ``Interaction`` is rebuilt
+from it by running only the hypernetwork and the planners (smooth, cheap functions of the plan).
+
+A plan carries the key of what it was made for (scene + the variant's seed/latent/pinned pose) and
+the body's id, so a stale or foreign plan is recognised instead of silently shown.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from .errors import InputError
+
+Tensor = torch.Tensor
+PLAN_VERSION = 1
+STATUSES = ("candidate", "kept", "discarded")
+N_JOINTS = 55
+
+
+class PlanError(InputError):
+    """A saved plan cannot be used (wrong shape, NaN, a newer version, another body or scene)."""
+
+
+def _short(x: float) -> float:
+    """The shortest decimal that reads back as the same float32 (exact, and ~9 digits in JSON)."""
+    return float(str(np.float32(x)))
+
+
+def _floats(t: Tensor | np.ndarray | list) -> list:
+    a = np.asarray(t.detach().cpu().numpy() if isinstance(t, torch.Tensor) else t, dtype=np.float32)
+    return np.vectorize(_short, otypes=[float])(a).tolist() if a.size else a.tolist()
+
+
+def plan_key(scene: Any, variant: "Variant") -> str:
+    """What a variant's plan depends on, hashed: the scene and the variant's seed/latent/pin."""
+    d = {"scene": scene.to_dict(), "variant": variant.spec_dict()}
+    return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:20]
+
+
+@dataclass
+class VariantPlan:
+    """The saved result of stages 1-2 for one variant (world frame, +Y up, metres).
+
+    final_obj_pose (6,) x y z rx ry rz; goal_z (2, L) goal-net latents of the grasps at the
+    object's initial and final poses; grasp_pose (2, 55, 6) and grasp_transl (2, 3) the refined
+    keyframes; durations (approach_s, manipulation_s)."""
+
+    key: str
+    body: str
+    seed: int
+    final_obj_pose: list[float]
+    goal_z: Tensor
+    grasp_pose: Tensor
+    grasp_transl: Tensor
+    durations: tuple[float, float]
+    version: int = PLAN_VERSION
+
+    def to_dict(self) -> dict:
+        return {"version": self.version, "key": self.key, "body": self.body, "seed": int(self.seed),
+                "final_obj_pose": _floats(self.final_obj_pose), "goal_z": _floats(self.goal_z),
+                "grasp_pose": _floats(self.grasp_pose), "grasp_transl": _floats(self.grasp_transl),
+                "durations": [float(d) for d in self.durations]}
+
+    @classmethod
+    def from_dict(cls, d: Any, where: str = "the variant") -> "VariantPlan":
+        """Read and check a saved plan; PlanError names ``where`` and the field that is wrong."""
+        if not isinstance(d, dict):
+            raise PlanError(f"{where}: plan must be a JSON object, got {type(d).__name__}")
+        v = d.get("version")
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            raise PlanError(f"{where}: plan.version must be a positive integer, got {v!r}")
+        if v > PLAN_VERSION:
+            raise PlanError(f"{where}: plan.version {v} was written by a newer TOHO Studio (this "
+                            f"build reads up to {PLAN_VERSION}); update to open it, or regenerate "
+                            "the variant from its seed")
+        for k in ("key", "body"):
+            if not isinstance(d.get(k), str) or not d[k]:
+                raise PlanError(f"{where}: plan.{k} must be a non-empty string, got {d.get(k)!r}")
+        seed = d.get("seed")
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2 ** 63:
+            raise PlanError(f"{where}: plan.seed must be an integer in [0, 2^63), got {seed!r}")
+
+        def arr(name: str, shape: tuple[int | None, ...]) -> Tensor:
+            try:
+                a = np.asarray(d.get(name), dtype=np.float64)
+            except (TypeError, ValueError):
+                raise PlanError(f"{where}: plan.{name} must be an array of numbers of shape "
+                                f"{_shape_text(shape)}") from None
+            if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
+                raise PlanError(f"{where}: plan.{name} has shape {tuple(a.shape)}, expected "
+                                f"{_shape_text(shape)}")
+            if not np.isfinite(a).all():
+                raise PlanError(f"{where}: plan.{name} holds NaN or infinite values")
+            if np.abs(a).max(initial=0.0) > 1e4:
+                raise PlanError(f"{where}: plan.{name} holds values beyond 1e4 (expected metres, "
+                                "radians or 6D rotations)")
+            return torch.as_tensor(a, dtype=torch.float32)
+
+        final = arr("final_obj_pose", (6,))
+        goal_z = arr("goal_z", (2, None))
+        pose = arr("grasp_pose", (2, N_JOINTS, 6))
+        transl = arr("grasp_transl", (2, 3))
+        dur = arr("durations", (2,))
+        if not (dur > 0).all() or float(dur.max()) > 600:
+            raise PlanError(f"{where}: plan.durations must be two positive numbers of seconds "
+                            f"(at most 600), got {dur.tolist()}")
+        return cls(d["key"], d["body"], seed, final.tolist(), goal_z, pose, transl,
+                   (float(dur[0]), float(dur[1])), v)
+
+    def check(self, key: str, body: str, seed: int, where: str) -> None:
+        """PlanError unless this plan was made for ``key`` (scene + variant) on ``body``."""
+        if self.body != body:
+            raise PlanError(f"{where}: plan.body is '{self.body}' but this build uses body "
+                            f"'{body}'; load that body (--smplx-dir) or regenerate the variant")
+        if int(self.seed) != int(seed):
+            raise PlanError(f"{where}: plan.seed {self.seed} does not match the variant's seed {seed}")
+        if self.key != key:
+            raise PlanError(f"{where}: plan.key does not match the scene and the variant (the plan "
+                            "was made for another object, start, task or latent); regenerate it")
+
+
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    return "(" + ", ".join("L" if s is None else str(s) for s in shape) + ")"
+
+
+def new_uid() -> str:
+    return uuid.uuid4().hex[:10]
+
+
+@dataclass
+class Variant:
+    """One sampled (or pinned) outcome of a scene: the designer's intent and, once generated, its plan.
+
+    A sampled variant's final object pose follows from its latent and the scene (the pipeline
+    decodes it); a pinned one's is ``final_obj_pose`` itself."""
+
+    seed: int
+    latent: list[float] | None = None
+    final_obj_pose: list[float] | None = None   # world x y z rx ry rz (axis-angle)
+    pinned: bool = False
+    uid: str = field(default_factory=new_uid)
+    name: str = ""
+    colour: str = ""
+    status: str = "candidate"                    # candidate | kept | discarded
+    plan: VariantPlan | None = None
+
+    @property
+    def is_pinned(self) -> bool:
+        return self.pinned or self.latent is None
+
+    def spec_dict(self) -> dict:
+        """What the motion depends on (besides the scene): seed, latent, and a pinned pose."""
+        pinned = self.is_pinned
+        return {"seed": int(self.seed), "latent": self.latent, "pinned": bool(pinned),
+                "final_obj_pose": self.final_obj_pose if pinned else None}
+
+    def without_plan(self) -> "Variant":
+        out = copy.copy(self)
+        out.plan = None
+        return out
+
+    def to_dict(self) -> dict:
+        return {"uid": self.uid, "name": self.name, "colour": self.colour, "seed": int(self.seed),
+                "latent": self.latent, "final_obj_pose": self.final_obj_pose,
+                "pinned": bool(self.pinned), "status": self.status,
+                "plan": None if self.plan is None else self.plan.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: Any, plan_errors: dict[str, str] | None = None) -> "Variant":
+        """Read a variant entry. A bad plan raises PlanError, unless ``plan_errors`` is given: then
+        the variant loads without its plan and ``plan_errors[uid]`` says what was wrong."""
+        if not isinstance(d, dict):
+            raise InputError("a variant entry must be a JSON object")
+        known = {"uid", "name", "colour", "seed", "latent", "final_obj_pose", "pinned", "status", "plan"}
+        extra = sorted(set(d) - known)
+        if extra:
+            raise InputError(f"a variant entry has unexpected fields: {', '.join(extra)}")
+        name = d.get("name", "")
+        if not isinstance(name, str):
+            raise InputError(f"a variant's name must be text, got {type(name).__name__}")
+        where = f"variant '{name}'"
+        seed = d.get("seed")
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2 ** 63:
+            raise InputError(f"{where}: seed must be an integer in [0, 2^63), got {seed!r}")
+        uid = d.get("uid") or new_uid()
+        colour = d.get("colour", "")
+        if not isinstance(uid, str) or not isinstance(colour, str):
+            raise InputError(f"{where}: uid and colour must be text")
+        latent = _vector(d.get("latent"), where, "latent", None)
+        final = _vector(d.get("final_obj_pose"), where, "final_obj_pose", 6)
+        status = d.get("status", "candidate")
+        if status not in STATUSES:
+            raise InputError(f"{where}: status '{status}' is not one of {STATUSES}")
+        plan = None
+        if d.get("plan") is not None:
+            try:
+                plan = VariantPlan.from_dict(d["plan"], where)
+            except PlanError as e:
+                if plan_errors is None:
+                    raise
+                plan_errors[uid] = str(e)
+        return cls(seed, latent, final, bool(d.get("pinned", False)), uid, name, colour, status, plan)
+
+
+def _vector(x: Any, where: str, name: str, n: int | None) -> list[float] | None:
+    if x is None:
+        return None
+    if not isinstance(x, (list, tuple)) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in x):
+        raise InputError(f"{where}: {name} must be a list of numbers")
+    if n is not None and len(x) != n:
+        raise InputError(f"{where}: {name} needs {n} numbers, got {len(x)}")
+    if n is None and not 1 <= len(x) <= 256:
+        raise InputError(f"{where}: {name} needs 1..256 numbers, got {len(x)}")
+    out = [float(v) for v in x]
+    if not all(math.isfinite(v) for v in out):
+        raise InputError(f"{where}: {name} holds NaN or infinite values")
+    return out
