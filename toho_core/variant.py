@@ -98,7 +98,7 @@ class VariantPlan:
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2 ** 63:
             raise PlanError(f"{where}: plan.seed must be an integer in [0, 2^63), got {seed!r}")
 
-        def arr(name: str, shape: tuple[int | None, ...]) -> Tensor:
+        def arr(name: str, shape: tuple[int | None, ...]) -> np.ndarray:
             try:
                 a = np.asarray(d.get(name), dtype=np.float64)
             except (TypeError, ValueError):
@@ -112,13 +112,14 @@ class VariantPlan:
             if np.abs(a).max(initial=0.0) > 1e4:
                 raise PlanError(f"{where}: plan.{name} holds values beyond 1e4 (expected metres, "
                                 "radians or 6D rotations)")
-            return torch.as_tensor(a, dtype=torch.float32)
+            return a
 
+        f32 = lambda a: torch.as_tensor(a, dtype=torch.float32)                 # noqa: E731
         final = arr("final_obj_pose", (6,))
-        goal_z = arr("goal_z", (2, None))
-        pose = arr("grasp_pose", (2, N_JOINTS, 6))
-        transl = arr("grasp_transl", (2, 3))
-        dur = arr("durations", (2,))
+        goal_z = f32(arr("goal_z", (2, None)))
+        pose = f32(arr("grasp_pose", (2, N_JOINTS, 6)))
+        transl = f32(arr("grasp_transl", (2, 3)))
+        dur = arr("durations", (2,))                                          # float64: as saved
         if not (dur > 0).all() or float(dur.max()) > 600:
             raise PlanError(f"{where}: plan.durations must be two positive numbers of seconds "
                             f"(at most 600), got {dur.tolist()}")
