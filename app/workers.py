@@ -228,6 +228,10 @@ class Generator(QObject):
                 for uid in todo:
                     if "plan_error" in self.doc.rt(uid).extra:
                         self.doc.clear_plan_error(uid)
+            cur = self.doc.current_uid
+            if uids is None and cur in todo and len(todo) > 1:
+                todo.remove(cur)      # the variant on screen first (an opened file shows in ~0.1 s)
+                self._submit([cur])
             self._submit(todo)
         self.host.when_ready(go)
 
