@@ -2,7 +2,7 @@
 [--variant NAME|all] [--weights DIR]``.
 
 Input types are dispatched by :func:`toho_core.export.load_takes`: a motion .npz (resampled) or a
-studio scene .toho.json (its variants regenerated and rendered). Output is written atomically.
+studio scene .toho.json (its variants rebuilt from their plans and rendered). Output is written atomically.
 """
 
 from __future__ import annotations
@@ -12,12 +12,14 @@ import json
 import sys
 import warnings
 
-_EPILOG = """scene files (.toho.json): the variants are regenerated from their seeds with --weights on the
-body given (--smplx-dir/--body-npz, else the default body) and rendered at the scene's timing
-curve, frame count and fps, as the studio shows them. --variant picks which: none = the chosen
-variant (else the first one not discarded), NAME = that variant (by name or id, discarded or
-not), all = every variant not discarded. If a variant does not reproduce the motion saved in the
-file (other weights or body), a warning says so and the export goes on.
+_EPILOG = """scene files (.toho.json): each variant is rebuilt from its saved plan (the refined grasp
+keyframes; the INR of --weights inbetweens them) on the body given (--smplx-dir/--body-npz, else
+the default body) and rendered at the scene's timing curve, frame count and fps, as the studio
+shows them. --variant picks which: none = the chosen variant (else the first one not discarded),
+NAME = that variant (by name or id, discarded or not), all = every variant not discarded. A plan
+made with another body is refused; a variant without a plan (a version-1 file) is regenerated from
+its seed with a warning; if a variant does not reproduce the motion saved in the file (other
+weights), a warning says so and the export goes on.
 
 several takes (--variant all): glb/gltf/fbx write one file with one animation per variant
 (--multiple files: one file each); bvh/npz always write one file per variant, named
