@@ -231,12 +231,13 @@ def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path)
     doc.set_frames(n_frames=120)
     qtbot.keyClick(w, Qt.Key.Key_S, Qt.KeyboardModifier.ControlModifier)
 
-    # ---- reload: the motions are regenerated from the seeds (cache dropped) and match
+    # ---- reload: the motions are rebuilt from the saved plans (cache dropped) and match
     doc.cache.clear()
     qtbot.keyClick(w, Qt.Key.Key_T, Qt.KeyboardModifier.ControlModifier)  # back to the single view
     with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):
         assert w.open_file(str(path))
-    assert len(w.gen_calls) == n_gen + 1                    # regenerated, not cached
+    assert w.gen_calls[n_gen:] == [1, 2]                    # rebuilt, not cached: the one on screen first
+    assert all(v.plan is not None for v in doc.variants)
     assert [v.uid for v in doc.variants] == uids and doc.chosen_uid == uids[1]
     assert doc.variant(uids[0]).name == "Careful pour"
     for uid in uids:
