@@ -571,17 +571,20 @@ class ExportJob(QObject):
         self.running = True
 
         def work() -> None:
+            # ``running`` drops before the signal: a listener that starts the next export on
+            # ``failed``/``finished`` must not find this job still marked running (it was ignored)
             try:
                 self.progress.emit(0.0, "exporting")
                 out = exporter(takes, path, format=fmt, **kwargs)
                 self.progress.emit(1.0, "done")
                 if isinstance(out, (list, tuple)):
                     out = ", ".join(str(p) for p in out)
-                self.finished.emit(str(out) if out else path)
             except BaseException as e:  # noqa: BLE001
-                self.failed.emit(user_message(e))
-            finally:
                 self.running = False
+                self.failed.emit(user_message(e))
+                return
+            self.running = False
+            self.finished.emit(str(out) if out else path)
         self.pool.start(_Task(work))
 
 
