@@ -1,0 +1,129 @@
+"""Hand-object: contact and penetration (DESIGN.md 5), which hand holds, slip, thumb opposition.
+
+Over the manipulation frames (the object in the hand), with the object's signed-distance grid:
+- contact ratio and penetration depth per frame are ``toho_core.metrics.contact_ratio`` /
+  ``penetration_per_frame`` (some right-hand vertex within 5 mm, deepest vertex inside); a sequence's
+  figure is the mean (and the max) over its frames, and the paper's statistics over sequences are in
+  ``paper.py``;
+- holder: the hand in contact in more manipulation frames (both hands are measured);
+- slip: the object's pose in the holder's wrist frame, R_w^T (c_o - p_w) and R_w^T R_o, against the
+  same at the first manipulation frame (the grasp): the largest translation (mm) of the object's
+  centre and rotation (deg). A held object does not move in the hand: :data:`SLIP_MM` allows for the
+  finger pads (soft tissue gives a few mm under a grip) and :data:`SLIP_DEG` is the rotation that
+  moves a point 6 cm from the grip (a mug's rim across from its handle) by that much;
+- thumb opposition (Napier 1956, "The prehensile movements of the human hand": in a precision grip
+  the thumb presses against the fingertips, in a power grip against the fingers and palm round the
+  object): the thumb's distal segment touches (within 5 mm) and so does another segment of the hand
+  (any finger segment or the palm; the closest point of each) at a surface point whose outward
+  normal (SDF gradient) points away from the thumb's (negative dot product: opposite sides);
+  required in at least half of the held frames (most of the hold);
+- gaps at the grasp frame: how far the thumb tip and the palm are from the surface (mm).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..body.skeleton import JOINT_INDEX as J
+from ..metrics import HAND_CONTACT_M, contact_ratio, penetration_per_frame
+from .kinematics import FINGERS, TakeKinematics
+
+Array = np.ndarray
+SLIP_MM = 10.0
+SLIP_DEG = float(np.rad2deg(np.arctan2(0.010, 0.06)))   # 10 mm at 6 cm: ~9.5 deg
+
+
+def _sd(sdf, pts: Array, rot: Array, transl: Array) -> Array:
+    """(M, P, 3) world points vs the object posed per frame -> (M, P) signed distance (m)."""
+    p = torch.as_tensor(pts, dtype=torch.float32)
+    return sdf.query_posed(p, torch.as_tensor(rot, dtype=torch.float32),
+                           torch.as_tensor(transl, dtype=torch.float32)).double().numpy()
+
+
+def _normals(sdf, pts: Array, rot: Array, transl: Array) -> Array:
+    """(M, P, 3) world points -> (M, P, 3) unit outward normals (world) from the SDF gradient."""
+    h = 0.5 * float(sdf.cell)
+    local = np.einsum("mpj,mjk->mpk", pts - transl[:, None], rot)             # R^T (p - t)
+    loc = torch.as_tensor(local, dtype=torch.float32)
+    grad = torch.stack([sdf.query(loc + h * e) - sdf.query(loc - h * e)
+                        for e in torch.eye(3)], -1).double().numpy()
+    n = np.einsum("mij,mpj->mpi", rot, grad)
+    return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+
+
+def slip(k: TakeKinematics, hand: str) -> dict:
+    """Object pose in the ``hand``'s wrist frame over the manipulation, vs the first held frame."""
+    f = k.hand_frames
+    if len(f) < 2:
+        return {"max_mm": 0.0, "max_deg": 0.0, "end_mm": 0.0, "end_deg": 0.0, "frame": int(f[0]) if len(f) else 0}
+    w = J[f"{hand}_wrist"]
+    r_w, p_w = k.global_rot[f, w], k.joints[f, w]
+    c_l = 0.5 * (k.obj_vertices.min(0) + k.obj_vertices.max(0))
+    c = np.einsum("tij,j->ti", k.obj_rot[f], c_l) + k.obj_transl[f]
+    rel_p = np.einsum("tji,tj->ti", r_w, c - p_w)                                # R_w^T (c - p_w)
+    rel_r = np.swapaxes(r_w, -1, -2) @ k.obj_rot[f]
+    d_mm = 1000 * np.linalg.norm(rel_p - rel_p[0], axis=-1)
+    dr = rel_r @ np.swapaxes(rel_r[0], -1, -2)
+    d_deg = np.rad2deg(np.arccos(np.clip((np.trace(dr, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    i = int(np.argmax(np.maximum(d_mm / SLIP_MM, d_deg / SLIP_DEG)))
+    return {"max_mm": round(float(d_mm.max()), 1), "max_deg": round(float(d_deg.max()), 1),
+            "end_mm": round(float(d_mm[-1]), 1), "end_deg": round(float(d_deg[-1]), 1),
+            "frame": int(f[i])}
+
+
+def hand_object(k: TakeKinematics, sdf) -> dict:
+    """Contact, penetration, holder, slip, opposition and gaps (module docstring)."""
+    f = k.hand_frames
+    m = len(f)
+    out: dict = {"manipulation_frames": m}
+    if m == 0 or sdf is None:
+        out.update(holder=None, flags=[], **{"pass": True})
+        return out
+    rot, tr = k.obj_rot[f], k.obj_transl[f]
+    sd = {h: _sd(sdf, k.hands[h], rot, tr) for h in ("right", "left")}        # (M, H)
+    touch = {h: sd[h].min(-1) < HAND_CONTACT_M for h in sd}                   # (M,)
+    ratio = {h: float(contact_ratio(torch.as_tensor(sd[h]))) for h in sd}
+    holder = max(ratio, key=ratio.get) if max(ratio.values()) > 0 else "right"
+    pen = penetration_per_frame(torch.as_tensor(sd["right"])).numpy()        # (M,)
+    out.update({
+        "contact_ratio": round(ratio["right"], 4), "contact_ratio_left": round(ratio["left"], 4),
+        "holder": holder if max(ratio.values()) > 0 else None,
+        "penetration_mean_m": round(float(pen.mean()), 5), "penetration_max_m": round(float(pen.max()), 5),
+        "penetration_frame": int(f[int(pen.argmax())]),
+        "left_touch_end": bool(touch["left"][-1]), "right_touch_end": bool(touch["right"][-1])})
+
+    # fingertips of the holder: min signed distance per distal segment and where
+    tips = k.index.tips[holder]
+    hv = k.hands[holder]
+    parts = FINGERS + ("palm",)
+    tip_sd = np.stack([sd[holder][:, tips[n]].min(-1) for n in parts], -1)     # (M, 6)
+    groups = [tips["thumb"]] + [g for g in k.index.segments[holder]
+                                if not np.isin(g, tips["thumb"]).all()]   # thumb tip + segments
+    seg_sd = np.stack([sd[holder][:, g].min(-1) for g in groups], -1)          # (M, S)
+    arg = [g[sd[holder][:, g].argmin(-1)] for g in groups]                     # S x (M,)
+    pts = np.stack([hv[np.arange(m), a] for a in arg], 1)                    # (M, S, 3)
+    nrm = _normals(sdf, pts, rot, tr)                                         # (M, S, 3)
+    on = seg_sd < HAND_CONTACT_M                                             # (M, S)
+    facing = np.einsum("mk,mfk->mf", nrm[:, 0], nrm[:, 1:]) < 0              # opposite sides
+    opposed = on[:, 0] & (on[:, 1:] & facing).any(-1)
+    on = tip_sd < HAND_CONTACT_M                                             # (M, 6) tips, palm
+    palm = k.markers[f, k.index.palms[holder]][:, None]
+    palm_gap = _sd(sdf, palm, rot, tr)[:, 0]
+    out.update({
+        "opposition_ratio": round(float(opposed.mean()), 3), "opposition_at_grasp": bool(opposed[0]),
+        "touching_at_grasp": [n for n, o in zip(parts, on[0]) if o],
+        "thumb_gap_at_grasp_mm": round(1000 * max(0.0, float(tip_sd[0, 0])), 1),
+        "thumb_gap_median_mm": round(1000 * max(0.0, float(np.median(tip_sd[:, 0]))), 1),
+        "palm_gap_at_grasp_mm": round(1000 * max(0.0, float(palm_gap[0])), 1)})
+    s = slip(k, holder)
+    out["slip"] = {**s, "limit_mm": SLIP_MM, "limit_deg": round(SLIP_DEG, 1),
+                   "pass": s["max_mm"] <= SLIP_MM and s["max_deg"] <= SLIP_DEG}
+    flags = []
+    if not out["slip"]["pass"]:
+        flags.append("object slides in the hand")
+    if out["opposition_ratio"] < 0.5:
+        flags.append("no thumb opposition")
+    out["flags"] = flags
+    out["pass"] = not flags
+    return out
