@@ -12,7 +12,7 @@ import sys
 
 from .errors import TohoError
 
-COMMAND_MODULES = ("body", "data", "train", "eval", "generate", "export", "catalog")
+COMMAND_MODULES = ("body", "data", "train", "eval", "generate", "export", "batch", "catalog")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,142 @@
+"""Run a batch: takes in this process, in N local worker processes, or as Ray actors.
+
+Each worker loads the pipeline once and makes whole takes (``take.run_take``); the driver shows a
+progress bar (rate, ETA), writes ``summary.json``/``summary.csv`` (one row per take, in spec order)
+and a contact sheet of the first takes. A take's files depend only on its spec (the pipeline's
+variants are batch invariant and single-threaded), so 1 worker, N workers and Ray write the same
+bytes. ``resume`` skips take folders that exist (they are complete by construction).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import multiprocessing as mp
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from ..errors import InputError
+from .spec import TakeSpec
+from .take import REPORT, THUMB, clean_partials, is_complete, run_take, summary_fields, take_dir
+
+_PIPE: Any = None                      # the worker process's pipeline (loaded once)
+CSV_FIELDS = ("index", "id", "status", "error", "task", "object", "seed", "variants", "frames",
+              "contact_ratio_min", "penetration_max_m", "skating_ratio_max", "time_s", "files")
+
+
+def load_pipeline(weights: str | None, smplx_dir: str | None):
+    import torch
+
+    from ..pipeline import Pipeline
+    torch.set_num_threads(1)              # one core per worker; generation is single-threaded anyway
+    return Pipeline.load(weights, smplx_dir)
+
+
+def _init(weights: str | None, smplx_dir: str | None) -> None:
+    global _PIPE
+    _PIPE = load_pipeline(weights, smplx_dir)
+
+
+def _work(args: tuple[dict, str]) -> dict:
+    spec_d, out = args
+    return run_take(_PIPE, TakeSpec(**spec_d), Path(out))
+
+
+def _local(todo: list[TakeSpec], out: Path, workers: int, weights, smplx_dir) -> Iterator[dict]:
+    if workers <= 1:
+        pipe = load_pipeline(weights, smplx_dir)
+        for s in todo:
+            yield run_take(pipe, s, out)
+        return
+    ctx = mp.get_context("spawn")      # no fork of a process holding torch's thread pools
+    with ctx.Pool(workers, initializer=_init, initargs=(weights, smplx_dir)) as pool:
+        yield from pool.imap_unordered(_work, [(s.to_dict(), str(out)) for s in todo], chunksize=1)
+
+
+def run_batch(specs: list[TakeSpec], out: str | Path, workers: int = 1, ray: str | None = None,
+              resume: bool = False, weights: str | None = None, smplx_dir: str | None = None,
+              sheet: int = 16, progress: bool = True,
+              on_row: Callable[[dict], None] | None = None) -> dict:
+    """Make every take of ``specs`` under ``out``; returns the summary (also written there).
+
+    ``ray``: None (local processes), "auto" or an address ("HOST:PORT", "ray://..."), or "local" to
+    start a Ray runtime in this process (``workers`` CPUs)."""
+    out = Path(out)
+    if workers < 1 or workers > 256:
+        raise InputError(f"--workers must be 1..256, got {workers}")
+    out.mkdir(parents=True, exist_ok=True)
+    clean_partials(out)
+    done = [s for s in specs if not s.error and is_complete(out, s)]
+    if done and not resume:
+        raise InputError(f"'{out}' already holds {len(done)} of these takes; add --resume to finish "
+                         "the batch, or write to another --out")
+    done_ids = {s.id for s in done}
+    todo = [s for s in specs if s.id not in done_ids]
+    rows: dict[int, dict] = {}
+    for s in done:
+        rows[s.index] = _resumed_row(out, s)
+    t0 = time.perf_counter()
+    bar = _bar(len(specs), len(done), progress)
+    if ray is not None:
+        from .ray_backend import run_ray
+        results = run_ray(todo, out, ray, workers, weights, smplx_dir)
+    else:
+        results = _local(todo, out, workers, weights, smplx_dir)
+    for row in results:
+        rows[row["index"]] = row
+        if on_row is not None:
+            on_row(row)
+        if bar is not None:
+            bar.set_postfix_str(f"{row['id']} {row['status']}", refresh=False)
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    ordered = [rows[s.index] for s in specs]
+    ok = [r for r in ordered if r["status"] == "ok"]
+    summary = {"takes": len(ordered), "ok": len(ok), "failed": len(ordered) - len(ok),
+               "resumed": len(done), "workers": workers, "engine": "ray" if ray is not None else "local",
+               "wall_s": round(time.perf_counter() - t0, 3), "rows": ordered}
+    _write_summary(out, summary)
+    if sheet > 0 and ok:
+        from .sheet import contact_sheet
+        contact_sheet([out / r["id"] / THUMB for r in ok[:sheet]], out / "contact_sheet.png")
+    return summary
+
+
+def _resumed_row(out: Path, s: TakeSpec) -> dict:
+    report = json.loads((take_dir(out, s) / REPORT).read_text())
+    return {"index": s.index, "id": s.id, "status": "ok", "error": "", "task": report.get("task", ""),
+            "object": report.get("object", ""), "seed": s.seed, "variants": s.variants,
+            **summary_fields(report), "time_s": 0.0, "resumed": True}
+
+
+def _bar(total: int, initial: int, show: bool):
+    if not show:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, initial=initial, unit="take", dynamic_ncols=True, desc="toho batch")
+
+
+def _write_summary(out: Path, summary: dict) -> None:
+    from ..io_utils import atomic_write_json, atomic_write_text
+    atomic_write_json(out / "summary.json", summary)
+    buf = io.StringIO()
+    extra = sorted({k for r in summary["rows"] for k in r} - set(CSV_FIELDS) - {"resumed"})
+    w = csv.DictWriter(buf, fieldnames=list(CSV_FIELDS) + extra, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in summary["rows"]:
+        w.writerow({**r, "files": " ".join(r.get("files") or [])})
+    atomic_write_text(out / "summary.csv", buf.getvalue())
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory (MB; Linux reports KiB)."""
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def cpu_count() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

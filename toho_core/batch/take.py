@@ -1,0 +1,132 @@
+"""One take of a batch: generate its variants, write its files, plan and report, all or nothing.
+
+Everything is made in a hidden ``.partial-<id>-<pid>`` folder and renamed to ``<id>`` at the end:
+a take folder exists only when all its files do, so ``--resume`` trusts any take folder it finds
+and a killed batch leaves only ``.partial-*`` folders, which the next run removes. Nothing in a
+take's files depends on the worker, the worker count or the time (same seed -> same bytes).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+from ..errors import user_message
+from .spec import TakeSpec
+
+PARTIAL = ".partial-"
+REPORT = "report.json"
+PLAN = "scene.toho.json"
+THUMB = "thumb.png"
+
+
+def take_dir(out: Path, spec: TakeSpec) -> Path:
+    return out / spec.id
+
+
+def is_complete(out: Path, spec: TakeSpec) -> bool:
+    return (take_dir(out, spec) / REPORT).is_file()
+
+
+def clean_partials(out: Path) -> int:
+    """Remove what killed runs left behind; returns how many folders went."""
+    n = 0
+    for p in out.glob(PARTIAL + "*"):
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+            n += 1
+    return n
+
+
+def make_take(pipe, spec: TakeSpec, folder: Path) -> dict:
+    """Generate ``spec`` and write its files into ``folder``; returns the take's report."""
+    from ..export import export_take
+    from ..io_utils import atomic_write_json
+    from ..motion.timing import TimingCurve
+    from ..scene import Scene
+    from ..scenefile import scene_file_dict, take_fingerprint
+    scene = Scene.from_dict(spec.scene)
+    inters = pipe.generate(scene, spec.variants, spec.seed)
+    takes = [i.render(spec.frames, None, spec.fps) for i in inters]
+    files = []
+    for fmt in spec.formats:
+        files += [p.name for p in export_take(takes, folder / f"take.{fmt}", body=pipe.body)]
+    variants = [_variant(inter, i) for i, inter in enumerate(inters)]
+    n = takes[0].n_frames
+    atomic_write_json(folder / PLAN, scene_file_dict(
+        scene, variants, chosen=variants[0].uid, current=variants[0].uid, timing=TimingCurve.preset("uniform"),
+        n_frames=n, fps=spec.fps, sample_seed=spec.seed + spec.variants, body=pipe.body.model_id(),
+        fingerprints={v.uid: take_fingerprint(t) for v, t in zip(variants, takes)}))
+    from ..io_utils import atomic_write_bytes
+    from .sheet import png_bytes, thumbnail
+    atomic_write_bytes(folder / THUMB, png_bytes(thumbnail(takes[0], pipe.body)))
+    report = {"id": spec.id, "task": scene.task, "object": scene.object.source, "seed": spec.seed,
+              "frames": n, "fps": spec.fps, "files": sorted(files + [PLAN, REPORT, THUMB]),
+              "variants": [_figures(inter, take) for inter, take in zip(inters, takes)]}
+    atomic_write_json(folder / REPORT, report)
+    return report
+
+
+def _variant(inter, i: int):
+    """The scene-file Variant of a generated Interaction, with its plan (the studio opens it)."""
+    from ..variant import Variant
+    pinned = inter.latent is None
+    return Variant(seed=inter.seed, latent=inter.latent,
+                   final_obj_pose=list(inter.final_obj_pose) if pinned else None, pinned=pinned,
+                   uid=f"v{i + 1}", name=f"variant {i + 1}", plan=inter.plan)
+
+
+def _figures(inter, take) -> dict:
+    """Per-variant figures of the report: the quality suite's headline when it is there."""
+    m = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in inter.metrics(take).items()}
+    out = {"name": inter.name, "seed": inter.seed, **m}
+    try:
+        from ..quality import evaluate_take
+    except ImportError:
+        return out
+    q = evaluate_take(take, inter.body)
+    out["quality"] = q.get("headline", q)
+    return out
+
+
+def run_take(pipe, spec: TakeSpec, out: Path) -> dict:
+    """Make one take under ``out`` (atomically); returns its summary row (never raises for the
+    take's own failures: they are the row's ``error``)."""
+    row = {"index": spec.index, "id": spec.id, "status": "failed", "error": spec.error or "",
+           "task": (spec.scene or {}).get("task", ""),
+           "object": ((spec.scene or {}).get("object") or {}).get("source", ""),
+           "seed": spec.seed, "variants": spec.variants, "files": [], "time_s": 0.0}
+    if spec.error:
+        return row
+    t = time.perf_counter()
+    partial = out / f"{PARTIAL}{spec.id}-{os.getpid()}"
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    try:
+        report = make_take(pipe, spec, partial)
+        os.replace(partial, take_dir(out, spec))       # the take appears whole, or not at all
+    except Exception as e:  # noqa: BLE001 - one take's failure is its row, the batch goes on
+        shutil.rmtree(partial, ignore_errors=True)
+        row["error"] = user_message(e)
+        row["time_s"] = round(time.perf_counter() - t, 3)
+        return row
+    return {**row, **summary_fields(report), "status": "ok", "error": "",
+            "time_s": round(time.perf_counter() - t, 3)}
+
+
+def summary_fields(report: dict) -> dict:
+    """The figures a summary row carries: worst over the take's variants."""
+    vs = report.get("variants") or [{}]
+    row = {"files": report.get("files", []), "frames": report.get("frames"),
+           "contact_ratio_min": min(v.get("contact_ratio", float("nan")) for v in vs),
+           "penetration_max_m": max(v.get("penetration_max_m", float("nan")) for v in vs),
+           "skating_ratio_max": max(v.get("skating_ratio", float("nan")) for v in vs)}
+    heads = [v["quality"] for v in vs if isinstance(v.get("quality"), dict)]
+    if heads:
+        for k in sorted({k for h in heads for k in h}):
+            vals = [h.get(k) for h in heads]
+            if all(isinstance(x, bool) for x in vals):
+                row[f"quality_{k}"] = all(vals)
+    return row
