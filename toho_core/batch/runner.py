@@ -13,7 +13,6 @@ import csv
 import io
 import json
 import multiprocessing as mp
-import os
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -131,12 +130,3 @@ def _write_summary(out: Path, summary: dict) -> None:
         w.writerow({**r, "files": " ".join(r.get("files") or [])})
     atomic_write_text(out / "summary.csv", buf.getvalue())
 
-
-def peak_rss_mb() -> float:
-    """This process's peak resident memory (MB; Linux reports KiB)."""
-    import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
-def cpu_count() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

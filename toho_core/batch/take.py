@@ -113,7 +113,17 @@ def run_take(pipe, spec: TakeSpec, out: Path) -> dict:
         row["time_s"] = round(time.perf_counter() - t, 3)
         return row
     return {**row, **summary_fields(report), "status": "ok", "error": "",
-            "time_s": round(time.perf_counter() - t, 3)}
+            "time_s": round(time.perf_counter() - t, 3), "worker": os.getpid(),
+            "worker_peak_rss_mb": round(_peak_rss_mb(), 1)}
+
+
+def _peak_rss_mb() -> float:
+    """This process's peak resident memory (MB; Linux reports KiB), 0 where unknown."""
+    try:
+        import resource
+    except ImportError:
+        return 0.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def summary_fields(report: dict) -> dict:
