@@ -60,11 +60,14 @@ def make_take(pipe, spec: TakeSpec, folder: Path) -> dict:
         n_frames=n, fps=spec.fps, sample_seed=spec.seed + spec.variants, body=pipe.body.model_id(),
         fingerprints={v.uid: take_fingerprint(t) for v, t in zip(variants, takes)}))
     from ..io_utils import atomic_write_bytes
+    from ..quality import QualityConfig, evaluate_scene
     from .sheet import png_bytes, thumbnail
+    qs = evaluate_scene(takes, pipe.body, scene, config=QualityConfig(per_frame=False))
     atomic_write_bytes(folder / THUMB, png_bytes(thumbnail(takes[0], pipe.body)))
     report = {"id": spec.id, "task": scene.task, "object": scene.object.source, "seed": spec.seed,
               "frames": n, "fps": spec.fps, "files": sorted(files + [PLAN, REPORT, THUMB]),
-              "variants": [_figures(inter, take) for inter, take in zip(inters, takes)]}
+              "variants": [_figures(i, t, q) for i, t, q in zip(inters, takes, qs["takes"])],
+              "diversity": qs["diversity"]}
     atomic_write_json(folder / REPORT, report)
     return report
 
@@ -78,17 +81,11 @@ def _variant(inter, i: int):
                    uid=f"v{i + 1}", name=f"variant {i + 1}", plan=inter.plan)
 
 
-def _figures(inter, take) -> dict:
-    """Per-variant figures of the report: the quality suite's headline when it is there."""
+def _figures(inter, take, quality: dict) -> dict:
+    """Per-variant figures of the report: the pipeline's own and the quality suite's."""
     m = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in inter.metrics(take).items()}
-    out = {"name": inter.name, "seed": inter.seed, **m}
-    try:
-        from ..quality import evaluate_take
-    except ImportError:
-        return out
-    q = evaluate_take(take, inter.body)
-    out["quality"] = q.get("headline", q)
-    return out
+    q = {k: v for k, v in quality.items() if k != "seconds"}          # timings vary run to run
+    return {"name": inter.name, "seed": inter.seed, **m, "quality": q}
 
 
 def run_take(pipe, spec: TakeSpec, out: Path) -> dict:
@@ -133,10 +130,12 @@ def summary_fields(report: dict) -> dict:
            "contact_ratio_min": min(v.get("contact_ratio", float("nan")) for v in vs),
            "penetration_max_m": max(v.get("penetration_max_m", float("nan")) for v in vs),
            "skating_ratio_max": max(v.get("skating_ratio", float("nan")) for v in vs)}
-    heads = [v["quality"] for v in vs if isinstance(v.get("quality"), dict)]
-    if heads:
-        for k in sorted({k for h in heads for k in h}):
-            vals = [h.get(k) for h in heads]
-            if all(isinstance(x, bool) for x in vals):
-                row[f"quality_{k}"] = all(vals)
+    heads = [v["quality"]["headline"] for v in vs if isinstance(v.get("quality"), dict)]
+    if heads:   # the quality suite's headline, all variants: pass only if every variant passes
+        row["quality_pass"] = all(h["pass"] for h in heads)
+        for k in ("table_penetration", "pops", "slip", "task", "anatomy"):
+            row[f"quality_{k}"] = all(h[k]["pass"] for h in heads)
+        row["table_penetration_max_m"] = max(h["table_penetration"]["depth_m"] for h in heads)
+        row["slip_max_mm"] = max(h["slip"]["mm"] for h in heads)
+        row["pops_max"] = max(h["pops"]["count"] for h in heads)
     return row
