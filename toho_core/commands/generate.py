@@ -76,6 +76,20 @@ def scene_from_args(args):
     return scene
 
 
+def headline_text(h: dict) -> str:
+    """One line of the quality suite's headline; a failing measure is marked FAIL."""
+    def mark(key: str, text: str) -> str:
+        return f"{text}{'' if h[key]['pass'] else ' FAIL'}"
+    tp, sl, an = h["table_penetration"], h["slip"], h["anatomy"]
+    return ", ".join([
+        mark("table_penetration", f"body in table {100 * tp['depth_m']:.1f} cm"),
+        mark("pops", f"pops {h['pops']['count']}"),
+        mark("slip", f"slip {sl['mm']:.1f} mm / {sl['deg']:.1f} deg"),
+        mark("task", f"task {h['task']['task']} {'done' if h['task']['pass'] else 'not done'}"),
+        mark("anatomy", f"anatomy {an['violations']} violations")]) + (
+        "" if h["pass"] else "  <- this take has visible defects")
+
+
 def run(args) -> int:
     from ..export import export_take, format_from_path
     from ..export.common import check_output_path
@@ -109,10 +123,16 @@ def run(args) -> int:
                         "render_s": round(render_s, 4)}})
     written = export_take(takes, args.out, body=pipe.body)
     report["files"] = [str(p) for p in written]
-    for v in report["variants"]:
+    from ..quality import QualityConfig, evaluate_scene
+    qs = evaluate_scene(takes, pipe.body, scene, config=QualityConfig(per_frame=False))
+    report["diversity"] = qs["diversity"]
+    for v, q in zip(report["variants"], qs["takes"]):
+        v["quality"] = {k: x for k, x in q.items() if k != "seconds"}
+        v["stage_s"]["quality_s"] = q["seconds"]
         print(f"{v['name']}: contact {v['contact_ratio']:.2f}, penetration mean "
               f"{1000 * v['penetration_mean_m']:.1f} mm / max {1000 * v['penetration_max_m']:.1f} mm, "
               f"skating {v['skating_ratio']:.3f}")
+        print("  quality: " + headline_text(q["headline"]))
     print("wrote " + ", ".join(report["files"]))
     if args.report:
         from ..io_utils import atomic_write_json
