@@ -1,4 +1,4 @@
-"""``toho eval sampler|goalnet|inbetween|all|generate``: paper-style evaluation tables on a held-out split."""
+"""``toho eval sampler|goalnet|inbetween|all|generate|quality``: paper-style tables and the quality grid."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ EVALS = {
     "all": "every table (inbetweening, whole interaction, object-motion ablation)",
     "generate": "the pipeline on unseen object classes x the six tasks (contact, penetration, "
                 "skating, APD), as `toho generate` runs it",
+    "quality": "the quality suite (table, anatomy, pops, gait, hand, task, diversity) on a grid of "
+               "scenes x the six tasks; --data CORPUS adds PSKL-J against a corpus",
 }
 
 

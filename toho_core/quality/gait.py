@@ -114,7 +114,7 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
     lab = foot_contact_labels(m, [*feet["left"], *feet["right"]], fps=fps).numpy()    # (g, 4)
     down = {"left": lab[:, 0] | lab[:, 1], "right": lab[:, 2] | lab[:, 3]}
     heel_first = {"left": lab[:, 0], "right": lab[:, 2]}
-    strikes, lifts, swings, first_heel, peak_swing = [], [], [], [], 0.0
+    strikes, lifts, swings, first_heel, peak_swing, peak_frame = [], [], [], [], 0.0, 0
     for side in ("left", "right"):
         runs = _runs(~down[side])                     # foot in the air: [lift, land)
         for a, b in runs:
@@ -128,13 +128,15 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
             lifts.append(int(a))
             first_heel.append(bool(heel_first[side][b]))
             sp = _speed(m[a:b + 1, feet[side]], fps).mean(-1)
-            peak_swing = max(peak_swing, float(sp.max()))
+            if sp.max() > peak_swing:
+                peak_swing, peak_frame = float(sp.max()), int(a + sp.argmax())
     strikes.sort()
     out["heel_strikes"] = [{"frame": int(f), "foot": s} for f, s in strikes]
     out["toe_offs"] = sorted(lifts)
     out["swing_s"] = [round(s, 3) for s in swings]
     out["heel_first_ratio"] = round(float(np.mean(first_heel)), 2) if first_heel else None
     out["swing_foot_peak_ms"] = round(peak_swing, 2)
+    out["swing_foot_peak_frame"] = peak_frame
 
     # steps: consecutive strikes of alternating feet
     heel = {"left": m[:, idx.heels[0]], "right": m[:, idx.heels[1]]}
@@ -159,6 +161,7 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
     sep = (heel["left"] - heel["right"])[:, [0, 2]]
     lateral = np.abs(sep[:, 0] * d[:, 1] - sep[:, 1] * d[:, 0])               # across the walk
     out["stance_width_max_m"] = round(float(lateral[walking].max()), 3) if walking.any() else 0.0
+    out["stance_width_frame"] = int(np.argmax(np.where(walking, lateral, -1.0)))
     lim = {"swing_min_s": norms.swing_s[0] / norms.factor,
            "swing_foot_max_ms": norms.swing_foot_max_ms,
            "step_width_max_m": norms.factor * norms.step_width_m[1],
@@ -180,7 +183,7 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
     init_speed = float(speed[:n0].max())
     init_acc = float((speed[n0 - 1] - speed[0]) / max((n0 - 1) / fps, 1e-9))
     acc_inst = np.linalg.norm(np.diff(v_pel[:n0], axis=0), axis=-1) * fps
-    out["initiation"] = {"pelvis_speed_max_ms": round(init_speed, 2),
+    out["initiation"] = {"pelvis_speed_max_ms": round(init_speed, 2), "frame": int(speed[:n0].argmax()),
                          "pelvis_mean_acc_ms2": round(init_acc, 2),
                          "pelvis_peak_acc_ms2": round(float(acc_inst.max()) if len(acc_inst) else 0.0, 2),
                          "head_speed_max_ms": round(float(_speed(k.joints[:n0, J["head"]], fps).max()), 2),
@@ -214,7 +217,9 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
     w_max = float(wrist[swinging].max()) if swinging.any() else 0.0
     lim["arm_elevation_max_deg"] = norms.factor * norms.arm_swing_deg
     lim["wrist_speed_max_ms"] = norms.wrist_speed_max_ms(arm_m)
+    both = np.maximum(arms["left"], arms["right"])
     out["arms"] = {"elevation_max_deg": round(elev, 1), "wrist_speed_max_ms": round(w_max, 2),
+                   "frame": int(np.argmax(np.where(swinging, both, -1.0))),
                    **{f"{s}_elevation_max_deg": round(float(arms[s][swinging].max()) if swinging.any() else 0.0, 1)
                       for s in ("left", "right")}}
     if elev > lim["arm_elevation_max_deg"]:

@@ -53,10 +53,9 @@ def smoothness(k: TakeKinematics, pop_acc: dict[str, float] | None = None) -> di
         return {"pops": 0, "pop_frames": [], "pass": True, "pop_threshold_ms2": pop_acc}
     acc, jerk = accelerations(k.joints, k.fps)
     keep = [j for j in range(acc.shape[1]) if j not in SKIPPED]
-    per_joint = {JOINT_NAMES[j]: {"acc_p99": round(float(np.percentile(acc[:, j], 99)), 2),
-                                  "acc_max": round(float(acc[:, j].max()), 2),
-                                  "jerk_p99": round(float(np.percentile(jerk[:, j], 99)), 1),
-                                  "jerk_max": round(float(jerk[:, j].max()), 1)}
+    # joint -> [acc p99, acc max (m/s^2), jerk p99, jerk max (m/s^3)]
+    per_joint = {JOINT_NAMES[j]: [round(float(np.percentile(acc[:, j], 99)), 1), round(float(acc[:, j].max()), 1),
+                                  round(float(np.percentile(jerk[:, j], 99))), round(float(jerk[:, j].max()))]
                  for j in BODY_JOINTS}
     hands = [j for j in keep if j not in BODY_JOINTS]
     a = acc[:, keep]
@@ -72,5 +71,5 @@ def smoothness(k: TakeKinematics, pop_acc: dict[str, float] | None = None) -> di
             "jerk_max_ms3": round(float(jerk[:, keep].max()), 1),
             "jerk_p99_ms3": round(float(np.percentile(jerk[:, list(BODY_JOINTS)], 99)), 1),
             "hands_acc_max_ms2": round(float(acc[:, hands].max()), 2) if hands else 0.0,
-            "pops": len(frames), "pop_frames": frames, "pop_list": pops[:50],
+            "pops": len(frames), "pop_frames": frames, "pop_list": pops[:10],
             "per_joint": per_joint, "pass": not frames}
