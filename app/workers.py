@@ -486,7 +486,8 @@ def _emit(signal, *args) -> None:
 
 class Analyzer(QObject):
     """Contact flags, penetration and figures of the displayed takes, computed on a worker thread
-    (a full render with the contact pass + ``Interaction.metrics``), newest request first; while a
+    (a full render with the contact pass, ``Interaction.metrics`` and the quality suite's
+    headline), newest request first; while a
     live edit runs, it waits for the edit to end."""
 
     _done = Signal(str, object, object, object, object)  # uid, key, contact, penetration, metrics
@@ -528,12 +529,17 @@ class Analyzer(QObject):
         key, inter = rt.take_key, rt.interaction
         n, fps = doc.n_frames, doc.fps
         timing = type(doc.timing).from_dict(doc.timing.to_dict())
+        scene = copy.deepcopy(doc.scene)
         self._running = (uid, key)
 
         def work() -> None:
             try:
                 full = inter.render(n_frames=n, timing=timing, fps=fps)
                 m = dict(inter.metrics(full))
+                if hasattr(inter, "body"):   # the quality suite's headline (what a viewer sees)
+                    from toho_core.quality import QualityConfig, evaluate_take
+                    m["quality"] = evaluate_take(full, inter.body, scene,
+                                                 config=QualityConfig(per_frame=False))["headline"]
             except Exception as e:  # noqa: BLE001 - figures are informative; report in the panel
                 traceback.print_exc()
                 _emit(self._done, uid, key, None, None, {"error": user_message(e)})

@@ -171,6 +171,11 @@ def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path)
     qtbot.waitUntil(lambda: all(c.viewport.render_count > r0[u] for u, c in cards.items()), timeout=5000)
     qtbot.waitUntil(lambda: all(c.viewport.render_count > 0 for c in cards.values()), timeout=10000)
     qtbot.waitUntil(lambda: all("contact" in c.header.figures.text() for c in cards.values()), timeout=10000)
+    # the quality suite's headline on every card, a failing measure in red (never a perfect-looking card)
+    qtbot.waitUntil(lambda: all("pops" in c.header.quality.text() for c in cards.values()), timeout=20000)
+    for uid, c in cards.items():
+        h = doc.metrics(uid)["quality"]
+        assert ("#c0392b" in c.header.quality.text()) == (not h["pass"])
     doc.set_frame(doc.n_frames // 2)
     qtbot.waitUntil(lambda: all(c.viewport.renderer.body_mesh is not None for c in cards.values()), timeout=5000)
 

@@ -13,7 +13,7 @@ from PySide6.QtWidgets import QGridLayout, QHBoxLayout, QLabel, QSizePolicy, QTo
 
 from ..model.document import Document
 from .render import DisplayOptions
-from .variants_panel import metrics_text
+from .variants_panel import metrics_text, quality_html
 from .viewport import Viewport
 
 
@@ -36,10 +36,14 @@ class _Header(QWidget):
         self.choose.setCheckable(True)
         self.choose.setToolTip("Mark as the chosen take")
         self.choose.clicked.connect(lambda on: grid.doc.set_chosen(uid if on else None))
+        self.quality = QLabel()
+        self.quality.setTextFormat(Qt.TextFormat.RichText)
+        self.quality.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         lay.addWidget(self.title, 1)
         lay.addWidget(self.choose)
         outer.addLayout(lay)
         outer.addWidget(self.figures)
+        outer.addWidget(self.quality)
 
     def mousePressEvent(self, e: QMouseEvent) -> None:  # noqa: N802
         self.grid.doc.set_current(self.uid)
@@ -147,8 +151,13 @@ class SideBySide(QWidget):
                 if m is None and rt.metrics is not None and "error" not in rt.metrics:
                     m = rt.metrics  # the last figures while the new ones are computed
                 card.header.figures.setText(metrics_text(m, short=True))
+                html, tip = quality_html((m or {}).get("quality"))
+                if html != card.header.quality.text():
+                    card.header.quality.setText(html)
+                    card.header.quality.setToolTip(tip)
             else:
                 card.header.figures.setText(rt.state)
+                card.header.quality.setText("")
 
     def viewports(self) -> list[Viewport]:
         return [c.viewport for c in self.cards.values()]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from PySide6.QtCore import QSignalBlocker, QTimer, Signal
+from PySide6.QtCore import QSignalBlocker, Qt, QTimer, Signal
 from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import (QCheckBox, QFrame, QHBoxLayout, QLabel, QLineEdit, QPushButton,
                                QScrollArea, QSpinBox, QToolButton, QVBoxLayout, QWidget)
@@ -31,6 +31,32 @@ def metrics_text(m: dict | None, short: bool = False) -> str:
     if short:
         return f"contact {c:.0f}% · pen {p:.1f} mm · skate {s:.0f}%"
     return f"contact {c:.0f}% · skating {s:.0f}%\npenetration {p:.1f} mm (max {pm:.1f} mm)"
+
+
+FAIL_COLOUR, OK_COLOUR = "#c0392b", "#2e7d32"
+
+
+def quality_html(h: dict | None) -> tuple[str, str]:
+    """(rich text, tooltip) of the quality suite's headline: a failing measure in red, so a broken
+    take never looks perfect on its card."""
+    if not h:
+        return "", ""
+    tp, sl, an, pops, task = h["table_penetration"], h["slip"], h["anatomy"], h["pops"], h["task"]
+    items = [("table_penetration", f"in table {100 * tp['past_edge_m']:.0f} cm"),
+             ("pops", f"pops {pops['count']}"),
+             ("slip", f"slip {sl['mm']:.0f} mm"),
+             ("task", f"{task['task']} {'✓' if task['pass'] else '✗'}"),
+             ("anatomy", f"joints {an['violations']}")]
+    html = " · ".join(f'<span style="color:{OK_COLOUR if h[k]["pass"] else FAIL_COLOUR}">{t}</span>'
+                      for k, t in items)
+    tip = (f"body inside the table: {100 * tp['past_edge_m']:.1f} cm past its edge, "
+           f"{100 * tp['depth_m']:.1f} cm deep, {tp['frames']} frames\n"
+           f"pops (joint acceleration spikes): {pops['count']} at frames {pops['frames'][:8]}\n"
+           f"object slip in the hand: {sl['mm']:.1f} mm, {sl['deg']:.1f} deg\n"
+           f"task '{task['task']}': {'done' if task['pass'] else 'not done'}\n"
+           f"joint-range violations: {an['violations']} (worst {an['worst_deg']:.0f} deg at "
+           f"{an['worst_joint']})")
+    return html, tip
 
 
 class VariantRow(QFrame):
@@ -78,9 +104,12 @@ class VariantRow(QFrame):
         self.progress = ProgressStrip(height=8)
         self._style = ""
         self.figures = QLabel()
+        self.quality = QLabel()
+        self.quality.setTextFormat(Qt.TextFormat.RichText)
         outer.addWidget(self.state)
         outer.addWidget(self.progress)
         outer.addWidget(self.figures)
+        outer.addWidget(self.quality)
 
     def mousePressEvent(self, e: QMouseEvent) -> None:  # noqa: N802
         self.clicked.emit(self.uid)
@@ -140,6 +169,7 @@ class VariantRow(QFrame):
             self.setStyleSheet(style)
         if rt.state != "ready":
             self.figures.setText("")
+            self.quality.setText("")
 
     def refresh_metrics(self) -> None:
         doc = self.panel.doc
@@ -154,6 +184,10 @@ class VariantRow(QFrame):
                 self.figures.setText(text)
             if style != self.figures.styleSheet():  # re-polishing costs: only on a change
                 self.figures.setStyleSheet(style)
+            html, tip = quality_html((m or {}).get("quality"))
+            if html != self.quality.text():
+                self.quality.setText(html)
+                self.quality.setToolTip(tip)
 
 
 class VariantsPanel(QWidget):

@@ -2,33 +2,44 @@
 
 from __future__ import annotations
 
-import json
+import sys
 import time
+import warnings
 from pathlib import Path
 
 from ..errors import InputError
 
 
 def add_parser(sub) -> None:
+    from .. import limits
+    from . import BETA, COORD, FPS, FRAMES, SEED, count_arg, number_arg
     p = sub.add_parser("generate", help="generate a human-object interaction and write it to a file")
     p.add_argument("--task", required=True, help="lift, pass, offhand, drink, pour or inspect")
     p.add_argument("--object", default="mug", help="library object name (toho objects) or a mesh "
-                   "file (OBJ, PLY, STL, GLB)")
-    p.add_argument("--object-seed", type=int, default=0, help="size variation of a library object")
-    p.add_argument("--object-pose", type=float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+                   "file (OBJ, PLY, STL, OFF, GLB, glTF)")
+    p.add_argument("--units", choices=tuple(limits.UNITS), default="m",
+                   help="length unit of a mesh file (default m: a mesh is never rescaled unless "
+                   "you say so; a size no unit makes hand-sized is refused with the unit that fits)")
+    p.add_argument("--object-seed", type=SEED, default=0, help="size variation of a library object")
+    p.add_argument("--object-pose", type=COORD, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
                    help="initial object pose: world position (m) and axis-angle (rad); default: "
                    "standing on the table centre")
-    p.add_argument("--final-pose", type=float, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
-                   help="pin the final object pose instead of sampling it")
-    p.add_argument("--table-height", type=float, default=0.75, help="table top height (m); 0: no "
-                   "table, the object is on the floor")
-    p.add_argument("--start", type=float, nargs=3, metavar=("X", "Z", "HEADING"),
+    p.add_argument("--final-pose", type=COORD, nargs=6, metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+                   help="pin the final object pose instead of sampling it (within "
+                   f"{limits.FINAL_REACH_M:g} m of the initial position, "
+                   f"{limits.OBJECT_HEIGHT_RANGE_M[0]:g}-{limits.OBJECT_HEIGHT_RANGE_M[1]:g} m high)")
+    p.add_argument("--table-height", type=number_arg(0.0, limits.MAX_TABLE_HEIGHT_M, "m"),
+                   default=0.75, help="table top height (m); 0: no table, the object is on the floor")
+    p.add_argument("--start", type=COORD, nargs=3, metavar=("X", "Z", "HEADING"),
                    default=(0.0, -2.0, 0.0), help="start position on the floor and heading (rad)")
-    p.add_argument("--betas", type=float, nargs="+", help="up to 10 shape coefficients")
-    p.add_argument("--variants", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--frames", type=int, help="frames per variant (default: duration x fps)")
-    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--betas", type=BETA, nargs="+", help="up to 10 shape coefficients "
+                   f"(each within +-{limits.BETA_ABS_MAX:g})")
+    p.add_argument("--variants", type=count_arg(1, limits.MAX_VARIANTS), default=1)
+    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument("--frames", type=FRAMES, help="frames per variant (default: duration x fps; "
+                   f"at most {limits.MAX_FRAMES})")
+    p.add_argument("--fps", type=FPS, default=30.0,
+                   help=f"frames per second ({limits.FPS_RANGE[0]:g}-{limits.FPS_RANGE[1]:g})")
     p.add_argument("--timing", default="uniform", help="timing preset (uniform, 2x, ease-in-out, "
                    "fast-to-slow, slow-to-fast) or a timing-curve JSON file")
     p.add_argument("--smplx-dir", help="use real SMPL-X files from this folder")
@@ -41,12 +52,16 @@ def add_parser(sub) -> None:
 
 def load_timing(spec: str):
     from ..motion.timing import TimingCurve
+    from ..io_utils import read_json
     path = Path(spec)
     if path.suffix == ".json" or path.exists():
         if not path.is_file():
             raise InputError(f"timing file '{spec}' not found")
+        d = read_json(path)
         try:
-            return TimingCurve.from_dict(json.loads(path.read_text()))
+            return TimingCurve.from_dict(d)
+        except InputError as e:
+            raise InputError(f"{spec}: {e}") from e
         except (ValueError, KeyError, TypeError) as e:
             raise InputError(f"{spec}: not a timing curve ({e})") from e
     return TimingCurve.preset(spec)
@@ -60,19 +75,20 @@ def scene_from_args(args):
         raise InputError(f"--betas takes at most 10 values, got {len(betas)}")
     betas += [0.0] * (10 - len(betas))
     on_table = args.table_height > 0
+    units = getattr(args, "units", "m")
     if args.object_pose is None:
-        _, mesh = resolve_object(args.object, args.object_seed)
+        _, mesh = resolve_object(args.object, args.object_seed, units)
         base = args.table_height if on_table else 0.0
         pos, rot = (0.0, base + rest_height(mesh), 0.0), (0.0, 0.0, 0.0)
     else:
         pos, rot = tuple(args.object_pose[:3]), tuple(args.object_pose[3:])
     scene = Scene(task=args.task,
                   object=ObjectSpec(args.object, args.object_seed, pos, rot,
-                                    tuple(args.final_pose) if args.final_pose else None),
+                                    tuple(args.final_pose) if args.final_pose else None, units),
                   table=TableSpec(enabled=on_table, centre=(pos[0], pos[2]),
                                   height=max(args.table_height, 0.0)),
                   human=HumanSpec(tuple(betas), (args.start[0], args.start[1]), args.start[2]))
-    scene.validate()
+    scene.check_generable("the scene")  # before any network is loaded
     return scene
 
 
@@ -82,7 +98,7 @@ def headline_text(h: dict) -> str:
         return f"{text}{'' if h[key]['pass'] else ' FAIL'}"
     tp, sl, an = h["table_penetration"], h["slip"], h["anatomy"]
     return ", ".join([
-        mark("table_penetration", f"body in table {100 * tp['depth_m']:.1f} cm"),
+        mark("table_penetration", f"body {100 * tp['past_edge_m']:.0f} cm into the table"),
         mark("pops", f"pops {h['pops']['count']}"),
         mark("slip", f"slip {sl['mm']:.1f} mm / {sl['deg']:.1f} deg"),
         mark("task", f"task {h['task']['task']} {'done' if h['task']['pass'] else 'not done'}"),
@@ -94,18 +110,25 @@ def run(args) -> int:
     from ..export import export_take, format_from_path
     from ..export.common import check_output_path
     from ..pipeline import Pipeline
+    from .. import limits
     format_from_path(args.out)  # a bad --out fails now, not after the generation
     check_output_path(args.out)
-    if args.variants < 1:
-        raise InputError(f"--variants must be >= 1, got {args.variants}")
-    if args.frames is not None and args.frames < 2:
-        raise InputError(f"--frames must be >= 2, got {args.frames}")
-    scene = scene_from_args(args)
-    timing = load_timing(args.timing)
-    t = time.perf_counter()
-    pipe = Pipeline.load(args.weights, args.smplx_dir)
-    load_s = time.perf_counter() - t
-    inters = pipe.generate(scene, args.variants, args.seed)
+    # arguments are range-checked by their argparse types; these hold for API callers too
+    limits.check_int(args.variants, "--variants", 1, limits.MAX_VARIANTS)
+    limits.check_int(args.seed, "--seed", 0, limits.SEED_RANGE[1] - (args.variants - 1))
+    if args.frames is not None:
+        limits.check_frames(args.frames, "--frames")
+    limits.check_fps(args.fps, "--fps")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)  # mesh notes (winding fixed, decimated, ...)
+        scene = scene_from_args(args)
+        timing = load_timing(args.timing)
+        t = time.perf_counter()
+        pipe = Pipeline.load(args.weights, args.smplx_dir)
+        load_s = time.perf_counter() - t
+        inters = pipe.generate(scene, args.variants, args.seed)
+    for w in caught:
+        print(f"toho: note: {w.message}", file=sys.stderr)
     takes, report = [], {"task": scene.task, "object": args.object, "seed": args.seed,
                          "load_s": round(load_s, 3), "variants": []}
     for inter in inters:
