@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 
 from ..errors import TohoError
+from ..quality.corpus import corpus_summary, sequence_report
 from .grab import grab_files, load_grab_sequence
 from .quality import sequence_quality, summarize
 from .sequence import TASKS
@@ -42,11 +43,13 @@ def _one(path: str) -> tuple[str, dict | None, object | None, str | None]:
     try:
         seq = load_grab_sequence(path, body, hand_components=_W.get("hands"))
         q = sequence_quality(seq, body)
+        report = sequence_report(seq, body)    # the quality suite, as toho eval quality runs it
     except TohoError as e:
         return path, None, None, str(e)
     except (ValueError, KeyError, IndexError, OSError) as e:  # anything a bad file can provoke
         return path, None, None, f"{type(e).__name__}: {e}"
-    return path, {"task": seq.task, "object": seq.object_name, "subject": seq.subject}, q, None
+    return path, {"task": seq.task, "object": seq.object_name, "subject": seq.subject,
+                  "quality": report}, q, None
 
 
 def check_corpus(folder: str | os.PathLike, body_spec: str | None = None, workers: int = 1,
@@ -81,5 +84,6 @@ def check_corpus(folder: str | os.PathLike, body_spec: str | None = None, worker
         "float_frames": figures["float_frames"],
         "frames": figures.get("frames", 0),
         "manipulation_frames": figures.get("manipulation_frames", 0),
+        "quality": corpus_summary([m["quality"] for _, m, _ in ok]),
         "unreadable": [{"path": p, "reason": err} for p, _, _, err in results if err is not None],
     }

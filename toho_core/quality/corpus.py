@@ -26,3 +26,33 @@ def sequence_take(seq) -> Take:
 
 def sequence_table(seq) -> Table | None:
     return Table.from_dict(seq.table)
+
+
+def sequence_report(seq, body) -> dict:
+    """The suite on one corpus sequence, reduced to what a corpus summary counts."""
+    from . import QualityConfig, evaluate_take
+    r = evaluate_take(sequence_take(seq), body, sequence_table(seq), config=QualityConfig(per_frame=False))
+    fails = [k for k, v in r["headline"].items() if k != "pass" and not v["pass"]]
+    flags = list(r["gait"]["flags"]) + list(r["hand_object"].get("flags", []))
+    if not r["scene_contact"]["body_floor"]["pass"]:
+        flags.append("body below the floor")
+    return {"headline_fails": fails, "flags": flags,
+            "figures": {"past_edge_m": r["headline"]["table_penetration"]["past_edge_m"],
+                        "acc_max_ms2": r["smoothness"]["acc_max_ms2"],
+                        "anatomy_worst_deg": r["anatomy"]["worst_excess_deg"],
+                        "slip_mm": r["headline"]["slip"]["mm"],
+                        "floor_m": r["scene_contact"]["body_floor"]["max_m"],
+                        "knee_at_grasp_deg": r["gait"].get("grasp_posture", {}).get("knee_flexion_deg")}}
+
+
+def corpus_summary(reports: list[dict]) -> dict:
+    """How many sequences fail each headline measure and raise each flag; medians of the figures."""
+    from collections import Counter
+    reports = [r for r in reports if r]
+    heads = Counter(k for r in reports for k in r["headline_fails"])
+    flags = Counter(k for r in reports for k in r["flags"])
+    figs = {k: float(np.median([r["figures"][k] for r in reports if r["figures"][k] is not None]))
+            for k in (reports[0]["figures"] if reports else {})}
+    return {"sequences": len(reports), "headline_fails": dict(heads), "flags": dict(flags),
+            "all_headline_pass": int(sum(not r["headline_fails"] for r in reports)),
+            "median": {k: round(v, 4) for k, v in figs.items()}}

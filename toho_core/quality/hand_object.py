@@ -96,8 +96,11 @@ def hand_object(k: TakeKinematics, sdf) -> dict:
     # fingertips of the holder: min signed distance per distal segment and where
     tips = k.index.tips[holder]
     hv = k.hands[holder]
-    parts = FINGERS + ("palm",)
-    tip_sd = np.stack([sd[holder][:, tips[n]].min(-1) for n in parts], -1)     # (M, 6)
+    parts = [n for n in FINGERS + ("palm",) if len(tips[n])]   # a coarse body may lack some
+    tip_sd = np.stack([sd[holder][:, tips[n]].min(-1) for n in parts], -1)     # (M, P)
+    if "thumb" not in parts:
+        out.update(flags=[], **{"pass": True})
+        return out
     groups = [tips["thumb"]] + [g for g in k.index.segments[holder]
                                 if not np.isin(g, tips["thumb"]).all()]   # thumb tip + segments
     seg_sd = np.stack([sd[holder][:, g].min(-1) for g in groups], -1)          # (M, S)
@@ -113,8 +116,8 @@ def hand_object(k: TakeKinematics, sdf) -> dict:
     out.update({
         "opposition_ratio": round(float(opposed.mean()), 3), "opposition_at_grasp": bool(opposed[0]),
         "touching_at_grasp": [n for n, o in zip(parts, on[0]) if o],
-        "thumb_gap_at_grasp_mm": round(1000 * max(0.0, float(tip_sd[0, 0])), 1),
-        "thumb_gap_median_mm": round(1000 * max(0.0, float(np.median(tip_sd[:, 0]))), 1),
+        "thumb_gap_at_grasp_mm": round(1000 * max(0.0, float(seg_sd[0, 0])), 1),
+        "thumb_gap_median_mm": round(1000 * max(0.0, float(np.median(seg_sd[:, 0]))), 1),
         "palm_gap_at_grasp_mm": round(1000 * max(0.0, float(palm_gap[0])), 1)})
     s = slip(k, holder)
     out["slip"] = {**s, "limit_mm": SLIP_MM, "limit_deg": round(SLIP_DEG, 1),
