@@ -242,6 +242,16 @@ def test_thumb_off_the_object_is_flagged(body, corpus):
     assert bad["thumb_gap_at_grasp_mm"] > 10
 
 
+def test_object_carried_by_nothing_is_flagged(body, corpus):
+    take, _, sdf = corpus["lift"]
+    t = take.obj_transl.clone()
+    t[take.meta["manipulation"]] += torch.tensor([0.0, 0.3, 0.0])   # it flies 30 cm above the hand
+    clean = hand_object(take_kinematics(take, body), sdf)
+    bad = hand_object(take_kinematics(dataclasses.replace(take, obj_transl=t), body), sdf)
+    assert "object moves untouched" not in clean["flags"]
+    assert "object moves untouched" in bad["flags"] and bad["contact_ratio"] == 0.0
+
+
 # ------------------------------------------------------------------------------------ tasks
 def _held_elsewhere(take: Take, shift) -> Take:
     """The object moved by ``shift`` over the manipulation frames (the hand does not follow)."""

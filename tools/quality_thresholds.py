@@ -57,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     for group, joints in GROUPS.items():
         x = acc[:, list(joints)]
         p999 = float(np.percentile(x, 99.9))
-        rows[group] = {"p50": round(float(np.percentile(x, 50)), 2), "p99": round(float(np.percentile(x, 99)), 2),
+        rows[group] = {"p50": round(float(np.percentile(x, 50)), 2),
+                       "p99": round(float(np.percentile(x, 99)), 2),
                        "p99.9": round(p999, 2), "max": round(float(x.max()), 1),
                        "threshold": 5.0 * math.ceil(MARGIN * p999 / 5.0)}
         print(f"{group:6s} " + "  ".join(f"{k} {v}" for k, v in rows[group].items()))
@@ -65,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     for p in peaks[:10]:
         print(f"  {p[0]:7.1f} m/s^2  {p[1]} frame {p[2]} {p[3]}")
     res = {"corpus": args.corpus, "frames": int(len(acc)), "sequences": len(peaks), "groups": rows,
-           "largest": [{"acc_ms2": round(a, 1), "sequence": s, "frame": f, "joint": j} for a, s, f, j in peaks[:10]]}
+           "largest": [{"acc_ms2": round(a, 1), "sequence": s, "frame": f, "joint": j}
+                       for a, s, f, j in peaks[:10]]}
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
     return 0

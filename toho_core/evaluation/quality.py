@@ -104,7 +104,8 @@ MEASURES = {  # key -> (path into a take's result, higher is worse, label, frame
     "crouch": (("gait", "grasp_posture", "knee_flexion_deg"), True, "knee flexion at the grasp (deg)", None),
     "slip": (("hand_object", "slip", "max_mm"), True, "object slip in the hand (mm)",
              ("hand_object", "slip", "frame")),
-    "opposition": (("hand_object", "thumb_gap_at_grasp_mm"), True, "thumb off the surface at the grasp (mm)", None),
+    "opposition": (("hand_object", "thumb_gap_at_grasp_mm"), True, "thumb off the surface at the grasp (mm)",
+                   None),
     "penetration": (("hand_object", "penetration_max_m"), True, "hand in the object (m)",
                     ("hand_object", "penetration_frame")),
 }
@@ -128,7 +129,7 @@ def _pass_flags(r: dict) -> dict[str, bool]:
                  "long steps", "facing away from the walk", "arm out while walking",
                  "fast wrist while walking", "crouch at the grasp"):
         out[f"gait.{flag}"] = flag not in r["gait"]["flags"]
-    for flag in ("object slides in the hand", "no thumb opposition"):
+    for flag in ("object slides in the hand", "no thumb opposition", "object moves untouched"):
         out[f"hand.{flag}"] = flag not in r["hand_object"].get("flags", [])
     return out
 
@@ -266,7 +267,8 @@ def format_table(res: dict) -> str:
     lines = ["| task | takes | " + " | ".join(k.split(".")[1] for k in keys) + " |",
              "|---|---|" + "---|" * len(keys)]
     for task, row in res["summary"]["per_task"].items():
-        lines.append(f"| {task} | {row['takes']} | " + " | ".join(f"{row['pass_rate'][k]:.2f}" for k in keys) + " |")
+        rates = " | ".join(f"{row['pass_rate'][k]:.2f}" for k in keys)
+        lines.append(f"| {task} | {row['takes']} | {rates} |")
     return "\n".join(lines)
 
 

@@ -156,7 +156,8 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
     out["step_length_m"] = [round(x, 3) for x in lengths]
     out["step_width_m"] = [round(x, 3) for x in widths]
     for key, vals in (("step_time_cv", times), ("step_length_cv", lengths)):
-        out[key] = round(float(np.std(vals) / np.mean(vals)), 3) if len(vals) > 1 and np.mean(vals) > 0 else None
+        ok = len(vals) > 1 and np.mean(vals) > 0
+        out[key] = round(float(np.std(vals) / np.mean(vals)), 3) if ok else None
     d = v_pel / np.maximum(speed[:, None], 1e-9)                              # (g, 2) walking dir
     sep = (heel["left"] - heel["right"])[:, [0, 2]]
     lateral = np.abs(sep[:, 0] * d[:, 1] - sep[:, 1] * d[:, 0])               # across the walk
@@ -220,8 +221,8 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
     both = np.maximum(arms["left"], arms["right"])
     out["arms"] = {"elevation_max_deg": round(elev, 1), "wrist_speed_max_ms": round(w_max, 2),
                    "frame": int(np.argmax(np.where(swinging, both, -1.0))),
-                   **{f"{s}_elevation_max_deg": round(float(arms[s][swinging].max()) if swinging.any() else 0.0, 1)
-                      for s in ("left", "right")}}
+                   **{f"{s}_elevation_max_deg": round(float(arms[s][swinging].max()), 1) if swinging.any()
+                      else 0.0 for s in ("left", "right")}}
     if elev > lim["arm_elevation_max_deg"]:
         flags.append("arm out while walking")
     if w_max > lim["wrist_speed_max_ms"]:

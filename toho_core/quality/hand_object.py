@@ -17,7 +17,9 @@ Over the manipulation frames (the object in the hand), with the object's signed-
   (any finger segment or the palm; the closest point of each) at a surface point whose outward
   normal (SDF gradient) points away from the thumb's (negative dot product: opposite sides);
   required in at least half of the held frames (most of the hold);
-- gaps at the grasp frame: how far the thumb tip and the palm are from the surface (mm).
+- gaps at the grasp frame: how far the thumb tip and the palm are from the surface (mm);
+- an object that moves more than :data:`MOVED_M` over the hold while neither hand touches it in
+  most (half) of the held frames is carried by nothing.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from .kinematics import FINGERS, TakeKinematics
 Array = np.ndarray
 SLIP_MM = 10.0
 SLIP_DEG = float(np.rad2deg(np.arctan2(0.010, 0.06)))   # 10 mm at 6 cm: ~9.5 deg
+MOVED_M = 0.05      # more than the contact tolerance and the slip limit together: really moved
 
 
 def _sd(sdf, pts: Array, rot: Array, transl: Array) -> Array:
@@ -56,7 +59,8 @@ def slip(k: TakeKinematics, hand: str) -> dict:
     """Object pose in the ``hand``'s wrist frame over the manipulation, vs the first held frame."""
     f = k.hand_frames
     if len(f) < 2:
-        return {"max_mm": 0.0, "max_deg": 0.0, "end_mm": 0.0, "end_deg": 0.0, "frame": int(f[0]) if len(f) else 0}
+        return {"max_mm": 0.0, "max_deg": 0.0, "end_mm": 0.0, "end_deg": 0.0,
+                "frame": int(f[0]) if len(f) else 0}
     w = J[f"{hand}_wrist"]
     r_w, p_w = k.global_rot[f, w], k.joints[f, w]
     c_l = 0.5 * (k.obj_vertices.min(0) + k.obj_vertices.max(0))
@@ -123,6 +127,10 @@ def hand_object(k: TakeKinematics, sdf) -> dict:
     out["slip"] = {**s, "limit_mm": SLIP_MM, "limit_deg": round(SLIP_DEG, 1),
                    "pass": s["max_mm"] <= SLIP_MM and s["max_deg"] <= SLIP_DEG}
     flags = []
+    moved = float(np.linalg.norm(k.obj_transl[f] - k.obj_transl[f[0]], axis=-1).max())
+    out["object_moved_m"] = round(moved, 3)
+    if max(ratio.values()) < 0.5 and moved > MOVED_M:
+        flags.append("object moves untouched")
     if not out["slip"]["pass"]:
         flags.append("object slides in the hand")
     if out["opposition_ratio"] < 0.5:

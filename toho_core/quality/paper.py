@@ -1,10 +1,19 @@
 """The paper's metrics as the cited papers define them, next to the variants we used before.
 
-| figure | cited definition (used here) | our earlier variant (kept, labelled) |
-|---|---|---|
-| PSKL-J | LEMO (Zhang et al. 2021) as the TOHO paper cites it: per joint, the power spectrum over time of the joint's *acceleration* (second differences), summed over the set, +1e-8, normalised over frequency; KL both ways, averaged over joint channels | ``metrics.pskl_j``: the same on joint *positions* (the constant term holds most of the power) |
-| foot skating | MOJO (Zhang et al. 2021; its released evaluation code, eval_bm_skating.py; SAGA reports the same measure): a frame skates when *both* heel markers move more than 5 mm horizontally from the previous frame while both are within 5 cm of the floor, at MOJO's 15 fps (AMASS 120 fps taken every 8th frame), i.e. 75 mm/s | ``metrics.foot_skating_ratio``: *either* heel, 5 mm per frame at 30 fps (150 mm/s) |
-| contact ratio, penetration | TOHO Table 3 (DESIGN.md 5): each sequence's figure (contact ratio over its manipulation frames; penetration depth, mean and max over those frames), then max / min / average over the sequences | the per-frame mean pooled over all frames of all sequences |
+- PSKL-J, cited (LEMO, Zhang et al. 2021, as the TOHO paper cites it): per joint, the power spectrum
+  over time of the joint's *acceleration* (second differences), summed over the set, + 1e-8,
+  normalised over frequency; KL both ways, averaged over joint channels (:func:`pskl_j_acc`).
+  Earlier variant (``metrics.pskl_j``): the same on joint *positions*, where the constant term holds
+  most of the power and the value depends on where the windows are.
+- Foot skating, cited (MOJO, Zhang et al. 2021, its released evaluation code eval_bm_skating.py;
+  SAGA reports the same measure): a frame skates when *both* heel markers move more than 5 mm
+  horizontally from the previous frame while both are within 5 cm of the floor, at MOJO's 15 fps
+  (AMASS at 120 fps taken every 8th frame), i.e. 75 mm/s (:func:`skating_mojo`). Earlier variant
+  (``metrics.foot_skating_ratio``): *either* heel, 5 mm per frame at 30 fps (150 mm/s).
+- Contact ratio and penetration, cited (TOHO Table 3, DESIGN.md 5): each sequence's figure (contact
+  ratio over its manipulation frames; penetration depth, mean and max over those frames), then
+  max / min / average over the sequences (:func:`table3`). Earlier variant: the per-frame mean
+  pooled over all frames of all sequences.
 """
 
 from __future__ import annotations

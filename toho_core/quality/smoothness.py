@@ -54,7 +54,8 @@ def smoothness(k: TakeKinematics, pop_acc: dict[str, float] | None = None) -> di
     acc, jerk = accelerations(k.joints, k.fps)
     keep = [j for j in range(acc.shape[1]) if j not in SKIPPED]
     # joint -> [acc p99, acc max (m/s^2), jerk p99, jerk max (m/s^3)]
-    per_joint = {JOINT_NAMES[j]: [round(float(np.percentile(acc[:, j], 99)), 1), round(float(acc[:, j].max()), 1),
+    per_joint = {JOINT_NAMES[j]: [round(float(np.percentile(acc[:, j], 99)), 1),
+                                  round(float(acc[:, j].max()), 1),
                                   round(float(np.percentile(jerk[:, j], 99))), round(float(jerk[:, j].max()))]
                  for j in BODY_JOINTS}
     hands = [j for j in keep if j not in BODY_JOINTS]

@@ -87,7 +87,8 @@ def task_check(k: TakeKinematics, table=None, cfg: TaskChecks = TaskChecks(),
         lo, hi = cfg.pass_height_m
         ok = (ahead >= cfg.pass_forward_m) & (centre[:, 1] >= lo) & (centre[:, 1] <= hi)
         i = int(np.argmax(ahead))
-        out.update(forward_max_m=round(float(ahead.max()), 3), height_at_forward_max_m=round(float(centre[i, 1]), 3))
+        out.update(forward_max_m=round(float(ahead.max()), 3),
+                   height_at_forward_max_m=round(float(centre[i, 1]), 3))
     elif task == "inspect":
         eyes = k.point(k.index.eyes)[f]
         look = k.global_rot[f, J["head"]][:, :, 2]
