@@ -31,6 +31,7 @@ import numpy as np
 import torch
 import trimesh
 
+from . import limits
 from .body import BodyModel
 from .data.sequence import TASKS
 from .errors import InputError, TohoError
@@ -45,7 +46,6 @@ from .variant import Variant, VariantPlan, plan_key
 
 Tensor = torch.Tensor
 Progress = Callable[[float, str], None]
-REACH_M = 1.0              # farthest sensible object distance from the standing shoulder (m)
 APPROACH_SPEED = 1.1       # m/s walking speed used to size the approach segment
 WINDOW_S = 63 / 30         # one INR window at 30 fps
 
@@ -94,21 +94,22 @@ class _ObjectCache:
     def __init__(self):
         self._items: dict[tuple, tuple] = {}
 
-    def put(self, source: str, mesh: trimesh.Trimesh, name: str | None = None, seed: int = 0) -> None:
+    def put(self, source: str, mesh: trimesh.Trimesh, name: str | None = None, seed: int = 0,
+            units: str = "m") -> None:
         """Register a mesh under a source key (e.g. an evaluation sequence's own object)."""
         from .data.datasets import N_BPS_SAMPLES
         from .models.goalnet import object_surface_samples
         from .optim.grasp import GraspObject
         gobj = GraspObject.from_mesh(mesh)
         gobj.bps_surface = object_surface_samples(mesh, N_BPS_SAMPLES, seed)
-        self._items[(source, seed)] = (name or source, mesh, gobj)
+        self._items[(source, seed, units)] = (name or source, mesh, gobj)
 
-    def get(self, source: str, seed: int):
-        key = (source, seed)
+    def get(self, source: str, seed: int, units: str = "m"):
+        key = (source, seed, units)
         if key not in self._items:
             from .data.library import resolve_object
-            name, mesh = resolve_object(source, seed)
-            self.put(source, mesh, name, seed)  # BPS from as many samples as the training data
+            name, mesh = resolve_object(source, seed, units)
+            self.put(source, mesh, name, seed, units)  # BPS from as many samples as the training data
         return self._items[key]
 
 
@@ -159,18 +160,11 @@ class Pipeline:
         return task, betas, t0_s, r0_s, t0, rot0
 
     def _check_scene(self, scene: Scene) -> None:
-        scene.validate()
-        sx, sz = scene.human.position
-        ox, oy, oz = scene.object.position
-        if oy < -0.01:
-            raise InputError(f"the object is below the floor (y = {oy:.3f} m); place it on the "
-                             "floor (y >= 0) or on the table")
-        if oy > 2.0:
-            raise InputError(f"the object is {oy:.2f} m high: out of reach (expected <= 2.0 m)")
-        dist = math.hypot(ox - sx, oz - sz)
-        if dist > 8.0:
-            raise InputError(f"the object is {dist:.1f} m from the start position; the approach "
-                             "covers at most 8 m: move the human or the object closer")
+        """Fields, reach (``Scene.check_generable``) and the body's height at the scene's betas."""
+        scene.check_generable()
+        with torch.no_grad():
+            h = float(self.body.height(torch.tensor([scene.human.betas], dtype=torch.float32))[0])
+        limits.check_body_height(h, "scene.human.betas")
 
     @single_threaded
     @torch.no_grad()
@@ -178,8 +172,8 @@ class Pipeline:
         """k variants with seeds ``seed .. seed+k-1``: each one's sampler latent comes from its own
         seed and decodes on its own, so variant ``s`` is the same whether drawn alone or with others."""
         self._check_scene(scene)
-        if k < 1:
-            raise InputError(f"the number of variants must be >= 1, got {k}")
+        k = limits.check_int(k, "the number of variants", 1, limits.MAX_VARIANTS)
+        seed = limits.check_int(seed, "seed", 0, limits.SEED_RANGE[1] - (k - 1))
         if scene.object.pinned_final is not None:
             return [Variant(seed + i, None, list(scene.object.pinned_final), True) for i in range(k)]
         out = []
@@ -217,9 +211,12 @@ class Pipeline:
             fp = list(variant.final_obj_pose)
         else:
             fp = self.decode_variant(scene, variant.latent)
-        t = torch.tensor(fp, dtype=torch.float32)
-        if t.shape != (6,) or not torch.isfinite(t).all():
-            raise InputError(f"final object pose must be 6 finite numbers x y z rx ry rz, got {fp}")
+        where = f"variant '{variant.name or variant.seed}'"
+        if len(fp) != 6 or not all(math.isfinite(x) for x in fp):
+            raise InputError(f"{where}: final object pose must be 6 finite numbers x y z rx ry rz, "
+                             f"got {fp}")
+        if variant.is_pinned:  # a decoded one is the network's, clamped above the floor
+            limits.check_reach(scene.object.position, fp, f"{where}: pinned")
         return fp
 
     # ------------------------------------------------------------------ stages 2-4
@@ -289,7 +286,7 @@ class Pipeline:
         from .optim.grasp import refine_grasps
         step(0.0, "object")
         t = time.perf_counter()
-        _, _, gobj = self.objects.get(scene.object.source, scene.object.seed)
+        _, _, gobj = self.objects.get(scene.object.source, scene.object.seed, scene.object.units)
         frame = scene_frame(scene)
         task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
         finals = [self.final_pose_of(scene, v) for v in variants]
@@ -354,7 +351,7 @@ class Pipeline:
         step = step or (lambda f, s: None)
         step(0.0, "motion")
         t = time.perf_counter()
-        obj_name, mesh, gobj = self.objects.get(scene.object.source, scene.object.seed)
+        obj_name, mesh, gobj = self.objects.get(scene.object.source, scene.object.seed, scene.object.units)
         frame = scene_frame(scene)
         task, betas, t0_s, r0_s, t0_w, rot0_w = self._condition(scene, frame)
         grasp_pose, grasp_transl = plan.grasp_pose.float(), plan.grasp_transl.float()

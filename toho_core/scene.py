@@ -2,12 +2,17 @@
 
 Plain data, JSON-serialisable (the studio's ``.toho.json`` files and ``toho generate`` share it).
 World frame: +Y up, metres; heading is the rotation about +Y of the body's facing (+Z at 0 rad).
+``from_dict`` checks a dict field by field (type, length, finiteness, range: ``limits.py``) and
+names the field that is wrong; ``check_generable`` adds what only generation needs (reach).
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
 
+from . import limits
 from .data.sequence import TASKS
 from .errors import InputError
 
@@ -23,6 +28,7 @@ class ObjectSpec:
     position: tuple[float, float, float] = (0.0, 0.8, 0.0)  # world position of the object origin
     rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)  # axis-angle (rad), world
     pinned_final: tuple[float, ...] | None = None  # optional user-pinned final pose: x y z rx ry rz
+    units: str = "m"                          # length unit of a mesh file (limits.UNITS)
 
 
 @dataclass
@@ -41,6 +47,31 @@ class HumanSpec:
     gender: str = "neutral"
 
 
+GENDERS = ("neutral", "male", "female")
+
+
+def _pose6(v: Any, name: str) -> tuple[float, ...]:
+    """x y z (m) rx ry rz (rad): six finite numbers within the world and angle bounds."""
+    t = limits.check_vector(v, name, 6, bound=math.inf)
+    limits.check_vector(t[:3], name, 3)
+    limits.check_vector(t[3:], name + " rotation", 3, bound=limits.MAX_ANGLE_RAD)
+    return t
+
+
+def _part(d: Any, cls: type, where: str) -> dict:
+    """The fields of one part (object/table/human) checked for type, with the defaults filled."""
+    if d is None:
+        d = {}
+    if not isinstance(d, dict):
+        raise InputError(f"{where} must be a JSON object, got {type(d).__name__}")
+    names = {f.name for f in fields(cls)}
+    extra = sorted(str(k) for k in d if k not in names)
+    if extra:
+        raise InputError(f"{where} has unexpected fields: {', '.join(extra)} (expected "
+                         f"{', '.join(sorted(names))})")
+    return {**asdict(cls()), **d}
+
+
 @dataclass
 class Scene:
     task: str = "drink"
@@ -48,40 +79,85 @@ class Scene:
     table: TableSpec = field(default_factory=TableSpec)
     human: HumanSpec = field(default_factory=HumanSpec)
 
-    def validate(self) -> None:
-        if self.task not in TASKS:
-            raise InputError(f"unknown task '{self.task}'; expected one of {', '.join(TASKS)}")
-        if len(self.human.betas) != 10:
-            raise InputError(f"betas must have 10 values, got {len(self.human.betas)}")
-        vals = list(self.human.betas) + list(self.object.position) + list(self.object.rotation) \
-            + list(self.human.position) + [self.human.heading]
-        if any(v != v or abs(v) == float("inf") for v in vals):
-            raise InputError("the scene holds NaN or infinite numbers (object pose, start pose or betas)")
-        if self.object.pinned_final is not None and len(self.object.pinned_final) != 6:
-            raise InputError("a pinned final object pose needs 6 numbers: x y z rx ry rz")
+    def validate(self, where: str = "scene") -> None:
+        """Types, lengths, finiteness and ranges of every field (InputError names the field)."""
+        Scene.from_dict(self._raw_dict(), where)
+
+    def check_generable(self, where: str = "scene") -> None:
+        """What generating this scene needs beyond valid fields: the object within reach of the
+        floor and of the start position, a pinned final pose the hand can carry it to."""
+        self.validate(where)
+        lo, hi = limits.OBJECT_HEIGHT_RANGE_M
+        ox, oy, oz = self.object.position
+        if oy < lo:
+            raise InputError(f"the object is below the floor (y = {oy:.3f} m); place it on the "
+                             "floor (y >= 0) or on the table")
+        if oy > hi:
+            raise InputError(f"the object is {oy:.2f} m high: out of reach (expected <= {hi:g} m)")
+        sx, sz = self.human.position
+        dist = math.hypot(ox - sx, oz - sz)
+        if dist > limits.MAX_APPROACH_M:
+            raise InputError(f"the object is {dist:.1f} m from the start position; the approach "
+                             f"covers at most {limits.MAX_APPROACH_M:g} m: move the human or the "
+                             "object closer")
+        if self.object.pinned_final is not None:
+            limits.check_reach(self.object.position, self.object.pinned_final,
+                               f"{where}.object.pinned_final")
+
+    def _raw_dict(self) -> dict:
+        return {"task": self.task, "object": asdict(self.object), "table": asdict(self.table),
+                "human": asdict(self.human)}
 
     def to_dict(self) -> dict:
-        return {"version": SCENE_VERSION, **asdict(self)}
+        d = {"version": SCENE_VERSION, **asdict(self)}
+        if self.object.units == "m":  # the default: left out, so plan keys of older files still match
+            del d["object"]["units"]
+        return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Scene":
+    def from_dict(cls, d: Any, where: str = "scene") -> "Scene":
+        """A checked Scene from its dict (missing parts and fields take their defaults)."""
         if not isinstance(d, dict):
-            raise InputError("a scene must be a JSON object")
+            raise InputError(f"{where} must be a JSON object, got {type(d).__name__}")
         v = d.get("version", SCENE_VERSION)
-        if not isinstance(v, int) or v > SCENE_VERSION:
-            raise InputError(f"scene version {v} is not supported (this build reads <= {SCENE_VERSION})")
-        try:
-            obj = ObjectSpec(**{**d.get("object", {})})
-            obj.position = tuple(obj.position)
-            obj.rotation = tuple(obj.rotation)
-            if obj.pinned_final is not None:
-                obj.pinned_final = tuple(obj.pinned_final)
-            table = TableSpec(**d.get("table", {}))
-            table.centre, table.size = tuple(table.centre), tuple(table.size)
-            human = HumanSpec(**d.get("human", {}))
-            human.betas, human.position = tuple(human.betas), tuple(human.position)
-            s = cls(task=d.get("task", "drink"), object=obj, table=table, human=human)
-        except TypeError as e:
-            raise InputError(f"scene has an unexpected field: {e}") from e
-        s.validate()
-        return s
+        if isinstance(v, bool) or not isinstance(v, int) or v > SCENE_VERSION:
+            raise InputError(f"{where}.version {v!r} is not supported (this build reads "
+                             f"<= {SCENE_VERSION})")
+        extra = sorted(str(k) for k in d if k not in ("version", "task", "object", "table", "human"))
+        if extra:
+            raise InputError(f"{where} has unexpected fields: {', '.join(extra)}")
+        task = d.get("task", "drink")
+        if task not in TASKS:
+            raise InputError(f"{where}.task: unknown task {task!r}; expected one of {', '.join(TASKS)}")
+        w = f"{where}.object"
+        o = _part(d.get("object"), ObjectSpec, w)
+        units = o["units"]
+        if units not in limits.UNITS:
+            raise InputError(f"{w}.units must be one of {', '.join(limits.UNITS)}, got {units!r}")
+        obj = ObjectSpec(
+            source=limits.check_text(o["source"], f"{w}.source", empty_ok=False),
+            seed=limits.check_seed(o["seed"], f"{w}.seed"),
+            position=limits.check_vector(o["position"], f"{w}.position", 3),
+            rotation=limits.check_vector(o["rotation"], f"{w}.rotation", 3, bound=limits.MAX_ANGLE_RAD),
+            pinned_final=None if o["pinned_final"] is None
+            else _pose6(o["pinned_final"], f"{w}.pinned_final"),
+            units=units)
+        w = f"{where}.table"
+        t = _part(d.get("table"), TableSpec, w)
+        if not isinstance(t["enabled"], bool):
+            raise InputError(f"{w}.enabled must be true or false, got {t['enabled']!r}")
+        size = limits.check_vector(t["size"], f"{w}.size", 2)
+        if min(size) <= 0:
+            raise InputError(f"{w}.size must be two positive numbers (m), got {list(size)}")
+        table = TableSpec(t["enabled"], limits.check_vector(t["centre"], f"{w}.centre", 2), size,
+                          limits.check_number(t["height"], f"{w}.height", 0.0,
+                                              limits.MAX_TABLE_HEIGHT_M, unit="m"))
+        w = f"{where}.human"
+        h = _part(d.get("human"), HumanSpec, w)
+        if h["gender"] not in GENDERS:
+            raise InputError(f"{w}.gender must be one of {', '.join(GENDERS)}, got {h['gender']!r}")
+        human = HumanSpec(limits.check_betas(h["betas"], name=f"{w}.betas"),
+                          limits.check_vector(h["position"], f"{w}.position", 2),
+                          limits.check_number(h["heading"], f"{w}.heading", -limits.MAX_ANGLE_RAD,
+                                              limits.MAX_ANGLE_RAD, unit="rad"), h["gender"])
+        return cls(task=task, object=obj, table=table, human=human)

@@ -12,7 +12,6 @@ and the reader says so (``state["legacy"]``), since a regenerated grasp can diff
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -20,7 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from . import limits
 from .errors import InputError
+from .io_utils import read_json
 from .motion.timing import TimingCurve
 from .scene import Scene
 from .variant import STATUSES, Variant  # noqa: F401 - re-exported: the file's variant type
@@ -28,7 +29,7 @@ from .variant import STATUSES, Variant  # noqa: F401 - re-exported: the file's v
 FORMAT = "toho-studio-scene"
 FILE_VERSION = 2           # 2: variants carry their plans
 SUFFIX = ".toho.json"
-MAX_FRAMES = 2048
+MAX_FRAMES = limits.MAX_FRAMES  # re-exported (the studio's frame range)
 LEGACY_NOTE = ("was written by an older TOHO Studio (file version {v}) without variant plans: its "
                "variants are regenerated from their seeds, so a grasp can differ from the one that "
                "was saved. Save the scene to keep the motions as they are now")
@@ -79,29 +80,46 @@ def parse_document_dict(d: Any, where: str = "the file") -> dict:
         raise InputError(f"{where} was written by a newer TOHO Studio (file version {v}, this build "
                          f"reads up to {FILE_VERSION}); update the studio to open it")
     try:
+        if "scene" not in d:
+            raise InputError("no \"scene\" field")
         scene = Scene.from_dict(d["scene"])
         plan_errors: dict[str, str] = {}
         raw = d.get("variants", [])
         if not isinstance(raw, list):
-            raise InputError("\"variants\" must be a list")
+            raise InputError(f"\"variants\" must be a list, got {type(raw).__name__}")
+        if len(raw) > limits.MAX_FILE_VARIANTS:
+            raise InputError(f"{len(raw)} variants; a file holds at most {limits.MAX_FILE_VARIANTS}")
         variants = [Variant.from_dict(x, plan_errors) for x in raw]
         uids = [x.uid for x in variants]
         if len(set(uids)) != len(uids):
             raise InputError("two variants share one id")
         timing = TimingCurve.from_dict(d.get("timing") or TimingCurve.preset("uniform").to_dict())
-        n_frames, fps = int(d.get("n_frames", 120)), float(d.get("fps", 30.0))
-        if not 2 <= n_frames <= MAX_FRAMES or not 1 <= fps <= 240:
-            raise InputError(f"frames/fps out of range ({n_frames} frames at {fps} fps)")
+        n_frames = limits.check_frames(d.get("n_frames", 120), "n_frames")
+        fps = limits.check_fps(d.get("fps", 30.0), "fps")
+        sample_seed = limits.check_seed(d.get("sample_seed", 0), "sample_seed")
+        chosen, current, body = (_optional_text(d, k) for k in ("chosen", "current", "body"))
+        fingerprints = d.get("fingerprints") or {}
+        if not isinstance(fingerprints, dict) or not all(
+                isinstance(k, str) and isinstance(x, dict) for k, x in fingerprints.items()):
+            raise InputError("\"fingerprints\" must map variant ids to objects")
+        recovery = d.get("recovery")
+        if recovery is not None and not isinstance(recovery, dict):
+            raise InputError(f"\"recovery\" must be an object, got {type(recovery).__name__}")
     except InputError as e:
         raise InputError(f"{where} is damaged: {e}") from e
     except (KeyError, TypeError, ValueError) as e:
         raise InputError(f"{where} is damaged or incomplete ({type(e).__name__}: {e})") from e
     legacy = LEGACY_NOTE.format(v=v) if v < 2 and variants else None
     return {"scene": scene.to_dict(), "variants": [x.to_dict() for x in variants],
-            "chosen": d.get("chosen"), "current": d.get("current"), "timing": timing.to_dict(),
-            "n_frames": n_frames, "fps": fps, "sample_seed": int(d.get("sample_seed", 0)),
-            "fingerprints": d.get("fingerprints") or {}, "body": d.get("body"),
-            "recovery": d.get("recovery"), "plan_errors": plan_errors, "legacy": legacy}
+            "chosen": chosen, "current": current, "timing": timing.to_dict(),
+            "n_frames": n_frames, "fps": fps, "sample_seed": sample_seed,
+            "fingerprints": fingerprints, "body": body,
+            "recovery": recovery, "plan_errors": plan_errors, "legacy": legacy}
+
+
+def _optional_text(d: dict, key: str) -> str | None:
+    x = d.get(key)
+    return None if x is None else limits.check_text(x, f"\"{key}\"")
 
 
 def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None = None,
@@ -129,16 +147,4 @@ def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None
 def read_document_file(path: str | os.PathLike) -> dict:
     """Read and validate a ``.toho.json`` file (see :func:`parse_document_dict`)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"'{p}' does not exist; pick another file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"could not read '{p}': {e}") from e
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise InputError(f"'{p.name}' is not valid JSON (line {e.lineno}, column {e.colno}: {e.msg}). "
-                         "The file may be truncated or edited by hand; open another file or "
-                         "restore a backup") from e
-    return parse_document_dict(d, f"'{p.name}'")
+    return parse_document_dict(read_json(p), f"'{p.name}'")
