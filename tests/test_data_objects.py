@@ -39,7 +39,7 @@ def test_objects_are_deterministic_and_seed_varies_size():
         make_object("box", 0, size=5.0)
 
 
-def test_load_mesh_round_trip_and_unit_fixing(tmp_path):
+def test_load_mesh_round_trip_and_units(tmp_path):
     mug = make_object("mug", 0).mesh
     p = tmp_path / "mug.ply"
     mug.export(p)
@@ -48,8 +48,10 @@ def test_load_mesh_round_trip_and_unit_fixing(tmp_path):
     mm = mug.copy()
     mm.apply_scale(1000.0)
     mm.export(tmp_path / "mm.ply")
-    with pytest.warns(UserWarning, match="looks like mm"):
-        m2 = load_mesh(tmp_path / "mm.ply")
+    # never rescaled on a guess: metres unless told, and the refusal names the unit that fits
+    with pytest.raises(InputError, match=r"largest side is 125.* m \(read in m\), not a hand-sized.*if its unit is mm \(0.125 m\)"):
+        load_mesh(tmp_path / "mm.ply")
+    m2 = load_mesh(tmp_path / "mm.ply", units="mm")
     np.testing.assert_allclose(m2.extents, mug.extents, rtol=1e-5)
     assert guess_units(150.0) == ("mm", 0.001)      # hundreds of units: millimetres
     assert guess_units(25.0) == ("cm", 0.01)
@@ -88,4 +90,4 @@ def test_open_mesh_is_repaired_or_flagged():
     with pytest.raises(InputError, match="not watertight"):
         validate_mesh(cup, require_watertight=True)
     with pytest.warns(UserWarning, match="not watertight"):
-        validate_mesh(cup)
+        validate_mesh(cup)   # kept: its inside/outside comes from the SDF's voxel closing

@@ -17,15 +17,17 @@ _DESCRIPTIONS = {
 }
 
 
-def resolve_object(source: str, seed: int = 0) -> tuple[str, trimesh.Trimesh]:
-    """(display name, mesh in its object frame) for a library name or a mesh path."""
+def resolve_object(source: str, seed: int = 0, units: str = "m",
+                   progress=None) -> tuple[str, trimesh.Trimesh]:
+    """(display name, mesh in its object frame, metres) for a library name or a mesh path in
+    ``units`` (a library object is always in metres)."""
     if not source:
         raise InputError("no object given: name a library object (toho objects) or a mesh file")
     if source in list_objects():
         return source, make_object(source, seed).mesh
     p = Path(source).expanduser()
     if p.suffix or p.exists():
-        return p.stem, load_mesh(p)
+        return p.stem, load_mesh(p, units=units, progress=progress)
     raise InputError(f"unknown object '{source}': not a library object ({', '.join(list_objects())}) "
                      "and not a mesh file path")
 
