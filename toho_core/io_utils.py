@@ -1,14 +1,72 @@
-"""Atomic file writes: write to a temporary file beside the target, fsync, then rename."""
+"""Atomic file writes (temporary file beside the target, fsync, rename) and bounded JSON reads.
+
+A writer killed between the temporary file and the rename (kill -9, power loss) leaves that file
+behind. Temporary names carry the writer's pid (``.NAME.toho-PID-XXXX.tmp``), so the next write
+to the same folder removes those whose process is gone; a live writer's file is never touched.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import stat
 import tempfile
+import time
 from pathlib import Path
+from typing import Any
 
 from .errors import InputError
+from .limits import MAX_JSON_BYTES, MAX_JSON_DEPTH
+
+_TMP = re.compile(r"^\..+\.toho-(\d+)-[A-Za-z0-9_]+\.tmp$")
+# written before temporary names carried a pid (mkstemp's 8 random characters): removed once
+# they are older than any write can take (writes are of bytes already in memory)
+_LEGACY_TMP = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp$")
+LEGACY_TMP_AGE_S = 3600.0
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # exists (another user's), or we cannot tell: keep its file
+    return True
+
+
+def clean_stale_temp_files(folder: str | os.PathLike) -> list[Path]:
+    """Remove temporary files of our atomic writes in ``folder`` whose writer has died (and
+    pid-less ones from older versions after an hour). Returns what was removed; never raises."""
+    removed: list[Path] = []
+    now = time.time()
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for e in entries:
+        name = e.name
+        if not (name.startswith(".") and name.endswith(".tmp")):
+            continue
+        m = _TMP.match(name)
+        try:
+            if m:
+                pid = int(m.group(1))
+                if pid == os.getpid() or _pid_alive(pid) or not e.is_file(follow_symlinks=False):
+                    continue
+            elif _LEGACY_TMP.match(name) and ".toho-" not in name:
+                if not e.is_file(follow_symlinks=False) or now - e.stat().st_mtime < LEGACY_TMP_AGE_S:
+                    continue
+            else:
+                continue
+            os.unlink(e.path)
+            removed.append(Path(e.path))
+        except OSError:
+            continue
+    return removed
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -19,7 +77,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         raise InputError(f"cannot write {path}: folder '{parent}' does not exist")
     if not os.access(parent, os.W_OK):
         raise InputError(f"cannot write {path}: folder '{parent}' is not writable")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
+    clean_stale_temp_files(parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.toho-{os.getpid()}-", suffix=".tmp", dir=parent)
     try:
         # mkstemp makes the file owner-only (0600); give it the mode a plain open() would (or the
         # mode of the file it replaces)
@@ -51,3 +110,54 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 def atomic_write_json(path: str | os.PathLike, obj, indent: int = 2) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=indent, sort_keys=False) + "\n")
+
+
+# ------------------------------------------------------------------ bounded JSON reading
+def json_depth(obj: Any) -> int:
+    """Nesting depth of a parsed JSON value (iterative: a deep value cannot exhaust the stack)."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        o, d = stack.pop()
+        if isinstance(o, (dict, list)):
+            deepest = max(deepest, d)
+            if d > MAX_JSON_DEPTH:
+                return d
+            stack.extend((v, d + 1) for v in (o.values() if isinstance(o, dict) else o))
+    return deepest
+
+
+def parse_json(text: str, where: str) -> Any:
+    """``json.loads`` with one InputError for every way a text can fail: syntax (line and column),
+    nesting deeper than MAX_JSON_DEPTH, numbers Python will not read."""
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise InputError(f"{where} is not valid JSON (line {e.lineno}, column {e.colno}: {e.msg}). "
+                         "The file may be truncated or edited by hand") from e
+    except RecursionError:
+        raise InputError(f"{where} nests deeper than {MAX_JSON_DEPTH} levels; not a file this "
+                         "software writes") from None
+    except ValueError as e:  # e.g. an integer literal longer than Python's digit limit
+        raise InputError(f"{where} is not valid JSON ({e})") from e
+    if json_depth(obj) > MAX_JSON_DEPTH:
+        raise InputError(f"{where} nests deeper than {MAX_JSON_DEPTH} levels; not a file this "
+                         "software writes")
+    return obj
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    """A JSON file of at most MAX_JSON_BYTES, parsed by :func:`parse_json` (InputError otherwise)."""
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if not p.is_file():
+            raise InputError(f"'{p}' is not a file")
+        if size > MAX_JSON_BYTES:
+            raise InputError(f"'{p.name}' is {size / 2 ** 20:.0f} MB; JSON files are read up to "
+                             f"{MAX_JSON_BYTES // 2 ** 20} MB")
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"'{p}' does not exist; pick another file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"could not read '{p}': {e}") from e
+    return parse_json(text, f"'{p.name}'")

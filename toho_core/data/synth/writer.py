@@ -15,6 +15,7 @@ the corpus is the same for the same seed whatever the number of workers.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import time
@@ -27,6 +28,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ...errors import InputError
+from ...io_utils import atomic_write_bytes
 from ...geometry.sdf import ObjectSDF
 from ..grab import ZUP_TO_YUP, write_grab_npz, yup_to_zup_body
 from ..sequence import TASKS
@@ -182,20 +184,16 @@ def ensure_subject(out: Path, body, k: int, seed: int) -> dict:
         with torch.no_grad():
             v = body.shaped_vertices(torch.as_tensor(betas)[None])[0].double().numpy()
         zv = v @ ZUP_TO_YUP  # Z-up, like GRAB's subject meshes
-        tmp = d / f".s{k}_{os.getpid()}"
-        np.save(str(tmp) + "_betas.npy", betas[None])
-        os.replace(str(tmp) + "_betas.npy", out / f"{rel}_betas.npy")
+        buf = io.BytesIO()
+        np.save(buf, betas[None])
+        atomic_write_bytes(out / f"{rel}_betas.npy", buf.getvalue())
         for name, ids in (("", None), ("_rhand", body.rhand_ids.numpy()),
                           ("_lhand", _left_ids(body))):
             if ids is None:
                 m = trimesh.Trimesh(zv, body.faces, process=False)
             else:
                 m = trimesh.PointCloud(zv[ids])
-            data = m.export(file_type="ply")
-            p = out / f"{rel}{name}.ply"
-            with open(str(p) + f".{os.getpid()}.tmp", "wb") as f:
-                f.write(data)
-            os.replace(str(p) + f".{os.getpid()}.tmp", p)
+            atomic_write_bytes(out / f"{rel}{name}.ply", m.export(file_type="ply"))
     return {"vtemp": f"{rel}.ply", "rhand": f"{rel}_rhand.ply", "lhand": f"{rel}_lhand.ply",
             "betas": betas}
 
@@ -231,7 +229,6 @@ def make_one(job: Job, body=None) -> dict:
         paths["table"] = f"tools/table_meshes/table_{job.index}.ply"
         for key in ("object", "table"):
             (out / paths[key]).parent.mkdir(parents=True, exist_ok=True)
-        from ...io_utils import atomic_write_bytes
         atomic_write_bytes(out / paths["object"], scene.obj.mesh.export(file_type="ply"))
         atomic_write_bytes(out / paths["table"], _table_local(scene).export(file_type="ply"))
         contacts = contact_labels(body, rig, motion, scene.obj.mesh, sdf)
