@@ -2,7 +2,8 @@
 
 A JSONL line is one take: either ``{"scene": {...}}`` (a ``.toho.json`` scene part, i.e.
 ``Scene.to_dict()``) or the shorthand of ``toho generate`` (``task``, ``object``, ``object_seed``,
-``object_pose``, ``final_pose``, ``table_height``, ``start`` [x, z, heading], ``betas``), plus
+``object_pose``, ``final_pose``, ``table_height``, ``start`` [x, z, heading], ``betas``, ``units``
+of a mesh file), plus
 ``variants``, ``seed``, ``frames``, ``fps``, ``formats`` and an optional ``id``. A grid (``.json``,
 ``.yaml``) lists ``tasks`` x ``objects`` x ``placements`` x ``betas`` x ``seeds`` and the shared
 options; it expands in that order, so the same grid always gives the same takes with the same ids.
@@ -25,7 +26,8 @@ from ..errors import InputError
 FORMATS = ("glb", "gltf", "fbx", "bvh", "npz")
 MAX_TAKES = 100_000
 MAX_SPEC_BYTES = 64 * 2 ** 20
-SHORTHAND = ("task", "object", "object_seed", "object_pose", "final_pose", "table_height", "start", "betas")
+SHORTHAND = ("task", "object", "object_seed", "object_pose", "final_pose", "table_height", "start", "betas",
+             "units")
 OPTIONS = ("variants", "seed", "frames", "fps", "formats", "id")
 
 
@@ -65,7 +67,8 @@ def _scene(d: dict) -> dict:
     ns = argparse.Namespace(task=d["task"], object=d.get("object", "mug"),
                             object_seed=int(d.get("object_seed", 0)), object_pose=d.get("object_pose"),
                             final_pose=d.get("final_pose"), table_height=float(d.get("table_height", 0.75)),
-                            start=[float(x) for x in start], betas=d.get("betas"))
+                            start=[float(x) for x in start], betas=d.get("betas"),
+                            units=d.get("units", "m"))
     return scene_from_args(ns).to_dict()
 
 
