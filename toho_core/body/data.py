@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import limits
 from ..errors import InputError, UnsafeFileError
 from ..paths import asset
 from .markers import marker_names, smplx_marker_vertices
@@ -50,11 +51,35 @@ class BodyData:
     def __post_init__(self) -> None:
         if self.marker_vertices is None:
             raise InputError(f"body '{self.name}': no marker vertex ids")
+        self._validate()
         if self.sample_vertices is None:
             self.sample_vertices = farthest_point_ids(self.v_template, 400)
         if self.rhand_vertices is None:
             dominant = self.weights.argmax(1)
             self.rhand_vertices = np.flatnonzero(np.isin(dominant, RIGHT_HAND_JOINTS))
+
+    def _validate(self) -> None:
+        """Values a model file can get wrong and shapes alone do not catch: NaN or infinite
+        numbers, faces and vertex ids past the vertices, skinning weights that do not sum to 1,
+        an implausible vertex count. InputError naming the file and the array."""
+        where = f"body '{self.name}'" + (f" ({self.source})" if self.source else "")
+        v = self.num_vertices
+        if not 0 < v <= limits.MAX_BODY_VERTICES:
+            raise InputError(f"{where}: {v} vertices; body models have 1..{limits.MAX_BODY_VERTICES}")
+        for k in ("v_template", "shapedirs", "J_regressor", "weights", "posedirs"):
+            a = getattr(self, k)
+            if a is not None and not np.isfinite(a).all():
+                raise InputError(f"{where}: '{k}' holds NaN or infinite values")
+        if np.abs(self.v_template).max() > 10.0:
+            raise InputError(f"{where}: 'v_template' spans more than 10 m; expected metres")
+        for k in ("faces", "marker_vertices", "sample_vertices", "rhand_vertices"):
+            a = getattr(self, k)
+            if a is not None and a.size and (a.min() < 0 or a.max() >= v):
+                raise InputError(f"{where}: '{k}' refers to vertices that do not exist "
+                                 f"(ids {int(a.min())}..{int(a.max())}, {v} vertices)")
+        w = self.weights
+        if w.min() < 0 or np.abs(w.sum(1) - 1).max() > 1e-2:
+            raise InputError(f"{where}: 'weights' must be non-negative and sum to 1 per vertex")
 
     @property
     def num_vertices(self) -> int:
@@ -82,27 +107,23 @@ def farthest_point_ids(points: np.ndarray, n: int) -> np.ndarray:
 # ----------------------------------------------------------------------------- safe npz reading
 
 def load_npz_safely(path: str | os.PathLike, trust_pickle: bool = False) -> dict[str, np.ndarray]:
-    """Read every entry of an .npz without unpickling; a pickled entry raises UnsafeFileError."""
+    """Read every entry of an .npz without unpickling; a pickled entry raises UnsafeFileError.
+
+    Array sizes are checked against their headers before anything is read
+    (``limits.MAX_ARRAY_BYTES``); truncated or corrupt archives are one InputError naming the file."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: file not found")
+    if not trust_pickle:
+        from ..data.safe_pickle import load_npz_restricted
+        try:
+            return load_npz_restricted(path, allow_objects=False)  # type: ignore[return-value]
+        except UnsafeFileError as e:
+            raise UnsafeFileError(f"{e}. Re-save it as plain numeric arrays.") from e
     try:
-        with np.load(path, allow_pickle=trust_pickle) as z:
-            out = {}
-            for k in z.files:
-                try:
-                    out[k] = z[k]
-                except ValueError as e:  # 'Object arrays cannot be loaded when allow_pickle=False'
-                    raise UnsafeFileError(
-                        f"{path}: entry '{k}' is a pickled object; pickles can run code, so it was not "
-                        "loaded. Re-save it as plain arrays, or pass the explicit trust flag "
-                        "(--trust-pickle) if you trust where the file came from.") from e
-            return out
-    except (zipfile.BadZipFile, OSError, EOFError) as e:
-        raise InputError(f"{path}: not a readable .npz archive ({e})") from e
-    except ValueError as e:
-        if isinstance(e, InputError):
-            raise
+        with np.load(path, allow_pickle=True) as z:
+            return {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
         raise InputError(f"{path}: not a readable .npz archive ({e})") from e
 
 

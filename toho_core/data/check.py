@@ -14,7 +14,7 @@ from pathlib import Path
 
 import torch
 
-from ..errors import TohoError
+from ..errors import InputError, TohoError
 from ..quality.corpus import corpus_summary, sequence_report
 from .grab import grab_files, load_grab_sequence
 from .quality import sequence_quality, summarize
@@ -57,6 +57,9 @@ def check_corpus(folder: str | os.PathLike, body_spec: str | None = None, worker
     """The ``toho data check`` report as a dict (JSON-ready)."""
     from tqdm import tqdm
     files = [str(f) for f in grab_files(folder)]
+    if not files:
+        raise InputError(f"{folder}: no sequences found; a GRAB-layout corpus holds "
+                         "s1..s10/<object>_<intent>_<n>.npz (toho data synth writes one)")
     if limit is not None:
         files = files[:limit]
     results = []

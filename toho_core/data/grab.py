@@ -32,6 +32,7 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation, Slerp
 
+from .. import limits
 from ..errors import InputError
 from .intents import task_for
 from .safe_pickle import load_npz_restricted
@@ -81,6 +82,14 @@ def _scalar(v) -> object:
     return a.item() if a.size == 1 else a
 
 
+def _number(v, key: str, path: Path) -> float | int:
+    """A one-number entry (GRAB stores n_frames and framerate as 0-d arrays)."""
+    x = _scalar(v)
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise InputError(f"{path}: '{key}' must be one number, got {type(x).__name__}")
+    return x.item() if isinstance(x, np.generic) else x
+
+
 def _arr(raw: dict, key: str, path: Path, shape: tuple) -> np.ndarray:
     a = np.asarray(_get(raw, key, path), dtype=np.float64)
     if a.ndim != len(shape) or any(w is not None and s != w for s, w in zip(a.shape, shape)):
@@ -92,11 +101,21 @@ def _arr(raw: dict, key: str, path: Path, shape: tuple) -> np.ndarray:
 
 
 def find_root(path: Path, rel: str, root: str | os.PathLike | None = None) -> Path:
-    """Resolve a dataset-relative path (mesh, betas) from the root or from the file upwards."""
+    """Resolve a dataset-relative path (mesh, betas) from the root or from the file upwards.
+
+    A file names paths inside its dataset: absolute paths and ``..`` are refused (a crafted file
+    could otherwise make us open ``/etc/passwd`` or anything else the user can read)."""
+    r = Path(str(rel))
+    if not str(rel).strip() or r.is_absolute() or ".." in r.parts or "\x00" in str(rel):
+        raise InputError(f"{path}: refers to {str(rel)[:200]!r}; paths in a dataset file must be "
+                         "relative to the dataset root and stay inside it (no '..', no absolute path)")
     cands = [Path(root)] if root is not None else list(path.resolve().parents)[:5]
     for c in cands:
-        if (c / rel).exists():
-            return c / rel
+        p = c / r
+        if p.exists():
+            if not p.resolve().is_relative_to(c.resolve()):
+                raise InputError(f"{path}: '{rel}' leads outside the dataset root {c} (a link)")
+            return p
     raise InputError(f"{path}: cannot find '{rel}' (looked under "
                      f"{[str(c) for c in cands]}); pass the dataset root that holds 'tools/'")
 
@@ -250,10 +269,10 @@ def load_grab_sequence(path: str | os.PathLike, body, root: str | os.PathLike | 
     """
     path = Path(path)
     raw = read_grab_npz(path)
-    t = int(_scalar(raw["n_frames"]))
-    fps_in = float(_scalar(raw["framerate"]))
-    if not fps_in > 0:
-        raise InputError(f"{path}: 'framerate' must be > 0, got {fps_in}")
+    t = limits.check_int(_number(raw["n_frames"], "n_frames", path), "'n_frames'", 1,
+                         limits.MAX_MOTION_FILE_FRAMES, str(path), "frames")
+    fps_in = limits.check_number(_number(raw["framerate"], "framerate", path), "'framerate'",
+                                 *limits.MOTION_FILE_FPS_RANGE, str(path), "frames per second")
     intent = str(_scalar(raw["motion_intent"]))
     task = task_for(intent, str(path))
     obj_name = str(_scalar(raw["obj_name"]))

@@ -14,15 +14,47 @@ import os
 import pickle
 import zipfile
 from pathlib import Path
+from struct import error as struct_error   # truncated headers
+from zlib import error as zlib_error       # corrupt deflate streams
 
 import numpy as np
 
 from ..errors import InputError, UnsafeFileError
+from ..limits import MAX_ARRAY_BYTES
 
 _reconstruct = np.ndarray.__reduce__(np.zeros(1))[0]       # numpy.(_)core.multiarray._reconstruct
 _scalar = np.float64(1.0).__reduce__()[0]                    # numpy.(_)core.multiarray.scalar
+
+
+def _nbytes(shape, dtype) -> int:
+    """Bytes an array of ``shape`` and ``dtype`` would take; InputError for a malformed shape."""
+    try:
+        dims = (int(shape),) if np.isscalar(shape) else tuple(int(x) for x in shape)
+        itemsize = np.dtype(dtype).itemsize
+    except (TypeError, ValueError) as e:
+        raise InputError(f"malformed array header ({e})") from e
+    if any(x < 0 for x in dims):
+        raise InputError(f"malformed array shape {dims}")
+    return int(np.prod(dims, dtype=object)) * max(itemsize, 1)
+
+
+def _check_size(shape, dtype) -> None:
+    n = _nbytes(shape, dtype)
+    if n > MAX_ARRAY_BYTES:
+        raise InputError(f"an array of shape {tuple(np.atleast_1d(shape).tolist())} and type "
+                         f"{np.dtype(dtype)} would take {n / 2 ** 30:.3g} GB; arrays are read up "
+                         f"to {MAX_ARRAY_BYTES / 2 ** 30:g} GB")
+
+
+def _sized_reconstruct(subtype, shape, dtype):
+    """numpy's ``_reconstruct`` (which allocates ``shape`` at once), after a size check: a crafted
+    pickle asking for a 931 GiB array must not reach the allocator."""
+    _check_size(shape, dtype)
+    return _reconstruct(subtype, shape, dtype)
+
+
 _ALLOWED_NUMPY = {
-    "_reconstruct": _reconstruct, "scalar": _scalar, "ndarray": np.ndarray, "dtype": np.dtype,
+    "_reconstruct": _sized_reconstruct, "scalar": _scalar, "ndarray": np.ndarray, "dtype": np.dtype,
 }
 _NUMPY_MODULES = {"numpy.core.multiarray", "numpy._core.multiarray", "numpy", "numpy.core.numeric",
                   "numpy._core.numeric"}
@@ -52,16 +84,20 @@ def restricted_loads(data: bytes):
     return RestrictedUnpickler(io.BytesIO(data), encoding="latin1").load()
 
 
-def _read_npy(fp) -> np.ndarray:
-    """One .npy member: plain arrays directly, object arrays through the restricted unpickler."""
+def _read_npy(fp, allow_objects: bool = True) -> np.ndarray:
+    """One .npy member: plain arrays directly (size checked against the header before reading),
+    object arrays through the restricted unpickler (or UnsafeFileError without ``allow_objects``)."""
     version = np.lib.format.read_magic(fp)
     if version == (1, 0):
-        shape, fortran, dtype = np.lib.format.read_array_header_1_0(fp)
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(fp, max_header_size=10000)
     else:
-        shape, fortran, dtype = np.lib.format.read_array_header_2_0(fp)
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(fp, max_header_size=10000)
     if dtype.hasobject:
+        if not allow_objects:
+            raise UnsafeFileError("a pickled object; pickles can run code, so it was not loaded")
         obj = RestrictedUnpickler(fp, encoding="latin1").load()
         return np.asarray(obj) if not isinstance(obj, np.ndarray) else obj
+    _check_size(shape, dtype)
     count = int(np.prod(shape)) if shape else 1
     data = fp.read(count * dtype.itemsize)
     if len(data) != count * dtype.itemsize:
@@ -72,11 +108,13 @@ def _read_npy(fp) -> np.ndarray:
     return arr.reshape(shape).copy()
 
 
-def load_npz_restricted(path: str | os.PathLike) -> dict[str, object]:
+def load_npz_restricted(path: str | os.PathLike, allow_objects: bool = True) -> dict[str, object]:
     """All entries of an .npz; 0-d object arrays are unwrapped (GRAB's nested dicts come out as dicts).
 
-    Raises InputError naming the file (and entry) if the archive is truncated or unreadable, and
-    UnsafeFileError if an entry would need anything beyond arrays, dicts, lists, strings, numbers.
+    Raises InputError naming the file (and entry) if the archive is truncated or unreadable or an
+    array is larger than ``limits.MAX_ARRAY_BYTES``, and UnsafeFileError if an entry would need
+    anything beyond arrays, dicts, lists, strings, numbers (any object entry without
+    ``allow_objects``).
     """
     path = Path(path)
     if not path.is_file():
@@ -88,11 +126,18 @@ def load_npz_restricted(path: str | os.PathLike) -> dict[str, object]:
                 key = member[:-4] if member.endswith(".npy") else member
                 try:
                     with zf.open(member) as f:
-                        arr = _read_npy(f)
+                        arr = _read_npy(f, allow_objects)
                 except UnsafeFileError as e:
                     raise UnsafeFileError(f"{path}: entry '{key}': {e}") from e
+                except InputError as e:
+                    raise InputError(f"{path}: entry '{key}': {e}") from e
+                except MemoryError:
+                    raise InputError(f"{path}: entry '{key}' is too large to load") from None
+                except RecursionError:
+                    raise InputError(f"{path}: entry '{key}' nests too deeply") from None
                 except (EOFError, ValueError, zipfile.BadZipFile, OSError, pickle.UnpicklingError,
-                        AttributeError, IndexError, TypeError) as e:
+                        AttributeError, IndexError, TypeError, KeyError, struct_error,
+                        NotImplementedError, zlib_error) as e:
                     raise InputError(f"{path}: entry '{key}' is truncated or corrupt "
                                      f"({type(e).__name__}: {e})") from e
                 if isinstance(arr, np.ndarray) and arr.dtype == object and arr.shape == ():
