@@ -230,9 +230,9 @@ class CnnInfill(nn.Module):
 def load_cnn_infill(path=None) -> CnnInfill:
     """The trained CNN baseline (default: the bundled ``assets/weights/cnn_infill.pt``)."""
     from ..paths import asset
-    from ..train.checkpoint import load_checkpoint
-    blob = load_checkpoint(path or asset("weights", "cnn_infill.pt"), kind="cnn_infill")
-    model = CnnInfill(CnnInfillConfig.from_dict(blob["config"]))
-    model.load_state_dict(blob["state_dict"])
+    from ..train.checkpoint import build_network, load_checkpoint
+    path = path or asset("weights", "cnn_infill.pt")
+    blob = load_checkpoint(path, kind="cnn_infill")
+    model = build_network(lambda: CnnInfill(CnnInfillConfig.from_dict(blob["config"])), blob, path)
     model.meta = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics")}
     return model.eval()

@@ -229,10 +229,10 @@ def load_goalnet(path, device: str | torch.device = "cpu") -> GoalNet:
     """Eval-mode goal net from a checkpoint (weights_only load); ``model.cfg`` is its config,
     ``model.rhand_ids`` / ``model.sample_ids`` the body vertex ids it was trained with and
     ``model.checkpoint_info`` the body-model id, data hash, step and final training losses."""
-    from ..train.checkpoint import config_from_dict, load_checkpoint
+    from ..train.checkpoint import build_network, config_from_dict, load_checkpoint
     blob = load_checkpoint(path, KIND)
-    model = GoalNet(config_from_dict(GoalNetConfig, blob["config"]))
-    model.load_state_dict(blob["state_dict"])
+    cfg = config_from_dict(GoalNetConfig, blob["config"])
+    model = build_network(lambda: GoalNet(cfg), blob, path)
     model.checkpoint_info = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics",
                                                       "format_version")}
     return model.to(device).eval()

@@ -413,9 +413,9 @@ def window_endpoints(batch: dict) -> tuple[Tensor, Tensor, Tensor, Tensor]:
 def load_inbetween(path=None) -> InbetweenINR:
     """The trained INR from a checkpoint (default: the bundled ``assets/weights/inbetween.pt``)."""
     from ..paths import asset
-    from ..train.checkpoint import load_checkpoint
-    blob = load_checkpoint(path or asset("weights", "inbetween.pt"), kind="inbetween")
-    model = InbetweenINR(InbetweenConfig.from_dict(blob["config"]))
-    model.load_state_dict(blob["state_dict"])
+    from ..train.checkpoint import build_network, load_checkpoint
+    path = path or asset("weights", "inbetween.pt")
+    blob = load_checkpoint(path, kind="inbetween")
+    model = build_network(lambda: InbetweenINR(InbetweenConfig.from_dict(blob["config"])), blob, path)
     model.meta = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics")}
     return model.eval()

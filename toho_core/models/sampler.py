@@ -154,10 +154,10 @@ KIND = "sampler"
 def load_sampler(path, device: str | torch.device = "cpu") -> ObjectSampler:
     """Eval-mode sampler from a checkpoint (weights_only load). ``model.cfg`` holds its config and
     ``model.checkpoint_info`` its body-model id, data hash, step and final training losses."""
-    from ..train.checkpoint import config_from_dict, load_checkpoint
+    from ..train.checkpoint import build_network, config_from_dict, load_checkpoint
     blob = load_checkpoint(path, KIND)
-    model = ObjectSampler(config_from_dict(SamplerConfig, blob["config"]))
-    model.load_state_dict(blob["state_dict"])
+    cfg = config_from_dict(SamplerConfig, blob["config"])
+    model = build_network(lambda: ObjectSampler(cfg), blob, path)
     model.checkpoint_info = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics",
                                                       "format_version")}
     return model.to(device).eval()
