@@ -157,4 +157,6 @@ def test_scene_frames_follow_the_resample_rules():
     from toho_core.export.resample import target_frames
     assert target_frames(40, 24.0, None, 31.2) == (51, 31.2)        # 1.625 s * 31.2 = 50.7 -> 51
     assert scene_frames(40, 24.0, None, 31.2) == (51, 31.2)
-    assert scene_frames(40, 24.0, None, 0.1) == (2, 0.1)             # never fewer than 2 frames
+    assert scene_frames(40, 24.0, None, 1.0) == (2, 1.0)             # never fewer than 2 frames
+    with pytest.raises(InputError, match="between 1 and 240"):       # limits.FPS_RANGE
+        scene_frames(40, 24.0, None, 0.1)

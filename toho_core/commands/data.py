@@ -7,14 +7,15 @@ import sys
 
 
 def add_parser(sub) -> None:
+    from . import SEED, WORKERS, count_arg
     p = sub.add_parser("data", help="interaction data: synthesize a corpus, check a corpus")
     s = p.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
 
     syn = s.add_parser("synth", help="generate N interaction sequences in the GRAB layout")
-    syn.add_argument("--n", type=int, required=True, help="number of sequences")
-    syn.add_argument("--seed", type=int, default=0, help="corpus seed (same seed, same corpus)")
+    syn.add_argument("--n", type=count_arg(1, 10 ** 7), required=True, help="number of sequences")
+    syn.add_argument("--seed", type=SEED, default=0, help="corpus seed (same seed, same corpus)")
     syn.add_argument("--out", required=True, help="output folder")
-    syn.add_argument("--workers", type=int, default=1, help="worker processes")
+    syn.add_argument("--workers", type=WORKERS, default=1, help="worker processes")
     syn.add_argument("--smplx-dir", help="SMPL-X folder (else TOHO_SMPLX_DIR, else the default body)")
     syn.add_argument("--fixture-body", action="store_true", help=argparse.SUPPRESS)  # tests only
     syn.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -25,8 +26,8 @@ def add_parser(sub) -> None:
     chk.add_argument("--json", help="write the report as JSON to this file")
     chk.add_argument("--smplx-dir", help="SMPL-X folder (needed for GRAB's PCA hand poses)")
     chk.add_argument("--fixture-body", action="store_true", help=argparse.SUPPRESS)  # tests only
-    chk.add_argument("--workers", type=int, default=1, help="worker processes")
-    chk.add_argument("--limit", type=int, help="check only the first N sequences")
+    chk.add_argument("--workers", type=WORKERS, default=1, help="worker processes")
+    chk.add_argument("--limit", type=count_arg(1, 10 ** 9), help="check only the first N sequences")
     chk.add_argument("--no-progress", action="store_true", help="no progress bar")
     chk.set_defaults(func=run_check)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

@@ -18,6 +18,7 @@ EVALS = {
 
 
 def add_parser(sub) -> None:
+    from . import SEED, count_arg
     p = sub.add_parser("eval", help="evaluate trained networks")
     s = p.add_subparsers(dest="what", metavar="WHAT")
     for name, help_ in EVALS.items():
@@ -27,7 +28,7 @@ def add_parser(sub) -> None:
         q.add_argument("--json", help="write the figures to this JSON file")
         q.add_argument("--split", default="object", choices=("object", "subject", "none"))
         q.add_argument("--smplx-dir")
-        q.add_argument("--seed", type=int, default=0)
-        q.add_argument("--limit", type=int, help="evaluate at most this many items")
+        q.add_argument("--seed", type=SEED, default=0)
+        q.add_argument("--limit", type=count_arg(1, 10 ** 9), help="evaluate at most this many items")
         q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

@@ -31,6 +31,7 @@ duration needs at F; --frames N: N frames over the same duration)."""
 
 
 def add_parser(sub) -> None:
+    from . import FPS, FRAMES
     p = sub.add_parser("export", help="export a scene or a motion to glTF/GLB, FBX, BVH or AMASS-style npz",
                        description="Export takes (the variants of a studio scene .toho.json, or a "
                        "motion .npz written by our tools or AMASS) with the body as a skinned mesh "
@@ -40,8 +41,8 @@ def add_parser(sub) -> None:
     p.add_argument("--out", required=True, help="output file (its extension picks the format)")
     p.add_argument("--format", choices=("glb", "gltf", "fbx", "bvh", "npz"),
                    help="output format (default: from --out's extension)")
-    p.add_argument("--frames", type=int, help="N frames (see below)")
-    p.add_argument("--fps", type=float, help="F frames per second (see below)")
+    p.add_argument("--frames", type=FRAMES, help="N frames (see below)")
+    p.add_argument("--fps", type=FPS, help="F frames per second (see below)")
     p.add_argument("--variant", help="scene files only: a variant's NAME (or id), or 'all' "
                    "(default: the chosen variant)")
     p.add_argument("--weights", help="scene files only: weights folder (default: the bundled "

@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from .. import limits
 from ..errors import InputError
 from ..io_utils import atomic_write_bytes
 from ..motion.take import Take
@@ -75,6 +76,12 @@ def _as_list(takes: Take | Iterable[Take]) -> list[Take]:
 def validate_take(take: Take) -> None:
     """Take.validate (empty, NaN, shapes, fps) plus the object mesh the exporters write."""
     take.validate()
+    if take.n_frames > limits.MAX_FRAMES:
+        raise InputError(f"take '{take.name}' has {take.n_frames} frames; exports hold at most "
+                         f"{limits.MAX_FRAMES}: resample it (toho export --fps 30 or --frames N)")
+    if take.fps > limits.MOTION_FILE_FPS_RANGE[1]:
+        raise InputError(f"take '{take.name}' runs at {take.fps:g} fps; exports go up to "
+                         f"{limits.MOTION_FILE_FPS_RANGE[1]:g} fps")
     import numpy as np
     v = np.asarray(take.obj_mesh.vertices, dtype=np.float64)
     f = np.asarray(take.obj_mesh.faces)

@@ -26,8 +26,9 @@ import numpy as np
 import torch
 import trimesh
 
+from .. import limits
 from ..body.skeleton import NUM_JOINTS
-from ..errors import InputError, UnsafeFileError
+from ..errors import InputError
 from ..geometry.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d,
                                   rot6d_to_matrix)
 from ..motion.take import Take
@@ -117,48 +118,57 @@ def load_amass_npz(path: str | os.PathLike, body=None, up: str | None = None) ->
     Files without an object track get a placeholder object (a 1 cm cube at the origin,
     ``meta['placeholder_object'] = True``). Never unpickles anything.
     """
+    from ..body.data import load_npz_safely
     path = Path(path)
     if not path.is_file():
         raise InputError(f"no such motion file: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            a = {k: z[k] for k in z.files}
-    except ValueError as e:
-        if "pickle" in str(e).lower():
-            raise UnsafeFileError(f"{path} contains pickled objects; refusing to load it") from e
-        raise InputError(f"{path} is not a readable npz: {e}") from e
-    except (OSError, EOFError) as e:
-        raise InputError(f"{path} is not a readable npz: {e}") from e
+    a = load_npz_safely(path)   # sizes checked before reading, pickles refused, one clear error
     for k in ("poses", "trans"):
         if k not in a:
             raise InputError(f"{path}: missing '{k}' (an AMASS-style npz has poses and trans)")
-    poses = np.asarray(a["poses"], dtype=np.float64)
+    poses = _numeric(a, "poses", path)
     if poses.ndim != 2:
         raise InputError(f"{path}: poses must be (T, 165), got {poses.shape}")
     t = poses.shape[0]
+    if not 1 <= t <= limits.MAX_MOTION_FILE_FRAMES:
+        raise InputError(f"{path}: poses has {t} frames; motion files are read with 1 to "
+                         f"{limits.MAX_MOTION_FILE_FRAMES} frames")
     if poses.shape[1] == 156:      # SMPL-H: root, 21 body, 30 hand joints -> add jaw and eyes
         poses = np.concatenate([poses[:, :66], np.zeros((t, 9)), poses[:, 66:]], 1)
     if poses.shape[1] != NUM_JOINTS * 3:
         raise InputError(f"{path}: poses must be (T, 165) SMPL-X or (T, 156) SMPL-H axis-angle, "
                          f"got {poses.shape}")
-    trans = np.asarray(a["trans"], dtype=np.float64)
+    if np.abs(poses).max() > limits.MAX_ANGLE_RAD:
+        raise InputError(f"{path}: poses holds angles beyond {limits.MAX_ANGLE_RAD:g} rad")
+    trans = _numeric(a, "trans", path)
     if trans.shape != (t, 3):
         raise InputError(f"{path}: trans must be ({t}, 3), got {trans.shape}")
+    if np.abs(trans).max() > limits.WORLD_EXTENT_M:
+        raise InputError(f"{path}: trans leaves the +-{limits.WORLD_EXTENT_M:g} m world (metres "
+                         "expected)")
     fps_key = next((k for k in ("mocap_framerate", "mocap_frame_rate") if k in a), None)
     if fps_key is None:
         raise InputError(f"{path}: no frame rate (mocap_framerate / mocap_frame_rate)")
-    fps = float(np.asarray(a[fps_key]).reshape(-1)[0])
+    f = _numeric(a, fps_key, path).reshape(-1)
+    if f.size != 1:
+        raise InputError(f"{path}: '{fps_key}' must be one number, got {f.size}")
+    fps = limits.check_number(float(f[0]), f"'{fps_key}'", *limits.MOTION_FILE_FPS_RANGE, str(path),
+                              "frames per second")
     betas = np.zeros(10)
     if "betas" in a:
-        b = np.asarray(a["betas"], dtype=np.float64).reshape(-1)[:10]
+        b = _numeric(a, "betas", path).reshape(-1)[:10]
         betas[:len(b)] = b
+        limits.check_betas(betas.tolist(), str(path), "'betas'")
     rot = axis_angle_to_matrix(torch.as_tensor(poses.reshape(t, NUM_JOINTS, 3))).numpy()
     has_obj = "obj_trans" in a and "obj_root_orient" in a
-    obj_t = np.asarray(a["obj_trans"], dtype=np.float64) if has_obj else np.zeros((t, 3))
-    obj_rot = (axis_angle_to_matrix(torch.as_tensor(np.asarray(a["obj_root_orient"], np.float64))).numpy()
-               if has_obj else np.tile(np.eye(3), (t, 1, 1)))
-    if obj_t.shape != (t, 3) or obj_rot.shape != (t, 3, 3):
-        raise InputError(f"{path}: the object track must have {t} frames like the body")
+    obj_t = _numeric(a, "obj_trans", path) if has_obj else np.zeros((t, 3))
+    obj_aa = _numeric(a, "obj_root_orient", path) if has_obj else np.zeros((t, 3))
+    if obj_t.shape != (t, 3) or obj_aa.shape != (t, 3):
+        raise InputError(f"{path}: the object track (obj_trans, obj_root_orient) must be ({t}, 3) "
+                         f"like the body, got {obj_t.shape} and {obj_aa.shape}")
+    if np.abs(obj_t).max() > limits.WORLD_EXTENT_M or np.abs(obj_aa).max() > limits.MAX_ANGLE_RAD:
+        raise InputError(f"{path}: the object track leaves the +-{limits.WORLD_EXTENT_M:g} m world")
+    obj_rot = axis_angle_to_matrix(torch.as_tensor(obj_aa)).numpy()
     up = (up or _str(a.get("up_axis"), "z")).lower()
     if up not in ("y", "z"):
         raise InputError(f"{path}: up axis must be 'y' or 'z', got {up!r}")
@@ -169,8 +179,16 @@ def load_amass_npz(path: str | os.PathLike, body=None, up: str | None = None) ->
                                                obj_rot, obj_t)
         rot[:, 0] = root
     if "obj_vertices" in a and "obj_faces" in a:
-        mesh = trimesh.Trimesh(np.asarray(a["obj_vertices"], np.float64),
-                               np.asarray(a["obj_faces"], np.int64), process=False)
+        ov, of = _numeric(a, "obj_vertices", path), np.asarray(a["obj_faces"])
+        if ov.ndim != 2 or ov.shape[1] != 3 or of.ndim != 2 or of.shape[1] != 3 or not len(of) \
+                or of.dtype.kind not in "iu" or len(of) > limits.MAX_MESH_FACES:
+            raise InputError(f"{path}: obj_vertices / obj_faces must be (N, 3) numbers and "
+                             f"(1..{limits.MAX_MESH_FACES}, 3) integers, got {ov.shape} and "
+                             f"{of.shape} {of.dtype}")
+        if of.min() < 0 or of.max() >= len(ov) or np.abs(ov).max() > limits.WORLD_EXTENT_M:
+            raise InputError(f"{path}: obj_faces refer to vertices that do not exist, or "
+                             "obj_vertices are not metres")
+        mesh = trimesh.Trimesh(ov, of.astype(np.int64), process=False)
         placeholder = False
     else:
         mesh, placeholder = trimesh.creation.box(extents=(0.01, 0.01, 0.01)), True
@@ -184,6 +202,27 @@ def load_amass_npz(path: str | os.PathLike, body=None, up: str | None = None) ->
         transl=torch.as_tensor(trans, dtype=f32), obj_transl=torch.as_tensor(obj_t, dtype=f32),
         obj_rot=torch.as_tensor(obj_rot, dtype=f32), obj_mesh=mesh,
         obj_name=_str(a.get("obj_name"), "object"),
-        contact=torch.as_tensor(a["contact"]).bool() if "contact" in a else None,
-        penetration=torch.as_tensor(a["penetration"], dtype=f32) if "penetration" in a else None,
-        meta=meta)
+        contact=torch.as_tensor(_track(a, "contact", path, t)).bool() if "contact" in a else None,
+        penetration=torch.as_tensor(_track(a, "penetration", path, t), dtype=f32)
+        if "penetration" in a else None, meta=meta)
+
+
+def _numeric(a: dict, key: str, path: Path) -> np.ndarray:
+    """Entry ``key`` as finite float64; InputError naming the file and the key otherwise."""
+    x = a[key]
+    if not isinstance(x, np.ndarray) or x.dtype.kind not in "biuf":
+        raise InputError(f"{path}: '{key}' must be numbers, got "
+                         f"{getattr(x, 'dtype', type(x).__name__)}")
+    x = x.astype(np.float64)
+    if not np.isfinite(x).all():
+        bad = np.flatnonzero(~np.isfinite(x).reshape(len(x), -1).all(1)) if x.ndim else []
+        where = f" (frames {bad[:10].tolist()})" if x.ndim > 1 else ""
+        raise InputError(f"{path}: '{key}' holds NaN or infinite values{where}")
+    return x
+
+
+def _track(a: dict, key: str, path: Path, t: int) -> np.ndarray:
+    x = _numeric(a, key, path)
+    if x.shape != (t,):
+        raise InputError(f"{path}: '{key}' must be ({t},) like the body, got {x.shape}")
+    return x

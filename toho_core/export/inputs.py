@@ -9,12 +9,12 @@
 
 from __future__ import annotations
 
-import math
 import os
 import warnings
 from pathlib import Path
 from typing import Callable
 
+from .. import limits
 from ..errors import InputError
 from ..motion.take import Take
 from .amass import load_amass_npz
@@ -76,12 +76,12 @@ def scene_frames(n_file: int, fps_file: float, n_frames: int | None, fps: float 
                  ) -> tuple[int, float]:
     """Frame count and rate to render a scene at: the file's, or ``--frames/--fps`` by the rules of
     :func:`resample_take` (:func:`target_frames`; one of them alone keeps the scene's duration)."""
-    if fps is not None and not (math.isfinite(fps) and fps > 0):
-        raise InputError(f"fps must be a positive number, got {fps}")
-    if n_frames is not None and int(n_frames) < 2:
-        raise InputError(f"a scene renders to at least 2 frames, got {n_frames}")
+    if fps is not None:
+        limits.check_fps(fps, "--fps")
+    if n_frames is not None:
+        limits.check_frames(n_frames, "--frames")
     n, f = target_frames(n_file, fps_file, n_frames, fps)
-    return max(2, n), f
+    return limits.check_frames(max(2, n), "the frame count (--fps x the scene's duration)"), f
 
 
 def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = None,
@@ -96,6 +96,10 @@ def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = No
     n, f = scene_frames(state["n_frames"], state["fps"], n_frames, fps)
     timing = TimingCurve.from_dict(state["timing"])
     scene = Scene.from_dict(state["scene"])
+    try:
+        scene.check_generable()   # reach and distances, before the networks load
+    except InputError as e:
+        raise InputError(f"{where}: {e}") from e
     for v in picked:
         if v.uid in state["plan_errors"]:
             raise InputError(f"{where}: {state['plan_errors'][v.uid]}")

@@ -16,6 +16,7 @@ import dataclasses
 import numpy as np
 import torch
 
+from .. import limits
 from ..errors import InputError
 from ..geometry.rotations import (matrix_to_quaternion, matrix_to_rot6d, quaternion_to_matrix,
                                   rot6d_to_matrix, slerp_quaternion)
@@ -49,12 +50,15 @@ def resample_take(take: Take, n_frames: int | None = None, fps: float | None = N
     if n_frames is None and fps is None:
         return take
     take.validate()
-    if fps is not None and not (np.isfinite(fps) and fps > 0):
-        raise InputError(f"fps must be a positive number, got {fps}")
-    if n_frames is not None and int(n_frames) < 1:
-        raise InputError(f"frame count must be >= 1, got {n_frames}")
+    if fps is not None:
+        limits.check_fps(fps, "fps")
+    if n_frames is not None:
+        limits.check_int(n_frames, "frame count", 1, limits.MAX_FRAMES, unit="frames")
     src_t = take.n_frames
     n, new_fps = target_frames(src_t, take.fps, n_frames, fps)
+    if n > limits.MAX_FRAMES:  # before the arrays are allocated
+        raise InputError(f"take '{take.name}' at {new_fps:g} fps would have {n} frames; at most "
+                         f"{limits.MAX_FRAMES}: lower --fps or give --frames")
     if n_frames is None:   # the new rate over the same duration: source frames at k / fps
         src_pos = np.minimum(np.arange(n) * take.fps / new_fps, src_t - 1)
     else:                  # n frames spanning the whole motion

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 import trimesh
 
-from ..errors import InputError
+from .. import limits
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..optim.skinning import PartialSkinner
@@ -99,10 +99,10 @@ class Interaction:
 
         ``plant_feet=False`` gives the INR's own legs (no foot planting); ``hold_contact=False``
         the plain fingertip fit of the object (no contact hold): the paper's pipeline as it is."""
+        limits.check_fps(fps)
         if n_frames is None:
             n_frames = self.default_frames(fps)
-        if n_frames < 2:
-            raise InputError(f"a take needs at least 2 frames, got {n_frames}")
+        limits.check_frames(n_frames, "frames")   # before anything the size of a take is allocated
         tau = taus(timing, n_frames, dtype=self.obj_t0.dtype)            # (N,) global, non-decreasing
         a = self.grasp_tau
         g = int((tau < a).sum())              # frames [0, g) approach, [g, N) manipulation

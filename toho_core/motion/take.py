@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,8 +58,8 @@ class Take:
                     if v.dim() > 1 else []
                 raise InputError(f"take '{self.name}': {k} has NaN/inf values"
                                  + (f" at frames {frames[:10]}" if frames else ""))
-        if not self.fps > 0:
-            raise InputError(f"take '{self.name}': fps must be > 0, got {self.fps}")
+        if not (math.isfinite(self.fps) and self.fps > 0):
+            raise InputError(f"take '{self.name}': fps must be a positive finite number, got {self.fps}")
         if len(self.obj_mesh.faces) == 0:
             raise InputError(f"take '{self.name}': the object mesh has no faces")
 
