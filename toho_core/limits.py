@@ -23,6 +23,7 @@ SEED_RANGE = (0, 2 ** 63 - 1)     # numpy and torch generators take int64 seeds
 # Motion files we read (AMASS clips are often minutes at 120 fps): 100k frames of SMPL-X poses
 # are 130 MB of float64; exports of them are still capped at MAX_FRAMES (resample with --fps).
 MAX_MOTION_FILE_FRAMES = 100_000
+MOTION_FILE_FPS_RANGE = (1.0, 1000.0)  # motion files and exports of them: some mocap runs at 250+ fps
 
 # ---- world and body
 WORLD_EXTENT_M = 100.0            # |x|, |y|, |z| of any position: float32 keeps < 0.01 mm there

@@ -128,7 +128,7 @@ class Scene:
             raise InputError(f"{where} has unexpected fields: {', '.join(extra)}")
         task = d.get("task", "drink")
         if task not in TASKS:
-            raise InputError(f"{where}.task: unknown task {task!r}; expected one of {', '.join(TASKS)}")
+            raise InputError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
         w = f"{where}.object"
         o = _part(d.get("object"), ObjectSpec, w)
         units = o["units"]

@@ -88,7 +88,7 @@ def scene_from_args(args):
                   table=TableSpec(enabled=on_table, centre=(pos[0], pos[2]),
                                   height=max(args.table_height, 0.0)),
                   human=HumanSpec(tuple(betas), (args.start[0], args.start[1]), args.start[2]))
-    scene.check_generable("the scene")  # before any network is loaded
+    scene.check_generable()  # before any network is loaded
     return scene
 
 

@@ -89,6 +89,15 @@ class MeshNote(UserWarning):
     """What the loader did to a mesh (decimated, turned the right way out, holes closed)."""
 
 
+class UnitError(InputError):
+    """A mesh whose size is not hand-sized in the unit it was read in; ``fits`` lists the
+    (unit, size in metres) that would make it one, most plausible first (the studio asks)."""
+
+    def __init__(self, message: str, extent: float, fits: list[tuple[str, float]]):
+        super().__init__(message)
+        self.extent, self.fits = extent, fits
+
+
 def validate_mesh(mesh: trimesh.Trimesh, source: str = "mesh", require_watertight: bool = False,
                   units: str = "m", progress: Callable[[float, str], None] | None = None
                   ) -> trimesh.Trimesh:
@@ -125,8 +134,8 @@ def validate_mesh(mesh: trimesh.Trimesh, source: str = "mesh", require_watertigh
                 + ", say so (toho generate --units " + fits[0][0] + "; the studio asks when you import)"
                 if fits else "; no length unit makes it one: rescale the mesh")
         size = f"{extent:g} m" if units == "m" else f"{extent:g} {units} = {extent * k:.3g} m"
-        raise InputError(f"{source}: largest side is {size} (read in {units}), not a hand-sized "
-                         f"object ({MIN_EXTENT_M:g}-{MAX_EXTENT_M:g} m){hint}")
+        raise UnitError(f"{source}: largest side is {size} (read in {units}), not a hand-sized "
+                        f"object ({MIN_EXTENT_M:g}-{MAX_EXTENT_M:g} m){hint}", extent, fits)
     mesh = trimesh.Trimesh(v * k, f, process=True)  # merges duplicate vertices, drops degenerates
     if len(mesh.faces) == 0:
         raise InputError(f"{source}: every face is degenerate (zero area)")
