@@ -148,8 +148,10 @@ def summarize(rows: list[dict], scenes: list[dict]) -> dict:
             "pass_rate": {k: round(float(np.mean([f[k] for f in flags])), 3) for k in flags[0]},
             "median": {m: _median([_get(r["result"], spec[0]) for r in rs]) for m, spec in MEASURES.items()}}
     worst = {}
+    held = {"slip", "opposition", "penetration"}    # of takes where a hand holds the object
     for m, (path, _, label, fpath) in MEASURES.items():
-        vals = [(_get(r["result"], path), r) for r in rows if _get(r["result"], path) is not None]
+        vals = [(_get(r["result"], path), r) for r in rows if _get(r["result"], path) is not None
+                and (m not in held or (r["result"]["hand_object"].get("contact_ratio") or 0) >= 0.5)]
         if not vals:
             continue
         v, r = max(vals, key=lambda x: x[0])
@@ -159,11 +161,18 @@ def summarize(rows: list[dict], scenes: list[dict]) -> dict:
         if m == "opposition" or m == "crouch":
             frame = r["result"]["take"]["grasp_frame"]
         worst[m] = {"id": r["id"], "value": v, "frame": frame, "label": f"{label}: {v:.3g}"}
-    task_worst = [r for r in rows if not r["result"]["task"]["pass"]]
-    if task_worst:
-        r = task_worst[0]
-        worst["task"] = {"id": r["id"], "value": 0, "frame": _get(r["result"], ("task", "frame")) or
-                         r["result"]["take"]["grasp_frame"] + 30, "label": f"{r['task']} check fails"}
+    drinks = [r for r in rows if r["task"] == "drink" and _get(r["result"], ("task", "rim_mouth_min_m"))]
+    if drinks:   # the drink that stays furthest from the mouth, at its closest
+        r = max(drinks, key=lambda r: r["result"]["task"]["rim_mouth_min_m"])
+        d = r["result"]["task"]["rim_mouth_min_m"]
+        worst["task"] = {"id": r["id"], "value": d, "frame": r["result"]["task"]["frame"],
+                         "label": f"drink: the rim never within {d:.2f} m of the mouth"}
+    untouched = [r for r in rows if "object moves untouched" in r["result"]["hand_object"].get("flags", [])]
+    if untouched:
+        r = max(untouched, key=lambda r: r["result"]["hand_object"]["object_moved_m"])
+        worst["untouched"] = {"id": r["id"], "value": r["result"]["hand_object"]["object_moved_m"],
+                              "frame": r["result"]["take"]["frames"] - 1,
+                              "label": "the object moves with no hand on it"}
     div = [s["diversity"] for s in scenes]
     return {"per_task": per_task, "worst": worst, "table3": table3([r["result"] for r in rows]),
             "diversity": {"scenes": len(div),
