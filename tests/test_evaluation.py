@@ -21,9 +21,14 @@ def test_eval_all_tables(corpus):
     res = evaluate_all(corpus, split="none", limit=2, with_inbetween=False)
     t3 = res["table3"]
     assert set(t3) == {"ground_truth", "ours", "ours_inr_legs", "ours_no_contact_hold", "pose_predictor"}
-    assert t3["ours"]["n"] == 2 and 0.0 <= t3["ours"]["contact_ratio"] <= 1.0
-    assert t3["ground_truth"]["contact_ratio"] > 0.9          # the synthesized data holds its objects
-    assert "skating_ratio" not in t3["pose_predictor"]        # keyframes have no skating to report
+    c = t3["ours"]["contact_ratio"]                           # per sequence, then over sequences
+    assert t3["ours"]["n"] == 2 and c["n"] == 2 and 0.0 <= c["min"] <= c["avg"] <= c["max"] <= 1.0
+    rows = t3["ours"]["penetration_mean_m"]
+    assert rows["min"] <= rows["avg"] <= rows["max"] <= t3["ours"]["penetration_max_m"]["max"]
+    assert t3["ground_truth"]["contact_ratio"]["min"] > 0.9   # the synthesized data holds its objects
+    assert t3["pose_predictor"]["skating_mojo"]["n"] == 0     # keyframes have no skating to report
+    assert 0.0 <= t3["ours"]["skating_mojo"]["avg"] <= 1.0 and "skating_ratio" in t3["ours"]["earlier"]
+    assert set(res["quality_headline_pass"]) >= {"table_penetration", "pops", "slip", "task", "anatomy", "all"}
     assert set(res["table5"]) == {"with_R", "without_R"}
     text = format_tables(res)
     assert "Table 3" in text and "no planted feet" in text and "no contact hold" in text

@@ -2,8 +2,13 @@
 
 - Table 2 (motion inbetweening): SLERP / CNN / TOHO-INR, ADE, skate, PSKL-J, at 1x and 4x
   (``toho_core.evaluation.inbetween``);
-- Table 3 (whole human-object motion): contact ratio and interpenetration depth (max/min/avg) for
-  the ground truth, our full pipeline, and the pose predictor (refined goal-net keyframes);
+- Table 3 (whole human-object motion): contact ratio and interpenetration depth for the ground
+  truth, our full pipeline, and the pose predictor (refined goal-net keyframes), as the paper
+  reports them: each *sequence's* figure (its contact ratio over the manipulation frames; its
+  penetration depth, the mean over those frames, and its deepest frame), then max / min / average
+  over the sequences (``quality.paper.over_sequences``); skating as MOJO/SAGA define it. The
+  earlier pooled figures (per-frame means over all sequences, either-heel skating) stay under
+  ``earlier`` in the JSON;
 - Table 5 (object motion ablation): the closed-form object motion with and without R_n (both
   without our contact hold, as in the paper; Table 3 has ours with and without it);
 - per task with held-out object classes: contact ratio, penetration and skating of generated
@@ -50,6 +55,14 @@ def _scene_of(seq, body):
                                  heading))
 
 
+def _skates(markers: torch.Tensor, fps: float) -> dict:
+    """Skating both ways: MOJO/SAGA's definition (cited) and our earlier either-heel variant."""
+    from ..metrics import heel_marker_idx
+    from ..quality.paper import skating_mojo
+    return {"skating_mojo": skating_mojo(markers[:, heel_marker_idx()].double().numpy(), fps),
+            "skating_ratio": float(foot_skating_ratio(markers, fps=fps))}
+
+
 def _gt_figures(seq, body, sdf: ObjectSDF) -> dict:
     t = seq.n_frames
     betas = torch.as_tensor(seq.betas, dtype=torch.float32)[None].expand(t, -1)
@@ -63,7 +76,7 @@ def _gt_figures(seq, body, sdf: ObjectSDF) -> dict:
     man = torch.zeros(t, dtype=torch.bool)
     man[seq.grasp_frame:(seq.release_frame or t)] = True
     return {"contact_ratio": float(contact_ratio(sd, man)), **_pen(penetration_depth(sd, man)),
-            "skating_ratio": float(foot_skating_ratio(markers, fps=seq.fps))}
+            **_skates(markers, seq.fps)}
 
 
 def _pen(d: dict) -> dict:
@@ -74,12 +87,14 @@ def _take_figures(inter, take) -> dict:
     man = take.meta["manipulation"]
     hand = inter.hand_vertices(take.pose, take.transl)
     sd = hand_signed_distances(inter.obj_sdf, hand, take.obj_rot, take.obj_transl)
-    m = inter.metrics(take)
+    b = take.betas.reshape(1, -1).expand(take.n_frames, -1)
+    markers = inter.body.markers(b, take.pose, take.transl)
     return {"contact_ratio": float(contact_ratio(sd, man)), **_pen(penetration_depth(sd, man)),
-            "skating_ratio": m["skating_ratio"]}
+            **_skates(markers, take.fps)}
 
 
 def _mean(rows: list[dict]) -> dict:
+    """The earlier pooled form: means of the per-sequence figures, max of maxima, min of minima."""
     if not rows:
         return {}
     keys = rows[0].keys()
@@ -88,6 +103,18 @@ def _mean(rows: list[dict]) -> dict:
     out["penetration_max_m"] = float(np.max([r["penetration_max_m"] for r in rows]))
     out["penetration_min_m"] = float(np.min([r["penetration_min_m"] for r in rows]))
     out["n"] = len(rows)
+    return out
+
+
+def _table(rows: list[dict]) -> dict:
+    """Table 3 as the paper reports it: max / min / avg over sequences of each sequence's figure."""
+    from ..quality.paper import over_sequences
+    if not rows:
+        return {}
+    out = {k: over_sequences([r[k] for r in rows if k in r])
+           for k in ("contact_ratio", "penetration_mean_m", "penetration_max_m", "skating_mojo")}
+    out["n"] = len(rows)
+    out["earlier"] = _mean(rows)
     return out
 
 
@@ -114,7 +141,9 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         raise InputError(f"{data}: the '{split}' split has no held-out sequences")
     res: dict = {"data": str(data), "weights": str(weights), "split": split, "n_test": len(test),
                  "date": time.strftime("%Y-%m-%d %H:%M"), "body": body.name}
+    from ..quality import QualityConfig, evaluate_take
     gt_rows, ours_rows, raw_rows, nohold_rows, norot_rows, pred_rows, per_task = [], [], [], [], [], [], {}
+    quality: dict[str, list[bool]] = {}
     for n, i in enumerate(test):
         seq = seqs[i]
         scene = _scene_of(seq, body)
@@ -124,6 +153,10 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         inter = pipe.generate(scene, 1, seed=seed + n)[0]
         take = inter.render()
         ours = _take_figures(inter, take)
+        q = evaluate_take(take, body, scene, gobj.sdf, QualityConfig(per_frame=False))["headline"]
+        for k in ("table_penetration", "pops", "slip", "task", "anatomy"):
+            quality.setdefault(k, []).append(bool(q[k]["pass"]))
+        quality.setdefault("all", []).append(bool(q["pass"]))
         ours_rows.append(ours)
         per_task.setdefault(seq.task, []).append(ours)
         raw_rows.append(_take_figures(inter, inter.render(plant_feet=False)))
@@ -141,11 +174,12 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
         pred_rows.append({"contact_ratio": float(ev.contact.float().mean()),
                           "penetration_max_m": float(pen.max()), "penetration_min_m": float(pen.min()),
                           "penetration_mean_m": float(pen.mean())})   # keyframes: no skating
-    res["table3"] = {"ground_truth": _mean(gt_rows), "ours": _mean(ours_rows),
-                     "ours_inr_legs": _mean(raw_rows), "ours_no_contact_hold": _mean(nohold_rows),
-                     "pose_predictor": _mean(pred_rows)}
-    res["table5"] = {"with_R": _mean(nohold_rows), "without_R": _mean(norot_rows)}
-    res["per_task"] = {t: _mean(r) for t, r in sorted(per_task.items())}
+    res["table3"] = {"ground_truth": _table(gt_rows), "ours": _table(ours_rows),
+                     "ours_inr_legs": _table(raw_rows), "ours_no_contact_hold": _table(nohold_rows),
+                     "pose_predictor": _table(pred_rows)}
+    res["table5"] = {"with_R": _table(nohold_rows), "without_R": _table(norot_rows)}
+    res["per_task"] = {t: _table(r) for t, r in sorted(per_task.items())}
+    res["quality_headline_pass"] = {k: round(float(np.mean(v)), 3) for k, v in quality.items()}
     res["held_out_objects"] = sorted({seqs[i].object_name for i in test})
     if with_inbetween:
         from . import inbetween
@@ -159,13 +193,19 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
 
 
 def format_tables(res: dict) -> str:
-    def row(name, r):
-        return (f"| {name} | {r.get('contact_ratio', float('nan')):.3f} | "
-                f"{1000 * r.get('penetration_max_m', float('nan')):.1f} | "
-                f"{1000 * r.get('penetration_min_m', float('nan')):.1f} | "
-                f"{1000 * r.get('penetration_mean_m', float('nan')):.1f} | "
-                f"{r.get('skating_ratio', float('nan')):.3f} |")
-    head = "| | contact ratio | pen. max (mm) | pen. min (mm) | pen. avg (mm) | skating |\n|---|---|---|---|---|---|"
+    """Tables 3 and 5 with the paper's per-sequence statistics (max / min / avg over sequences)."""
+    def st(r: dict, k: str, scale: float = 1.0, f: str = ".3f") -> str:
+        v = r.get(k) or {}
+        if v.get("avg") is None:
+            return "- | - | -"
+        return " | ".join(format(scale * v[x], f) for x in ("max", "min", "avg"))
+
+    def row(name: str, r: dict) -> str:
+        sk = (r.get("skating_mojo") or {}).get("avg")
+        return (f"| {name} | {st(r, 'contact_ratio')} | {st(r, 'penetration_mean_m', 1000, '.1f')} | "
+                f"{st(r, 'penetration_max_m', 1000, '.1f')} | {'-' if sk is None else format(sk, '.3f')} |")
+    head = ("| | contact max | min | avg | pen. (mean/seq, mm) max | min | avg | deepest/seq (mm) max | min "
+            "| avg | skating (MOJO) avg |\n|---|---|---|---|---|---|---|---|---|---|---|")
     t3 = res["table3"]
     lines = [f"Held-out split '{res['split']}' ({res['n_test']} sequences; objects "
              f"{', '.join(res['held_out_objects'])})", "", "Table 3 (whole interaction)", "", head,
@@ -176,6 +216,9 @@ def format_tables(res: dict) -> str:
              "Table 5 (object motion)", "", head, row("with R_n", res["table5"]["with_R"]),
              row("without R_n", res["table5"]["without_R"]), "", "Per task (ours)", "", head]
     lines += [row(t, r) for t, r in res["per_task"].items()]
+    if res.get("quality_headline_pass"):
+        lines += ["", "Quality suite headline, fraction of our takes that pass: " + ", ".join(
+            f"{k} {v:.2f}" for k, v in res["quality_headline_pass"].items())]
     return "\n".join(lines)
 
 

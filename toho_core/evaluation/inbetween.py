@@ -5,9 +5,12 @@ For each held-out 64-frame window, every method gets the two end frames and fill
 - 4x: tau at 256 samples against the ground truth *resampled* at the same taus (SLERP of joint
   rotations between neighbouring frames, linear root). The CNN is resampled the same way from its
   64 frames; the INR is simply queried at the 256 taus.
-Measures (``toho_core.metrics``): ADE of the 99 markers (m), foot-skating ratio of the heel markers
-(threshold scaled to the frame rate), PSKL-J of the 55 joint positions over the whole set, both
-directions. Foot-contact accuracy and the ground truth's own skating go under "meta".
+Measures: ADE of the 99 markers (m); foot skating as MOJO/SAGA define it (``quality.paper``: both
+heels > 5 mm per step at 15 fps, i.e. 75 mm/s, within 5 cm of the floor; ``skate_mojo``) and our
+earlier variant (either heel, 150 mm/s; ``skate``); PSKL-J as LEMO defines it, on the 55 joints'
+*accelerations*, over the whole set, both directions (``pskl_acc_*``), and our earlier variant on
+joint positions (``pskl_*``), where the constant term holds most of the power. Foot-contact
+accuracy and the ground truth's own skating go under "meta".
 """
 
 from __future__ import annotations
@@ -61,8 +64,19 @@ def evaluate_inbetween(dataset, body, inr, cnn, *, limit: int | None = None, see
         methods["cnn"] = cnn
     if inr is not None:
         methods["inr"] = inr
-    acc = {r: {m: {"ade": [], "skate": [], "ps": 0.0} for m in methods} for r in RATES}
-    gt_acc = {r: {"skate": [], "ps": 0.0} for r in RATES}
+    from ..quality.paper import skating_mojo
+    heels = M.heel_marker_idx()
+
+    def mojo(mk: torch.Tensor, fps: float) -> list[float]:
+        h = mk[:, :, heels].double().numpy()
+        return [skating_mojo(h[i], fps) for i in range(len(h))]
+
+    def accel(jt: torch.Tensor) -> torch.Tensor:
+        return jt[:, 2:] - 2 * jt[:, 1:-1] + jt[:, :-2]
+
+    acc = {r: {m: {"ade": [], "skate": [], "mojo": [], "ps": 0.0, "ps_acc": 0.0} for m in methods}
+           for r in RATES}
+    gt_acc = {r: {"skate": [], "mojo": [], "ps": 0.0, "ps_acc": 0.0} for r in RATES}
     contact = {m: [] for m in methods}
     it = range(0, len(idx), batch_size)
     if progress:
@@ -79,14 +93,18 @@ def evaluate_inbetween(dataset, body, inr, cnn, *, limit: int | None = None, see
             gp, gtr = (batch["pose"], batch["transl"]) if gt is None else (gt.pose, gt.transl)
             g_mk, g_jt = _skin(body, betas, gp, gtr)
             gt_acc[rate]["skate"].append(M.foot_skating_ratio(g_mk, fps=fps))
+            gt_acc[rate]["mojo"] += mojo(g_mk, fps)
             gt_acc[rate]["ps"] = gt_acc[rate]["ps"] + M.power_sum(g_jt)
+            gt_acc[rate]["ps_acc"] = gt_acc[rate]["ps_acc"] + M.power_sum(accel(g_jt))
             for name, m in methods.items():
                 out = m.query(m.encode(th1, thT, dt, t1), tau)
                 mk, jt = _skin(body, betas, out.pose, out.transl)
                 a = acc[rate][name]
                 a["ade"].append(M.ade(mk, g_mk, reduce=False))
                 a["skate"].append(M.foot_skating_ratio(mk, fps=fps))
+                a["mojo"] += mojo(mk, fps)
                 a["ps"] = a["ps"] + M.power_sum(jt)
+                a["ps_acc"] = a["ps_acc"] + M.power_sum(accel(jt))
                 if rate == "1x":
                     pred = out.contact() if out.contact_logits is not None else \
                         M.foot_contact_labels(mk, body.foot_marker_idx, fps)
@@ -94,17 +112,22 @@ def evaluate_inbetween(dataset, body, inr, cnn, *, limit: int | None = None, see
     res: dict = {}
     for rate in RATES:
         g_ps = M.normalize_power(gt_acc[rate]["ps"])
+        g_pa = M.normalize_power(gt_acc[rate]["ps_acc"])
         res[rate] = {}
         for name in methods:
             a = acc[rate][name]
-            p_ps = M.normalize_power(a["ps"])
+            p_ps, p_pa = M.normalize_power(a["ps"]), M.normalize_power(a["ps_acc"])
             res[rate][name] = {"ade": float(torch.cat(a["ade"]).mean()),
+                               "skate_mojo": float(np.mean(a["mojo"])),
+                               "pskl_acc_p_gt": float(M.ps_kl(p_pa, g_pa)),
+                               "pskl_acc_gt_p": float(M.ps_kl(g_pa, p_pa)),
                                "skate": float(torch.cat(a["skate"]).mean()),
                                "pskl_p_gt": float(M.ps_kl(p_ps, g_ps)),
                                "pskl_gt_p": float(M.ps_kl(g_ps, p_ps))}
     res["meta"] = {
         "n_windows": int(len(idx)),
         "gt_skate": {r: float(torch.cat(gt_acc[r]["skate"]).mean()) for r in RATES},
+        "gt_skate_mojo": {r: float(np.mean(gt_acc[r]["mojo"])) for r in RATES},
         "foot_contact_acc": {k: float(torch.cat(v).mean()) for k, v in contact.items()},
         "frames": dict(RATES), "date": _dt.datetime.now().isoformat(timespec="seconds"),
         "machine": f"{platform.machine()} {platform.processor() or platform.system()}, "
@@ -114,9 +137,10 @@ def evaluate_inbetween(dataset, body, inr, cnn, *, limit: int | None = None, see
 
 
 def format_table(res: dict) -> str:
-    """The Table 2 layout, one block per rate."""
+    """The Table 2 layout, one block per rate: the cited definitions first, our earlier ones after."""
     lines = []
-    head = f"{'':<10}{'ADE (m)':>10}{'Skate':>10}{'PSKL-J (P,GT)':>16}{'PSKL-J (GT,P)':>16}"
+    head = (f"{'':<10}{'ADE (m)':>9}{'Skate':>8}{'PSKL-J (P,GT)':>15}{'PSKL-J (GT,P)':>15}"
+            f"{'| earlier: skate':>17}{'PSKL-J pos (P,GT)':>19}{'(GT,P)':>9}")
     for rate in RATES:
         if rate not in res:
             continue
@@ -125,11 +149,15 @@ def format_table(res: dict) -> str:
         for key, label in METHODS:
             if key in res[rate]:
                 r = res[rate][key]
-                lines.append(f"{label:<10}{r['ade']:>10.4f}{r['skate']:>10.4f}{r['pskl_p_gt']:>16.5f}"
-                             f"{r['pskl_gt_p']:>16.5f}")
-        gt = res.get("meta", {}).get("gt_skate", {}).get(rate)
+                lines.append(f"{label:<10}{r['ade']:>9.4f}{r.get('skate_mojo', float('nan')):>8.4f}"
+                             f"{r.get('pskl_acc_p_gt', float('nan')):>15.4f}"
+                             f"{r.get('pskl_acc_gt_p', float('nan')):>15.4f}{r['skate']:>17.4f}"
+                             f"{r['pskl_p_gt']:>19.5f}{r['pskl_gt_p']:>9.5f}")
+        meta = res.get("meta", {})
+        gt, gtm = meta.get("gt_skate", {}).get(rate), meta.get("gt_skate_mojo", {}).get(rate)
         if gt is not None:
-            lines.append(f"{'(GT)':<10}{'':>10}{gt:>10.4f}")
+            lines.append(f"{'(GT)':<10}{'':>9}{(gtm if gtm is not None else float('nan')):>8.4f}"
+                         f"{'':>30}{gt:>17.4f}")
         lines.append("")
     meta = res.get("meta", {})
     if "foot_contact_acc" in meta:
