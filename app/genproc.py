@@ -7,7 +7,8 @@ builds the same one for display and re-timing), runs ``generate_variants`` (each
 its plan, or planned anew) and sends each
 Interaction back without its body and inbetweener (the UI side plugs in its own, identical ones).
 
-No Qt here: the child imports only the core.
+No Qt here: the child imports only the core. The child ends with the studio, kill -9 included
+(``exit_with_parent``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import dataclasses
 import importlib
 import multiprocessing as mp
 import os
+import sys
 import threading
 import time
 import traceback
@@ -55,7 +57,38 @@ def rebuild(fields: dict, pipe: Any) -> Any:
     return Interaction(body=pipe.body, inbetweener=pipe.inbetweener, **fields)
 
 
-def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: int) -> None:
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def exit_with_parent(parent_pid: int, use_pdeathsig: bool = True) -> None:
+    """End this process when the studio does, even by kill -9: a worker holding ~0.5 GB and
+    waiting on its queue would otherwise live on forever.
+
+    Linux: the kernel sends SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``; only when
+    the parent created us from its main thread, since the signal follows the creating *thread*).
+    Everywhere, and as a backstop: a thread waits on the pipe multiprocessing keeps to the parent,
+    which closes when the parent dies. A parent already gone before either was set: exit now."""
+    if use_pdeathsig and sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    parent = mp.parent_process()
+    if parent is not None:
+        def watch() -> None:
+            parent.join()          # returns when the parent's end of the pipe closes
+            os._exit(0)
+        threading.Thread(target=watch, daemon=True, name="toho-parent-watch").start()
+    if os.getppid() != parent_pid:  # it died before we were watching
+        os._exit(0)
+
+
+def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: int,
+           parent_pid: int = 0, use_pdeathsig: bool = False) -> None:
+    exit_with_parent(parent_pid or os.getppid(), use_pdeathsig)
     import torch
 
     from toho_core.errors import user_message
@@ -105,8 +138,10 @@ class GenerationProcess:
         self.requests = ctx.Queue()
         self.results = ctx.Queue()
         self.cancel_event = ctx.Event()
+        main = threading.current_thread() is threading.main_thread()
         self.proc = ctx.Process(target=_child, args=(recipe, self.requests, self.results, self.cancel_event,
-                                                     threads), daemon=True, name="toho-generate")
+                                                     threads, os.getpid(), main),
+                                daemon=True, name="toho-generate")
         self.on_message = on_message
         self.proc.start()
         self._reader = threading.Thread(target=self._read, daemon=True, name="toho-generate-reader")
