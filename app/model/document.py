@@ -21,6 +21,7 @@ import numpy as np
 from PySide6.QtCore import QElapsedTimer, QObject, Qt, QTimer, Signal
 from PySide6.QtGui import QUndoStack
 
+from toho_core import limits
 from toho_core.data.sequence import TASKS
 from toho_core.errors import InputError
 from toho_core.scene import Scene
@@ -33,7 +34,7 @@ from .variant import PALETTE, Variant, VariantRuntime
 
 DEFAULT_FRAMES = 120
 DEFAULT_FPS = 30.0
-MAX_FRAMES = 2048
+MAX_FRAMES = limits.MAX_FRAMES   # the core's limits (README "Limits")
 _token_counter = itertools.count(1)
 
 
@@ -93,6 +94,7 @@ class Document(QObject):
     analysisChanged = Signal(str)         # uid: contact/figures of its take arrived
     liveEnded = Signal()
     message = Signal(str)                 # short status-bar text
+    changed = Signal()                    # the revision moved: an edit, undo/redo, a load, a new plan
 
     def __init__(self, parent: QObject | None = None) -> None:
         super().__init__(parent)
@@ -127,8 +129,11 @@ class Document(QObject):
     # ------------------------------------------------------------------ helpers
     def _bump(self, *_: Any) -> None:
         self.revision += 1
+        self.changed.emit()
 
     def _push(self, key: str, after: Any, text: str, token: int | None = None) -> None:
+        if key in ("object", "table", "human"):  # the core's field checks (limits.py), before the
+            Scene.from_dict({key: after})        # edit enters the undo stack (InputError otherwise)
         before = self._snapshot(key)
         if before == after:
             return
@@ -150,7 +155,8 @@ class Document(QObject):
         return [v for v in self.variants if v.status != "discarded"]
 
     def object_mesh(self):
-        return assets.object_mesh(self.scene.object.source, self.scene.object.seed)
+        o = self.scene.object
+        return assets.object_mesh(o.source, o.seed, o.units)
 
     # ------------------------------------------------------------------ snapshots and apply
     def _snapshot(self, key: str) -> Any:
@@ -231,11 +237,13 @@ class Document(QObject):
             raise InputError(f"unknown task '{task}'; pick one of {', '.join(TASKS)}")
         self._push("task", task, f"Task: {task}")
 
-    def set_object_source(self, source: str, seed: int = 0) -> None:
-        """Use a library object or a mesh file; loads it first so a bad file never enters the doc."""
-        mesh = assets.object_mesh(source, seed)  # raises InputError with the reason
+    def set_object_source(self, source: str, seed: int = 0, units: str = "m") -> None:
+        """Use a library object or a mesh file (read in ``units``); loads it first so a bad file
+        never enters the doc."""
+        mesh = assets.object_mesh(source, seed, units)  # raises InputError with the reason
         o = asdict(self.scene.object)
-        o.update(source=source, seed=int(seed), pinned_final=None)
+        o.update(source=source, seed=int(seed), pinned_final=None,
+                 units=units if assets.is_mesh_path(source) else "m")
         rot = _rot_from_axis_angle(o["rotation"])
         x, _, z = o["position"]
         o["position"] = (x, self.surface_height(x, z) - assets.bottom_offset(mesh, rot), z)
@@ -470,7 +478,9 @@ class Document(QObject):
         v = self.variant(uid)
         plan = getattr(interaction, "plan", None)
         if v is not None and plan is not None and plan.key == plan_key(self.scene, v):
-            v.plan = plan   # derived, not an edit: what a save writes, so a reopen shows this motion
+            if v.plan is not plan:
+                v.plan = plan   # derived, not an edit: what a save writes, so a reopen shows this motion
+                self._bump()    # ...and what an autosave should keep
         rt.take, rt.take_key, rt.metrics = None, None, None
         self.variantStateChanged.emit(uid)
         self.takeChanged.emit(uid)
@@ -673,10 +683,8 @@ class Document(QObject):
     def set_frames(self, n_frames: int | None = None, fps: float | None = None) -> None:
         n = int(self.n_frames if n_frames is None else n_frames)
         f = float(self.fps if fps is None else fps)
-        if not 2 <= n <= MAX_FRAMES:
-            raise InputError(f"frame count must be 2..{MAX_FRAMES}, got {n}")
-        if not 1.0 <= f <= 240.0:
-            raise InputError(f"fps must be 1..240, got {f}")
+        n = limits.check_frames(n, "frame count")
+        f = limits.check_fps(f)
         self._push("frames", (n, f), f"Frames: {n} at {f:g} fps")
 
     # ------------------------------------------------------------------ current frame, playback

@@ -84,14 +84,19 @@ def open_document(doc: Document, path: str | os.PathLike) -> dict:
     return state
 
 
+DEBOUNCE_S = 1.0  # an edit reaches the recovery file 1 s after the last one (a drag writes once)
+
+
 class Autosaver(QObject):
-    """Writes the document to the recovery file every ``interval_s`` while it has unsaved changes."""
+    """Writes the document to the recovery file ``debounce_s`` after every change (an undoable
+    edit, or a generated plan arriving), and every ``interval_s`` as a backstop, while it has
+    unsaved changes: a crash loses at most the last second of work, not the last minute."""
 
     saved = Signal(str)
     failed = Signal(str)
 
     def __init__(self, doc: Document, interval_s: float = 60.0, path: Path | None = None,
-                 parent: QObject | None = None) -> None:
+                 parent: QObject | None = None, debounce_s: float = DEBOUNCE_S) -> None:
         super().__init__(parent)
         self.doc = doc
         self.path = Path(path) if path is not None else recovery_path()
@@ -99,13 +104,26 @@ class Autosaver(QObject):
         self.timer = QTimer(self)
         self.timer.setInterval(int(interval_s * 1000))
         self.timer.timeout.connect(self.autosave)
+        self.debounce = QTimer(self)
+        self.debounce.setSingleShot(True)
+        self.debounce.setInterval(int(debounce_s * 1000))
+        self.debounce.timeout.connect(self.autosave)
+        self._running = False
+        doc.changed.connect(self._changed)
         doc.undo_stack.cleanChanged.connect(self._clean_changed)
 
     def start(self) -> None:
+        self._running = True
         self.timer.start()
 
     def stop(self) -> None:
+        self._running = False
         self.timer.stop()
+        self.debounce.stop()
+
+    def _changed(self) -> None:
+        if self._running:
+            self.debounce.start()   # restarts: one write after a burst of changes
 
     def _clean_changed(self, clean: bool) -> None:
         if clean:  # saved by the user (or undone back to the saved state): nothing to recover
