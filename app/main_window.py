@@ -16,11 +16,12 @@ from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKe
 from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox,
                                QPushButton, QScrollArea, QStackedWidget, QTabWidget, QVBoxLayout, QWidget)
 
+from toho_core.data.objects import UnitError
 from toho_core.errors import InputError
 
 from .model import assets, files
 from .model.document import Document
-from .views.dialogs import ask, describe, error_box
+from .views.dialogs import ask, choose, describe, error_box
 from .views.export_dialog import ExportDialog
 from .views.panels import BodyPanel, ScenePanel, TaskPicker
 from .views.render import DisplayOptions
@@ -41,6 +42,10 @@ SCENE_FILTER = "TOHO scenes (*.toho.json *.json);;All files (*)"
 
 def settings() -> QSettings:
     return QSettings("TOHO", "TOHO Studio")
+
+
+UNIT_NAMES = {"m": "Metres", "dm": "Decimetres", "cm": "Centimetres", "mm": "Millimetres",
+              "in": "Inches"}
 
 
 class MainWindow(QMainWindow):
@@ -559,16 +564,34 @@ class MainWindow(QMainWindow):
         if p:
             self.import_mesh(p)
 
-    def import_mesh(self, path: str) -> bool:
+    def import_mesh(self, path: str, units: str | None = None) -> bool:
+        """Use a mesh file as the object, read in metres unless ``units`` says otherwise; a size
+        that another unit makes hand-sized asks which unit the file is in (``units_box``)."""
+        p = os.path.abspath(path)
+        if units is None and assets.is_mesh_path(p) and os.path.isfile(p):
+            self.statusBar().showMessage(f"Reading {os.path.basename(p)}...")
+            self.statusBar().repaint()     # shown before a big mesh loads (and is decimated)
         try:
-            self.doc.set_object_source(os.path.abspath(path))
+            self.doc.set_object_source(p, units=units or "m")
+        except UnitError as e:
+            if units is None and e.fits:
+                self.units_box = choose(
+                    self, "Which unit is this mesh in?",
+                    f"{os.path.basename(p)} is {e.extent:g} units across: too big for a hand-held "
+                    "object in metres. Which unit was it modelled in?",
+                    [(f"{UNIT_NAMES.get(u, u)} ({m:.3g} m)", u) for u, m in e.fits],
+                    lambda u: self.import_mesh(path, str(u)))
+                return False
+            self.report_error("Could not use that mesh", e, "The scene keeps its current object.")
+            return False
         except InputError as e:
             self.report_error("Could not use that mesh", e,
                               "The scene keeps its current object. Export the mesh as OBJ, PLY, STL or GLB "
-                              "in metres (a hand-sized object), then import it again.")
+                              "(a hand-sized object), then import it again.")
             return False
-        for w in assets.mesh_warnings(os.path.abspath(path)):
-            self.statusBar().showMessage(w, 8000)
+        notes = assets.mesh_warnings(p, units=units or "m")
+        self.statusBar().showMessage("; ".join(notes) if notes else
+                                     f"Imported {os.path.basename(p)} ({units or 'm'})", 8000)
         return True
 
     def export(self) -> None:

@@ -17,7 +17,7 @@ from toho_core.errors import InputError
 
 from toho_core.data import objects as _objects
 
-MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+MESH_SUFFIXES = _objects.MESH_SUFFIXES
 
 
 def library_objects() -> list[str]:
@@ -30,29 +30,33 @@ def is_mesh_path(source: str) -> bool:
 
 
 @functools.lru_cache(maxsize=32)
-def _object_mesh(source: str, seed: int, mtime: float) -> tuple[trimesh.Trimesh, tuple[str, ...]]:
+def _object_mesh(source: str, seed: int, mtime: float, units: str = "m"
+                 ) -> tuple[trimesh.Trimesh, tuple[str, ...]]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if is_mesh_path(source):
-            mesh = _objects.load_mesh(source)
+            mesh = _objects.load_mesh(source, units=units)
         else:
             mesh = _objects.make_object(source, seed).mesh
     return mesh, tuple(str(w.message) for w in caught)
 
 
-def object_mesh(source: str, seed: int = 0) -> trimesh.Trimesh:
-    """The object mesh in its own frame (+Y up). Raises InputError with a readable message."""
-    mtime = os.path.getmtime(source) if is_mesh_path(source) and os.path.exists(source) else 0.0
+def _mtime(source: str) -> float:
     if is_mesh_path(source) and not os.path.exists(source):
         raise InputError(f"the mesh file '{source}' does not exist; pick another file or a "
                          "library object")
-    return _object_mesh(source, int(seed), mtime)[0]
+    return os.path.getmtime(source) if is_mesh_path(source) else 0.0
 
 
-def mesh_warnings(source: str, seed: int = 0) -> tuple[str, ...]:
-    """Warnings the loader gave for this object (e.g. 'rescaled from millimetres')."""
-    mtime = os.path.getmtime(source) if is_mesh_path(source) and os.path.exists(source) else 0.0
-    return _object_mesh(source, int(seed), mtime)[1]
+def object_mesh(source: str, seed: int = 0, units: str = "m") -> trimesh.Trimesh:
+    """The object mesh in its own frame (+Y up, metres; a file read in ``units``). Raises
+    InputError with a readable message (``UnitError`` when another unit would fit)."""
+    return _object_mesh(source, int(seed), _mtime(source), units)[0]
+
+
+def mesh_warnings(source: str, seed: int = 0, units: str = "m") -> tuple[str, ...]:
+    """What the loader did to this object (e.g. 'decimated', 'turned the right way out')."""
+    return _object_mesh(source, int(seed), _mtime(source), units)[1]
 
 
 def bottom_offset(mesh: trimesh.Trimesh, rot: np.ndarray) -> float:

@@ -57,5 +57,26 @@ def ask(parent: QWidget | None, title: str, text: str, on_yes: Callable[[], None
     return box
 
 
+def choose(parent: QWidget | None, title: str, text: str, options: list[tuple[str, object]],
+           on_pick: Callable[[object], None], informative: str = "") -> QMessageBox:
+    """A non-blocking question with one button per option (and Cancel); ``on_pick(value)``."""
+    box = QMessageBox(QMessageBox.Icon.Question, title, text, QMessageBox.StandardButton.NoButton, parent)
+    box.setObjectName("chooseBox")
+    if informative:
+        box.setInformativeText(informative)
+    buttons = {box.addButton(label, QMessageBox.ButtonRole.AcceptRole): value for label, value in options}
+    box.addButton("Cancel", QMessageBox.ButtonRole.RejectRole)
+
+    def done(*_: object) -> None:
+        if box in _open_boxes:
+            _open_boxes.remove(box)
+        if box.clickedButton() in buttons:
+            on_pick(buttons[box.clickedButton()])
+    box.finished.connect(done)
+    _open_boxes.append(box)
+    box.open()
+    return box
+
+
 def open_boxes() -> list[QMessageBox]:
     return list(_open_boxes)

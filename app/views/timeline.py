@@ -6,6 +6,7 @@ from PySide6.QtCore import QSignalBlocker, Qt, Signal
 from PySide6.QtWidgets import (QCheckBox, QDoubleSpinBox, QHBoxLayout, QLabel, QSlider, QStyle, QToolButton,
                                QWidget)
 
+from toho_core import limits
 from toho_core.errors import InputError
 
 from ..model.document import Document
@@ -41,7 +42,7 @@ class Timeline(QWidget):
         self.counter.setMinimumWidth(120)
         self.counter.setAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
         self.fps = QDoubleSpinBox()
-        self.fps.setRange(1, 240)
+        self.fps.setRange(*limits.FPS_RANGE)
         self.fps.setDecimals(0)
         self.fps.setSuffix(" fps")
         self.fps.setKeyboardTracking(False)

@@ -15,6 +15,7 @@ from PySide6.QtCore import QPointF, QRectF, QSignalBlocker, Qt, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor, QFont, QMouseEvent, QPainter, QPen, QPixmap, QPolygonF
 from PySide6.QtWidgets import (QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSpinBox, QVBoxLayout, QWidget)
 
+from toho_core import limits
 from toho_core.errors import InputError
 from toho_core.motion.timing import PRESETS
 
@@ -325,7 +326,7 @@ class TimingPanel(QWidget):
         top.addWidget(QLabel("Frames"))
         self.frames = QSpinBox()
         self.frames.setObjectName("frameCount")
-        self.frames.setRange(2, 2048)
+        self.frames.setRange(2, limits.MAX_FRAMES)
         self.frames.setKeyboardTracking(False)
         self.frames.valueChanged.connect(self._frames)
         top.addWidget(self.frames)

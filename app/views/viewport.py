@@ -285,7 +285,8 @@ class Viewport(QWidget):
         scene = doc.scene
         try:
             mesh = doc.object_mesh()
-            r.set_object_mesh(mesh, key=(scene.object.source, scene.object.seed))
+            o = scene.object
+            r.set_object_mesh(mesh, key=(o.source, o.seed) + ((o.units,) if o.units != "m" else ()))
         except Exception:  # noqa: BLE001 - a bad mesh never reaches the doc; keep drawing the rest
             pass
         r.set_table(scene.table)
