@@ -267,6 +267,8 @@ class Pipeline:
         step(1.0, "done")
         return out
 
+    @single_threaded
+    @torch.no_grad()
     def plan_variants(self, scene: Scene, variants: list[Variant],
                       step: Callable[[float, str], None] | None = None,
                       stages: dict[str, float] | None = None) -> list[VariantPlan]:
