@@ -199,9 +199,7 @@ def load_mesh(path: str | os.PathLike, require_watertight: bool = False, units: 
     except Exception as e:  # trimesh raises many kinds on bad files  # noqa: BLE001
         raise InputError(f"{path}: cannot read the mesh ({type(e).__name__}: {e})") from e
     if isinstance(mesh, trimesh.Scene):
-        if not mesh.geometry:
-            raise InputError(f"{path}: the file holds no geometry")
-        mesh = mesh.dump(concatenate=True)
+        mesh = mesh.dump(concatenate=True) if mesh.geometry else None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InputError(f"{path}: no triangles in the file (a point cloud or an unreadable "
                          f"{suffix[1:].upper()}); give a triangle mesh")

@@ -92,14 +92,14 @@ def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = No
     from ..scenefile import fingerprint_distance, read_document_file, take_fingerprint
     state = read_document_file(path)
     where = f"'{path.name}'"
-    picked = pick_variants(state, variant, where)
-    n, f = scene_frames(state["n_frames"], state["fps"], n_frames, fps)
-    timing = TimingCurve.from_dict(state["timing"])
     scene = Scene.from_dict(state["scene"])
     try:
         scene.check_generable()   # reach and distances, before the networks load
     except InputError as e:
         raise InputError(f"{where}: {e}") from e
+    picked = pick_variants(state, variant, where)
+    n, f = scene_frames(state["n_frames"], state["fps"], n_frames, fps)
+    timing = TimingCurve.from_dict(state["timing"])
     for v in picked:
         if v.uid in state["plan_errors"]:
             raise InputError(f"{where}: {state['plan_errors'][v.uid]}")

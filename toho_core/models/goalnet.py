@@ -231,7 +231,7 @@ def load_goalnet(path, device: str | torch.device = "cpu") -> GoalNet:
     ``model.checkpoint_info`` the body-model id, data hash, step and final training losses."""
     from ..train.checkpoint import build_network, config_from_dict, load_checkpoint
     blob = load_checkpoint(path, KIND)
-    cfg = config_from_dict(GoalNetConfig, blob["config"])
+    cfg = config_from_dict(GoalNetConfig, blob["config"], path)
     model = build_network(lambda: GoalNet(cfg), blob, path)
     model.checkpoint_info = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics",
                                                       "format_version")}

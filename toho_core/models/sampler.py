@@ -156,7 +156,7 @@ def load_sampler(path, device: str | torch.device = "cpu") -> ObjectSampler:
     ``model.checkpoint_info`` its body-model id, data hash, step and final training losses."""
     from ..train.checkpoint import build_network, config_from_dict, load_checkpoint
     blob = load_checkpoint(path, KIND)
-    cfg = config_from_dict(SamplerConfig, blob["config"])
+    cfg = config_from_dict(SamplerConfig, blob["config"], path)
     model = build_network(lambda: ObjectSampler(cfg), blob, path)
     model.checkpoint_info = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics",
                                                       "format_version")}

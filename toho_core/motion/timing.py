@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
+from ..limits import MAX_TIMING_POINTS
 
 PRESETS: tuple[str, ...] = ("uniform", "2x", "fast-to-slow", "slow-to-fast", "ease-in-out")
 INTERPOLATIONS: tuple[str, ...] = ("pchip", "linear")
@@ -251,14 +252,20 @@ class TimingCurve:
     def from_dict(cls, d: dict) -> "TimingCurve":
         if not isinstance(d, dict) or "points" not in d:
             raise InputError("not a timing curve (no 'points')")
-        if int(d.get("version", 1)) > FORMAT_VERSION:
-            raise InputError(f"timing curve format {d['version']} is newer than this software understands")
+        v = d.get("version", 1)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise InputError(f"timing curve version must be a whole number, got {v!r}")
+        if v > FORMAT_VERSION:
+            raise InputError(f"timing curve format {v} is newer than this software understands")
+        if not isinstance(d["points"], list) or len(d["points"]) > MAX_TIMING_POINTS:
+            raise InputError(f"a timing curve has at most {MAX_TIMING_POINTS} points, given as a "
+                             "list of [u, tau] pairs")
         try:
             pts = [(float(a), float(b)) for a, b in d["points"]]
             slopes = tuple(d.get("end_slopes", (None, None)))
         except (TypeError, ValueError) as e:
             raise InputError(f"timing curve points are malformed ({e})") from e
-        return cls(pts, slopes, str(d.get("interp", "pchip")), str(d.get("name", "custom")))
+        return cls(pts, slopes, str(d.get("interp", "pchip")), str(d.get("name", "custom"))[:200])
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict())

@@ -50,9 +50,10 @@ def _unsafe_detail(e: BaseException) -> str:
     if m:
         return (f"it needs the Python object '{m.group(1)}', and loading that could run code; "
                 "it was not loaded")
-    if isinstance(e, pickle.UnpicklingError) or "Unsupported operand" in text:
-        return "its contents are not plain tensors, numbers and strings; it was not loaded"
-    return "truncated, or not a torch file"
+    if "Unsupported operand" in text or "invalid load key" in text or not isinstance(
+            e, pickle.UnpicklingError):
+        return "truncated, or not a torch file"
+    return "its contents are not plain tensors, numbers and strings; it was not loaded"
 
 
 def load_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict:
@@ -129,7 +130,7 @@ def build_network(make: Callable[[], torch.nn.Module], blob: dict, path: str | o
     return model
 
 
-def config_from_dict(cls, d: dict):
+def config_from_dict(cls, d: dict, where: str | os.PathLike = "checkpoint"):
     """Rebuild a config dataclass, ignoring unknown keys (older/newer checkpoints stay loadable).
     A value of another type than the field's default (a string for a width, a float for a
     count) is refused: the network would be built from it."""
@@ -147,6 +148,6 @@ def config_from_dict(cls, d: dict):
         else:
             ok = isinstance(v, type(default))
         if not ok:
-            raise InputError(f"checkpoint config '{f.name}' must be like {default!r}, got {v!r}")
+            raise InputError(f"{where}: config '{f.name}' must be like {default!r}, got {v!r}")
         out[f.name] = v
     return cls(**out)
