@@ -18,6 +18,7 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QM
 
 from toho_core.data.objects import UnitError
 from toho_core.errors import InputError
+from toho_core.export import format_options
 
 from .model import assets, files
 from .model.document import Document
@@ -79,7 +80,8 @@ class MainWindow(QMainWindow):
         self._last_progress_text = ""
         self.last_error: tuple[str, str] | None = None
         self.export_dialog: ExportDialog | None = None
-        self._build_central()
+        format_options("glb")  # the exporters load now (~0.1 s of imports), not on the UI
+        self._build_central()   # thread when the export dialog first opens
         self._build_docks()
         self._build_actions()
         self._build_status()
@@ -510,7 +512,7 @@ class MainWindow(QMainWindow):
         self.generator.cancel()
         self.repro.clear()
         self.doc.load_state(state, path=str(path))
-        self.viewport.frame_scene()
+        QTimer.singleShot(0, self.viewport.frame_scene)   # next turn: the UI answers in between
         self._add_recent(str(path))
         self.statusBar().showMessage(f"Opened {path}", 4000)
         if generate and self.doc.needs_generation():

@@ -343,14 +343,26 @@ class Generator(QObject):
         pipe = self.host.pipeline
         if pipe is None or not hasattr(pipe, "decode_variant"):
             return
+        from toho_core.variant import plan_key
         scene = copy.deepcopy(self.doc.scene)
+        todo = []
         for v in self.doc.variants:
             if v.pinned or v.latent is None or v.status == "discarded":
                 continue
-            try:
-                self.doc.set_decoded_pose(v.uid, pipe.decode_variant(scene, v.latent))
-            except Exception:  # noqa: BLE001 - an unreachable scene is reported when generating
-                pass
+            if v.plan is not None and v.plan.key == plan_key(scene, v):
+                # a plan made for this scene holds what the latent decodes to: no network call
+                self.doc.set_decoded_pose(v.uid, list(v.plan.final_obj_pose))
+            else:
+                todo.append(v)
+        if not todo:
+            return
+        try:  # one condition for all (an opened file decodes every variant at once)
+            poses = pipe.decode_variants(scene, [v.latent for v in todo]) \
+                if hasattr(pipe, "decode_variants") else [pipe.decode_variant(scene, v.latent) for v in todo]
+        except Exception:  # noqa: BLE001 - an unreachable scene is reported when generating
+            return
+        for v, pose in zip(todo, poses):
+            self.doc.set_decoded_pose(v.uid, pose)
 
     def _job_variant(self, uid: str, v: Any, key: str) -> Any:
         """The variant to hand the pipeline (``Document.job_variant``: its plan when it is still

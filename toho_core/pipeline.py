@@ -183,15 +183,22 @@ class Pipeline:
             out.append(Variant(seed + i, latent, self.decode_variant(scene, latent)))
         return out
 
-    @single_threaded
-    @torch.no_grad()
     def decode_variant(self, scene: Scene, latent: list[float]) -> list[float]:
         """The final object pose a kept latent decodes to in (possibly edited) ``scene``."""
+        return self.decode_variants(scene, [latent])[0]
+
+    @single_threaded
+    @torch.no_grad()
+    def decode_variants(self, scene: Scene, latents: list[list[float]]) -> list[list[float]]:
+        """:meth:`decode_variant` for several latents: the condition is built once, each latent
+        still decodes on its own (batch of one), so every pose has the bits it has alone (the
+        studio re-decodes every variant's ghost on each scene edit)."""
         frame = scene_frame(scene)
         task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
         cond = self.sampler.condition(task[None], betas[None], t0_s[None], matrix_to_rot6d(r0_s)[None])
-        off = self.sampler.decode(cond, torch.tensor([latent], dtype=torch.float32))[0]
-        return self._final_pose(frame, t0_s, r0_s, off)
+        return [self._final_pose(frame, t0_s, r0_s,
+                                 self.sampler.decode(cond, torch.tensor([z], dtype=torch.float32))[0])
+                for z in latents]
 
     @staticmethod
     def _final_pose(frame: SceneFrame, t0_s: Tensor, r0_s: Tensor, off: Tensor) -> list[float]:

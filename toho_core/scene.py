@@ -109,10 +109,19 @@ class Scene:
                 "human": asdict(self.human)}
 
     def to_dict(self) -> dict:
-        d = {"version": SCENE_VERSION, **asdict(self)}
-        if self.object.units == "m":  # the default: left out, so plan keys of older files still match
-            del d["object"]["units"]
-        return d
+        """The dict ``dataclasses.asdict`` gives, written out: the studio calls this for every
+        variant on every edit (motion keys, plan keys), and asdict's deep copy cost ~0.4 ms."""
+        o, t, h = self.object, self.table, self.human
+        obj = {"source": o.source, "seed": o.seed, "position": tuple(o.position),
+               "rotation": tuple(o.rotation),
+               "pinned_final": None if o.pinned_final is None else tuple(o.pinned_final)}
+        if o.units != "m":  # the default is left out, so plan keys of older files still match
+            obj["units"] = o.units
+        return {"version": SCENE_VERSION, "task": self.task, "object": obj,
+                "table": {"enabled": t.enabled, "centre": tuple(t.centre), "size": tuple(t.size),
+                          "height": t.height},
+                "human": {"betas": tuple(h.betas), "position": tuple(h.position),
+                          "heading": h.heading, "gender": h.gender}}
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "scene") -> "Scene":

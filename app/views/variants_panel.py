@@ -135,7 +135,9 @@ class VariantRow(QFrame):
         if v is None:
             return
         rt = doc.rt(self.uid)
-        self.swatch.setStyleSheet(f"background: {v.colour}; border-radius: 7px;")
+        swatch = f"background: {v.colour}; border-radius: 7px;"
+        if self.swatch.styleSheet() != swatch:   # a style sheet re-polishes: only on a change
+            self.swatch.setStyleSheet(swatch)
         if not self.name_edit.hasFocus():
             with QSignalBlocker(self.name_edit):
                 self.name_edit.setText(v.name)
@@ -159,7 +161,9 @@ class VariantRow(QFrame):
             extras.append("discarded")
         self.state.setText(txt + (f"  [{', '.join(extras)}]" if extras else ""))
         self.state.setToolTip(rt.error or "")
-        self.progress.setVisible(rt.state in ("queued", "generating"))
+        busy = rt.state in ("queued", "generating")
+        if self.progress.isHidden() == busy:     # showing/hiding relayouts the row: only on a change
+            self.progress.setVisible(busy)
         self.progress.setValue(int(100 * rt.progress))
         current = doc.current_uid == self.uid
         style = (f"VariantRow {{ border: 2px solid {v.colour if current else '#d0d0d8'}; "

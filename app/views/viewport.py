@@ -134,7 +134,8 @@ class Viewport(QWidget):
     def frame_scene(self, include_start: bool = True) -> None:
         """Fit the table, object and human in view, keeping the view direction ('F');
         ``include_start=False`` fits the interaction only (table, object, the body as shown)."""
-        self.render_now()  # the body actor at the current frame
+        if not getattr(self.plotter, "_closed", False):
+            self._sync_actors()  # the body actor at the current frame (rendered once, below)
         lo, hi = self.renderer.scene_bounds(self.doc.scene, include_start)
         centre = (lo + hi) / 2
         radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.5)
@@ -253,19 +254,7 @@ class Viewport(QWidget):
         self._pending = False
         if getattr(self.plotter, "_closed", False):
             return
-        doc, r = self.doc, self.renderer
-        src = self.current_source()
-        skey = None if src is None else (src.n, float(src.take.fps))
-        if self._static_dirty or skey != self._static_src:
-            self._static_dirty = False
-            self._static_src = skey
-            self._update_static(src)
-        r.set_decorations(not (doc.live or doc.playing))  # mid-drag / playing: no ghosts, handles
-        if src is not None:
-            f = min(doc.frame, src.n - 1)
-            verts, joints = src.frame(f)
-            r.show_body(verts, joints, contact=src.contact(f), normals=src.normals(f))
-            r.set_object_matrix(src.object_matrix(f))
+        self._sync_actors()
         if self._clip_dirty:  # not per frame: bounds of every actor cost a few ms
             self._clip_dirty = False
             ren = self.plotter.renderer
@@ -279,6 +268,22 @@ class Viewport(QWidget):
         self.last_render_s = now - t0
         self.render_count += 1
         self.frameRendered.emit(now)
+
+    def _sync_actors(self) -> None:
+        """The actors up to date with the document (what a render draws), without rendering."""
+        doc, r = self.doc, self.renderer
+        src = self.current_source()
+        skey = None if src is None else (src.n, float(src.take.fps))
+        if self._static_dirty or skey != self._static_src:
+            self._static_dirty = False
+            self._static_src = skey
+            self._update_static(src)
+        r.set_decorations(not (doc.live or doc.playing))  # mid-drag / playing: no ghosts, handles
+        if src is not None:
+            f = min(doc.frame, src.n - 1)
+            verts, joints = src.frame(f)
+            r.show_body(verts, joints, contact=src.contact(f), normals=src.normals(f))
+            r.set_object_matrix(src.object_matrix(f))
 
     def _update_static(self, src: FrameSource | None) -> None:
         doc, r = self.doc, self.renderer
