@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 
-import torch
-
 
 def add_parser(sub) -> None:
     p = sub.add_parser("body", help="body model information")
@@ -22,6 +20,8 @@ def add_parser(sub) -> None:
 
 
 def run_info(args) -> int:
+    import torch
+
     from ..body import BodyModel
     body = BodyModel.load(args.smplx_dir, args.gender, args.trust_pickle)
     with torch.no_grad():

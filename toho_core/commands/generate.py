@@ -67,6 +67,17 @@ def load_timing(spec: str):
     return TimingCurve.preset(spec)
 
 
+def _mesh_progress():
+    """Progress of a slow mesh load (reading, decimating a big mesh) as stderr lines, each once."""
+    seen: set[str] = set()
+
+    def report(_fraction: float, stage: str) -> None:
+        if stage not in seen:
+            seen.add(stage)
+            print(f"toho: mesh: {stage}", file=sys.stderr, flush=True)
+    return report
+
+
 def scene_from_args(args):
     from ..data.library import resolve_object, rest_height
     from ..scene import HumanSpec, ObjectSpec, Scene, TableSpec
@@ -77,7 +88,7 @@ def scene_from_args(args):
     on_table = args.table_height > 0
     units = getattr(args, "units", "m")
     if args.object_pose is None:
-        _, mesh = resolve_object(args.object, args.object_seed, units)
+        _, mesh = resolve_object(args.object, args.object_seed, units, progress=_mesh_progress())
         base = args.table_height if on_table else 0.0
         pos, rot = (0.0, base + rest_height(mesh), 0.0), (0.0, 0.0, 0.0)
     else:
@@ -127,8 +138,8 @@ def run(args) -> int:
         pipe = Pipeline.load(args.weights, args.smplx_dir)
         load_s = time.perf_counter() - t
         inters = pipe.generate(scene, args.variants, args.seed)
-    for w in caught:
-        print(f"toho: note: {w.message}", file=sys.stderr)
+    for msg in dict.fromkeys(str(w.message) for w in caught):  # each note once
+        print(f"toho: note: {msg}", file=sys.stderr)
     takes, report = [], {"task": scene.task, "object": args.object, "seed": args.seed,
                          "load_s": round(load_s, 3), "variants": []}
     for inter in inters:

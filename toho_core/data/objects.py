@@ -174,13 +174,42 @@ def validate_mesh(mesh: trimesh.Trimesh, source: str = "mesh", require_watertigh
     return mesh
 
 
+_LOADED: dict[tuple, tuple[trimesh.Trimesh, list[str]]] = {}  # the last few meshes loaded
+_LOADED_MAX = 4
+
+
 def load_mesh(path: str | os.PathLike, require_watertight: bool = False, units: str = "m",
               progress: Callable[[float, str], None] | None = None) -> trimesh.Trimesh:
     """Load an OBJ/PLY/STL/OFF/GLB/glTF object mesh in ``units`` and validate it (see
-    :func:`validate_mesh`). ``progress(fraction, stage)`` hears about slow steps."""
+    :func:`validate_mesh`). ``progress(fraction, stage)`` hears about slow steps.
+
+    The last few results are kept (keyed by the file's path, size and modification time): a
+    command reads its object twice (placement, then the pipeline), and a big mesh's decimation
+    should happen once. A hit returns a copy and repeats the loader's notes."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: mesh file not found")
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, units, require_watertight)
+    if key in _LOADED:
+        mesh, notes = _LOADED[key]
+        for n in notes:
+            _note(n)
+        return mesh.copy()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MeshNote)
+        mesh = _load_mesh(path, require_watertight, units, progress)
+    notes = [str(w.message) for w in caught if issubclass(w.category, MeshNote)]
+    for w in caught:   # pass everything on as it came
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if len(_LOADED) >= _LOADED_MAX:
+        _LOADED.pop(next(iter(_LOADED)))
+    _LOADED[key] = (mesh, notes)
+    return mesh.copy()
+
+
+def _load_mesh(path: Path, require_watertight: bool, units: str,
+               progress: Callable[[float, str], None] | None) -> trimesh.Trimesh:
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise InputError(f"{path.name}: unsupported mesh format '{suffix or '(none)'}'; use "
