@@ -443,9 +443,10 @@ def cases() -> list[Case]:
     A("--betas nan", "nan", ["--betas", "nan"], r"--betas: must be a finite number")
     A("--betas x 11", "oversized", ["--betas"] + ["0"] * 11, r"--betas takes at most 10 values")
     A("--final-pose 100 50 100 0 0 0", "range", ["--final-pose", "100", "50", "100", "0", "0", "0"],
-      r"out of reach: it must be -0.01 to 2 m high and within 1 m \(horizontally\) of the initial")
+      r"out of reach: the reachable range is from the floor \(y >= 0\) to 2 m high and within 1 m "
+      r"\(horizontally\) of the initial object position \(0, 0.798, 0\); it is 141.42 m away")
     A("--final-pose 0 -5 0 0 0 0", "range", ["--final-pose", "0", "-5", "0", "0", "0", "0"],
-      r"out of reach: it must be -0.01 to 2 m high")
+      r"\(0, -5, 0\) is out of reach: the reachable range is from the floor")
     A("--final-pose 1e300 ...", "oversized", ["--final-pose", "1e300", "0", "0", "0", "0", "0"],
       r"--final-pose: must be between -100 and 100 m")
     A("--object-pose 0 nan 0 0 0 0", "nan", ["--object-pose", "0", "nan", "0", "0", "0", "0"],

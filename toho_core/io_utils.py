@@ -2,7 +2,8 @@
 
 A writer killed between the temporary file and the rename (kill -9, power loss) leaves that file
 behind. Temporary names carry the writer's pid (``.NAME.toho-PID-XXXX.tmp``), so the next write
-to the same folder removes those whose process is gone; a live writer's file is never touched.
+to the same folder (by each process: once a minute at most) removes those whose process is gone;
+a live writer's file is never touched.
 """
 
 from __future__ import annotations
@@ -69,6 +70,17 @@ def clean_stale_temp_files(folder: str | os.PathLike) -> list[Path]:
     return removed
 
 
+_CLEANED: dict[str, float] = {}   # folder -> when this process last cleaned it
+CLEAN_EVERY_S = 60.0              # a folder written thousands of times is scanned once a minute
+
+
+def _clean_now_and_then(folder: Path) -> None:
+    key, now = str(folder.resolve()), time.monotonic()
+    if now - _CLEANED.get(key, -CLEAN_EVERY_S) >= CLEAN_EVERY_S:
+        _CLEANED[key] = now
+        clean_stale_temp_files(folder)
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` so that readers see the old file or the whole new one, never half."""
     path = Path(path)
@@ -77,7 +89,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         raise InputError(f"cannot write {path}: folder '{parent}' does not exist")
     if not os.access(parent, os.W_OK):
         raise InputError(f"cannot write {path}: folder '{parent}' is not writable")
-    clean_stale_temp_files(parent)
+    _clean_now_and_then(parent)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.toho-{os.getpid()}-", suffix=".tmp", dir=parent)
     try:
         # mkstemp makes the file owner-only (0600); give it the mode a plain open() would (or the

@@ -159,10 +159,11 @@ def check_reach(initial: Sequence[float], final: Sequence[float], where: str | N
     d = math.hypot(x - float(initial[0]), z - float(initial[2]))
     if not lo <= y <= hi or d > FINAL_REACH_M:
         raise InputError(
-            f"{_where(where, 'final object pose')} ({x:g}, {y:g}, {z:g}) is out of reach: it "
-            f"must be {lo:g} to {hi:g} m high and within {FINAL_REACH_M:g} m (horizontally) of the "
-            f"initial object position ({float(initial[0]):g}, {float(initial[1]):g}, "
-            f"{float(initial[2]):g}); it is {d:.2f} m away at height {y:g} m")
+            f"{_where(where, 'final object pose')} ({x:g}, {y:g}, {z:g}) is out of reach: the "
+            f"reachable range is from the floor (y >= 0) to {hi:g} m high and within "
+            f"{FINAL_REACH_M:g} m (horizontally) of the initial object position "
+            f"({float(initial[0]):.3g}, {float(initial[1]):.3g}, {float(initial[2]):.3g}); "
+            f"it is {d:.2f} m away at height {y:g} m")
 
 
 def _short_repr(x: Any, n: int = 40) -> str:
