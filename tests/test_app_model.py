@@ -272,6 +272,28 @@ def test_autosave_timer_fires(doc, tmp_path, qtbot):
     saver.stop()
 
 
+def test_autosave_follows_each_change_debounced(doc, tmp_path, qtbot):
+    """Every undoable change reaches the recovery file ~debounce_s after the last one (not after
+    the 60 s backstop); a burst of changes is one write."""
+    rec = tmp_path / "a.toho.json"
+    saver = files.Autosaver(doc, interval_s=3600, path=rec, debounce_s=0.1)
+    saver.start()
+    writes = []
+    saver.saved.connect(writes.append)
+    doc.set_task("pour")
+    doc.set_beta(0, 0.5)
+    doc.set_beta(0, 0.75)
+    with qtbot.waitSignal(saver.saved, timeout=3000):
+        pass
+    qtbot.wait(300)
+    assert len(writes) == 1 and files.read_document_file(rec)["scene"]["human"]["betas"][0] == 0.75
+    doc.undo_stack.undo()                               # undo is a change too
+    with qtbot.waitSignal(saver.saved, timeout=3000):
+        pass
+    assert files.read_document_file(rec)["scene"]["human"]["betas"][0] == 0.5
+    saver.stop()
+
+
 def test_corrupt_recovery_file_is_ignored(tmp_path):
     rec = tmp_path / "autosave.toho.json"
     rec.write_text("{ truncated")
