@@ -19,7 +19,6 @@ import os
 import pickle
 import re
 import signal
-import struct
 import time
 import warnings
 import zipfile

@@ -146,8 +146,8 @@ def validate_mesh(mesh: trimesh.Trimesh, source: str = "mesh", require_watertigh
         _note(f"{source}: {n} faces decimated to {len(mesh.faces)} (meshes above "
               f"{limits.DECIMATE_FACES} faces are simplified; finer detail is below what the "
               "grasp and contact see)")
-    if progress is not None:
-        progress(1.0, "repairing")
+        if progress is not None:
+            progress(1.0, "checking winding and holes")
     if mesh.is_watertight:
         if not mesh.is_winding_consistent:
             trimesh.repair.fix_winding(mesh)
@@ -174,6 +174,7 @@ def validate_mesh(mesh: trimesh.Trimesh, source: str = "mesh", require_watertigh
     return mesh
 
 
+BIG_FILE_BYTES = 8 * 2 ** 20   # reading reports progress above this (~1 s to parse)
 _LOADED: dict[tuple, tuple[trimesh.Trimesh, list[str]]] = {}  # the last few meshes loaded
 _LOADED_MAX = 4
 
@@ -218,8 +219,8 @@ def _load_mesh(path: Path, require_watertight: bool, units: str,
     if size > limits.MAX_MESH_FILE_BYTES:
         raise InputError(f"{path}: {size / 2 ** 20:.0f} MB; mesh files are read up to "
                          f"{limits.MAX_MESH_FILE_BYTES // 2 ** 20} MB")
-    if progress is not None:
-        progress(0.0, f"reading {path.name}")
+    if progress is not None and size > BIG_FILE_BYTES:   # small files: nothing worth a line
+        progress(0.0, f"reading {path.name} ({size / 2 ** 20:.0f} MB)")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # trimesh's own parser chatter
