@@ -35,7 +35,8 @@ from toho_core.errors import InputError
 SURFACES = ("CLI arguments", "scene files", "motion files", "meshes", "body files", "weights",
             "GRAB data", "timing files", "faults")
 # words of advice that must never reach a user: they weaken safety
-FORBIDDEN = ("weights_only", "add_safe_globals", "allowlist", "allow-list", "Traceback")
+FORBIDDEN = ("weights_only", "add_safe_globals", "allowlist", "allow-list", "--trust-pickle",
+             "Traceback")
 
 
 @dataclass
@@ -622,7 +623,7 @@ def cases() -> list[Case]:
     B("folder without SMPLX_NEUTRAL", "malformed", lambda d: (d.joinpath("smplx").mkdir(), info(d))[1],
       r"is incomplete: no SMPLX_NEUTRAL.npz")
     B("pickled .pkl model", "hostile", lambda d: (_smplx(d, pkl=True), info(d))[1],
-      r"a pickled \(.pkl\) model file can run code when loaded; use the .npz release")
+      r"a pickled \(.pkl\) model file can run code when loaded; use the SMPL-X .npz release")
     B("pickled entry in the npz", "hostile", lambda d: (_smplx(d, v_template=np.array([_Evil()], dtype=object)), info(d))[1],
       r"entry 'v_template': a pickled object; pickles can run code, so it was not loaded. Re-save it")
     B("truncated npz", "truncated", lambda d: (_cut(_smplx(d), 0.4), info(d))[1], r"SMPLX_NEUTRAL.npz: (the file is truncated|not a readable)")

@@ -102,8 +102,9 @@ def test_pickles_are_refused(tmp_path):
         load_smplx(tmp_path)
     (tmp_path / "SMPLX_NEUTRAL.npz").unlink()
     (tmp_path / "SMPLX_NEUTRAL.pkl").write_bytes(b"not really")
-    with pytest.raises(UnsafeFileError, match="trust-pickle"):
+    with pytest.raises(UnsafeFileError, match="use the SMPL-X .npz release") as e:
         load_smplx(tmp_path)
+    assert "trust" not in str(e.value)   # an error never suggests weakening the safety check
 
 
 def test_marker_layout():

@@ -184,7 +184,7 @@ def load_smplx(smplx_dir: str | os.PathLike, gender: str = "neutral",
     if path.suffix == ".pkl":
         if not trust_pickle:
             raise UnsafeFileError(f"{path}: a pickled (.pkl) model file can run code when loaded; "
-                                  "use the .npz release, or pass --trust-pickle if you trust it")
+                                  "use the SMPL-X .npz release of the same model (plain arrays)")
         import pickle
         with open(path, "rb") as f:
             raw = pickle.load(f, encoding="latin1")
