@@ -516,7 +516,7 @@ class MainWindow(QMainWindow):
         self._add_recent(str(path))
         self.statusBar().showMessage(f"Opened {path}", 4000)
         if generate and self.doc.needs_generation():
-            self.generator.generate()
+            QTimer.singleShot(0, self.generator.generate)   # a turn of its own, as the reframe
         return True
 
     def save(self) -> bool:
