@@ -512,11 +512,12 @@ class MainWindow(QMainWindow):
         self.generator.cancel()
         self.repro.clear()
         self.doc.load_state(state, path=str(path))
-        QTimer.singleShot(0, self.viewport.frame_scene)   # next turn: the UI answers in between
+        # 1 ms, not 0: a zero timer runs in the same pass as this handler (viewport.schedule)
+        QTimer.singleShot(1, self.viewport.frame_scene)   # next turn: the UI answers in between
         self._add_recent(str(path))
         self.statusBar().showMessage(f"Opened {path}", 4000)
         if generate and self.doc.needs_generation():
-            QTimer.singleShot(0, self.generator.generate)   # a turn of its own, as the reframe
+            QTimer.singleShot(1, self.generator.generate)   # a turn of its own, as the reframe
         return True
 
     def save(self) -> bool:

@@ -338,8 +338,12 @@ class Generator(QObject):
             return
 
     # ---------------------------------------------------------------- internals
+    DECODE_PER_TURN = 4   # ghost poses decoded per event-loop turn (~2 ms each on the UI thread)
+
     def _scene_changed(self, *_: Any) -> None:
-        """Re-decode sampled variants' final poses for the edited scene (sampler only: cheap)."""
+        """Re-decode sampled variants' final poses for the edited scene (sampler only: cheap).
+        The first few now, the rest a few per event-loop turn: a scene with many variants (an
+        opened file) must not hold the UI for all of them at once."""
         pipe = self.host.pipeline
         if pipe is None or not hasattr(pipe, "decode_variant"):
             return
@@ -353,16 +357,25 @@ class Generator(QObject):
                 # a plan made for this scene holds what the latent decodes to: no network call
                 self.doc.set_decoded_pose(v.uid, list(v.plan.final_obj_pose))
             else:
-                todo.append(v)
-        if not todo:
+                todo.append(v.uid)
+        self._decode_turn = getattr(self, "_decode_turn", 0) + 1   # a newer edit supersedes
+        self._decode(pipe, scene, todo, self._decode_turn)
+
+    def _decode(self, pipe: Any, scene: Any, uids: list[str], turn: int) -> None:
+        if turn != self._decode_turn or not uids:
             return
-        try:  # one condition for all (an opened file decodes every variant at once)
-            poses = pipe.decode_variants(scene, [v.latent for v in todo]) \
-                if hasattr(pipe, "decode_variants") else [pipe.decode_variant(scene, v.latent) for v in todo]
+        now, later = uids[:self.DECODE_PER_TURN], uids[self.DECODE_PER_TURN:]
+        vs = [v for v in (self.doc.variant(u) for u in now) if v is not None and v.latent]
+        try:  # one condition for all, each latent decoded on its own
+            poses = pipe.decode_variants(scene, [v.latent for v in vs]) \
+                if hasattr(pipe, "decode_variants") else [pipe.decode_variant(scene, v.latent) for v in vs]
         except Exception:  # noqa: BLE001 - an unreachable scene is reported when generating
             return
-        for v, pose in zip(todo, poses):
+        for v, pose in zip(vs, poses):
             self.doc.set_decoded_pose(v.uid, pose)
+        if later:
+            # 1 ms: a zero timer would run in this same pass (see Viewport.schedule)
+            QTimer.singleShot(1, lambda: self._decode(pipe, scene, later, turn))
 
     def _job_variant(self, uid: str, v: Any, key: str) -> Any:
         """The variant to hand the pipeline (``Document.job_variant``: its plan when it is still

@@ -160,7 +160,9 @@ class Viewport(QWidget):
         sig = (rt.state if shown else rt.state == "ready", tuple(self.doc.final_pose(uid) or ()))
         if self._seen_state.get(uid) != sig:
             self._seen_state[uid] = sig
-            self._changed()
+            self._clip_dirty = True
+            self._static_dirty = True
+            self.schedule(later=True)   # not the edit being dragged: never a render inside it
 
     def _take_shown_changed(self, uid: str) -> None:
         if uid == self.uid():
@@ -175,11 +177,13 @@ class Viewport(QWidget):
         self._static_dirty = True
         self.schedule()
 
-    def schedule(self, *_: Any) -> None:
+    def schedule(self, *_: Any, later: bool = False) -> None:
         """Ask for a redraw at the next event-loop turn (several changes -> one render). During a
         live edit (a timing drag) and playback the change renders at once instead, so the frame
-        goes out with the same window flush as the edited curve or the moved playhead."""
-        if (self.doc.live or self.doc.playing) and self.isVisible() and not self._rendering:
+        goes out with the same window flush as the edited curve or the moved playhead; ``later``:
+        a change from elsewhere (a ghost's pose, another variant's state) waits its turn."""
+        if (self.doc.live or self.doc.playing) and self.isVisible() and not self._rendering \
+                and not later:
             self._rendering = True
             try:
                 self.render_now()
