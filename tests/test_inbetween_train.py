@@ -52,7 +52,7 @@ def test_evaluation_table_and_json_layout(trained, fixture_body):
     for rate in ("1x", "4x"):
         assert set(res[rate]) == {"slerp", "cnn", "inr"}
         for m in res[rate].values():
-            assert set(m) == {"ade", "skate", "pskl_p_gt", "pskl_gt_p"}
+            assert set(m) == {"ade", "skate", "pskl_p_gt", "pskl_gt_p", "skate_mojo", "pskl_acc_p_gt", "pskl_acc_gt_p"}
             assert all(v >= 0 and v == v for v in m.values())
     assert res["meta"]["n_windows"] == 5
     json.dumps(res)
