@@ -169,6 +169,7 @@ class Generator(QObject):
         self._prunning: tuple[int, list, threading.Event] | None = None
         self._job_ids = iter(range(1, 1 << 62))
         self.batches: list[int] = []          # sizes of the batches sent to the networks
+        self._decode_turn = 0                 # bumps per scene edit (ghost decodes of older edits stop)
         self._proc_msg.connect(self._on_proc_msg)
         host.ready.connect(self._ensure_process)
         host.reloaded.connect(self._stop_process)
@@ -347,18 +348,17 @@ class Generator(QObject):
         pipe = self.host.pipeline
         if pipe is None or not hasattr(pipe, "decode_variant"):
             return
-        from toho_core.variant import plan_key
         scene = copy.deepcopy(self.doc.scene)
         todo = []
         for v in self.doc.variants:
             if v.pinned or v.latent is None or v.status == "discarded":
                 continue
-            if v.plan is not None and v.plan.key == plan_key(scene, v):
+            if v.plan is not None and v.plan.fits(scene, v):
                 # a plan made for this scene holds what the latent decodes to: no network call
                 self.doc.set_decoded_pose(v.uid, list(v.plan.final_obj_pose))
             else:
                 todo.append(v.uid)
-        self._decode_turn = getattr(self, "_decode_turn", 0) + 1   # a newer edit supersedes
+        self._decode_turn += 1   # a newer edit supersedes the decodes still queued
         self._decode(pipe, scene, todo, self._decode_turn)
 
     def _decode(self, pipe: Any, scene: Any, uids: list[str], turn: int) -> None:
@@ -377,7 +377,7 @@ class Generator(QObject):
             # 1 ms: a zero timer would run in this same pass (see Viewport.schedule)
             QTimer.singleShot(1, lambda: self._decode(pipe, scene, later, turn))
 
-    def _job_variant(self, uid: str, v: Any, key: str) -> Any:
+    def _job_variant(self, uid: str, v: Any) -> Any:
         """The variant to hand the pipeline (``Document.job_variant``: its plan when it is still
         valid), or None when its plan was made with another body (the variant is marked failed
         with the reason; regenerating it on purpose clears that)."""
@@ -408,7 +408,7 @@ class Generator(QObject):
             if cached is not None:
                 self.doc.store_motion(uid, key, cached)
                 continue
-            jv = self._job_variant(uid, v, key)
+            jv = self._job_variant(uid, v)
             if jv is not None:
                 batch.append((uid, key, jv))
         if not batch:

@@ -13,3 +13,15 @@ def emit(res: dict, path: str | Path | None) -> None:
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         atomic_write_json(path, res)
+
+
+def cpu_model() -> str:
+    """The processor's model name (benchmarks differ by CPU family: every figure says which)."""
+    import platform
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown cpu"

@@ -10,27 +10,18 @@ engine writes the same bytes (checked here too). --runs repeats each engine; med
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import shutil
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from _report import emit  # bench/ is the script's folder
+from _report import cpu_model, emit  # bench/ is the script's folder
 
 GRID = {"tasks": ["lift", "pass", "offhand", "drink", "pour", "inspect"],
         "objects": ["mug", "bottle", "wineglass", "box"], "seeds": [0], "variants": 1,
         "frames": 60, "formats": ["glb"]}
-
-
-def cpu_model() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor()
 
 
 def files(out: Path) -> dict[str, bytes]:

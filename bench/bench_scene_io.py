@@ -21,17 +21,7 @@ import time
 from pathlib import Path
 
 import torch
-from _report import emit  # bench/ is the script's folder
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown cpu"
+from _report import cpu_model, emit  # bench/ is the script's folder
 
 
 def main() -> int:

@@ -8,9 +8,10 @@ net makes grasp keyframes at the object's initial and final poses, refined by th
 Stages 1-2 make a variant's ``VariantPlan`` (final object pose, goal-net latents, refined grasp
 keyframes, durations): the results the refinement makes chaotic, which are saved and never
 regenerated. ``realize`` turns a plan into an ``Interaction`` with the hypernetwork and the planners
-only. Every variant runs on its own (batch of its two grasps), so its result never depends on
-which variants share its call: the same seed gives the same bytes alone, in a batch or in any
-order, and re-timing never re-runs a network.
+only. A variant's result never depends on which variants share its call (the goal net and the
+hypernetwork run per variant; the refinement, measured batch invariant, runs over all of them):
+the same seed gives the same bytes alone, in a batch or in any order, and re-timing never re-runs
+a network.
 
 Frames (ARCHITECTURE.md): the sampler and the goal net work in the *scene frame*: origin on the
 floor under the object's initial position, +Z the horizontal direction from the human's start to
@@ -66,6 +67,11 @@ class SceneFrame:
 
     def to_world(self, p: Tensor) -> Tensor:
         return p @ self.rot.T + self.origin
+
+
+def _add_time(stages: dict[str, float], key: str, t0: float) -> None:
+    """Add the time since ``t0`` to ``stages[key]`` (a stage's total over the variants of a call)."""
+    stages[key] = stages.get(key, 0.0) + time.perf_counter() - t0
 
 
 def scene_frame(scene: Scene) -> SceneFrame:
@@ -283,13 +289,10 @@ class Pipeline:
         durations of each variant. Batch invariance, measured (tests/test_variant_plan.py): the
         goal net's matrix products round differently with the batch shape, so it runs on each
         variant's two grasps alone; the refinement (per-element ops, per-item tiny bmm, grid
-        samples) gives the same bits in any batch, so all grasps refine together (6x faster)."""
+        samples) gives the same bits in any batch, so all grasps refine together (~4x faster for 6
+        variants than one by one)."""
         stages = {} if stages is None else stages
         step = step or (lambda f, s: None)
-
-        def timed(key: str, t: float) -> None:
-            stages[key] = stages.get(key, 0.0) + time.perf_counter() - t
-
         from .models.blocks import latent_generator
         from .models.goalnet import object_bps
         from .optim.grasp import refine_grasps
@@ -299,7 +302,7 @@ class Pipeline:
         frame = scene_frame(scene)
         task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
         finals = [self.final_pose_of(scene, v) for v in variants]
-        timed("object_s", t)
+        _add_time(stages, "object_s", t)
 
         # stage 2: per variant, grasps at the initial and final object poses (scene frame)
         step(0.15, "grasp keyframes")
@@ -319,7 +322,7 @@ class Pipeline:
             obj_ts.append(obj_t)
             obj_rs.append(obj_r)
             zs.append(z)
-        timed("goalnet_s", t)
+        _add_time(stages, "goalnet_s", t)
         step(0.3, "grasp refinement")
         t = time.perf_counter()
         n = len(variants)
@@ -329,7 +332,7 @@ class Pipeline:
                             gobj, torch.cat(obj_rs), torch.cat(obj_ts),
                             rhand99=getattr(self.goalnet, "rhand_ids", None))
         grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), betas, frame)
-        timed("refine_s", t)
+        _add_time(stages, "refine_s", t)
         start_transl = self.start_transl(scene, betas)
         plans = []
         for i, v in enumerate(variants):
@@ -370,7 +373,7 @@ class Pipeline:
         weights = self.inbetweener.encode(th1, grasp_pose, grasp_transl - t_1, t_1)
         durations = [float(d) for d in plan.durations]
         plans = self._foot_plans(weights, betas, durations)
-        stages["inbetween_s"] = stages.get("inbetween_s", 0.0) + time.perf_counter() - t
+        _add_time(stages, "inbetween_s", t)
         inter = Interaction(
             name=name or variant.name or f"variant {variant.seed}", task=scene.task, body=self.body,
             betas=betas, approach=Segment("approach", weights.select([0]), durations[0], plans[0]),
@@ -383,7 +386,7 @@ class Pipeline:
         step(0.6, "object motion")
         t = time.perf_counter()
         inter.contact_hold = plan_contact_hold(inter)
-        stages["object_motion_s"] = stages.get("object_motion_s", 0.0) + time.perf_counter() - t
+        _add_time(stages, "object_motion_s", t)
         return inter
 
     def _foot_plans(self, weights, betas: Tensor, durations: list[float]) -> list:

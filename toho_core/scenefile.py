@@ -130,11 +130,10 @@ def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None
 
     Only plans made for this scene and these variants are written: a stale plan (the scene was
     edited after generation) would rebuild another motion, so such a variant is saved without one."""
-    from .variant import plan_key
     out = []
     for v in variants:
         d = v.to_dict()
-        if v.plan is not None and v.plan.key != plan_key(scene, v):
+        if v.plan is not None and not v.plan.fits(scene, v):
             d["plan"] = None
         out.append(d)
     return {"format": FORMAT, "version": FILE_VERSION, "scene": scene.to_dict(), "variants": out,

@@ -126,6 +126,10 @@ class VariantPlan:
         return cls(d["key"], d["body"], seed, final.tolist(), goal_z, pose, transl,
                    (float(dur[0]), float(dur[1])), v)
 
+    def fits(self, scene: Any, variant: "Variant") -> bool:
+        """Was this plan made for ``scene`` and ``variant`` (the seed, latent or pin)?"""
+        return self.key == plan_key(scene, variant)
+
     def check(self, key: str, body: str, seed: int, where: str) -> None:
         """PlanError unless this plan was made for ``key`` (scene + variant) on ``body``."""
         if self.body != body:

@@ -25,7 +25,6 @@ from toho_core import limits
 from toho_core.data.sequence import TASKS
 from toho_core.errors import InputError
 from toho_core.scene import Scene
-from toho_core.variant import plan_key
 
 from . import assets
 from .commands import DocCommand
@@ -477,7 +476,7 @@ class Document(QObject):
         rt.extra.pop("plan_error", None)
         v = self.variant(uid)
         plan = getattr(interaction, "plan", None)
-        if v is not None and plan is not None and plan.key == plan_key(self.scene, v):
+        if v is not None and plan is not None and plan.fits(self.scene, v):
             if v.plan is not plan:
                 v.plan = plan   # derived, not an edit: what a save writes, so a reopen shows this motion
                 self._bump()    # ...and what an autosave should keep
@@ -525,7 +524,7 @@ class Document(QObject):
         body raises PlanError (the user must load that body or regenerate on purpose)."""
         out = copy.deepcopy(v)
         if out.plan is not None:
-            if out.plan.key != plan_key(self.scene, out):
+            if not out.plan.fits(self.scene, out):
                 out.plan = None
             elif self._body_id and out.plan.body != self._body_id:
                 out.plan.check(out.plan.key, self._body_id, out.seed, f"variant '{v.name}'")

@@ -19,7 +19,7 @@ from typing import Any, Callable, Iterator
 
 from ..errors import InputError
 from .spec import TakeSpec
-from .take import REPORT, THUMB, clean_partials, is_complete, run_take, summary_fields, take_dir
+from .take import REPORT, THUMB, base_row, clean_partials, is_complete, run_take, summary_fields, take_dir
 
 _PIPE: Any = None                      # the worker process's pipeline (loaded once)
 CSV_FIELDS = ("index", "id", "status", "error", "task", "object", "seed", "variants", "frames",
@@ -107,9 +107,7 @@ def run_batch(specs: list[TakeSpec], out: str | Path, workers: int = 1, ray: str
 
 def _resumed_row(out: Path, s: TakeSpec) -> dict:
     report = json.loads((take_dir(out, s) / REPORT).read_text())
-    return {"index": s.index, "id": s.id, "status": "ok", "error": "", "task": report.get("task", ""),
-            "object": report.get("object", ""), "seed": s.seed, "variants": s.variants,
-            **summary_fields(report), "time_s": 0.0, "resumed": True}
+    return {**base_row(s), **summary_fields(report), "status": "ok", "resumed": True}
 
 
 def _bar(total: int, initial: int, show: bool):

@@ -88,13 +88,18 @@ def _figures(inter, take, quality: dict) -> dict:
     return {"name": inter.name, "seed": inter.seed, **m, "quality": q}
 
 
+def base_row(spec: TakeSpec) -> dict:
+    """A summary row's fields that come from the spec alone (a take not made yet: failed)."""
+    return {"index": spec.index, "id": spec.id, "status": "failed", "error": spec.error or "",
+            "task": (spec.scene or {}).get("task", ""),
+            "object": ((spec.scene or {}).get("object") or {}).get("source", ""),
+            "seed": spec.seed, "variants": spec.variants, "files": [], "time_s": 0.0}
+
+
 def run_take(pipe, spec: TakeSpec, out: Path) -> dict:
     """Make one take under ``out`` (atomically); returns its summary row (never raises for the
     take's own failures: they are the row's ``error``)."""
-    row = {"index": spec.index, "id": spec.id, "status": "failed", "error": spec.error or "",
-           "task": (spec.scene or {}).get("task", ""),
-           "object": ((spec.scene or {}).get("object") or {}).get("source", ""),
-           "seed": spec.seed, "variants": spec.variants, "files": [], "time_s": 0.0}
+    row = base_row(spec)
     if spec.error:
         return row
     t = time.perf_counter()
