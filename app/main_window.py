@@ -320,6 +320,7 @@ class MainWindow(QMainWindow):
         self.variants_panel.cancelRequested.connect(self.generator.cancel)
         self.variants_panel.rerollRequested.connect(self.generator.reroll)
         self.generator.busyChanged.connect(self._busy)
+        self.generator.busyChanged.connect(self.analyzer.hold)
         self.generator.progress.connect(self._gen_progress)
         self.generator.variantFailed.connect(self._variant_failed)
         self.generator.variantDone.connect(self._variant_done)

@@ -524,6 +524,7 @@ class Analyzer(QObject):
         self.pool.setMaxThreadCount(1)
         self._running: tuple[str, tuple] | None = None
         self.enabled = True
+        self._held = False            # generation running: analysis waits (``hold``)
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(delay_ms)
@@ -537,8 +538,16 @@ class Analyzer(QObject):
         if self.enabled:
             self._timer.start()
 
+    def hold(self, on: bool) -> None:
+        """While generation runs (``Generator.busyChanged``), analysis waits: arriving motions are
+        taken in on the UI thread, and a concurrent analysis (the quality suite's numpy work holds
+        the GIL in slices) stretched the UI's worst gap past 100 ms in the soak."""
+        self._held = bool(on)
+        if not on:
+            self._timer.start()
+
     def _kick(self) -> None:
-        if self.doc.live or self._running is not None:
+        if self.doc.live or self._running is not None or self._held:
             return
         doc = self.doc
         order = [doc.current_uid] + [v.uid for v in doc.visible_variants()]
