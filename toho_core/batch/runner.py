@@ -39,20 +39,41 @@ def _init(weights: str | None, smplx_dir: str | None) -> None:
     _PIPE = load_pipeline(weights, smplx_dir)
 
 
+def _init_forked() -> None:
+    """A forked worker inherits the driver's loaded pipeline; it only pins itself to one thread."""
+    import torch
+    torch.set_num_threads(1)
+
+
 def _work(args: tuple[dict, str]) -> dict:
     spec_d, out = args
     return run_take(_PIPE, TakeSpec(**spec_d), Path(out))
 
 
 def _local(todo: list[TakeSpec], out: Path, workers: int, weights, smplx_dir) -> Iterator[dict]:
+    global _PIPE
     if workers <= 1:
         pipe = load_pipeline(weights, smplx_dir)
         for s in todo:
             yield run_take(pipe, s, out)
         return
-    ctx = mp.get_context("spawn")      # no fork of a process holding torch's thread pools
+    jobs = [(s.to_dict(), str(out)) for s in todo]
+    if "fork" in mp.get_all_start_methods():
+        # Load once here and fork: workers share the weights copy-on-write and start in
+        # milliseconds (a spawned worker re-imports torch and reloads the pipeline: ~5 s each on
+        # 2 cores, a third of a 24-take batch). Safe because the driver has run torch single-
+        # threaded only (load_pipeline), so no OpenMP pool exists to be lost across the fork.
+        _PIPE = load_pipeline(weights, smplx_dir)
+        ctx = mp.get_context("fork")
+        try:
+            with ctx.Pool(workers, initializer=_init_forked) as pool:
+                yield from pool.imap_unordered(_work, jobs, chunksize=1)
+        finally:
+            _PIPE = None
+        return
+    ctx = mp.get_context("spawn")      # macOS/Windows: no fork; each worker loads the pipeline
     with ctx.Pool(workers, initializer=_init, initargs=(weights, smplx_dir)) as pool:
-        yield from pool.imap_unordered(_work, [(s.to_dict(), str(out)) for s in todo], chunksize=1)
+        yield from pool.imap_unordered(_work, jobs, chunksize=1)
 
 
 def run_batch(specs: list[TakeSpec], out: str | Path, workers: int = 1, ray: str | None = None,
