@@ -49,7 +49,7 @@ def main() -> int:
             finished: list[float] = []
             t0 = time.perf_counter()
             s = run_batch(specs, out, workers=workers, ray=ray, progress=False, sheet=0,
-                          on_row=lambda row: finished.append(time.perf_counter()))
+                          on_row=lambda row, finished=finished: finished.append(time.perf_counter()))
             walls.append(time.perf_counter() - t0)
             steadies.append((finished[-1] - finished[0]) / max(len(finished) - 1, 1))
             assert s["ok"] == len(specs), s

@@ -20,10 +20,11 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toho_core.body import BodyModel, load_body_npz  # noqa: E402
-from toho_core.body.data import load_default_body  # noqa: E402
-from toho_core.geometry.rotations import axis_angle_to_rot6d  # noqa: E402
-from _report import emit  # noqa: E402  (bench/ is the script's folder)
+from _report import emit
+
+from toho_core.body import BodyModel, load_body_npz
+from toho_core.body.data import load_default_body
+from toho_core.geometry.rotations import axis_angle_to_rot6d
 
 
 def _median_ms(fn, runs: int) -> tuple[float, list[float]]:
@@ -58,9 +59,10 @@ def bench(body: BodyModel, frames: int = 64, runs: int = 9) -> dict:
 
 def _cpu_name() -> str:
     try:
-        for line in open("/proc/cpuinfo", encoding="utf-8"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
     except OSError:
         pass
     return platform.processor()

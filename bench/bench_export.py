@@ -19,12 +19,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import torch  # noqa: E402
+import torch
 
-from toho_core.body import BodyModel, load_body_npz, make_fixture_body  # noqa: E402
-from toho_core.body.data import default_body_path  # noqa: E402
-from toho_core.export import FORMATS, export_take  # noqa: E402
-from toho_core.export.demo import make_demo_take  # noqa: E402
+from toho_core.body import BodyModel, load_body_npz, make_fixture_body
+from toho_core.body.data import default_body_path
+from toho_core.export import FORMATS, export_take
+from toho_core.export.demo import make_demo_take
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,10 +25,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from toho_core.geometry.rotations import axis_angle_to_rot6d  # noqa: E402
-from toho_core.models.inbetween import InbetweenINR, load_inbetween  # noqa: E402
-from toho_core.paths import asset  # noqa: E402
-from _report import emit  # noqa: E402  (bench/ is the script's folder)
+from _report import emit
+
+from toho_core.geometry.rotations import axis_angle_to_rot6d
+from toho_core.models.inbetween import InbetweenINR, load_inbetween
+from toho_core.paths import asset
 
 FRAMES = (64, 256, 512, 1024)
 
@@ -96,15 +97,15 @@ def main(argv=None) -> int:
     with torch.inference_mode():
         w6 = model.encode(th1, thT, dt)
         w1 = w6.select(0)
-        for b, w in (("1", w1), ("6", w6)):
+        for b in ("1", "6"):
             res["encode_ms"][b] = round(median_ms(lambda b=int(b): model.encode(th1[:b], thT[:b], dt[:b]),
                                                   max(20, args.repeats // 4), key=f"encode_{b}"), 4)
         for n in FRAMES:
             tau = torch.linspace(0, 1, n)
             reps = args.repeats if n <= 512 else max(50, args.repeats // 2)
-            res["query_ms"][str(n)] = round(median_ms(lambda: model.query(w1, tau), reps,
+            res["query_ms"][str(n)] = round(median_ms(lambda tau=tau: model.query(w1, tau), reps,
                                                       key=f"query_{n}"), 4)
-            res["query_ms_6_variants"][str(n)] = round(median_ms(lambda: model.query(w6, tau),
+            res["query_ms_6_variants"][str(n)] = round(median_ms(lambda tau=tau: model.query(w6, tau),
                                                                  max(30, reps // 3), key=f"query6_{n}"), 4)
         flops = query_flops(model, 512)
         k = int(round(math.sqrt(flops / (2 * 512))))

@@ -56,7 +56,7 @@ def main() -> int:
     curve = TimingCurve.preset("ease-in-out")
     for key, contact in (("retime_ms_512", False), ("retime_with_contact_ms_512", True)):
         rt = []
-        for i in range(max(10, 4 * a.runs)):
+        for _ in range(max(10, 4 * a.runs)):
             curve.move_point(1, curve.points[1][0], min(0.99, curve.points[1][1] + 1e-4))  # a drag
             t = time.perf_counter()
             inter.render(512, curve, with_contact=contact)

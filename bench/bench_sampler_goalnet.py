@@ -26,14 +26,14 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toho_core.body import BodyModel  # noqa: E402
-from toho_core.data.objects import make_object  # noqa: E402
-from toho_core.geometry.rotations import identity_rot6d, rot6d_to_matrix  # noqa: E402
-from toho_core.models.goalnet import (GoalNet, load_goalnet, object_bps,  # noqa: E402
-                                      object_surface_samples)
-from toho_core.models.sampler import ObjectSampler, load_sampler, offsets_to_final  # noqa: E402
-from toho_core.optim.grasp import GraspObject, RefineConfig, refine_grasps  # noqa: E402
-from _report import emit  # noqa: E402  (bench/ is the script's folder)
+from _report import emit
+
+from toho_core.body import BodyModel
+from toho_core.data.objects import make_object
+from toho_core.geometry.rotations import identity_rot6d, rot6d_to_matrix
+from toho_core.models.goalnet import GoalNet, load_goalnet, object_bps, object_surface_samples
+from toho_core.models.sampler import ObjectSampler, load_sampler, offsets_to_final
+from toho_core.optim.grasp import GraspObject, RefineConfig, refine_grasps
 
 
 def _models(wdir: Path, body) -> tuple[ObjectSampler, GoalNet, bool]:

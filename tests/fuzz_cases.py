@@ -22,9 +22,10 @@ import signal
 import time
 import warnings
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -72,7 +73,7 @@ def _error_line(text: str) -> str:
     return lines[-1] if lines else text.strip().splitlines()[-1] if text.strip() else ""
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _cached_default_body():
     from toho_core.body import BodyModel
     return BodyModel.load()
@@ -315,8 +316,8 @@ def _ckpt(d: Path, name: str = "sampler.pt", mutate: Callable[[dict], None] | No
     if raw is not None:
         p.write_bytes(raw)
         return p
+    from toho_core.models.checkpoint import save_checkpoint
     from toho_core.models.sampler import ObjectSampler, SamplerConfig
-    from toho_core.train.checkpoint import save_checkpoint
     torch.manual_seed(0)
     save_checkpoint(p, kind="sampler", config=SamplerConfig(hidden=16, n_blocks=1),
                     model=ObjectSampler(SamplerConfig(hidden=16, n_blocks=1)), body_model_id="x",
@@ -342,6 +343,7 @@ def _load_sampler(p: Path):
 
 def _grab(d: Path, mutate: Callable[[dict], None] | None = None) -> Path:
     from test_data_grab import make_grab_fixture
+
     from toho_core.data.grab import write_grab_npz
     path, rec, _ = make_grab_fixture(d / "grab_root")
     if mutate is not None:
@@ -420,7 +422,7 @@ FPS_MSG = r"--fps: must be between 1 and 240 frames per second"
 
 def cases() -> list[Case]:
     c: list[Case] = []
-    A = lambda n, k, args, exp: c.append(Case("CLI arguments", n, k, lambda d: _gen(d, *args), exp))  # noqa: E731
+    A = lambda n, k, args, exp: c.append(Case("CLI arguments", n, k, lambda d: _gen(d, *args), exp))
 
     # ------------------------------------------------------------- CLI arguments (toho generate ...)
     A("--fps 1e6", "oversized", ["--fps", "1e6"], FPS_MSG + r", got 1e\+06")
@@ -618,7 +620,7 @@ def cases() -> list[Case]:
     # ------------------------------------------------------------- body files
     def B(name: str, kind: str, make: Callable[[Path], list], exp: str) -> None:
         c.append(Case("body files", name, kind, make, exp))
-    info = lambda d: ["body", "info", "--smplx-dir", str(d / "smplx")]  # noqa: E731
+    info = lambda d: ["body", "info", "--smplx-dir", str(d / "smplx")]
     B("missing SMPL-X folder", "malformed", info, r"SMPL-X directory '.*smplx' does not exist")
     B("folder without SMPLX_NEUTRAL", "malformed", lambda d: (d.joinpath("smplx").mkdir(), info(d))[1],
       r"is incomplete: no SMPLX_NEUTRAL.npz")
@@ -794,8 +796,9 @@ def _smplx(d: Path, pkl: bool = False, **changes) -> Path:
 
 
 def _big_body(d: Path) -> Path:
-    from toho_core.body import save_body_npz
     import copy
+
+    from toho_core.body import save_body_npz
     data = copy.copy(_demo_body().data)
     p = d / "big_body.npz"
     save_body_npz(data, p)

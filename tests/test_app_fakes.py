@@ -7,7 +7,6 @@ so the viewport and the timing editor are exercised. No tests in this module.
 from __future__ import annotations
 
 import copy
-
 import math
 import threading
 import time
@@ -17,8 +16,6 @@ import torch
 
 from toho_core.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from toho_core.motion.take import Take
-
-
 from toho_core.pipeline import Cancelled
 from toho_core.variant import Variant
 

@@ -19,11 +19,11 @@ import torch
 from PySide6.QtCore import QMimeData, QPoint, QPointF, QSettings, Qt, QUrl
 from PySide6.QtGui import QDragEnterEvent, QDropEvent
 from PySide6.QtWidgets import QApplication
+from test_app_fakes import bundled_weights_available, tiny_real_pipeline
 
+from app.genproc import Recipe
 from app.main_window import MainWindow
 from app.views.dialogs import open_boxes
-from app.genproc import Recipe
-from test_app_fakes import bundled_weights_available, tiny_real_pipeline
 
 pytestmark = pytest.mark.gui
 if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) \

@@ -15,14 +15,14 @@ import pytest
 if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")  # the model needs no window
 
-from app.model import Document
-from app.model import files
-from toho_core.motion.timing import TimingCurve
-from app.workers import Generator, PipelineHost
 from test_app_fakes import FakePipeline
-from toho_core.variant import Variant
+
+from app.model import Document, files
+from app.workers import Generator, PipelineHost
 from toho_core.errors import InputError
+from toho_core.motion.timing import TimingCurve
 from toho_core.scene import Scene
+from toho_core.variant import Variant
 
 
 def state(doc: Document) -> dict:
@@ -419,8 +419,9 @@ def test_timing_curve_serialises(doc):
 
 
 def test_contact_and_figures_arrive_from_the_analysis_worker(doc, gen, qtbot, fixture_body):
-    from app.workers import Analyzer
     from test_app_fakes import tiny_real_pipeline
+
+    from app.workers import Analyzer
     gen.host.pipeline = tiny_real_pipeline(fixture_body)
     an = Analyzer(doc, delay_ms=10)
     with qtbot.waitSignal(gen.allDone, timeout=60000):
@@ -536,8 +537,8 @@ def test_a_saved_scene_exports_what_the_document_shows(doc, qtbot, fixture_body,
     import warnings
 
     import torch
-
     from test_app_fakes import tiny_real_pipeline
+
     from toho_core.export import SceneMismatchWarning, load_takes
     from toho_core.pipeline import Pipeline
     pipe = tiny_real_pipeline(fixture_body)
@@ -566,8 +567,9 @@ def test_a_saved_scene_exports_what_the_document_shows(doc, qtbot, fixture_body,
 def test_frame_source_bakes_vertices_and_normals(fixture_body):
     """Playback reads baked frames; their normals equal what the viewer would compute per frame."""
     import numpy as np
-    from app.model.frames import FrameSource, normals_op
     from test_app_fakes import tiny_real_pipeline
+
+    from app.model.frames import FrameSource, normals_op
     pipe = tiny_real_pipeline(fixture_body)
     s = Scene()
     take = pipe.generate_variant(s, pipe.sample_variants(s, 1, 3)[0]).render(n_frames=20, with_contact=False)

@@ -18,8 +18,8 @@ import time
 
 import pytest
 from PySide6.QtCore import QPoint, Qt, QTimer
-
 from test_app_gui import TINY, _close_boxes, _make_window
+
 from toho_core.data.objects import make_object
 
 pytestmark = pytest.mark.gui
@@ -88,7 +88,8 @@ def test_soak_200_random_actions(qtbot, tmp_path, monkeypatch, capfd):
     def drag_timing() -> None:
         ed = w.timing_panel.editor
         if len(doc.timing.points) < 3:
-            qtbot.mouseDClick(ed, Qt.MouseButton.LeftButton, pos=ed.to_px(0.5, float(doc.timing.evaluate(0.5))).toPoint())
+            at = ed.to_px(0.5, float(doc.timing.evaluate(0.5))).toPoint()
+            qtbot.mouseDClick(ed, Qt.MouseButton.LeftButton, pos=at)
             return
         i = rng.randrange(1, len(doc.timing.points) - 1)
         u, _ = doc.timing.points[i]

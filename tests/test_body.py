@@ -2,8 +2,16 @@ import numpy as np
 import pytest
 import torch
 
-from toho_core.body import BodyModel, JOINT_NAMES, PARENTS, load_body_npz, load_smplx, \
-    make_fixture_body, marker_names, save_body_npz
+from toho_core.body import (
+    JOINT_NAMES,
+    PARENTS,
+    BodyModel,
+    load_body_npz,
+    load_smplx,
+    make_fixture_body,
+    marker_names,
+    save_body_npz,
+)
 from toho_core.errors import InputError, UnsafeFileError
 from toho_core.geometry import identity_rot6d, rot6d_to_axis_angle
 
@@ -31,7 +39,7 @@ def test_matches_smplx_own_forward(fixture_body):
     betas, pose, t = torch.randn(b, 10, generator=g), torch.randn(b, 55, 6, generator=g), torch.randn(b, 3, generator=g)
     ours = fixture_body(betas, pose, t)
     aa = rot6d_to_axis_angle(pose)
-    f = lambda i, j: aa[:, i:j].reshape(b, -1)  # noqa: E731
+    f = lambda i, j: aa[:, i:j].reshape(b, -1)
     ref = fixture_body.smplx(betas=betas, global_orient=f(0, 1), body_pose=f(1, 22), jaw_pose=f(22, 23),
                              leye_pose=f(23, 24), reye_pose=f(24, 25), left_hand_pose=f(25, 40),
                              right_hand_pose=f(40, 55), transl=t, expression=torch.zeros(b, 10))
@@ -86,12 +94,14 @@ def test_missing_dir_and_key_and_shape_errors(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
         load_smplx(tmp_path / "nope")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(InputError, match="incomplete: no SMPLX_NEUTRAL.npz"):
+    with pytest.raises(InputError, match=r"incomplete: no SMPLX_NEUTRAL\.npz"):
         load_smplx(tmp_path / "empty")
-    d = tmp_path / "a"; d.mkdir()
+    d = tmp_path / "a"
+    d.mkdir()
     with pytest.raises(InputError, match=r"missing keys \['weights'\]"):
         load_smplx(_fake_smplx_dir(d, drop="weights"))
-    d = tmp_path / "b"; d.mkdir()
+    d = tmp_path / "b"
+    d.mkdir()
     with pytest.raises(InputError, match="'v_template' has shape"):
         load_smplx(_fake_smplx_dir(d, bad_shape="v_template"))
 
@@ -102,7 +112,7 @@ def test_pickles_are_refused(tmp_path):
         load_smplx(tmp_path)
     (tmp_path / "SMPLX_NEUTRAL.npz").unlink()
     (tmp_path / "SMPLX_NEUTRAL.pkl").write_bytes(b"not really")
-    with pytest.raises(UnsafeFileError, match="use the SMPL-X .npz release") as e:
+    with pytest.raises(UnsafeFileError, match=r"use the SMPL-X \.npz release") as e:
         load_smplx(tmp_path)
     assert "trust" not in str(e.value)   # an error never suggests weakening the safety check
 

@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 import torch
 
-from toho_core.data.datasets import (Corpus, GraspDataset, SamplerDataset, WindowDataset,
-                                     canonicalize_window, heading, scene_frame, transform_body)
+from toho_core.data.datasets import (
+    Corpus,
+    GraspDataset,
+    SamplerDataset,
+    WindowDataset,
+    canonicalize_window,
+    heading,
+    scene_frame,
+    transform_body,
+)
 from toho_core.data.synth.writer import Job, make_one
 from toho_core.geometry.rotations import axis_angle_to_rot6d, rot6d_to_matrix, rotation_about_y
 

@@ -10,9 +10,19 @@ import pytest
 import torch
 import trimesh
 
-from toho_core.data.grab import (GRAB_FPS, REQUIRED_KEYS, ZUP_TO_YUP, grab_files, load_grab_sequence,
-                                 read_grab_npz, resample, window_starts, write_grab_npz,
-                                 yup_to_zup_body, zup_to_yup_body)
+from toho_core.data.grab import (
+    GRAB_FPS,
+    REQUIRED_KEYS,
+    ZUP_TO_YUP,
+    grab_files,
+    load_grab_sequence,
+    read_grab_npz,
+    resample,
+    window_starts,
+    write_grab_npz,
+    yup_to_zup_body,
+    zup_to_yup_body,
+)
 from toho_core.data.intents import UnmappableIntent, map_intent
 from toho_core.data.safe_pickle import load_npz_restricted, restricted_loads
 from toho_core.data.splits import GRAB_TEST_OBJECTS, is_test_subject, split_indices
@@ -59,7 +69,7 @@ def make_grab_fixture(root: Path, intent: str = "drink", obj: str = "mug", subje
                    "expression": np.zeros((T, 10))}
     if fullpose:
         body_params["fullpose"] = fp
-    hand = lambda: {"global_orient": go, "hand_pose": rh, "transl": transl, "fullpose": fp[:, :48]}  # noqa: E731
+    hand = lambda: {"global_orient": go, "hand_pose": rh, "transl": transl, "fullpose": fp[:, :48]}
     rec = {
         "gender": "female", "sbj_id": subject, "obj_name": obj, "motion_intent": intent,
         "framerate": np.float32(GRAB_FPS), "n_frames": np.int64(T),
@@ -151,7 +161,7 @@ def test_pca_hands_decoded_with_components_or_fullpose_else_refused(tmp_path, fi
     with_fp = load_grab_sequence(path, fixture_body)
     np.testing.assert_allclose(with_c.pose, with_fp.pose, atol=1e-5)
     path2, _, _ = make_grab_fixture(tmp_path / "b", pca=True, fullpose=False)
-    with pytest.raises(InputError, match="PCA hand coefficients.*SMPL-X hand components"):
+    with pytest.raises(InputError, match=r"PCA hand coefficients.*SMPL-X hand components"):
         load_grab_sequence(path2, fixture_body)
     path3, _, _ = make_grab_fixture(tmp_path / "c", pca=False, fullpose=False)
     assert load_grab_sequence(path3, fixture_body).pose.shape[1] == 55
@@ -182,10 +192,10 @@ def test_truncated_file_names_the_cut_entry(grab_file):
     path, _, _ = grab_file
     data = Path(path).read_bytes()
     Path(path).write_bytes(data[: int(len(data) * 0.6)])
-    with pytest.raises(InputError, match="truncated: entry '.+' is cut off"):
+    with pytest.raises(InputError, match=r"truncated: entry '.+' is cut off"):
         read_grab_npz(path)
     Path(path).write_bytes(b"not a zip at all")
-    with pytest.raises(InputError, match="not a readable .npz"):
+    with pytest.raises(InputError, match=r"not a readable \.npz"):
         read_grab_npz(path)
 
 
@@ -195,7 +205,7 @@ class _Evil:
 
 
 def test_restricted_unpickler_refuses_code(tmp_path, capsys):
-    with pytest.raises(UnsafeFileError, match="builtins.print"):
+    with pytest.raises(UnsafeFileError, match=r"builtins\.print"):
         restricted_loads(pickle.dumps(_Evil()))
     np.savez(tmp_path / "evil.npz", body=np.array({"a": _Evil()}, dtype=object))
     with pytest.raises(UnsafeFileError, match="entry 'body'"):

@@ -49,7 +49,8 @@ def test_load_mesh_round_trip_and_units(tmp_path):
     mm.apply_scale(1000.0)
     mm.export(tmp_path / "mm.ply")
     # never rescaled on a guess: metres unless told, and the refusal names the unit that fits
-    with pytest.raises(InputError, match=r"largest side is 125.* m \(read in m\), not a hand-sized.*if its unit is mm \(0.125 m\)"):
+    with pytest.raises(InputError, match=r"largest side is 125.* m \(read in m\), not a hand-sized"
+                                         r".*if its unit is mm \(0\.125 m\)"):
         load_mesh(tmp_path / "mm.ply")
     m2 = load_mesh(tmp_path / "mm.ply", units="mm")
     np.testing.assert_allclose(m2.extents, mug.extents, rtol=1e-5)

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from toho_core.data.quality import (foot_contact_labels, skating_frames, skating_ratio, summarize,
-                                    supported, SequenceQuality)
+from toho_core.data.quality import (
+    SequenceQuality,
+    foot_contact_labels,
+    skating_frames,
+    skating_ratio,
+    summarize,
+    supported,
+)
 
 
 def test_skating_counts_low_sliding_heels_only():
@@ -39,7 +45,7 @@ def test_foot_contact_labels_speed_and_height():
 def test_support_on_table_and_floor():
     table = {"height": 0.8, "centre": [0.0, 0.0, 0.0], "size": [1.0, 0.6], "yaw": 0.0}
     base = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.1, 0.0]])   # a small object
-    at = lambda x, y, z: base + np.array([x, y, z])  # noqa: E731
+    at = lambda x, y, z: base + np.array([x, y, z])
     verts = np.stack([at(0, 0.8, 0), at(0.2, 0.81, 0.1), at(0, 0.9, 0), at(3, 0.0, 3), at(2.0, 0.8, 0),
                       at(0.48, 0.8, 0)])   # last: one foot over the edge, one on the table: rests
     assert supported(verts, table).tolist() == [True, True, False, True, False, True]

@@ -97,6 +97,7 @@ def test_grab_layout_round_trip_and_determinism(tmp_path, fixture_body):
     r = make_one(job, fixture_body)
     assert r["ok"], r
     r2 = make_one(Job(str(tmp_path / "b"), 2, 0, 10, "pour"), fixture_body)
+    assert r2["ok"] and r2["object"] == r["object"], r2
     fa, fb = grab_files(tmp_path / "a"), grab_files(tmp_path / "b")
     assert len(fa) == 1 and fa[0].name == fb[0].name == f"{r['object']}_pour_2.npz"
     sa, sb = load_grab_sequence(fa[0], fixture_body), load_grab_sequence(fb[0], fixture_body)

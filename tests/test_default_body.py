@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from toho_core.body import BodyModel, JOINT_NAMES, PARENTS, load_body_npz, marker_names
+from toho_core.body import JOINT_NAMES, PARENTS, BodyModel, load_body_npz, marker_names
 from toho_core.body.data import default_body_path, load_default_body
 from toho_core.body.markers import MARKER_ANCHORS, RIGHT_FINGERTIPS
 from toho_core.geometry.rotations import axis_angle_to_rot6d
@@ -152,7 +152,7 @@ def test_each_coefficient_changes_the_body(body):
         moved = (v - base).norm(dim=-1).amax(-1)
         assert float(moved.min()) > 0.003, f"beta {k} moves no vertex more than 3 mm at +-2"
         assert float(moved.max()) < 0.30, f"beta {k} at +-2 moves a vertex more than 30 cm"
-        assert torch.all((1.35 < body.height(b)) & (body.height(b) < 2.10))
+        assert torch.all((body.height(b) > 1.35) & (body.height(b) < 2.10))
     sd = body.data.shapedirs.reshape(-1, 10)
     gram = (sd.T @ sd) / np.outer(np.linalg.norm(sd, axis=0), np.linalg.norm(sd, axis=0))
     assert np.abs(gram - np.eye(10)).max() < 0.05  # ten different directions, not one repeated
@@ -205,7 +205,7 @@ def test_marker_sides(rest):
 def test_fingertips_heels_toes_palm(body, rest, s, side):
     v, j, mk = rest
     wr = j[J[f"{side}_wrist"]]
-    dist = lambda n: np.linalg.norm(mk[M[s + n]] - wr)  # noqa: E731
+    dist = lambda n: np.linalg.norm(mk[M[s + n]] - wr)
     w = body.data.weights.argmax(1)
     for short, f in (("IDX", "index"), ("MID", "middle"), ("RNG", "ring"), ("PNK", "pinky"),
                      ("THM", "thumb")):

@@ -112,7 +112,7 @@ def test_unwritable_target_fails_cleanly(tmp_path, body, take):
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux procfs")
 def test_unwritable_filesystem_is_refused(body, take):
     """procfs refuses new files even for root: the OSError becomes a clear InputError."""
-    with pytest.raises(InputError, match="cannot write /proc/toho_export_test.glb"):
+    with pytest.raises(InputError, match=r"cannot write /proc/toho_export_test\.glb"):
         export_take(take, "/proc/toho_export_test.glb", body=body)
     assert not os.path.exists("/proc/toho_export_test.glb")
 

@@ -16,8 +16,22 @@ from toho_core.body import JOINT_NAMES
 from toho_core.export import export_take
 from toho_core.export.demo import make_blended_fixture_body, make_demo_take
 from toho_core.export.fbx import KTIME_PER_SECOND, decode
-from toho_core.export.fbx.binary import (FOOTER_MAGIC, HEADER_MAGIC, NULL_RECORD, C, D, F, I, L,
-                                         Node, R, S, Y, arr, encode)
+from toho_core.export.fbx.binary import (
+    FOOTER_MAGIC,
+    HEADER_MAGIC,
+    NULL_RECORD,
+    C,
+    D,
+    F,
+    I,
+    L,
+    Node,
+    R,
+    S,
+    Y,
+    arr,
+    encode,
+)
 
 
 @pytest.fixture(scope="module")

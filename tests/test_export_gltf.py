@@ -247,7 +247,7 @@ def test_materials_and_trimesh_load(tmp_path, body, take):
     colors = [m.pbrMetallicRoughness.baseColorFactor for m in g.materials]
     assert len(colors) == 2 and np.abs(np.subtract(*colors)).max() > 0.3       # not grey on grey
     scene = trimesh.load(path)
-    geoms = {k: v for k, v in scene.geometry.items()}
+    geoms = dict(scene.geometry)
     assert set(geoms) == {"body", "box"}
     assert len(geoms["body"].vertices) == body.num_vertices
     assert len(geoms["body"].faces) == len(body.faces)

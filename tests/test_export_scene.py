@@ -13,8 +13,8 @@ import json
 import pygltflib
 import pytest
 import torch
-
 from test_export_gltf import _errors, gltf_validator  # noqa: F401 - the validator fixture
+
 from toho_core import scenefile as sf
 from toho_core.cli import main
 from toho_core.errors import InputError
@@ -66,7 +66,7 @@ def shared_pipeline(made, monkeypatch):
 def _same_motion(a, b, atol=1e-4) -> None:
     """Same frames, joint rotations (as matrices: a file stores them normalised), root and object."""
     assert a.n_frames == b.n_frames and a.fps == pytest.approx(b.fps)
-    rot = lambda t: rot6d_to_matrix(t.pose.double())                        # noqa: E731
+    rot = lambda t: rot6d_to_matrix(t.pose.double())
     torch.testing.assert_close(rot(a), rot(b), atol=atol, rtol=0)
     for k in ("transl", "obj_transl", "obj_rot"):
         torch.testing.assert_close(getattr(a, k).double(), getattr(b, k).double(), atol=atol, rtol=0)
@@ -97,7 +97,7 @@ def test_named_variant_to_npz_matches_the_saved_take(made, tmp_path, shared_pipe
 
 def test_which_variants(made):
     _, state, _, _ = made
-    names = lambda vs: [v.name for v in vs]                                  # noqa: E731
+    names = lambda vs: [v.name for v in vs]
     assert names(pick_variants(state, None)) == ["Variant 2"]                # the chosen one
     assert names(pick_variants({**state, "chosen": None}, None)) == ["Variant 1"]
     assert names(pick_variants(state, "all")) == ["Variant 1", "Variant 2"]
@@ -110,7 +110,7 @@ def test_which_variants(made):
 
 def test_unknown_variant_names_the_ones_there_are(made, tmp_path, capsys):
     path = made[0]
-    with pytest.raises(InputError, match="no variant 'Nope'.*'Variant 1', 'Variant 2', 'Dropped'"):
+    with pytest.raises(InputError, match=r"no variant 'Nope'.*'Variant 1', 'Variant 2', 'Dropped'"):
         load_takes(path, variant="Nope")
     assert main(["export", str(path), "--variant", "Nope", "--out", str(tmp_path / "x.glb")]) == 2
     assert "'Variant 2'" in capsys.readouterr().err and not (tmp_path / "x.glb").exists()

@@ -43,10 +43,11 @@ def _alive(pid: int) -> bool:
 
 
 def _motion(tmp_path: Path, fixture_body) -> Path:
+    import trimesh
+
     from toho_core.export import export_take
     from toho_core.geometry.rotations import identity_rot6d
     from toho_core.motion.take import Take
-    import trimesh
     t = 30
     take = Take(name="m", fps=30.0, betas=torch.zeros(10), pose=identity_rot6d(t, 55),
                 transl=torch.zeros(t, 3), obj_transl=torch.zeros(t, 3),

@@ -3,10 +3,10 @@
 import pytest
 import torch
 
+from toho_core.geometry.rotations import rot6d_to_matrix
 from toho_core.metrics import heel_marker_idx
 from toho_core.motion.footplant import N_SAMPLES, apply_plan, leg_chain, plan_feet
 from toho_core.motion.timing import TimingCurve
-from toho_core.geometry.rotations import rot6d_to_matrix
 from toho_core.pipeline import Pipeline, standing_pose
 from toho_core.scene import Scene
 

@@ -5,8 +5,14 @@ or, for awkward inputs that must work, in a correct result; none leaves a file b
 from __future__ import annotations
 
 import pytest
-
 from fuzz_cases import cases, run_case
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from toho_core.errors import InputError
+from toho_core.scene import Scene
+from toho_core.scenefile import parse_document_dict, scene_file_dict
+from toho_core.variant import Variant
 
 CASES = cases()
 
@@ -20,14 +26,6 @@ def test_fuzz_case(case, tmp_path):
 
 
 # ------------------------------------------------------------------ any value in any field
-from hypothesis import given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-from toho_core.errors import InputError  # noqa: E402
-from toho_core.scene import Scene  # noqa: E402
-from toho_core.scenefile import parse_document_dict, scene_file_dict  # noqa: E402
-from toho_core.variant import Variant  # noqa: E402
-
 FIELDS = ["version", "scene", "scene.task", "scene.version", "scene.object", "scene.object.source",
           "scene.object.seed", "scene.object.position", "scene.object.rotation",
           "scene.object.pinned_final", "scene.object.units", "scene.table", "scene.table.enabled",

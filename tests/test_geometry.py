@@ -4,13 +4,24 @@ import numpy as np
 import pytest
 import torch
 import trimesh
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from toho_core.geometry import (axis_angle_to_matrix, axis_angle_to_quaternion, kabsch,
-                                matrix_to_axis_angle, matrix_to_quaternion, matrix_to_rot6d,
-                                quaternion_to_axis_angle, quaternion_to_matrix, rigid_fit,
-                                rot6d_to_matrix, rotation_about_y, slerp_quaternion)
-from toho_core.geometry import bps
+from toho_core.geometry import (
+    axis_angle_to_matrix,
+    axis_angle_to_quaternion,
+    bps,
+    kabsch,
+    matrix_to_axis_angle,
+    matrix_to_quaternion,
+    matrix_to_rot6d,
+    quaternion_to_axis_angle,
+    quaternion_to_matrix,
+    rigid_fit,
+    rot6d_to_matrix,
+    rotation_about_y,
+    slerp_quaternion,
+)
 from toho_core.geometry.sdf import ObjectSDF, exact_signed_distance
 
 vec = st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=3, max_size=3)

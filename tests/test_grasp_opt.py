@@ -6,8 +6,15 @@ import torch
 import trimesh
 
 from toho_core.geometry.rotations import identity_rot6d, rot6d_to_matrix
-from toho_core.optim.grasp import (GraspObject, RefineConfig, _world_surface, body_parts,
-                                   current_offsets, evaluate_grasps, refine_grasps)
+from toho_core.optim.grasp import (
+    GraspObject,
+    RefineConfig,
+    _world_surface,
+    body_parts,
+    current_offsets,
+    evaluate_grasps,
+    refine_grasps,
+)
 from toho_core.optim.skinning import PartialSkinner
 
 

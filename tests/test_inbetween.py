@@ -8,12 +8,9 @@ from fractions import Fraction
 import pytest
 import torch
 
-from toho_core.geometry.rotations import (axis_angle_to_rot6d, rot6d_to_axis_angle,
-                                          rot6d_to_matrix, rotation_about_y)
-from toho_core.models.baselines import (CnnInfill, CnnInfillConfig, SlerpInbetweener, resample,
-                                        slerp_pose)
-from toho_core.models.inbetween import (InbetweenConfig, InbetweenINR, InrWeights, inbetween_losses,
-                                        rotate_root)
+from toho_core.geometry.rotations import axis_angle_to_rot6d, rot6d_to_axis_angle, rot6d_to_matrix, rotation_about_y
+from toho_core.models.baselines import CnnInfill, CnnInfillConfig, SlerpInbetweener, resample, slerp_pose
+from toho_core.models.inbetween import InbetweenConfig, InbetweenINR, InrWeights, inbetween_losses, rotate_root
 from toho_core.motion.timing import preset, taus
 
 
@@ -230,7 +227,7 @@ def test_bundled_weights_load_and_keep_their_promises():
     assert torch.allclose(out.pose[:, 0], th1, atol=1e-5) and torch.allclose(out.pose[:, -1], thT, atol=1e-5)
     assert torch.allclose(out.transl[:, -1], t1 + dt, atol=1e-5)
     assert torch.allclose(w.pose[:, -1], thT, atol=1e-5)
-    assert inr.meta["step"] > 0 and cnn.meta["step"] > 0
+    assert inr.checkpoint_info["step"] > 0 and cnn.checkpoint_info["step"] > 0
 
 
 def test_encoded_weights_hold_no_denormals():

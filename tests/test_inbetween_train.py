@@ -10,8 +10,8 @@ import torch
 
 from toho_core.evaluation.inbetween import evaluate_inbetween, format_table
 from toho_core.models.baselines import load_cnn_infill
+from toho_core.models.checkpoint import FORMAT_VERSION, load_checkpoint
 from toho_core.models.inbetween import load_inbetween
-from toho_core.train.checkpoint import FORMAT_VERSION, load_checkpoint
 from toho_core.train.inbetween import InbetweenTrainConfig, SyntheticWindows, train_inbetween
 
 
@@ -72,7 +72,8 @@ def test_short_training_reduces_the_loss(fixture_body, tmp_path):
     ds = SyntheticWindows(fixture_body, 4, seed=3)
     train_inbetween("synthetic", tmp_path, cfg, fixture_body, progress=False, train_set=ds)
     import csv
-    rows = list(csv.DictReader(open(tmp_path / "inbetween" / "loss.csv")))
+    with open(tmp_path / "inbetween" / "loss.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
     first = sum(float(r["loss"]) for r in rows[:5]) / 5
     last = sum(float(r["loss"]) for r in rows[-5:]) / 5
     assert last < 0.8 * first

@@ -124,6 +124,7 @@ def test_contact_ratio_and_penetration():
 
 def test_hand_signed_distances_follow_the_object_pose():
     import trimesh
+
     from toho_core.geometry.rotations import rotation_about_y
     from toho_core.geometry.sdf import ObjectSDF
     box = trimesh.creation.box((0.1, 0.1, 0.1))

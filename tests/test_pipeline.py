@@ -16,8 +16,8 @@ from toho_core.models.sampler import ObjectSampler, SamplerConfig
 from toho_core.motion.timing import TimingCurve
 from toho_core.optim.grasp import default_rhand99
 from toho_core.pipeline import Pipeline, scene_frame
-from toho_core.variant import Variant
 from toho_core.scene import Scene
+from toho_core.variant import Variant
 
 
 class CountingINR(InbetweenINR):

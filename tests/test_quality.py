@@ -207,7 +207,8 @@ def test_crouch_at_the_grasp_is_flagged(body):
         bent = _posed(_posed(bent, f"{s}_hip", (-math.radians(30), 0, 0)), f"{s}_knee", (math.radians(60), 0, 0))
     crouch = gait(take_kinematics(bent, body))
     assert "crouch at the grasp" not in straight["flags"]
-    assert "crouch at the grasp" in crouch["flags"] and crouch["grasp_posture"]["knee_flexion_deg"] == pytest.approx(60, abs=1)
+    assert "crouch at the grasp" in crouch["flags"]
+    assert crouch["grasp_posture"]["knee_flexion_deg"] == pytest.approx(60, abs=1)
 
 
 # ------------------------------------------------------------------------------------ hand-object

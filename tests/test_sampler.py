@@ -7,8 +7,7 @@ import torch
 from torch.utils.data import Dataset
 
 from toho_core.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
-from toho_core.models.sampler import (ObjectSampler, SamplerConfig, load_sampler, offsets_to_final,
-                                      sampler_loss)
+from toho_core.models.sampler import ObjectSampler, SamplerConfig, load_sampler, offsets_to_final, sampler_loss
 from toho_core.train import TrainConfig, load_checkpoint
 from toho_core.train.sampler import fit_sampler
 

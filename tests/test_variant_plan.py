@@ -20,8 +20,8 @@ from toho_core.cli import main
 from toho_core.errors import InputError
 from toho_core.export import load_takes
 from toho_core.export.amass import load_amass_npz
-from toho_core.geometry.rotations import rot6d_to_matrix
 from toho_core.export.inputs import LegacySceneWarning, SceneMismatchWarning
+from toho_core.geometry.rotations import rot6d_to_matrix
 from toho_core.motion.timing import TimingCurve
 from toho_core.paths import asset
 from toho_core.pipeline import Pipeline
@@ -55,7 +55,7 @@ def _scene() -> Scene:
 def _diff(a, b) -> float:
     """Largest difference of the joint rotations (as matrices: a file stores them normalised),
     the root and the object tracks."""
-    rot = lambda t: rot6d_to_matrix(t.pose.double())                        # noqa: E731
+    rot = lambda t: rot6d_to_matrix(t.pose.double())
     return max([float((rot(a) - rot(b)).abs().max())]
                + [float((getattr(a, k).double() - getattr(b, k).double()).abs().max()) for k in TRACKS[1:]])
 
@@ -103,7 +103,7 @@ def _studio(pipe, qtbot):
 
 def test_studio_scene_saved_reopened_and_exported_is_the_studio_take(pipe, shared_pipeline, qtbot,
                                                                       tmp_path, recwarn):
-    from app.model import Document, files
+    from app.model import files
     doc, gen = _studio(pipe, qtbot)
     doc.set_scene(_scene())
     with qtbot.waitSignal(gen.allDone, timeout=120000):
@@ -228,7 +228,7 @@ def test_a_plan_made_with_another_body_is_refused_by_name(pipe, shared_pipeline,
     d["variants"][1]["plan"]["body"] = "smplx-neutral-abcdef"
     path = tmp_path / "other_body.toho.json"
     path.write_text(json.dumps(d))
-    with pytest.raises(PlanError, match="variant 'Variant 2': plan.body is 'smplx-neutral-abcdef'"):
+    with pytest.raises(PlanError, match=r"variant 'Variant 2': plan\.body is 'smplx-neutral-abcdef'"):
         load_takes(path, variant="all")
     assert load_takes(path, variant="Variant 1")[0].n_frames == 30
     from app.model import files

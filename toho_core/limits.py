@@ -8,7 +8,8 @@ is wrong and what was expected (an ``InputError``). Each limit states why it is 
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from .errors import InputError
 

@@ -24,7 +24,7 @@ Definitions (and the choices the design notes leave open, fixed here once):
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch

@@ -24,9 +24,9 @@ import math
 import threading
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -34,14 +34,19 @@ import trimesh
 
 from . import limits
 from .body import BodyModel
-from .data.sequence import TASKS
 from .errors import InputError, TohoError
-from .geometry.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d,
-                                 rot6d_to_matrix, rotation_about_y)
+from .geometry.rotations import (
+    axis_angle_to_matrix,
+    matrix_to_axis_angle,
+    matrix_to_rot6d,
+    rot6d_to_matrix,
+    rotation_about_y,
+)
 from .motion.contact_hold import plan_contact_hold
 from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
+from .tasks import TASKS
 from .threads import single_threaded
 from .variant import Variant, VariantPlan, plan_key
 
@@ -130,18 +135,18 @@ class Pipeline:
         self.weights_dir = weights_dir
         self.objects = _ObjectCache()
         for name, net in (("sampler", sampler), ("goal net", goalnet), ("inbetweener", inbetweener)):
-            info = getattr(net, "checkpoint_info", None) or getattr(net, "meta", None) or {}
+            info = getattr(net, "checkpoint_info", None) or {}
             trained = info.get("body_model_id")
             if trained and trained != body.model_id():
                 warnings.warn(f"the {name} was trained on body '{trained}' but the body in use is "
                               f"'{body.model_id()}'; results may be off until you retrain "
-                              "(toho train all --smplx-dir ...)")
+                              "(toho train all --smplx-dir ...)", stacklevel=2)
 
     # ------------------------------------------------------------------ construction
     @classmethod
     @single_threaded
     def load(cls, weights_dir: str | Path | None = None, smplx_dir: str | None = None,
-             body: BodyModel | None = None) -> "Pipeline":
+             body: BodyModel | None = None) -> Pipeline:
         from .models.goalnet import load_goalnet
         from .models.inbetween import load_inbetween
         from .models.sampler import load_sampler
@@ -270,8 +275,8 @@ class Pipeline:
             for i, plan in zip(todo, made):
                 plans[i] = plan
         out = []
+        done = 0.7 * len(todo) / k
         for i, (v, plan) in enumerate(zip(variants, plans)):
-            done = 0.7 * len(todo) / k
             out.append(self.realize(scene, v, plan, names[i],
                                     lambda f, s, i=i: step(done + (1 - done) * (i + f) / k, s), stages))
         stages["total_s"] = time.perf_counter() - t_start

@@ -13,8 +13,8 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from . import limits
-from .data.sequence import TASKS
 from .errors import InputError
+from .tasks import TASKS
 
 SCENE_VERSION = 1
 
@@ -124,7 +124,7 @@ class Scene:
                           "heading": h.heading, "gender": h.gender}}
 
     @classmethod
-    def from_dict(cls, d: Any, where: str = "scene") -> "Scene":
+    def from_dict(cls, d: Any, where: str = "scene") -> Scene:
         """A checked Scene from its dict (missing parts and fields take their defaults)."""
         if not isinstance(d, dict):
             raise InputError(f"{where} must be a JSON object, got {type(d).__name__}")

@@ -49,7 +49,7 @@ def _floats(t: Tensor | np.ndarray | list) -> list:
     return np.vectorize(_short, otypes=[float])(a).tolist() if a.size else a.tolist()
 
 
-def plan_key(scene: Any, variant: "Variant") -> str:
+def plan_key(scene: Any, variant: Variant) -> str:
     """What a variant's plan depends on, hashed: the scene and the variant's seed/latent/pin."""
     d = {"scene": scene.to_dict(), "variant": variant.spec_dict()}
     return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:20]
@@ -80,7 +80,7 @@ class VariantPlan:
                 "durations": [float(d) for d in self.durations]}
 
     @classmethod
-    def from_dict(cls, d: Any, where: str = "the variant") -> "VariantPlan":
+    def from_dict(cls, d: Any, where: str = "the variant") -> VariantPlan:
         """Read and check a saved plan; PlanError names ``where`` and the field that is wrong."""
         if not isinstance(d, dict):
             raise PlanError(f"{where}: plan must be a JSON object, got {type(d).__name__}")
@@ -114,7 +114,7 @@ class VariantPlan:
                                 "radians or 6D rotations)")
             return a
 
-        f32 = lambda a: torch.as_tensor(a, dtype=torch.float32)                 # noqa: E731
+        f32 = lambda a: torch.as_tensor(a, dtype=torch.float32)
         final = arr("final_obj_pose", (6,))
         goal_z = f32(arr("goal_z", (2, None)))
         pose = f32(arr("grasp_pose", (2, N_JOINTS, 6)))
@@ -126,7 +126,7 @@ class VariantPlan:
         return cls(d["key"], d["body"], seed, final.tolist(), goal_z, pose, transl,
                    (float(dur[0]), float(dur[1])), v)
 
-    def fits(self, scene: Any, variant: "Variant") -> bool:
+    def fits(self, scene: Any, variant: Variant) -> bool:
         """Was this plan made for ``scene`` and ``variant`` (the seed, latent or pin)?"""
         return self.key == plan_key(scene, variant)
 
@@ -177,7 +177,7 @@ class Variant:
         return {"seed": int(self.seed), "latent": self.latent, "pinned": bool(pinned),
                 "final_obj_pose": self.final_obj_pose if pinned else None}
 
-    def without_plan(self) -> "Variant":
+    def without_plan(self) -> Variant:
         out = copy.copy(self)
         out.plan = None
         return out
@@ -189,7 +189,7 @@ class Variant:
                 "plan": None if self.plan is None else self.plan.to_dict()}
 
     @classmethod
-    def from_dict(cls, d: Any, plan_errors: dict[str, str] | None = None) -> "Variant":
+    def from_dict(cls, d: Any, plan_errors: dict[str, str] | None = None) -> Variant:
         """Read a variant entry. A bad plan raises PlanError, unless ``plan_errors`` is given: then
         the variant loads without its plan and ``plan_errors[uid]`` says what was wrong."""
         if not isinstance(d, dict):

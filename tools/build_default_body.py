@@ -28,8 +28,8 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -381,6 +381,7 @@ def fit_regressor(samples: np.ndarray, joints: np.ndarray, mean: np.ndarray, dir
     error over the samples (m).
     """
     from scipy.optimize import nnls
+
     from toho_core.body.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS
     n, v, _ = samples.shape
     dominant = weights.argmax(1)
@@ -448,6 +449,7 @@ def place_markers(v: np.ndarray, faces: np.ndarray, joints: np.ndarray, weights:
     from mid-skull. The mouth markers cast from the jaw joint, 6 cm behind the lip line.
     """
     import trimesh
+
     from toho_core.body.markers import MARKER_ANCHORS, marker_names
     from toho_core.body.skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS
     normals = np.asarray(trimesh.Trimesh(v, faces, process=False).vertex_normals)
@@ -584,6 +586,7 @@ def build(n_samples: int, seed: int, out: Path) -> None:
 def report(data, path: Path) -> None:
     """Print the acceptance figures of a built body (through BodyModel, as the product uses it)."""
     import torch
+
     from toho_core.body.markers import marker_names
     from toho_core.body.model import BodyModel
     from toho_core.body.skeleton import JOINT_INDEX

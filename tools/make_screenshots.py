@@ -33,13 +33,14 @@ def main(argv: list[str] | None = None) -> int:
     from PySide6.QtGui import QMouseEvent
     from PySide6.QtWidgets import QApplication
 
-    app = QApplication.instance() or QApplication(sys.argv[:1])
+    _app = QApplication.instance() or QApplication(sys.argv[:1])  # held for the run
+    from bench_studio import run_loop
+
     from app.devpipe import bundled_weights
     from app.genproc import Recipe
     from app.main import grab_window
     from app.main_window import MainWindow
     from app.workers import configure_torch_threads
-    from bench_studio import run_loop
     configure_torch_threads()
     if not bundled_weights() and not args.allow_untrained:
         raise SystemExit("no trained weights in assets/weights (use --allow-untrained for a layout check)")

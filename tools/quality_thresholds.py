@@ -23,10 +23,10 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toho_core.body import BodyModel  # noqa: E402
-from toho_core.body.skeleton import JOINT_NAMES  # noqa: E402
-from toho_core.data.grab import grab_files, load_grab_sequence  # noqa: E402
-from toho_core.quality.smoothness import GROUPS, accelerations  # noqa: E402
+from toho_core.body import BodyModel
+from toho_core.body.skeleton import JOINT_NAMES
+from toho_core.data.grab import grab_files, load_grab_sequence
+from toho_core.quality.smoothness import GROUPS, accelerations
 
 MARGIN = 1.5
 

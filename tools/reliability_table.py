@@ -111,7 +111,7 @@ def _contact(stdout: str) -> list[float]:
 
 
 def must_show(tmp: Path) -> dict:
-    from fuzz_cases import _decimetre_mug, _inside_out, _soup, _sheet
+    from fuzz_cases import _decimetre_mug, _inside_out, _sheet, _soup
     res: dict = {}
     out = str(tmp / "x.glb")
     res["fps"] = _peak(["generate", "--task", "lift", "--fps", "1e6", "--out", out])

@@ -16,9 +16,9 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toho_core.body import BodyModel, JOINT_NAMES, load_body_npz  # noqa: E402
-from toho_core.body.data import load_default_body  # noqa: E402
-from toho_core.geometry.rotations import axis_angle_to_rot6d  # noqa: E402
+from toho_core.body import JOINT_NAMES, BodyModel, load_body_npz
+from toho_core.body.data import load_default_body
+from toho_core.geometry.rotations import axis_angle_to_rot6d
 
 J = {n: i for i, n in enumerate(JOINT_NAMES)}
 VIEWS = {  # camera direction (from target to camera), view-up

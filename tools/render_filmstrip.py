@@ -20,9 +20,9 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toho_core.data.grab import grab_files, load_grab_sequence  # noqa: E402
-from toho_core.data.sequence import TASKS  # noqa: E402
-from toho_core.geometry.rotations import rot6d_to_matrix  # noqa: E402
+from toho_core.data.grab import grab_files, load_grab_sequence
+from toho_core.geometry.rotations import rot6d_to_matrix
+from toho_core.tasks import TASKS
 
 
 def body_vertices(body, seq, frames: list[int]) -> np.ndarray:
@@ -143,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--objects", nargs="*", help="prefer sequences with these objects")
     args = ap.parse_args(argv)
     import pyvista as pv
+
     from toho_core.body import BodyModel, make_fixture_body
     body = BodyModel(make_fixture_body()) if args.fixture_body else BodyModel.load(args.smplx_dir)
     files = grab_files(args.corpus)

@@ -23,9 +23,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 
-from render_filmstrip import faces_pv  # noqa: E402
+from render_filmstrip import faces_pv
 
-from toho_core.geometry.rotations import rot6d_to_matrix  # noqa: E402
+from toho_core.geometry.rotations import rot6d_to_matrix
 
 BODY_RGB, OBJECT_RGB, TABLE_RGB, LEG_RGB = (0.85, 0.66, 0.55), (0.25, 0.45, 0.85), (0.45, 0.32, 0.2), \
     (0.35, 0.25, 0.15)
@@ -65,6 +65,7 @@ def render_take(body, take, frames: list[int], table=None, out: str | Path = "st
     """A row of panels (one per frame). ``table``: a Scene's TableSpec (or None); ``marks``:
     frame -> text shown on that panel."""
     import pyvista as pv
+
     from app.model.assets import table_meshes
     pl = pv.Plotter(off_screen=True, shape=(1, len(frames)), window_size=size, border=False)
     verts = take_vertices(body, take, frames)

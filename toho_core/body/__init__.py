@@ -6,6 +6,20 @@ from .markers import FOOT_CONTACT, RIGHT_FINGERTIPS, RIGHT_PALM, marker_names
 from .model import BodyModel, BodyOutput
 from .skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
 
-__all__ = ["BodyData", "BodyModel", "BodyOutput", "JOINT_NAMES", "NUM_JOINTS", "PARENTS",
-           "FOOT_CONTACT", "RIGHT_FINGERTIPS", "RIGHT_PALM", "marker_names", "load_body_npz",
-           "load_default_body", "load_smplx", "save_body_npz", "make_fixture_body"]
+__all__ = [
+    "FOOT_CONTACT",
+    "JOINT_NAMES",
+    "NUM_JOINTS",
+    "PARENTS",
+    "RIGHT_FINGERTIPS",
+    "RIGHT_PALM",
+    "BodyData",
+    "BodyModel",
+    "BodyOutput",
+    "load_body_npz",
+    "load_default_body",
+    "load_smplx",
+    "make_fixture_body",
+    "marker_names",
+    "save_body_npz",
+]

@@ -263,9 +263,10 @@ def load_default_body() -> BodyData:
     """The bundled SMPL-X-layout body built from CC0 MakeHuman data (tools/build_default_body.py)."""
     path = default_body_path()
     if not path.exists():
-        from .fixture import make_fixture_body
         import warnings
+
+        from .fixture import make_fixture_body
         warnings.warn(f"{path} is missing; using the low-poly fixture body instead. Rebuild it "
-                      "with `python tools/build_default_body.py` (needs the build-body extra).")
+                      "with `python tools/build_default_body.py` (needs the build-body extra).", stacklevel=2)
         return make_fixture_body()
     return load_body_npz(path)

@@ -123,9 +123,10 @@ class BodyModel(nn.Module):
     @classmethod
     @single_threaded  # its cached tensors must not depend on the core count (threads.py)
     def load(cls, smplx_dir: str | None = None, gender: str = "neutral",
-             trust_pickle: bool = False) -> "BodyModel":
+             trust_pickle: bool = False) -> BodyModel:
         """Real SMPL-X if a directory is given (or in TOHO_SMPLX_DIR), else the bundled default body."""
         import os
+
         from .data import load_default_body, load_smplx
         smplx_dir = smplx_dir or os.environ.get("TOHO_SMPLX_DIR") or None
         if smplx_dir:

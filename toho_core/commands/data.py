@@ -56,7 +56,7 @@ def run_check(args) -> int:
     print(f"sequences read: {report['sequences']}  unreadable: {len(report['unreadable'])}")
     print("per task:   " + ", ".join(f"{k} {v}" for k, v in report["per_task"].items()))
     print("per object: " + ", ".join(f"{k} {v}" for k, v in report["per_object"].items()))
-    fmt = lambda v, s="": "n/a" if v is None else f"{v:.4f}{s}"  # noqa: E731
+    fmt = lambda v, s="": "n/a" if v is None else f"{v:.4f}{s}"
     print(f"foot skating ratio      {fmt(report['skating_ratio'])}")
     print(f"contact ratio (manip.)  {fmt(report['contact_ratio'])}")
     print(f"penetration mean / max  {fmt(report['penetration_mean_m'], ' m')} / "

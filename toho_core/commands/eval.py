@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from . import module_runner
 
-
 EVALS = {
     "sampler": "best-of-k distance, APD, plausibility, with/without betas ablation",
     "goalnet": "contact ratio, penetration, foot height of grasps before/after refinement",

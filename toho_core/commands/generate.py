@@ -51,8 +51,8 @@ def add_parser(sub) -> None:
 
 
 def load_timing(spec: str):
-    from ..motion.timing import TimingCurve
     from ..io_utils import read_json
+    from ..motion.timing import TimingCurve
     path = Path(spec)
     if path.suffix == ".json" or path.exists():
         if not path.is_file():
@@ -118,10 +118,10 @@ def headline_text(h: dict) -> str:
 
 
 def run(args) -> int:
+    from .. import limits
     from ..export import export_take, format_from_path
     from ..export.common import check_output_path
     from ..pipeline import Pipeline
-    from .. import limits
     format_from_path(args.out)  # a bad --out fails now, not after the generation
     check_output_path(args.out)
     # arguments are range-checked by their argparse types; these hold for API callers too

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from . import module_runner
 
-
 NETWORKS = {
     "sampler": "the object-parameters sampler (cVAE, stage 1)",
     "goalnet": "the GOAL-style grasp keyframe net (stage 2)",

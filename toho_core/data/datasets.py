@@ -41,9 +41,9 @@ from torch.utils.data import Dataset
 from ..errors import InputError, TohoError
 from ..geometry import bps as bps_mod
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
+from ..tasks import TASKS
 from .grab import STRIDE, WINDOW, grab_files, load_grab_sequence, window_starts
 from .quality import foot_contact_labels
-from .sequence import TASKS
 from .splits import split_indices
 
 CACHE_VERSION = "toho-datasets-1"
@@ -194,7 +194,7 @@ class Corpus:
 
     @classmethod
     def load(cls, folder: str | os.PathLike, body, cache: bool = True, progress: bool = False,
-             cache_dir: str | os.PathLike | None = None) -> "Corpus":
+             cache_dir: str | os.PathLike | None = None) -> Corpus:
         folder = Path(folder)
         files = grab_files(folder)
         if not files:
@@ -204,19 +204,20 @@ class Corpus:
         if cache and path.exists():
             try:
                 return cls(torch.load(path, weights_only=True), folder, path)
-            except Exception as e:  # a stale or damaged cache is rebuilt, never trusted
-                warnings.warn(f"{path}: unreadable cache ({e}); rebuilding")
+            except Exception as e:  # noqa: BLE001 - a stale or damaged cache is rebuilt, never trusted
+                warnings.warn(f"{path}: unreadable cache ({e}); rebuilding", stacklevel=2)
         data = _build(files, body, progress)
         data["hash"] = key
         if cache:
-            from ..io_utils import atomic_write_bytes
             import io
+
+            from ..io_utils import atomic_write_bytes
             buf = io.BytesIO()
             torch.save(data, buf)
             try:
                 atomic_write_bytes(path, buf.getvalue())
             except (InputError, OSError) as e:
-                warnings.warn(f"could not write the dataset cache {path}: {e}")
+                warnings.warn(f"could not write the dataset cache {path}: {e}", stacklevel=2)
         return cls(data, folder, path if cache else None)
 
     def select(self, split: str | None, mode: str = "object", test_objects=None,

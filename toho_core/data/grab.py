@@ -174,7 +174,7 @@ def _hand_pose(raw: dict, side: str, path: Path, t: int, comps: dict | None) -> 
 def full_pose_aa(raw: dict, path: Path, comps: dict | None = None) -> np.ndarray:
     """(T, 55, 3) axis-angle in SMPL-X joint order, Z-up (GRAB's own frame)."""
     t = int(_scalar(_get(raw, "n_frames", path)))
-    g = lambda k, w: _arr(raw, f"body.params.{k}", path, (t, w))  # noqa: E731
+    g = lambda k, w: _arr(raw, f"body.params.{k}", path, (t, w))
     parts = [g("global_orient", 3), g("body_pose", 63), g("jaw_pose", 3), g("leye_pose", 3),
              g("reye_pose", 3), _hand_pose(raw, "left", path, t, comps),
              _hand_pose(raw, "right", path, t, comps)]

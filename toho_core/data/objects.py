@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 import os
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import trimesh
@@ -226,7 +226,7 @@ def _load_mesh(path: Path, require_watertight: bool, units: str,
             warnings.simplefilter("ignore")  # trimesh's own parser chatter
             # process=False: NaN vertices must reach the check, not be dropped with their faces
             mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as e:  # trimesh raises many kinds on bad files  # noqa: BLE001
+    except Exception as e:  # trimesh raises many kinds on bad files
         raise InputError(f"{path}: cannot read the mesh ({type(e).__name__}: {e})") from e
     if isinstance(mesh, trimesh.Scene):
         mesh = mesh.dump(concatenate=True) if mesh.geometry else None

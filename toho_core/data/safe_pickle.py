@@ -14,8 +14,8 @@ import os
 import pickle
 import zipfile
 from pathlib import Path
-from struct import error as struct_error   # truncated headers
-from zlib import error as zlib_error       # corrupt deflate streams
+from struct import error as struct_error  # truncated headers
+from zlib import error as zlib_error  # corrupt deflate streams
 
 import numpy as np
 

@@ -9,7 +9,8 @@ has them (mug, wineglass, fryingpan are in our library), and subjects s1..sK who
 from __future__ import annotations
 
 import re
-from typing import Iterable, Sequence as Seq
+from collections.abc import Iterable
+from collections.abc import Sequence as Seq
 
 GRAB_TEST_OBJECTS: tuple[str, ...] = ("mug", "wineglass", "camera", "binoculars", "fryingpan",
                                       "toothpaste")

@@ -182,8 +182,9 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
     res["quality_headline_pass"] = {k: round(float(np.mean(v)), 3) for k, v in quality.items()}
     res["held_out_objects"] = sorted({seqs[i].object_name for i in test})
     if with_inbetween:
-        from . import inbetween
         import tempfile
+
+        from . import inbetween
         with tempfile.TemporaryDirectory() as d:
             p = Path(d) / "t2.json"
             inbetween.run(argparse.Namespace(data=str(data), weights=str(weights), json=str(p),

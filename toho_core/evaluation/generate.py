@@ -4,7 +4,8 @@ For every task and each unseen class (mug, wineglass by default: held out of eve
 the default scene (the object on a 0.75 m table at the origin, the human starting 2 m away) is
 generated with k variants, exactly as ``toho generate`` does. Per (class, task): contact ratio and
 penetration over the manipulation frames (also without the contact hold), foot skating over the
-whole motion (with the planted feet, and of the INR's own legs for reference), and the APD of the sampled final object positions.
+whole motion (with the planted feet, and of the INR's own legs for reference), and the APD of the
+sampled final object positions.
 Also checks that the same seed reproduces the motion bit for bit.
 """
 
@@ -16,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..data.sequence import TASKS
 from ..io_utils import atomic_write_json
+from ..tasks import TASKS
 
 DEFAULT_OBJECTS = ("mug", "wineglass")
 TARGETS = {"contact_ratio": (">=", 0.85), "penetration_mean_m": ("<=", 0.01), "skating_ratio": ("<=", 0.1),

@@ -23,10 +23,10 @@ import numpy as np
 import torch
 
 from ..errors import InputError
-from . import eval_inputs, note_trained_body, write_report
 from ..geometry.rotations import rot6d_to_matrix
 from ..models.goalnet import GoalNet, load_goalnet
 from ..optim.grasp import GraspEval, GraspObject, RefineConfig, evaluate_grasps, refine_grasps
+from . import eval_inputs, note_trained_body, write_report
 from .sampler import sequence_files
 
 KEYFRAMES = {0: "initial", 1: "final"}
@@ -44,7 +44,7 @@ def _rows(ev: GraspEval, v_err: torch.Tensor, h_err: torch.Tensor) -> list[dict]
 def summarize(rows: list[dict]) -> dict:
     if not rows:
         return {}
-    g = lambda k: np.array([r[k] for r in rows], float)  # noqa: E731
+    g = lambda k: np.array([r[k] for r in rows], float)
     off = g("offset_mm")
     return {"n": len(rows), "contact_ratio": float(g("contact").mean()), "pen_mean_mm": float(g("pen_mm").mean()),
             "pen_max_mm": float(g("pen_mm").max()), "feet_ok": float(g("feet_ok").mean()),

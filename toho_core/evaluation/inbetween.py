@@ -23,9 +23,9 @@ import torch
 
 from .. import metrics as M
 from ..errors import InputError
-from . import eval_inputs, note_trained_body, write_report
 from ..models.baselines import SlerpInbetweener, load_cnn_infill, resample
 from ..models.inbetween import load_inbetween, window_endpoints
+from . import eval_inputs, note_trained_body, write_report
 
 METHODS = (("slerp", "SLERP"), ("cnn", "CNN"), ("inr", "TOHO-INR"))
 RATES = {"1x": 64, "4x": 256}
@@ -173,7 +173,7 @@ def run(args) -> int:
     inr = load_inbetween(a.weights / "inbetween.pt")
     cnn = load_cnn_infill(a.weights / "cnn_infill.pt")
     for name, m in (("inbetween.pt", inr), ("cnn_infill.pt", cnn)):
-        note_trained_body(name, (m.meta or {}).get("body_model_id"), a.body)
+        note_trained_body(name, (m.checkpoint_info or {}).get("body_model_id"), a.body)
     ds = open_windows(a.data, a.body, a.split, a.part, seed=a.seed)
     res = evaluate_inbetween(ds, a.body, inr, cnn, limit=a.limit, seed=a.seed)
     res["meta"].update({"data": str(a.data), "weights": str(a.weights), "split": a.split})

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..data.sequence import TASKS
+from ..tasks import TASKS
 
 K_VARIANTS = 3
 SOLID_OBJECT = "hammer"
@@ -195,6 +195,7 @@ def pskl_vs_corpus(folder: str, body, approach_joints: list[np.ndarray], window:
                    stride: int = 16) -> dict:
     """PSKL-J of the generated approaches against a corpus, over ``window``-frame windows."""
     import torch
+
     from ..data.grab import grab_files, load_grab_sequence
     from ..quality.paper import pskl_j_acc, pskl_j_positions
 
@@ -226,6 +227,7 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
                   k: int = K_VARIANTS, data: str | None = None, per_frame: bool = False,
                   progress: bool = True) -> dict:
     import torch
+
     from ..pipeline import Pipeline
     from ..quality import QualityConfig, evaluate_scene
     t_all = time.perf_counter()

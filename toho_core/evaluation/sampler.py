@@ -23,9 +23,9 @@ import numpy as np
 import torch
 
 from ..errors import InputError
-from . import eval_inputs, write_report
 from ..geometry.rotations import rot6d_to_matrix
 from ..models.sampler import ObjectSampler, load_sampler, offsets_to_final
+from . import eval_inputs, write_report
 
 K_LIST = (1, 5, 10)
 REACH_M = 0.8

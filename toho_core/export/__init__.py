@@ -10,8 +10,8 @@ units/axes: FBX says 1 unit = 1 m via UnitScaleFactor=100, BVH is metres or cent
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 from .. import limits
 from ..errors import InputError

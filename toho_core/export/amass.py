@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import io
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import torch
@@ -29,8 +29,7 @@ import trimesh
 from .. import limits
 from ..body.skeleton import NUM_JOINTS
 from ..errors import InputError
-from ..geometry.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d,
-                                  rot6d_to_matrix)
+from ..geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_rot6d, rot6d_to_matrix
 from ..motion.take import Take
 
 NPZ_VERSION = 1

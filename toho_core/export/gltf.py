@@ -26,7 +26,7 @@ from __future__ import annotations
 import base64
 import json
 import struct
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pygltflib as gl

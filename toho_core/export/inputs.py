@@ -2,7 +2,7 @@
 
 - AMASS-style ``.npz`` motions (ours or AMASS's): one take, resampled with ``--frames/--fps``.
 - Studio scene files (``.toho.json``): the chosen variant (or ``--variant NAME|all``) rebuilt
-  from its saved plan (``Pipeline.generate_variants``, the path the studio opens a file with) and
+  from its saved plan (``regenerate.regenerate``, the path the studio opens a file with) and
   rendered at the file's timing curve, frame count and fps, as the studio shows it. A variant
   without a plan (a version-1 file) is regenerated from its seed, with a warning.
 """
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from .. import limits
 from ..errors import InputError
@@ -87,7 +87,7 @@ def scene_frames(n_file: int, fps_file: float, n_frames: int | None, fps: float 
 def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = None,
                 fps: float | None = None, weights: str | os.PathLike | None = None) -> list[Take]:
     from ..motion.timing import TimingCurve
-    from ..pipeline import Pipeline
+    from ..regenerate import has_stale_plan, load_pipeline, regenerate
     from ..scene import Scene
     from ..scenefile import fingerprint_distance, read_document_file, take_fingerprint
     state = read_document_file(path)
@@ -107,12 +107,13 @@ def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = No
         warnings.warn(f"{where} {state['legacy']}", LegacySceneWarning, stacklevel=2)
     else:
         for v in picked:
-            if v.plan is None:
-                warnings.warn(f"{where}, variant '{v.name}': no saved plan (it was not generated "
-                              "when the scene was saved); regenerated from its seed",
-                              LegacySceneWarning, stacklevel=2)
-    pipe = Pipeline.load(weights, body=body)
-    inters = pipe.generate_variants(scene, picked, names=[v.name for v in picked])
+            if v.plan is None or has_stale_plan(scene, v):
+                why = ("it was not generated when the scene was saved" if v.plan is None else
+                       "the plan was made for another scene or variant")
+                warnings.warn(f"{where}, variant '{v.name}': no usable saved plan ({why}); "
+                              "regenerated from its seed", LegacySceneWarning, stacklevel=2)
+    pipe = load_pipeline(weights, body=body)
+    inters = regenerate(pipe, scene, picked, names=[v.name for v in picked])
     takes = [inter.render(n, timing, f) for inter in inters]
     saved_body, body_id = state.get("body"), None
     for v, inter, take in zip(picked, inters, takes):

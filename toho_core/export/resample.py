@@ -18,8 +18,13 @@ import torch
 
 from .. import limits
 from ..errors import InputError
-from ..geometry.rotations import (matrix_to_quaternion, matrix_to_rot6d, quaternion_to_matrix,
-                                  rot6d_to_matrix, slerp_quaternion)
+from ..geometry.rotations import (
+    matrix_to_quaternion,
+    matrix_to_rot6d,
+    quaternion_to_matrix,
+    rot6d_to_matrix,
+    slerp_quaternion,
+)
 from ..motion.take import Take
 
 

@@ -8,7 +8,7 @@ downstream can see. The result may lose watertightness: the SDF then uses its vo
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import trimesh

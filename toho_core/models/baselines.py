@@ -14,16 +14,31 @@ Both work in the window frame internally (heading of theta_1) and answer in the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..geometry.rotations import (matrix_to_quaternion, matrix_to_rot6d, quaternion_to_matrix,
-                                  rot6d_to_matrix, slerp_quaternion)
-from .inbetween import (N_CONTACT, N_JOINTS, OUT_DIM, POSE_DIM, InbetweenOutput, _extra_terms,
-                        _rotate_out_columns, heading_rotation, rotate_root, tau_basis)
+from ..geometry.rotations import (
+    matrix_to_quaternion,
+    matrix_to_rot6d,
+    quaternion_to_matrix,
+    rot6d_to_matrix,
+    slerp_quaternion,
+)
+from .inbetween import (
+    N_CONTACT,
+    N_JOINTS,
+    OUT_DIM,
+    POSE_DIM,
+    InbetweenOutput,
+    _extra_terms,
+    _rotate_out_columns,
+    heading_rotation,
+    rotate_root,
+    tau_basis,
+)
 
 Tensor = torch.Tensor
 
@@ -48,7 +63,7 @@ def resample(pose: Tensor, transl: Tensor, tau: Tensor, logits: Tensor | None = 
     i1 = (i0 + 1).clamp(max=t - 1)
     a = (x - i0.to(x)).clamp(0, 1)                                # (N,)
     p = slerp_pose(pose[:, i0], pose[:, i1], a.expand(b, -1)[..., None].expand(b, -1, N_JOINTS))
-    lin = lambda v: v[:, i0] + a[None, :, None] * (v[:, i1] - v[:, i0])  # noqa: E731
+    lin = lambda v: v[:, i0] + a[None, :, None] * (v[:, i1] - v[:, i0])
     return InbetweenOutput(p, lin(transl), None if logits is None else lin(logits))
 
 
@@ -107,12 +122,7 @@ class CnnInfillConfig:
     train_frames: int = 0              # frames of the predicted window supervised per step (0: all)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "CnnInfillConfig":
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in names})
-
-    @classmethod
-    def tiny(cls) -> "CnnInfillConfig":
+    def tiny(cls) -> CnnInfillConfig:
         return cls(width=32, levels=2)
 
 
@@ -228,11 +238,9 @@ class CnnInfill(nn.Module):
 
 
 def load_cnn_infill(path=None) -> CnnInfill:
-    """The trained CNN baseline (default: the bundled ``assets/weights/cnn_infill.pt``)."""
+    """The trained CNN baseline (default: the bundled ``assets/weights/cnn_infill.pt``);
+    ``model.checkpoint_info`` as :func:`~toho_core.models.checkpoint.load_network` sets it."""
     from ..paths import asset
-    from ..train.checkpoint import build_network, load_checkpoint
-    path = path or asset("weights", "cnn_infill.pt")
-    blob = load_checkpoint(path, kind="cnn_infill")
-    model = build_network(lambda: CnnInfill(CnnInfillConfig.from_dict(blob["config"])), blob, path)
-    model.meta = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics")}
-    return model.eval()
+    from .checkpoint import load_network
+    return load_network(path or asset("weights", "cnn_infill.pt"), "cnn_infill", CnnInfillConfig,
+                        CnnInfill)

@@ -1,6 +1,9 @@
 """Checkpoints: weights + config + format version + body-model id + data hash, loaded safely.
 
-Saved with ``torch.save`` of plain containers (tensors, numbers, strings, lists, dicts) so that
+The one place networks are read from and written to files: the models load with
+:func:`load_network` (one config reader, one metadata convention: ``model.checkpoint_info``),
+training writes with :func:`save_checkpoint`. Saved with ``torch.save`` of plain containers (tensors,
+numbers, strings, lists, dicts) so that
 ``torch.load(weights_only=True)`` reads them: nothing a user loads can run code.
 """
 
@@ -12,8 +15,9 @@ import math
 import os
 import pickle
 import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, TypeVar
 
 import torch
 
@@ -22,6 +26,8 @@ from ..errors import InputError
 from ..io_utils import atomic_write_bytes
 
 FORMAT_VERSION = 1
+INFO_KEYS = ("body_model_id", "data_hash", "step", "metrics", "format_version")
+M = TypeVar("M", bound=torch.nn.Module)
 
 
 def save_checkpoint(path: str | os.PathLike, *, kind: str, config: Any, model: torch.nn.Module,
@@ -151,3 +157,15 @@ def config_from_dict(cls, d: dict, where: str | os.PathLike = "checkpoint"):
             raise InputError(f"{where}: config '{f.name}' must be like {default!r}, got {v!r}")
         out[f.name] = v
     return cls(**out)
+
+
+def load_network(path: str | os.PathLike, kind: str, config_cls: type, make: Callable[[Any], M]) -> M:
+    """An eval-mode network from the checkpoint at ``path``: checked (:func:`load_checkpoint`), its
+    config read by :func:`config_from_dict`, built by ``make(config)`` with the saved weights
+    (:func:`build_network`). ``model.checkpoint_info`` holds the body-model id, data hash, step,
+    final training losses and format version (what the pipeline checks the body against)."""
+    blob = load_checkpoint(path, kind)
+    cfg = config_from_dict(config_cls, blob["config"], path)
+    model = build_network(lambda: make(cfg), blob, path)
+    model.checkpoint_info = {k: blob.get(k) for k in INFO_KEYS}
+    return model.eval()

@@ -19,9 +19,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..data.sequence import TASKS
 from ..geometry.bps import N_BPS
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from ..tasks import TASKS
 from .blocks import ResMLP, Standardizer, kl_normal, latent_generator
 
 Tensor = torch.Tensor
@@ -58,7 +58,7 @@ class GoalOutput:
     rhand_offsets: Tensor  # (B, 99, 3) from each of the 99 right-hand vertices to the object (m)
     head_dir: Tensor       # (B, 3) unit vector
 
-    def detach(self) -> "GoalOutput":
+    def detach(self) -> GoalOutput:
         return GoalOutput(self.pose.detach(), self.transl.detach(), self.rhand_offsets.detach(),
                           self.head_dir.detach())
 
@@ -229,13 +229,8 @@ def load_goalnet(path, device: str | torch.device = "cpu") -> GoalNet:
     """Eval-mode goal net from a checkpoint (weights_only load); ``model.cfg`` is its config,
     ``model.rhand_ids`` / ``model.sample_ids`` the body vertex ids it was trained with and
     ``model.checkpoint_info`` the body-model id, data hash, step and final training losses."""
-    from ..train.checkpoint import build_network, config_from_dict, load_checkpoint
-    blob = load_checkpoint(path, KIND)
-    cfg = config_from_dict(GoalNetConfig, blob["config"], path)
-    model = build_network(lambda: GoalNet(cfg), blob, path)
-    model.checkpoint_info = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics",
-                                                      "format_version")}
-    return model.to(device).eval()
+    from .checkpoint import load_network
+    return load_network(path, KIND, GoalNetConfig, GoalNet).to(device)
 
 
 N_BPS_SAMPLES = 2048  # surface samples per object for the BPS (as toho_core.data.datasets)

@@ -34,7 +34,7 @@ over the linear root path): same output, far easier to fit in a few thousand CPU
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import torch
 import torch.nn.functional as F
@@ -76,12 +76,7 @@ class InbetweenConfig:
         self.inr_hidden = tuple(int(h) for h in self.inr_hidden)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "InbetweenConfig":
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in names})
-
-    @classmethod
-    def tiny(cls) -> "InbetweenConfig":
+    def tiny(cls) -> InbetweenConfig:
         return cls(fourier_freqs=8, inr_hidden=(32, 32), hyper_width=64, hyper_blocks=1, hyper_head=32)
 
 
@@ -124,21 +119,21 @@ class InrWeights:
     def batch_size(self) -> int:
         return int(self.theta_1.shape[0])
 
-    def _map(self, fn) -> "InrWeights":
+    def _map(self, fn) -> InrWeights:
         return InrWeights([fn(w) for w in self.weights], [fn(b) for b in self.biases], fn(self.extra),
                           fn(self.heading), fn(self.theta_1), fn(self.theta_T), fn(self.dt),
                           fn(self.t_1), self.blend_tau, dict(self.meta))
 
-    def select(self, idx) -> "InrWeights":
+    def select(self, idx) -> InrWeights:
         """Variants ``idx`` (int, slice or index tensor), keeping the batch dimension."""
         if isinstance(idx, int):
             idx = slice(idx, idx + 1)
         return self._map(lambda t: t[idx])
 
-    def detach(self) -> "InrWeights":
+    def detach(self) -> InrWeights:
         return self._map(lambda t: t.detach())
 
-    def to(self, *args, **kw) -> "InrWeights":
+    def to(self, *args, **kw) -> InrWeights:
         return self._map(lambda t: t.to(*args, **kw))
 
     def state(self) -> dict:
@@ -148,14 +143,14 @@ class InrWeights:
                 "dt": self.dt, "t_1": self.t_1, "blend_tau": self.blend_tau}
 
     @classmethod
-    def from_state(cls, d: dict) -> "InrWeights":
+    def from_state(cls, d: dict) -> InrWeights:
         return cls(list(d["weights"]), list(d["biases"]), d["extra"], d["heading"], d["theta_1"],
                    d["theta_T"], d["dt"], d["t_1"], float(d["blend_tau"]))
 
     @staticmethod
-    def cat(items: list["InrWeights"]) -> "InrWeights":
+    def cat(items: list[InrWeights]) -> InrWeights:
         a = items[0]
-        c = lambda get: torch.cat([get(w) for w in items])  # noqa: E731
+        c = lambda get: torch.cat([get(w) for w in items])
         return InrWeights([c(lambda w, i=i: w.weights[i]) for i in range(len(a.weights))],
                           [c(lambda w, i=i: w.biases[i]) for i in range(len(a.biases))],
                           c(lambda w: w.extra), c(lambda w: w.heading), c(lambda w: w.theta_1),
@@ -411,11 +406,9 @@ def window_endpoints(batch: dict) -> tuple[Tensor, Tensor, Tensor, Tensor]:
 
 
 def load_inbetween(path=None) -> InbetweenINR:
-    """The trained INR from a checkpoint (default: the bundled ``assets/weights/inbetween.pt``)."""
+    """The trained INR from a checkpoint (default: the bundled ``assets/weights/inbetween.pt``);
+    ``model.checkpoint_info`` as :func:`~toho_core.models.checkpoint.load_network` sets it."""
     from ..paths import asset
-    from ..train.checkpoint import build_network, load_checkpoint
-    path = path or asset("weights", "inbetween.pt")
-    blob = load_checkpoint(path, kind="inbetween")
-    model = build_network(lambda: InbetweenINR(InbetweenConfig.from_dict(blob["config"])), blob, path)
-    model.meta = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics")}
-    return model.eval()
+    from .checkpoint import load_network
+    return load_network(path or asset("weights", "inbetween.pt"), "inbetween", InbetweenConfig,
+                        InbetweenINR)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import torch
 
-
 Tensor = torch.Tensor
 N_SAMPLES = 33
 TOUCH_M = 0.005        # hand vertices this close at the grasp frame are the ones that hold it

@@ -212,12 +212,12 @@ class TimingCurve:
         self._validate()
         self.name = "custom"
 
-    def copy(self) -> "TimingCurve":
+    def copy(self) -> TimingCurve:
         return TimingCurve(list(self.points), tuple(self.end_slopes), self.interp, self.name)
 
     # ------------------------------------------------------------------ presets
     @classmethod
-    def preset(cls, name: str, ratio: float = 4.0, n_points: int = 5) -> "TimingCurve":
+    def preset(cls, name: str, ratio: float = 4.0, n_points: int = 5) -> TimingCurve:
         """A named curve. ``ratio``: first/last interval length of the geometric presets.
 
         uniform: tau = u. 2x: tau = min(1, 2u) (linear). fast-to-slow / slow-to-fast: frame intervals
@@ -249,7 +249,7 @@ class TimingCurve:
                 "points": [[a, b] for a, b in self.points], "end_slopes": list(self.end_slopes)}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TimingCurve":
+    def from_dict(cls, d: dict) -> TimingCurve:
         if not isinstance(d, dict) or "points" not in d:
             raise InputError("not a timing curve (no 'points')")
         v = d.get("version", 1)
@@ -271,7 +271,7 @@ class TimingCurve:
         return json.dumps(self.to_dict())
 
     @classmethod
-    def from_json(cls, s: str) -> "TimingCurve":
+    def from_json(cls, s: str) -> TimingCurve:
         try:
             d = json.loads(s)
         except json.JSONDecodeError as e:

@@ -26,14 +26,14 @@ import torch.nn.functional as F
 import trimesh
 
 from ..body.data import farthest_point_ids
-from ..body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS, RIGHT_HAND_JOINTS
+from ..body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..threads import intra_op_threads
 from .skinning import PartialSkinner
 
 Tensor = torch.Tensor
-BODY_JOINTS = tuple(range(0, 22))           # global orient + 21 body joints
+BODY_JOINTS = tuple(range(22))           # global orient + 21 body joints
 HAND_JOINTS = tuple(range(40, 55))          # right-hand finger joints
 OPT_JOINTS = BODY_JOINTS + HAND_JOINTS
 
@@ -81,7 +81,7 @@ class GraspObject:
 
     @classmethod
     def from_mesh(cls, mesh: trimesh.Trimesh, resolution: int = 48, n_surface: int = 1024,
-                  seed: int = 0, n_sdf_samples: int = 20000) -> "GraspObject":
+                  seed: int = 0, n_sdf_samples: int = 20000) -> GraspObject:
         """Build once per object (the SDF grid costs ~0.1-0.5 s); reuse for every variant."""
         sdf = ObjectSDF(mesh, resolution=resolution, n_samples=n_sdf_samples, seed=seed)
         pts, _ = trimesh.sample.sample_surface(mesh, n_surface, seed=seed)
@@ -241,7 +241,7 @@ _RIGHT_ARM = (14, 17, 19, 21)
 _HEAD = (12, 15)
 
 
-def _joint_lr(cfg: "RefineConfig", j: int) -> float:
+def _joint_lr(cfg: RefineConfig, j: int) -> float:
     if j in HAND_JOINTS:
         return cfg.lr_hand
     if j in _RIGHT_ARM:

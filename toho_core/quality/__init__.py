@@ -28,9 +28,9 @@ from .scene_contact import PENETRATION_TOL_M, Table, scene_contact
 from .smoothness import POP_ACC, smoothness
 from .tasks import TaskChecks, task_check
 
-__all__ = ["QualityConfig", "Table", "evaluate_take", "evaluate_scene", "headline", "object_sdf"]
+__all__ = ["QualityConfig", "Table", "evaluate_scene", "evaluate_take", "headline", "object_sdf"]
 
-_SDF: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_SDF: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass

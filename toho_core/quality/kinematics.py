@@ -53,7 +53,7 @@ class BodyIndex:
     toes: list[int]                    # LTOE, RTOE
 
 
-_INDEX: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_INDEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def body_index(body) -> BodyIndex:

@@ -48,7 +48,7 @@ class Table:
     leg: float = STUDIO_LEG_M       # side of a square leg; its centre is ``leg`` in from the corner
 
     @classmethod
-    def from_scene(cls, scene) -> "Table | None":
+    def from_scene(cls, scene) -> Table | None:
         """The studio/pipeline table of a :class:`~toho_core.scene.Scene` (None if disabled)."""
         t = scene.table
         if not t.enabled:
@@ -56,7 +56,7 @@ class Table:
         return cls(tuple(map(float, t.centre)), tuple(map(float, t.size)), float(t.height))
 
     @classmethod
-    def from_dict(cls, d: dict | None) -> "Table | None":
+    def from_dict(cls, d: dict | None) -> Table | None:
         """A synthesized sequence's table ({'height', 'centre' (3,), 'size', 'yaw'})."""
         if not d:
             return None

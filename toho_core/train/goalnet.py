@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 from torch.utils.data import Dataset
 
-from ..models.goalnet import KIND, GoalNet, GoalNetConfig, goalnet_loss_fn, load_goalnet  # noqa: F401
+from ..models.goalnet import KIND, GoalNet, GoalNetConfig, goalnet_loss_fn
 from .loop import TrainConfig, train
 from .sampler import dataset_hash, open_dataset, run_cli, stack_rows
 
@@ -61,6 +61,7 @@ def train_goalnet(data_dir, out_dir, cfg: GoalNetConfig | None = None,
     """Train the goal net on a corpus folder -> {'goalnet': path}: logs and the resume checkpoint
     in ``<out>/goalnet``, the final weights in ``<out>/goalnet.pt``."""
     import os
+
     from ..body import BodyModel
     body = BodyModel.load(smplx_dir)
     ds = open_dataset("GraspDataset", data_dir, body, split, "train")

@@ -24,7 +24,7 @@ from torch.utils.data import Dataset
 
 from ..errors import InputError
 from ..models.baselines import CnnInfill, CnnInfillConfig
-from ..models.inbetween import (InbetweenConfig, InbetweenINR, inbetween_losses, window_endpoints)
+from ..models.inbetween import InbetweenConfig, InbetweenINR, inbetween_losses, window_endpoints
 from .loop import TrainConfig, train
 
 WINDOW = 64
@@ -49,13 +49,13 @@ class InbetweenTrainConfig:
     normalizer_windows: int = 2048       # windows used to fit the input standardisers
 
     @classmethod
-    def tiny(cls) -> "InbetweenTrainConfig":
+    def tiny(cls) -> InbetweenTrainConfig:
         return cls(inr=InbetweenConfig.tiny(), cnn=CnnInfillConfig.tiny(),
                    train_inr=TrainConfig(steps=30, batch_size=8, log_every=5, ckpt_every=1000),
                    train_cnn=TrainConfig(steps=30, batch_size=8, log_every=5, ckpt_every=1000),
                    normalizer_windows=64)
 
-    def override(self, d: dict) -> "InbetweenTrainConfig":
+    def override(self, d: dict) -> InbetweenTrainConfig:
         """Apply a nested dict of overrides ({"inr": {...}, "train_cnn": {"steps": 10}, ...})."""
         for k, v in d.items():
             if not hasattr(self, k):
@@ -242,7 +242,7 @@ def _finished(path: Path, kind: str, mcfg, tcfg: TrainConfig, data_hash: str) ->
     """The logged losses of a finished checkpoint at ``path`` for this exact config and data."""
     if not path.exists():
         return None
-    from .checkpoint import load_checkpoint
+    from ..models.checkpoint import load_checkpoint
     try:
         blob = load_checkpoint(path, kind)
     except InputError:
@@ -333,5 +333,11 @@ def run(args) -> int:
     return 0
 
 
-__all__ = ["InbetweenTrainConfig", "SyntheticWindows", "open_windows", "train_inbetween", "run",
-           "dataset_hash"]
+__all__ = [
+    "InbetweenTrainConfig",
+    "SyntheticWindows",
+    "dataset_hash",
+    "open_windows",
+    "run",
+    "train_inbetween",
+]

@@ -10,15 +10,15 @@ from __future__ import annotations
 import csv
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader, Dataset
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from ..models.checkpoint import load_checkpoint, save_checkpoint
 
 
 @dataclass
@@ -62,8 +62,7 @@ def _infinite(loader: DataLoader, sampler):
     while True:
         if sampler is not None:
             sampler.set_epoch(epoch)
-        for b in loader:
-            yield b
+        yield from loader
         epoch += 1
 
 
@@ -106,7 +105,7 @@ def train(model: torch.nn.Module, loss_fn: Callable[[torch.nn.Module, dict], tup
     writer = None
     if rank == 0:
         new = not (out / "loss.csv").exists() or start == 0
-        log_f = open(out / "loss.csv", "w" if new else "a", newline="")
+        log_f = open(out / "loss.csv", "w" if new else "a", newline="")  # noqa: SIM115 - closed in the finally below
         writer = csv.writer(log_f)
     bar = None
     if progress and rank == 0:

@@ -16,7 +16,7 @@ from typing import Any
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from ..models.sampler import KIND, ObjectSampler, SamplerConfig, load_sampler, sampler_loss  # noqa: F401
+from ..models.sampler import KIND, ObjectSampler, SamplerConfig, sampler_loss
 from .loop import TrainConfig, train
 
 DEFAULT_TRAIN = TrainConfig(steps=2000, batch_size=128, lr=1e-3, log_every=50, ckpt_every=500)
@@ -111,6 +111,7 @@ def train_sampler(data_dir, out_dir, cfg: SamplerConfig | None = None,
     ``use_betas=False``), ``<out>/sampler_nobetas.pt``.
     """
     import os
+
     from ..body import BodyModel
     out = Path(out_dir)
     cfg = cfg or SamplerConfig()

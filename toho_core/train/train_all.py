@@ -42,7 +42,7 @@ class AllConfig:
     check_limit: int | None = 48  # sequences the data check reads (None: all)
 
     @classmethod
-    def tiny(cls) -> "AllConfig":
+    def tiny(cls) -> AllConfig:
         return cls(n=12, sampler_steps=20, goalnet_steps=20, inr_steps=20, cnn_steps=20, batch_size=8,
                    tiny_models=True)
 
@@ -116,9 +116,11 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
 
     from ..models.goalnet import GoalNetConfig
     from ..models.sampler import SamplerConfig
-    from .goalnet import DEFAULT_TRAIN as GOAL_TRAIN, train_goalnet
+    from .goalnet import DEFAULT_TRAIN as GOAL_TRAIN
+    from .goalnet import train_goalnet
     from .inbetween import InbetweenTrainConfig, train_inbetween
-    from .sampler import DEFAULT_TRAIN as SAMPLER_TRAIN, train_sampler
+    from .sampler import DEFAULT_TRAIN as SAMPLER_TRAIN
+    from .sampler import train_sampler
     small = cfg.tiny_models
     t = time.perf_counter()
     _log("training the sampler (and the no-betas ablation)")
@@ -157,7 +159,7 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
 
     # 5. model card
     ckpts = {}
-    from .checkpoint import load_checkpoint
+    from ..models.checkpoint import load_checkpoint
     for f in WEIGHT_FILES:
         p = out / f
         if p.exists():

@@ -12,6 +12,7 @@ the deepest hand vertex is less than ``max_penetration`` inside and at least thr
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -209,7 +210,8 @@ class GraspSolver:
 
     # coupled curls: (joints moved, share of each joint's remaining range per unit of curl)
     _STAGES = ((0, 1, 2), (1, 2), (2,))
-    _SHARE = {(0, 1, 2): (0.75, 0.85, 0.6), (1, 2): (1.0, 0.8), (2,): (1.0,)}
+    _SHARE: ClassVar[dict[tuple[int, ...], tuple[float, ...]]] = {
+        (0, 1, 2): (0.75, 0.85, 0.6), (1, 2): (1.0, 0.8), (2,): (1.0,)}
 
     def close(self, rot: np.ndarray, pos: np.ndarray, angles: np.ndarray, n: int = 28) -> np.ndarray:
         """Curl the fingers until they touch: whole finger (natural wrap), then the middle and

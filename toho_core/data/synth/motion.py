@@ -22,9 +22,8 @@ from scipy.spatial.transform import Rotation
 from ...body.skeleton import JOINT_INDEX as J
 from ...geometry.sdf import ObjectSDF
 from .gait import Path, heading_dir, left_dir, plan_walk
-from .grasp import RELAXED_FLEX, Grasp, GraspSolver, HandModel, flex_vector, OPEN_FLEX
-from .kinematics import (Skeleton, chain_rotations, frame_from, min_jerk, rot_axis, rot_x, rot_y,
-                         smoothstep, two_bone_ik)
+from .grasp import OPEN_FLEX, RELAXED_FLEX, Grasp, GraspSolver, HandModel, flex_vector
+from .kinematics import Skeleton, chain_rotations, frame_from, min_jerk, rot_axis, rot_x, rot_y, smoothstep, two_bone_ik
 from .scene import Scene
 from .tasks import BodyFrame, ObjectTrack, task_keys
 
@@ -112,7 +111,7 @@ def body_frame(rig: Rig, origin: Array, yaw: float) -> BodyFrame:
     """Where the standing person's shoulder, chest, mouth and eyes are (upright, rest proportions)."""
     r = rot_y(yaw)
     pel = origin + np.array([0.0, rig.pelvis_h - 0.012 * rig.scale, 0.0])
-    at = lambda j: pel + r @ (rig.rest[j] - rig.j0)  # noqa: E731
+    at = lambda j: pel + r @ (rig.rest[j] - rig.j0)
     head, jaw = at(J["head"]), at(J["jaw"])
     fwd = heading_dir(yaw)
     mouth = 0.5 * (head + jaw) + fwd * 0.085 * rig.scale
@@ -365,7 +364,8 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     if leg_err > 0.002:
         raise SynthesisFailed(f"feet not reached ({leg_err * 1000:.1f} mm)")
     info = {"t_grasp": t_g, "t_walk_end": gait.t_end, "steps": len(gait.steps), "path_len": path.length,
-            "lean_deg": float(np.rad2deg(theta_g)), "squat_m": float(squat_g), "arm_err_max_m": float(err_r[after].max()),
+            "lean_deg": float(np.rad2deg(theta_g)), "squat_m": float(squat_g),
+            "arm_err_max_m": float(err_r[after].max()),
             "grasp_region": grasp.region, "grasp_penetration_m": grasp.penetration,
             "grasp_tips": grasp.tips_in_contact, "ankle_targets": gait.ankle.copy(),
             "foot_pitch": gait.foot_pitch.copy()}

@@ -7,12 +7,12 @@ scene. World frame: +Y up, metres. The table's near edge (the person's side) fac
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import trimesh
 
-from ..sequence import TASKS
+from ...tasks import TASKS
 from .kinematics import rot_y
 from .shapes import ObjectShape
 
@@ -41,7 +41,7 @@ class Scene:
                 "yaw": float(self.table_yaw)}
 
 
-@lru_cache(maxsize=None)
+@cache
 def objects_for_task(task: str) -> tuple[str, ...]:
     """Object classes that can do ``task`` (a mug can be drunk from, a hammer cannot)."""
     from ..objects import list_objects, make_object

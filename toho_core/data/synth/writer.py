@@ -28,10 +28,10 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from ...errors import InputError
-from ...io_utils import atomic_write_bytes
 from ...geometry.sdf import ObjectSDF
+from ...io_utils import atomic_write_bytes
+from ...tasks import TASKS
 from ..grab import ZUP_TO_YUP, write_grab_npz, yup_to_zup_body
-from ..sequence import TASKS
 from .motion import Motion, Rig, SynthesisFailed, object_sdf, synthesize
 from .scene import Scene, sample_betas, sample_scene, table_mesh
 

@@ -93,9 +93,9 @@ class Node:
 
     name: str
     props: list[Prop] = field(default_factory=list)
-    children: list["Node"] | None = None
+    children: list[Node] | None = None
 
-    def add(self, name: str, *props: Prop, children: list["Node"] | None = None) -> "Node":
+    def add(self, name: str, *props: Prop, children: list[Node] | None = None) -> Node:
         """Append a child node and return it (``children`` is created on first use)."""
         n = Node(name, list(props), children)
         if self.children is None:

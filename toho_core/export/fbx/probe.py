@@ -23,7 +23,6 @@ import sys
 
 import numpy as np
 
-
 _KEEP: list = []
 
 
@@ -134,7 +133,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         res = probe(a.file, a.times)
         code = 0
-    except Exception as e:  # report, do not crash: the caller reads JSON either way
+    except Exception as e:  # noqa: BLE001 - report, do not crash: the caller reads JSON either way
         res, code = {"error": f"{type(e).__name__}: {e}"}, 1
     sys.stdout.write(json.dumps(res))
     sys.stdout.flush()

@@ -18,15 +18,14 @@ Conventions (chosen so Blender, Unity, Unreal and Maya import at the right size,
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ...errors import InputError
 from ...motion.take import Take
-from ..common import Rig, Tracks, build_rig, build_tracks, euler_filter, same_object, same_rig, \
-    unique_names
+from ..common import Rig, Tracks, build_rig, build_tracks, euler_filter, same_object, same_rig, unique_names
 from .binary import C, D, I, L, Node, Prop, R, S, arr
 
 KTIME_PER_SECOND = 46186158000
