@@ -15,7 +15,7 @@ def add_parser(sub) -> None:
 
 
 def run_tasks(args) -> int:
-    from ..data.sequence import TASK_DESCRIPTIONS, TASKS
+    from ..tasks import TASK_DESCRIPTIONS, TASKS
     if args.json:
         print(json.dumps({t: TASK_DESCRIPTIONS[t] for t in TASKS}, indent=2))
     else:

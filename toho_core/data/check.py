@@ -16,9 +16,9 @@ import torch
 
 from ..errors import InputError, TohoError
 from ..quality.corpus import corpus_summary, sequence_report
+from ..tasks import TASKS
 from .grab import grab_files, load_grab_sequence
 from .quality import sequence_quality, summarize
-from .sequence import TASKS
 
 _W: dict = {}
 

@@ -17,7 +17,7 @@ task whose motion it resembles most, by where the object goes:
 from __future__ import annotations
 
 from ..errors import InputError
-from .sequence import TASKS
+from ..tasks import TASKS
 
 INTENT_TO_TASK: dict[str, str] = {
     "lift": "lift", "pass": "pass", "offhand": "offhand",

@@ -7,15 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-TASKS: tuple[str, ...] = ("lift", "pass", "offhand", "drink", "pour", "inspect")
-TASK_DESCRIPTIONS = {
-    "lift": "pick the object up and raise it",
-    "pass": "hold it out forward at chest height, as if handing it to someone",
-    "offhand": "bring it across to the left side, as if to the other hand",
-    "drink": "bring it to the mouth and tilt it",
-    "pour": "tilt it about the forward axis over a spot on the table",
-    "inspect": "turn it in front of the eyes to look at it",
-}
+from ..tasks import TASK_DESCRIPTIONS, TASKS  # noqa: F401 - re-exported (the studio)
 
 
 @dataclass

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from ..data.sequence import TASKS
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from ..tasks import TASKS
 from .blocks import ResMLP, Standardizer, kl_normal, latent_generator
 
 Tensor = torch.Tensor
@@ -154,10 +154,5 @@ KIND = "sampler"
 def load_sampler(path, device: str | torch.device = "cpu") -> ObjectSampler:
     """Eval-mode sampler from a checkpoint (weights_only load). ``model.cfg`` holds its config and
     ``model.checkpoint_info`` its body-model id, data hash, step and final training losses."""
-    from ..train.checkpoint import build_network, config_from_dict, load_checkpoint
-    blob = load_checkpoint(path, KIND)
-    cfg = config_from_dict(SamplerConfig, blob["config"], path)
-    model = build_network(lambda: ObjectSampler(cfg), blob, path)
-    model.checkpoint_info = {k: blob.get(k) for k in ("body_model_id", "data_hash", "step", "metrics",
-                                                      "format_version")}
-    return model.to(device).eval()
+    from .checkpoint import load_network
+    return load_network(path, KIND, SamplerConfig, ObjectSampler).to(device)
