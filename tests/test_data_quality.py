@@ -1,17 +1,25 @@
-"""Quality measures on hand-made tracks whose answers are known."""
+"""Quality measures on hand-made tracks whose answers are known.
+
+``toho data check`` measures skating and foot contact with ``toho_core.metrics`` (one definition
+each); these known answers pin that definition on the two-heel / few-marker tracks it is given.
+"""
 
 from __future__ import annotations
 
 import numpy as np
+import torch
 
-from toho_core.data.quality import (
-    SequenceQuality,
-    foot_contact_labels,
-    skating_frames,
-    skating_ratio,
-    summarize,
-    supported,
-)
+from toho_core.data.quality import SequenceQuality, summarize, supported
+from toho_core.metrics import foot_contact_labels as _labels
+from toho_core.metrics import foot_skating_ratio
+
+
+def skating_ratio(heels: np.ndarray) -> float:
+    return float(foot_skating_ratio(heels, heel_idx=[0, 1]))
+
+
+def foot_contact_labels(markers: np.ndarray, fps: float) -> np.ndarray:
+    return _labels(torch.as_tensor(markers), fps=fps).numpy()
 
 
 def test_skating_counts_low_sliding_heels_only():
@@ -19,14 +27,19 @@ def test_skating_counts_low_sliding_heels_only():
     heels = np.zeros((t, 2, 3))
     heels[:, :, 1] = 0.03                          # low
     heels[:, 0, 0] = np.linspace(0, 0.1, t)       # left heel slides 1 cm per frame
-    assert skating_frames(heels).all() and skating_ratio(heels) == 1.0
+    assert skating_ratio(heels) == 1.0
     heels[:, 0, 1] = 0.08                          # same slide but lifted: a swing, not a skate
     assert skating_ratio(heels) == 0.0
     heels[:, 0, 1] = 0.03
     heels[:, 0, 0] = np.linspace(0, 0.03, t)      # 3 mm per frame: below the 5 mm threshold
     assert skating_ratio(heels) == 0.0
-    heels[5:, 0, 0] += 0.02                        # one jump of 2 cm
-    assert skating_frames(heels).sum() == 1
+    heels[5:, 0, 0] += 0.02                        # one jump of 2 cm: one of the 10 steps
+    assert skating_ratio(heels) == 0.1
+    heels[5:, 0, 0] -= 0.02
+    heels[:, 0, 0] = np.linspace(0, 0.12, t)      # 12 mm per frame at 120 fps = 1.44 m/s: skates
+    assert float(foot_skating_ratio(heels, heel_idx=[0, 1], fps=120.0)) == 1.0
+    heels[:, 0, 0] = np.linspace(0, 0.01, t)      # 1 mm per frame at 120 fps = 0.12 m/s < 0.15: not
+    assert float(foot_skating_ratio(heels, heel_idx=[0, 1], fps=120.0)) == 0.0
 
 
 def test_foot_contact_labels_speed_and_height():

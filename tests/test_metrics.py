@@ -136,20 +136,3 @@ def test_hand_signed_distances_follow_the_object_pose():
     world = torch.stack([rot[i] @ local + tr[i] for i in range(2)])[:, None]     # (2, 1, 3)
     d = M.hand_signed_distances(sdf, world, rot, tr)
     assert d.shape == (2, 1) and torch.allclose(d, torch.full((2, 1), 0.02), atol=4e-3)
-
-
-def test_agrees_with_the_data_quality_measures():
-    """toho_core.data.quality (used by ``toho data check``) and these metrics are one definition."""
-    from toho_core.data import quality as Q
-    g = np.random.default_rng(0)
-    for _ in range(5):
-        m = np.zeros((40, 99, 3))
-        m[..., 1] = 1.0
-        steps = g.normal(0, 0.006, (39, 8, 3))
-        m[:, M.foot_marker_idx()] = np.concatenate([np.zeros((1, 8, 3)), np.cumsum(steps, 0)]) \
-            + np.array([0, 0.06, 0])
-        heels = m[:, M.heel_marker_idx()]
-        assert float(M.foot_skating_ratio(torch.as_tensor(m))) == pytest.approx(Q.skating_ratio(heels))
-        feet = m[:, M.foot_marker_idx()]
-        assert np.array_equal(M.foot_contact_labels(torch.as_tensor(m)).numpy(),
-                              Q.foot_contact_labels(feet, 30.0).astype(bool))

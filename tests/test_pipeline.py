@@ -143,8 +143,9 @@ def test_contact_cull_is_exact():
     take = inter.render(60)
     hand = inter.hand_vertices(take.pose, take.transl)
     d = inter.obj_sdf.query_posed(hand, take.obj_rot, take.obj_transl).min(-1).values
-    from toho_core.motion.interaction import CONTACT_DIST
-    assert torch.equal(take.contact, d < CONTACT_DIST)
+    from toho_core.metrics import HAND_CONTACT_M
+    assert HAND_CONTACT_M == 0.005
+    assert torch.equal(take.contact, d < HAND_CONTACT_M)
     assert torch.allclose(take.penetration, (-d).clamp_min(0))
     # not trivial: the hand reaches the object (near frames) and starts far from it (culled frames)
     assert float(d.min()) < 0.03 and float(d.max()) > 0.5

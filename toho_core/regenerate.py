@@ -12,7 +12,8 @@ from __future__ import annotations
 import copy
 import os
 import threading
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from .variant import Variant
 

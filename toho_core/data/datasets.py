@@ -40,10 +40,10 @@ from torch.utils.data import Dataset
 
 from ..errors import InputError, TohoError
 from ..geometry import bps as bps_mod
-from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
+from ..geometry.rotations import matrix_to_rot6d, np_rotation_about_y, rot6d_to_matrix, rotation_about_y
+from ..metrics import foot_contact_labels
 from ..tasks import TASKS
 from .grab import STRIDE, WINDOW, grab_files, load_grab_sequence, window_starts
-from .quality import foot_contact_labels
 from .splits import split_indices
 
 CACHE_VERSION = "toho-datasets-1"
@@ -93,8 +93,7 @@ def scene_frame(pelvis0: np.ndarray, obj_t0: np.ndarray) -> tuple[np.ndarray, np
     """(rot (3,3), offset (3,)) of the world -> scene map p_scene = rot p + offset."""
     d = obj_t0 - pelvis0
     yaw = float(np.arctan2(d[0], d[2])) if np.hypot(d[0], d[2]) > 1e-6 else 0.0
-    c, s = np.cos(-yaw), np.sin(-yaw)
-    rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    rot = np_rotation_about_y(-yaw)
     origin = np.array([obj_t0[0], 0.0, obj_t0[2]])
     return rot, -rot @ origin
 
@@ -135,7 +134,7 @@ def _process_sequence(seq, body, r99: np.ndarray, rng_seed: int) -> dict:
     with torch.no_grad():
         markers = body.markers(bb, pose, transl)                     # (T, 99, 3)
         j0 = body.rest_joints(betas[None])[0, 0]
-    fc = foot_contact_labels(markers[:, body.foot_marker_idx].numpy().astype(np.float64), seq.fps)
+    fc = foot_contact_labels(markers[:, body.foot_marker_idx].double(), fps=seq.fps).numpy().astype(np.float32)
     # scene frame
     pel0 = (j0 + transl[0]).double().numpy()
     o_t = seq.obj_transl.astype(np.float64)

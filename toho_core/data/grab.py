@@ -34,6 +34,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from .. import limits
 from ..errors import InputError
+from ..geometry.rotations import np_axis_angle_to_matrix, np_matrix_to_axis_angle, np_matrix_to_rot6d
 from .intents import task_for
 from .safe_pickle import load_npz_restricted
 from .sequence import Sequence
@@ -189,21 +190,20 @@ def zup_to_yup_body(root_aa: np.ndarray, transl: np.ndarray, j0: np.ndarray) -> 
     SMPL-X poses the root about the rest pelvis J0: x = R (v - J0) + J0 + t. Rotating the world by
     A gives A R (v - J0) + A (J0 + t), i.e. root A R and translation A (J0 + t) - J0.
     """
-    r = ZUP_TO_YUP @ Rotation.from_rotvec(root_aa).as_matrix()
+    r = ZUP_TO_YUP @ np_axis_angle_to_matrix(root_aa)
     t = (j0 + transl) @ ZUP_TO_YUP.T - j0
-    return Rotation.from_matrix(r).as_rotvec(), t
+    return np_matrix_to_axis_angle(r), t
 
 
 def yup_to_zup_body(root_aa: np.ndarray, transl: np.ndarray, j0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inverse of :func:`zup_to_yup_body` (used by the GRAB-layout writer)."""
-    r = ZUP_TO_YUP.T @ Rotation.from_rotvec(root_aa).as_matrix()
+    r = ZUP_TO_YUP.T @ np_axis_angle_to_matrix(root_aa)
     t = (j0 + transl) @ ZUP_TO_YUP - j0
-    return Rotation.from_matrix(r).as_rotvec(), t
+    return np_matrix_to_axis_angle(r), t
 
 
 def _aa_to_6d(aa: np.ndarray) -> np.ndarray:
-    m = Rotation.from_rotvec(aa.reshape(-1, 3)).as_matrix()
-    return np.concatenate([m[:, :, 0], m[:, :, 1]], -1).reshape(aa.shape[:-1] + (6,))
+    return np_matrix_to_rot6d(np_axis_angle_to_matrix(aa))
 
 
 def resample(aa: np.ndarray, vecs: list[np.ndarray], fps_in: float, fps_out: float
@@ -247,7 +247,7 @@ def _table_from_mesh(raw: dict, path: Path, root) -> dict | None:
     except InputError:
         return None
     m = trimesh.load(f, force="mesh", process=False)
-    r = Rotation.from_rotvec(np.asarray(raw["table"]["params"]["global_orient"], float)[0]).as_matrix()
+    r = np_axis_angle_to_matrix(np.asarray(raw["table"]["params"]["global_orient"], float)[0])
     tr = np.asarray(raw["table"]["params"]["transl"], float)[0]
     v = (np.asarray(m.vertices) @ r.T + tr) @ ZUP_TO_YUP.T
     lo, hi = v.min(0), v.max(0)
@@ -288,7 +288,7 @@ def load_grab_sequence(path: str | os.PathLike, body, root: str | os.PathLike | 
     root_aa, transl = zup_to_yup_body(aa[:, 0], transl, j0)
     aa = aa.copy()
     aa[:, 0] = root_aa
-    o_r = ZUP_TO_YUP @ Rotation.from_rotvec(o_aa).as_matrix()
+    o_r = ZUP_TO_YUP @ np_axis_angle_to_matrix(o_aa)
     o_t = o_t @ ZUP_TO_YUP.T
     ext = raw.get("toho") if isinstance(raw.get("toho"), dict) else None
     if ext is not None and "grasp_frame" in ext:
@@ -298,7 +298,7 @@ def load_grab_sequence(path: str | os.PathLike, body, root: str | os.PathLike | 
     else:
         g0, r0 = _grasp_from_contact(raw, path, t)
     aa_r, (transl_r, o_t_r, o_rv), step = resample(
-        aa, [transl, o_t, Rotation.from_matrix(o_r).as_rotvec()], fps_in, fps)
+        aa, [transl, o_t, np_matrix_to_axis_angle(o_r)], fps_in, fps)
     if abs(step - round(step)) >= 1e-6:  # interpolated: the object rotation needs slerp too
         o_rv = Slerp(np.arange(t), Rotation.from_matrix(o_r))(
             np.minimum(np.arange(len(aa_r)) * step, t - 1)).as_rotvec()
@@ -314,7 +314,7 @@ def load_grab_sequence(path: str | os.PathLike, body, root: str | os.PathLike | 
         table = {k: (np.asarray(v).tolist() if not np.isscalar(v) else float(v)) for k, v in tb.items()}
     else:
         table = _table_from_mesh(raw, path, root)
-    o_m = Rotation.from_rotvec(o_rv).as_matrix()
+    o_m = np_axis_angle_to_matrix(o_rv)
     return Sequence(
         name=f"{subject}/{path.stem}", task=task, object_name=obj_name, subject=subject, fps=float(fps),
         betas=betas, pose=_aa_to_6d(aa_r).astype(np.float32), transl=transl_r.astype(np.float32),

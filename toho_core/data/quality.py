@@ -1,11 +1,11 @@
-"""Quality measures of interaction sequences (DESIGN.md section 5), shared with toho_core.metrics.
+"""Quality measures of interaction sequences (``toho data check``), on the definitions of
+``toho_core.metrics`` (skating, hand contact: one definition and one threshold each, there).
 
-All world-frame, +Y up, metres, floor at y = 0; thresholds are those of the definitions, per frame
-at the sequence's rate (our loader gives 30 fps, the rate the definitions were made for).
-- foot skating (MOJO/SAGA): a frame skates when a heel marker moves > 5 mm horizontally from the
-  previous frame while it is < 5 cm above the floor; ratio of skating frames (either heel);
-- foot contact labels (LEMO/SAGA): marker speed < 0.22 m/s and height < min height + 0.10 m;
-- hand-object contact: some right-hand vertex within 5 mm of the surface (or inside it);
+All world-frame, +Y up, metres, floor at y = 0; the loader gives 30 fps, the rate the
+definitions were made for.
+- foot skating: ``metrics.foot_skating_ratio`` of the two heel markers;
+- hand-object contact: some right-hand vertex within ``metrics.HAND_CONTACT_M`` of the surface
+  (or inside it);
 - penetration: depth of the deepest right-hand vertex inside the object (>= 0), per frame;
 - floating object: neither touched by the hand nor resting on the table top/floor (lowest point
   within 2 cm above a support it is over).
@@ -18,39 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-SKATE_STEP_M = 0.005
-SKATE_HEIGHT_M = 0.05
-CONTACT_SPEED_MS = 0.22
-CONTACT_HEIGHT_M = 0.10
-HAND_CONTACT_M = 0.005
+from ..metrics import HAND_CONTACT_M, foot_skating_ratio
+
 SUPPORT_M = 0.02
-
-
-def skating_frames(heels: np.ndarray, floor: float = 0.0) -> np.ndarray:
-    """heels (T, 2, 3) -> (T-1,) bool: frame t (vs t-1) skates."""
-    step = np.linalg.norm(np.diff(heels[..., [0, 2]], axis=0), axis=-1)  # (T-1, 2)
-    low = (heels[1:, :, 1] - floor) < SKATE_HEIGHT_M
-    return ((step > SKATE_STEP_M) & low).any(1)
-
-
-def skating_ratio(heels: np.ndarray, floor: float = 0.0) -> float:
-    s = skating_frames(heels, floor)
-    return float(s.mean()) if len(s) else 0.0
-
-
-def foot_contact_labels(markers: np.ndarray, fps: float) -> np.ndarray:
-    """markers (T, K, 3) foot markers -> (T, K) float 0/1 contact labels (LEMO/SAGA).
-
-    Speed is the forward difference (the last frame repeats the previous one); the height threshold
-    is the lowest height any of these markers reaches in the sequence + 0.10 m.
-    """
-    t = markers.shape[0]
-    if t < 2:
-        return np.zeros(markers.shape[:2], np.float32)
-    v = np.linalg.norm(np.diff(markers, axis=0), axis=-1) * fps  # (T-1, K)
-    v = np.concatenate([v, v[-1:]], 0)
-    h = markers[..., 1]
-    return ((v < CONTACT_SPEED_MS) & (h < h.min() + CONTACT_HEIGHT_M)).astype(np.float32)
 
 
 def hand_object_distances(hand: np.ndarray, obj_rot: np.ndarray, obj_transl: np.ndarray, sdf
@@ -112,7 +82,7 @@ def sequence_quality(seq, body, sdf=None) -> SequenceQuality:
         markers = body.markers(betas, pose, transl).double().numpy()
         hand = body.vertices_at(body.rhand_ids, betas, pose, transl).double().numpy()
     heels = markers[:, body.foot_marker_idx[:2]]  # LHEL, RHEL
-    skate = skating_ratio(heels)
+    skate = float(foot_skating_ratio(heels, heel_idx=[0, 1]))
     o_rot = rot6d_to_matrix(torch.as_tensor(seq.obj_rot6d, dtype=torch.float64)).numpy()
     d = hand_object_distances(hand, o_rot, seq.obj_transl.astype(np.float64), sdf)  # (T, H)
     dmin = d.min(1)

@@ -46,7 +46,7 @@ def scene_context(corpus, seqs: list[int], body) -> list[dict]:
     right shoulder at the grasp keyframe. Reads each sequence file once (meshes, tables)."""
     from ..data.datasets import scene_frame
     from ..data.grab import load_grab_sequence
-    from ..data.synth.kinematics import rot_y
+    from ..geometry.rotations import rot_y
     files = sequence_files(corpus)
     d = corpus.data
     g = d["grasp"]

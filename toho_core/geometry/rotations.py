@@ -2,14 +2,19 @@
 
 6D is the first two *columns* of the rotation matrix, stored as ``[R[:,0], R[:,1]]`` -> ``(..., 6)``.
 Quaternions are ``(x, y, z, w)`` (glTF order). Every function broadcasts over leading dimensions.
+
+The one rotation module: torch functions for the networks and the pipeline, and at the end thin
+float64 numpy wrappers (scipy does the maths) for the data readers and the synthesizer.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
 Tensor = torch.Tensor
+Array = np.ndarray
 
 
 def rot6d_to_matrix(d6: Tensor) -> Tensor:
@@ -132,3 +137,47 @@ def slerp_quaternion(q0: Tensor, q1: Tensor, t: Tensor) -> Tensor:
     w0 = torch.where(lin, 1 - t, torch.sin((1 - t) * theta) / sin_t.clamp_min(1e-12))
     w1 = torch.where(lin, t, torch.sin(t * theta) / sin_t.clamp_min(1e-12))
     return F.normalize(w0 * q0 + w1 * q1, dim=-1)
+
+
+# ----------------------------------------------------------------------------- numpy (float64)
+def rot_axis(axis: Array, angle: Array | float) -> Array:
+    """Rotation(s) about a fixed ``axis`` (3,) (normalised here) by ``angle`` (...,) -> (..., 3, 3)."""
+    angle = np.asarray(angle, dtype=np.float64)
+    axis = np.asarray(axis, dtype=np.float64)
+    return np_axis_angle_to_matrix(angle[..., None] * (axis / np.linalg.norm(axis)))
+
+
+def rot_x(a: Array | float) -> Array:
+    """(...,) angles -> (..., 3, 3) rotations about +X."""
+    return rot_axis(np.array([1.0, 0, 0]), a)
+
+
+def rot_y(a: Array | float) -> Array:
+    """(...,) angles -> (..., 3, 3) rotations about +Y (through scipy; see also np_rotation_about_y)."""
+    return rot_axis(np.array([0, 1.0, 0]), a)
+
+
+def np_rotation_about_y(angle: Array | float) -> Array:
+    """:func:`rotation_about_y` in numpy: (...,) -> (..., 3, 3) ``[[c, 0, s], [0, 1, 0], [-s, 0, c]]``."""
+    a = np.asarray(angle, dtype=np.float64)
+    c, s, o, z = np.cos(a), np.sin(a), np.ones_like(a), np.zeros_like(a)
+    return np.stack((c, z, s, z, o, z, -s, z, c), -1).reshape(a.shape + (3, 3))
+
+
+def np_axis_angle_to_matrix(aa: Array) -> Array:
+    """(..., 3) axis-angle -> (..., 3, 3)."""
+    from scipy.spatial.transform import Rotation
+    aa = np.asarray(aa, dtype=np.float64)
+    return Rotation.from_rotvec(aa.reshape(-1, 3)).as_matrix().reshape(aa.shape[:-1] + (3, 3))
+
+
+def np_matrix_to_axis_angle(m: Array) -> Array:
+    """(..., 3, 3) -> (..., 3) axis-angle."""
+    from scipy.spatial.transform import Rotation
+    m = np.asarray(m, dtype=np.float64)
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec().reshape(m.shape[:-2] + (3,))
+
+
+def np_matrix_to_rot6d(m: Array) -> Array:
+    """(..., 3, 3) -> (..., 6): the first two columns (as :func:`matrix_to_rot6d`)."""
+    return np.concatenate([m[..., :, 0], m[..., :, 1]], -1)

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import torch
 
+from ..metrics import HAND_CONTACT_M
+
 Tensor = torch.Tensor
 N_SAMPLES = 33
-TOUCH_M = 0.005        # hand vertices this close at the grasp frame are the ones that hold it
+TOUCH_M = HAND_CONTACT_M  # hand vertices this close at the grasp frame are the ones that hold it
 MAX_SHIFT_M = 0.03     # never move the object more than this from the fingertip fit
 DAMPING = 0.3         # of the mean curvature of the least-squares problem
 PUSH_OUT_WEIGHT = 3.0  # of a penetrating vertex's row against a holding one's

@@ -17,6 +17,7 @@ import trimesh
 from .. import limits
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
+from ..metrics import HAND_CONTACT_M  # a frame is in contact when a right-hand vertex is this near
 from ..optim.skinning import PartialSkinner
 from .footplant import FootPlan, apply_plan
 from .object_motion import object_motion
@@ -24,7 +25,6 @@ from .take import Take
 from .timing import TimingCurve, sample_at, taus
 
 Tensor = torch.Tensor
-CONTACT_DIST = 0.005  # a frame is in contact when a right-hand vertex is within 5 mm (or inside)
 
 
 @dataclass
@@ -164,13 +164,13 @@ class Interaction:
         # plus the object's radius has neither contact nor penetration; skin the hand only elsewhere
         palm = self._six_skin.vertices_6d(pose, transl)[:, 5]            # (T, 3)
         centre = obj_t + (obj_rot @ self._obj_centre[:, None].to(obj_t))[..., 0]
-        near = (palm - centre).norm(dim=-1) <= self._reach + CONTACT_DIST
+        near = (palm - centre).norm(dim=-1) <= self._reach + HAND_CONTACT_M
         contact = torch.zeros(pose.shape[0], dtype=torch.bool)
         penetration = torch.zeros(pose.shape[0], dtype=pose.dtype)
         if near.any():
             hand = self.hand_vertices(pose[near], transl[near])         # (T', H, 3)
             dmin = self.obj_sdf.query_posed(hand, obj_rot[near], obj_t[near]).min(-1).values
-            contact[near], penetration[near] = dmin < CONTACT_DIST, (-dmin).clamp_min(0)
+            contact[near], penetration[near] = dmin < HAND_CONTACT_M, (-dmin).clamp_min(0)
         return contact, penetration
 
     # ------------------------------------------------------------------ figures

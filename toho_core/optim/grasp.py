@@ -29,6 +29,7 @@ from ..body.data import farthest_point_ids
 from ..body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
+from ..metrics import HAND_CONTACT_M
 from ..threads import intra_op_threads
 from .skinning import PartialSkinner
 
@@ -52,7 +53,7 @@ class RefineConfig:
     offset_decay: float = 5.0      # weights exp(-decay |d_pred|)
     w_pen: float = 300.0           # sum of penetration depths of right-hand vertices (m)
     w_contact: float = 50.0        # nearest right-hand vertex pulled to the surface (m)
-    contact_dist: float = 0.005    # a grasp touches when some hand vertex is within this (m)
+    contact_dist: float = HAND_CONTACT_M  # a grasp touches when some hand vertex is within this (m)
     w_feet: float = 2000.0         # squared height of each foot's lowest point (m^2)
     w_gaze: float = 1.0            # hinge on cos(gaze angle)
     gaze_max_deg: float = 35.0
@@ -212,7 +213,7 @@ def _terms(parts_sl: dict, verts: Tensor, obj: GraspObject, rot: Tensor, t: Tens
 
 def evaluate_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, obj: GraspObject,
                     obj_rot: Tensor, obj_t: Tensor, rhand99: Tensor | None = None,
-                    pred_offsets: Tensor | None = None, contact_dist: float = 0.005,
+                    pred_offsets: Tensor | None = None, contact_dist: float = HAND_CONTACT_M,
                     feet_tol: float = 0.02) -> GraspEval:
     """Contact, penetration, foot heights, offset error and gaze angle of B grasps (no grad).
 

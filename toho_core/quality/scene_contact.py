@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.rotations import np_rotation_about_y
 from ..metrics import HAND_CONTACT_M
 from .kinematics import TakeKinematics
 
@@ -77,8 +78,7 @@ class Table:
 
     def to_local(self, p: Array) -> Array:
         """(..., 3) world points -> the table frame."""
-        c, s = np.cos(self.yaw), np.sin(self.yaw)
-        r = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])   # table -> world about +Y
+        r = np_rotation_about_y(self.yaw)   # table -> world about +Y
         return (p - np.array([self.centre[0], 0.0, self.centre[1]])) @ r
 
     def over_top(self, p: Array) -> Array:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from ...geometry.rotations import np_rotation_about_y, rot_x
 from .kinematics import smoothstep
 
 Array = np.ndarray
@@ -103,12 +104,7 @@ class Gait:
 
 def _rot_yaw_pitch(yaw: Array, pitch: Array) -> Array:
     """(T,3,3) foot rotations Ry(yaw) Rx(pitch)."""
-    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
-    ry = np.zeros(yaw.shape + (3, 3))
-    ry[..., 0, 0], ry[..., 0, 2], ry[..., 1, 1], ry[..., 2, 0], ry[..., 2, 2] = cy, sy, 1, -sy, cy
-    rx = np.zeros(yaw.shape + (3, 3))
-    rx[..., 0, 0], rx[..., 1, 1], rx[..., 1, 2], rx[..., 2, 1], rx[..., 2, 2] = 1, cp, -sp, sp, cp
-    return ry @ rx
+    return np_rotation_about_y(yaw) @ rot_x(pitch)
 
 
 def plan_walk(path: Path, end_yaw: float, times: Array, t0: float, half_width: float,

@@ -18,8 +18,10 @@ import numpy as np
 import torch
 
 from ...body.skeleton import JOINT_INDEX
+from ...geometry.rotations import rot_axis
 from ...geometry.sdf import ObjectSDF
-from .kinematics import frame_from, rot_axis
+from ...metrics import HAND_CONTACT_M
+from .kinematics import frame_from
 from .shapes import GraspRegion
 
 FINGERS = ("index", "middle", "pinky", "ring", "thumb")
@@ -252,7 +254,7 @@ class GraspSolver:
         """(penetration m, fingertips within 5 mm, min signed distance) of a hand pose."""
         pts = self.hand.vertices(angles[None])[0] @ rot.T + pos
         d = self.sdf.query(torch.as_tensor(pts, dtype=torch.float32)).double().numpy()
-        tips = int((d[self.hand.tip_index] < 0.005).sum())
+        tips = int((d[self.hand.tip_index] < HAND_CONTACT_M).sum())
         return float(max(0.0, -d.min())), tips, float(d.min())
 
     def solve(self, candidates: list[tuple[GraspRegion, np.ndarray, np.ndarray, np.ndarray]],
@@ -275,7 +277,7 @@ class GraspSolver:
             pen, tips, dmin = self.evaluate(rot, pos, angles)
             g = Grasp(rot, pos, angles, normal, region.name, pen, tips, dmin,
                       {"standoff": standoff, "axis": axis, "centre": centre})
-            if pen <= max_penetration and tips >= min_tips and dmin < 0.005:
+            if pen <= max_penetration and tips >= min_tips and dmin < HAND_CONTACT_M:
                 return g
             if best is None or (pen - 0.002 * tips) < (best.penetration - 0.002 * best.tips_in_contact):
                 best = g

@@ -1,4 +1,5 @@
-"""Numpy kinematics for the synthesizer: rotations, forward kinematics and analytic two-bone IK.
+"""Numpy kinematics for the synthesizer: frames, forward kinematics and analytic two-bone IK
+(rotations themselves: ``toho_core.geometry.rotations``, its numpy section).
 
 Everything is vectorised over frames (leading T axis). The FK is the same as smplx's rigid
 transform: a joint's world rotation is ``G_parent @ R_local`` and its position is
@@ -8,72 +9,11 @@ transform: a joint's world rotation is ``G_parent @ R_local`` and its position i
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 Array = np.ndarray
 
 
-# ----------------------------------------------------------------------------- rotation helpers
-
-def rot_axis(axis: Array, angle: Array | float) -> Array:
-    """Rotation(s) about a fixed unit ``axis`` (3,) by ``angle`` (...,) -> (..., 3, 3)."""
-    angle = np.asarray(angle, dtype=np.float64)
-    axis = np.asarray(axis, dtype=np.float64)
-    axis = axis / np.linalg.norm(axis)
-    rv = angle[..., None] * axis
-    return Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix().reshape(angle.shape + (3, 3))
-
-
-def rot_x(a: Array | float) -> Array:
-    return rot_axis(np.array([1.0, 0, 0]), a)
-
-
-def rot_y(a: Array | float) -> Array:
-    return rot_axis(np.array([0, 1.0, 0]), a)
-
-
-def rot_z(a: Array | float) -> Array:
-    return rot_axis(np.array([0, 0, 1.0]), a)
-
-
-def aa_to_mat(aa: Array) -> Array:
-    """(..., 3) axis-angle -> (..., 3, 3)."""
-    aa = np.asarray(aa, dtype=np.float64)
-    return Rotation.from_rotvec(aa.reshape(-1, 3)).as_matrix().reshape(aa.shape[:-1] + (3, 3))
-
-
-def mat_to_aa(m: Array) -> Array:
-    """(..., 3, 3) -> (..., 3) axis-angle."""
-    m = np.asarray(m, dtype=np.float64)
-    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec().reshape(m.shape[:-2] + (3,))
-
-
-def mat_to_6d(m: Array) -> Array:
-    """(..., 3, 3) -> (..., 6): first two columns (our 6D convention)."""
-    return np.concatenate([m[..., :, 0], m[..., :, 1]], -1)
-
-
-def sixd_to_mat(d6: Array) -> Array:
-    """(..., 6) -> (..., 3, 3) by Gram-Schmidt."""
-    a1, a2 = d6[..., :3], d6[..., 3:6]
-    b1 = a1 / np.linalg.norm(a1, axis=-1, keepdims=True)
-    a2 = a2 - (b1 * a2).sum(-1, keepdims=True) * b1
-    b2 = a2 / np.linalg.norm(a2, axis=-1, keepdims=True)
-    b3 = np.cross(b1, b2)
-    return np.stack([b1, b2, b3], -1)
-
-
-def heading_of(m: Array) -> Array:
-    """Yaw (rad) of the body forward axis (+Z) of rotation(s) (..., 3, 3) about +Y."""
-    f = m[..., :, 2]
-    return np.arctan2(f[..., 0], f[..., 2])
-
-
-def slerp_mats(m0: Array, m1: Array, s: Array) -> Array:
-    """Interpolate two rotations (3,3) at fractions s (T,) -> (T, 3, 3)."""
-    key = Rotation.from_matrix(np.stack([m0, m1]))
-    return Slerp([0.0, 1.0], key)(np.clip(np.asarray(s, float), 0, 1)).as_matrix()
-
+# ----------------------------------------------------------------------------- frames and profiles
 
 def frame_from(primary: Array, secondary: Array) -> Array:
     """Orthonormal frame (..., 3, 3) with columns [primary, secondary (made orthogonal), cross]."""
@@ -174,15 +114,3 @@ def chain_rotations(rest_root: Array, rest_mid: Array, rest_end: Array, rest_pol
     ga = look_rotation((rest_mid - rest_root)[None], rest_pole[None], mid - root, pole)
     gb = look_rotation((rest_end - rest_mid)[None], rest_pole[None], end - mid, pole)
     return ga, gb
-
-
-def twist_about(r: Array, axis: Array) -> tuple[Array, Array]:
-    """Swing-twist split of rotations r (T,3,3) about unit axis (3,): r = swing @ twist."""
-    q = Rotation.from_matrix(r).as_quat()  # (T, 4) xyzw
-    proj = (q[:, :3] @ axis)[:, None] * axis[None]
-    tw = np.concatenate([proj, q[:, 3:4]], 1)
-    n = np.linalg.norm(tw, axis=1, keepdims=True)
-    tw = np.where(n > 1e-9, tw / np.maximum(n, 1e-12), np.array([0, 0, 0, 1.0]))
-    twist = Rotation.from_quat(tw).as_matrix()
-    swing = r @ np.swapaxes(twist, -1, -2)
-    return swing, twist

@@ -20,10 +20,12 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from ...body.skeleton import JOINT_INDEX as J
+from ...geometry.rotations import rot_axis, rot_x, rot_y
 from ...geometry.sdf import ObjectSDF
+from ...metrics import HAND_CONTACT_M
 from .gait import Path, heading_dir, left_dir, plan_walk
 from .grasp import OPEN_FLEX, RELAXED_FLEX, Grasp, GraspSolver, HandModel, flex_vector
-from .kinematics import Skeleton, chain_rotations, frame_from, min_jerk, rot_axis, rot_x, rot_y, smoothstep, two_bone_ik
+from .kinematics import Skeleton, chain_rotations, frame_from, min_jerk, smoothstep, two_bone_ik
 from .scene import Scene
 from .tasks import BodyFrame, ObjectTrack, task_keys
 
@@ -201,7 +203,7 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
                          edge_point=scene.obj_rot.T @ (scene.edge_point - scene.obj_pos),
                          edge_normal=scene.obj_rot.T @ scene.edge_normal)
     grasp = solver.solve(_grasp_candidates(scene, stand_yaw, rng))
-    if grasp is None or grasp.penetration > 0.004 or grasp.tips_in_contact < 2 or grasp.min_distance > 0.005:
+    if grasp is None or grasp.penetration > 0.004 or grasp.tips_in_contact < 2 or grasp.min_distance > HAND_CONTACT_M:
         raise SynthesisFailed(f"no clean grasp on {scene.obj.name}: "
                               f"{None if grasp is None else (grasp.penetration, grasp.tips_in_contact)}")
     r_o, t_o = scene.obj_rot, scene.obj_pos

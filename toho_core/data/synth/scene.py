@@ -12,8 +12,8 @@ from functools import cache
 import numpy as np
 import trimesh
 
+from ...geometry.rotations import rot_y
 from ...tasks import TASKS
-from .kinematics import rot_y
 from .shapes import ObjectShape
 
 Array = np.ndarray

@@ -39,7 +39,7 @@ class GraspRegion:
 
     def at(self, angle: float) -> tuple[Array, Array, Array]:
         """(centre, thumb axis, palm normal) of the region rotated by ``angle`` about its symmetry axis."""
-        from .kinematics import rot_axis
+        from ...geometry.rotations import rot_axis
         r = rot_axis(self.sym_axis, angle)
         c = r @ (self.centre - self.sym_point) + self.sym_point
         n = r @ self.normal

@@ -14,7 +14,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.spatial.transform import Rotation, Slerp
 
-from .kinematics import min_jerk, rot_axis, rot_y
+from ...geometry.rotations import rot_axis, rot_y
+from .kinematics import min_jerk
 
 Array = np.ndarray
 

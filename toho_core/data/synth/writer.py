@@ -25,11 +25,12 @@ from pathlib import Path
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation
 
 from ...errors import InputError
+from ...geometry.rotations import np_matrix_to_axis_angle, np_rotation_about_y
 from ...geometry.sdf import ObjectSDF
 from ...io_utils import atomic_write_bytes
+from ...metrics import HAND_CONTACT_M
 from ...tasks import TASKS
 from ..grab import ZUP_TO_YUP, write_grab_npz, yup_to_zup_body
 from .motion import Motion, Rig, SynthesisFailed, object_sdf, synthesize
@@ -37,7 +38,6 @@ from .scene import Scene, sample_betas, sample_scene, table_mesh
 
 GENERATOR_VERSION = "toho-synth-2"
 FPS = 30.0
-CONTACT_M = 0.005
 MAX_ATTEMPTS = 12
 
 
@@ -52,10 +52,6 @@ def subject_betas(seed: int, k: int) -> np.ndarray:
 
 def sequence_seed(seed: int, i: int, attempt: int) -> int:
     return int(np.random.SeedSequence([seed, i, attempt]).generate_state(1)[0])
-
-
-def _aa(m: np.ndarray) -> np.ndarray:
-    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec().reshape(m.shape[:-2] + (3,))
 
 
 def contact_labels(body, rig: Rig, motion: Motion, mesh, sdf: ObjectSDF
@@ -78,8 +74,8 @@ def contact_labels(body, rig: Rig, motion: Motion, mesh, sdf: ObjectSDF
     c_body = np.zeros((T, body.num_vertices), np.int8)
     c_obj = np.zeros((T, len(mesh.vertices)), np.int8)
     tree = cKDTree(mesh.vertices)
-    for t in np.flatnonzero((d < CONTACT_M).any(1)):
-        hit = d[t] < CONTACT_M
+    for t in np.flatnonzero((d < HAND_CONTACT_M).any(1)):
+        hit = d[t] < HAND_CONTACT_M
         c_body[t, ids.numpy()[hit]] = part[hit]
         for k, nb in zip(np.flatnonzero(hit), tree.query_ball_point(local[t, hit], 0.01)):
             c_obj[t, nb] = part[k]
@@ -90,21 +86,21 @@ def grab_record(scene: Scene, motion: Motion, rig: Rig, subject: str, index: int
                 contacts: tuple[np.ndarray, np.ndarray], body_id: str, attempt: int) -> dict:
     """The GRAB-layout dict of one synthesized sequence (Z-up, axis-angle)."""
     T = motion.n_frames
-    aa = _aa(motion.rot)                                   # (T, 55, 3), root in Y-up
+    aa = np_matrix_to_axis_angle(motion.rot)               # (T, 55, 3), root in Y-up
     root, transl = yup_to_zup_body(aa[:, 0], motion.transl, rig.j0)
     aa[:, 0] = root
     g, p = rig.skel.fk(motion.rot, motion.transl)         # Y-up world, for the hand entries
     a = ZUP_TO_YUP
 
     def hand(j: int, sl: slice) -> dict:
-        return {"global_orient": _aa(a.T @ g[:, j]), "transl": p[:, j] @ a,
+        return {"global_orient": np_matrix_to_axis_angle(a.T @ g[:, j]), "transl": p[:, j] @ a,
                 "hand_pose": aa[:, sl].reshape(T, 45),
-                "fullpose": np.concatenate([_aa(a.T @ g[:, j]), aa[:, sl].reshape(T, 45)], 1)}
+                "fullpose": np.concatenate([np_matrix_to_axis_angle(a.T @ g[:, j]), aa[:, sl].reshape(T, 45)], 1)}
 
-    o_aa = _aa(a.T @ motion.obj_rot)
+    o_aa = np_matrix_to_axis_angle(a.T @ motion.obj_rot)
     yaw = scene.table_yaw
-    t_r = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
-    table_aa = np.repeat(_aa(a.T @ t_r)[None], T, 0)
+    t_r = np_rotation_about_y(yaw)
+    table_aa = np.repeat(np_matrix_to_axis_angle(a.T @ t_r)[None], T, 0)
     table_t = np.repeat((scene.table_centre @ a)[None], T, 0)
     return {
         "gender": "neutral", "sbj_id": subject, "obj_name": scene.obj.name,
@@ -142,7 +138,7 @@ def _table_local(scene: Scene):
     m = table_mesh(scene)
     t = np.eye(4)
     yaw = scene.table_yaw
-    t[:3, :3] = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
+    t[:3, :3] = np_rotation_about_y(yaw)
     t[:3, 3] = scene.table_centre
     m.apply_transform(np.linalg.inv(t))  # the table's own frame; global_orient places it
     return m
