@@ -20,13 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 "training, generation and export of human-object interactions.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
-        try:
-            mod = importlib.import_module(f"toho_core.commands.{name}")
-        except ModuleNotFoundError as e:
-            if e.name == f"toho_core.commands.{name}":
-                continue  # that command group is not built yet
-            raise
-        mod.add_parser(sub)
+        importlib.import_module(f"toho_core.commands.{name}").add_parser(sub)
     return p
 
 

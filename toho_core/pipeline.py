@@ -34,6 +34,7 @@ import trimesh
 
 from . import limits
 from .body import BodyModel
+from .body.skeleton import JOINT_INDEX as J
 from .errors import InputError, TohoError
 from .geometry.rotations import (
     axis_angle_to_matrix,
@@ -92,10 +93,10 @@ def standing_pose(heading: float) -> Tensor:
     """(55, 6) a relaxed standing pose (arms hanging) facing ``heading`` about +Y."""
     aa = torch.zeros(55, 3)
     aa[0] = torch.tensor([0.0, heading, 0.0])
-    aa[16] = torch.tensor([0.0, 0.0, -1.25])   # left shoulder: arm down (+X arm rotates about -Z)
-    aa[17] = torch.tensor([0.0, 0.0, 1.25])
-    aa[18] = torch.tensor([0.0, -0.15, 0.0])   # slight elbow bend
-    aa[19] = torch.tensor([0.0, 0.15, 0.0])
+    aa[J["left_shoulder"]] = torch.tensor([0.0, 0.0, -1.25])   # arm down (+X arm rotates about -Z)
+    aa[J["right_shoulder"]] = torch.tensor([0.0, 0.0, 1.25])
+    aa[J["left_elbow"]] = torch.tensor([0.0, -0.15, 0.0])      # slight elbow bend
+    aa[J["right_elbow"]] = torch.tensor([0.0, 0.15, 0.0])
     return matrix_to_rot6d(axis_angle_to_matrix(aa))
 
 

@@ -27,7 +27,10 @@ def _parents() -> tuple[int, ...]:
 
 PARENTS: tuple[int, ...] = _parents()
 JOINT_INDEX = {n: i for i, n in enumerate(JOINT_NAMES)}
-RIGHT_HAND_JOINTS = (21,) + tuple(range(40, 55))
-LEFT_HAND_JOINTS = (20,) + tuple(range(25, 40))
-LEFT_FOOT_JOINTS = (7, 10)
-RIGHT_FOOT_JOINTS = (8, 11)
+NUM_BODY_JOINTS = JOINT_INDEX["right_wrist"] + 1   # 22: pelvis .. wrists, without face and fingers
+RIGHT_HAND_JOINTS = (JOINT_INDEX["right_wrist"],) + tuple(
+    i for i, n in enumerate(JOINT_NAMES) if n.startswith("right_") and n[6:-1] in _FINGERS)
+LEFT_HAND_JOINTS = (JOINT_INDEX["left_wrist"],) + tuple(
+    i for i, n in enumerate(JOINT_NAMES) if n.startswith("left_") and n[5:-1] in _FINGERS)
+LEFT_FOOT_JOINTS = (JOINT_INDEX["left_ankle"], JOINT_INDEX["left_foot"])
+RIGHT_FOOT_JOINTS = (JOINT_INDEX["right_ankle"], JOINT_INDEX["right_foot"])

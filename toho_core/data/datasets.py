@@ -38,6 +38,7 @@ import torch
 import trimesh
 from torch.utils.data import Dataset
 
+from ..body.skeleton import JOINT_INDEX
 from ..errors import InputError, TohoError
 from ..geometry import bps as bps_mod
 from ..geometry.rotations import matrix_to_rot6d, np_rotation_about_y, rot6d_to_matrix, rotation_about_y
@@ -153,7 +154,7 @@ def _process_sequence(seq, body, r99: np.ndarray, rng_seed: int) -> dict:
     with torch.no_grad():
         verts = body.vertices_at(ids, kb, kp, kt).double().numpy()   # (2, 499, 3) scene frame
         _, rel, _ = body.skeleton(kb, rot6d_to_matrix(kp), kt)
-    head = rel[:, 15, :3, 2].double().numpy()                          # head's +Z in the scene frame
+    head = rel[:, JOINT_INDEX["head"], :3, 2].double().numpy()                          # head's +Z in the scene frame
     mesh = seq.obj_mesh
     rng = np.random.default_rng(rng_seed)
     samples, _ = trimesh.sample.sample_surface(mesh, N_BPS_SAMPLES, seed=int(rng.integers(2 ** 31)))

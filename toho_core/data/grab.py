@@ -33,6 +33,7 @@ import trimesh
 from scipy.spatial.transform import Rotation, Slerp
 
 from .. import limits
+from ..body.skeleton import RIGHT_HAND_JOINTS
 from ..errors import InputError
 from ..geometry.rotations import np_axis_angle_to_matrix, np_matrix_to_axis_angle, np_matrix_to_rot6d
 from .intents import task_for
@@ -55,7 +56,7 @@ REQUIRED_KEYS: tuple[str, ...] = (
     "contact.body", "contact.object",
 )
 # contact labels are SMPL-X joint index + 1; the right hand is the right wrist and fingers
-RIGHT_HAND_CONTACT_IDS = np.array([22] + list(range(41, 56)))
+RIGHT_HAND_CONTACT_IDS = np.array(RIGHT_HAND_JOINTS) + 1
 
 
 # ----------------------------------------------------------------------------- reading raw files

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..body.skeleton import NUM_BODY_JOINTS
 from ..tasks import TASKS
 
 K_VARIANTS = 3
@@ -208,8 +209,8 @@ def pskl_vs_corpus(folder: str, body, approach_joints: list[np.ndarray], window:
         b = torch.as_tensor(seq.betas)[None].expand(seq.n_frames, -1)
         with torch.no_grad():
             j = body.joints(b, torch.as_tensor(seq.pose), torch.as_tensor(seq.transl)).double().numpy()
-        gt += windows(j[:seq.grasp_frame, :22])
-    gen = [w for j in approach_joints for w in windows(j[:, :22])]
+        gt += windows(j[:seq.grasp_frame, :NUM_BODY_JOINTS])
+    gen = [w for j in approach_joints for w in windows(j[:, :NUM_BODY_JOINTS])]
     if not gt or not gen:
         return {"windows": [len(gen), len(gt)], "note": "too few 64-frame windows"}
     # the earlier variant on positions depends on where the windows are: centre each on its start

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..body.skeleton import JOINT_INDEX
 from ..errors import InputError
 from ..geometry.rotations import rot6d_to_matrix
 from ..models.sampler import ObjectSampler, load_sampler, offsets_to_final
@@ -30,7 +31,7 @@ from . import eval_inputs, write_report
 K_LIST = (1, 5, 10)
 REACH_M = 0.8
 SUPPORT_TOL_M = 0.02
-R_SHOULDER = 17
+R_SHOULDER = JOINT_INDEX["right_shoulder"]
 
 
 # ----------------------------------------------------------------------------- scene context

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 import trimesh
 
-from ..body.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
+from ..body.skeleton import JOINT_NAMES, PARENTS
 from ..errors import InputError
 from ..geometry.rotations import matrix_to_quaternion, rot6d_to_matrix
 from ..motion.take import Take
@@ -218,20 +218,23 @@ def build_tracks(take: Take, rig: Rig, name: str | None = None) -> Tracks:
         obj_faces=of, obj_normals=vertex_normals(ov, of))
 
 
-def world_joint_transforms(tracks: Tracks, rig: Rig) -> np.ndarray:
-    """(T, 55, 4, 4) world transform of every joint node (our FK, for exporters that need it)."""
-    t = tracks.rot.shape[0]
-    g = np.zeros((t, NUM_JOINTS, 4, 4))
-    g[..., 3, 3] = 1.0
-    for j in range(NUM_JOINTS):
-        p = rig.parents[j]
-        if p < 0:
-            g[:, j, :3, :3] = tracks.rot[:, j]
-            g[:, j, :3, 3] = tracks.root_pos
-        else:
-            g[:, j, :3, :3] = g[:, p, :3, :3] @ tracks.rot[:, j]
-            g[:, j, :3, 3] = g[:, p, :3, 3] + g[:, p, :3, :3] @ rig.local_offsets[j]
-    return g
+def one_file_takes(takes: Sequence[Take], body, bake_shape: bool, names: Sequence[str] | None,
+                   fmt: str) -> tuple[Rig, list[str], list[Tracks]]:
+    """What a one-file export (glTF, FBX) of several takes starts from: the takes checked to share
+    one body shape (when it is baked) and one object mesh (InputError naming ``fmt`` otherwise),
+    the rig, each take's unique name (``names`` or the takes') and its tracks."""
+    takes = list(takes)
+    if not takes:
+        raise InputError("nothing to export: no takes given")
+    if len(takes) > 1 and bake_shape and not same_rig(takes):
+        raise InputError(f"these takes have different body shapes (betas); one {fmt} holds one "
+                         "body: export them as separate files (multiple='files')")
+    if len(takes) > 1 and not same_object(takes):
+        raise InputError(f"these takes carry different object meshes; one {fmt} holds one object: "
+                         "export them as separate files (multiple='files')")
+    rig = build_rig(body, takes[0].betas, bake_shape)
+    names = list(names) if names else unique_names([t.name for t in takes])
+    return rig, names, [build_tracks(t, rig, n) for t, n in zip(takes, names)]
 
 
 def same_rig(takes: Sequence[Take], atol: float = 1e-6) -> bool:

@@ -31,9 +31,8 @@ from collections.abc import Sequence
 import numpy as np
 import pygltflib as gl
 
-from ..errors import InputError
 from ..motion.take import Take
-from .common import Tracks, build_rig, build_tracks, same_object, same_rig, unique_names
+from .common import Tracks, one_file_takes, unique_names
 
 BODY_COLOR = (0.80, 0.58, 0.47, 1.0)    # linear RGBA, a light skin tone
 OBJECT_COLOR = (0.12, 0.40, 0.85, 1.0)  # a distinct blue
@@ -98,17 +97,7 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
                    anim_names: Sequence[str] | None = None) -> tuple[gl.GLTF2, bytes]:
     """The glTF document and its binary buffer for ``takes`` sharing one body and one object."""
     takes = list(takes)
-    if not takes:
-        raise InputError("nothing to export: no takes given")
-    if len(takes) > 1 and bake_shape and not same_rig(takes):
-        raise InputError("these takes have different body shapes (betas); one glTF holds one body: "
-                         "export them as separate files (multiple='files')")
-    if len(takes) > 1 and not same_object(takes):
-        raise InputError("these takes carry different object meshes; one glTF holds one object: "
-                         "export them as separate files (multiple='files')")
-    rig = build_rig(body, takes[0].betas, bake_shape)
-    names = list(anim_names) if anim_names else unique_names([t.name for t in takes])
-    tracks = [build_tracks(t, rig, n) for t, n in zip(takes, names)]
+    rig, names, tracks = one_file_takes(takes, body, bake_shape, anim_names, "glTF")
 
     doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="TOHO Studio glTF exporter"))
     doc.asset.extras = {"toho": {"up": "+Y", "units": "m", "body_faces": "+Z",

@@ -190,18 +190,6 @@ def tau_basis(tau: Tensor, blend_tau: float) -> Tensor:
     return torch.stack([torch.ones_like(tau), tau, w0, w1], -1)
 
 
-def apply_post(raw: Tensor, tau: Tensor, theta_1c: Tensor, theta_Tc: Tensor, dt_c: Tensor,
-               blend_tau: float, residual_lerp: bool, raw0: Tensor, raw1: Tensor) -> Tensor:
-    """Reference (unfolded) post-processing in the window frame, used by the CNN baseline.
-
-    raw (B, N, 341) network output at tau (B|1, N); raw0/raw1 (B, 1, 341) the output at tau = 0, 1.
-    Returns (B, N, 341): pose 6D (330) with the linear path and end corrections, root translation
-    relative to t_1 (3) = tau dt + corrected offset, logits (8).
-    """
-    basis = tau_basis(tau, blend_tau).expand(raw.shape[0], -1, -1)  # (B, N, 4)
-    return raw + basis @ _extra_terms(theta_1c, theta_Tc, dt_c, raw0, raw1, residual_lerp)
-
-
 def _extra_terms(theta_1c: Tensor, theta_Tc: Tensor, dt_c: Tensor, raw0: Tensor, raw1: Tensor,
                  residual_lerp: bool) -> Tensor:
     """(B, 4, 341) rows [const, tau, w0, w1] for the window frame (before rotation and t_1)."""

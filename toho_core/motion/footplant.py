@@ -22,11 +22,12 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from ..body.skeleton import JOINT_INDEX as J
+from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
 from .timing import sample_at
 
 Tensor = torch.Tensor
-HIP, KNEE, ANKLE = (1, 2), (4, 5), (7, 8)   # SMPL-X joint ids, [left, right]
+HIP, KNEE, ANKLE = ((J[f"left_{n}"], J[f"right_{n}"]) for n in ("hip", "knee", "ankle"))  # [left, right]
 N_SAMPLES = 257          # tau samples of the plan
 STEP_LEN = 0.42          # m of root travel per step, for a 1.7 m body
 SWING_S = 0.36           # longest swing (s)
@@ -59,8 +60,8 @@ def _smoothstep(s: Tensor) -> Tensor:
 
 
 def _yaw_rot(yaw: float) -> Tensor:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return torch.tensor([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    """(3, 3) float32 rotation about +Y, computed in float64 (as the plan's yaws are)."""
+    return rotation_about_y(torch.tensor(yaw, dtype=torch.float64)).float()
 
 
 LEGS = HIP + KNEE + ANKLE                # the joints the plan re-poses

@@ -26,7 +26,8 @@ import torch.nn.functional as F
 import trimesh
 
 from ..body.data import farthest_point_ids
-from ..body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS
+from ..body.skeleton import JOINT_INDEX as J
+from ..body.skeleton import LEFT_FOOT_JOINTS, NUM_BODY_JOINTS, RIGHT_FOOT_JOINTS, RIGHT_HAND_JOINTS
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..metrics import HAND_CONTACT_M
@@ -34,8 +35,8 @@ from ..threads import intra_op_threads
 from .skinning import PartialSkinner
 
 Tensor = torch.Tensor
-BODY_JOINTS = tuple(range(22))           # global orient + 21 body joints
-HAND_JOINTS = tuple(range(40, 55))          # right-hand finger joints
+BODY_JOINTS = tuple(range(NUM_BODY_JOINTS))  # global orient + 21 body joints
+HAND_JOINTS = RIGHT_HAND_JOINTS[1:]         # right-hand finger joints (without the wrist)
 OPT_JOINTS = BODY_JOINTS + HAND_JOINTS
 
 
@@ -238,8 +239,8 @@ def evaluate_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, obj: Gras
 
 # ----------------------------------------------------------------------------- refinement
 
-_RIGHT_ARM = (14, 17, 19, 21)
-_HEAD = (12, 15)
+_RIGHT_ARM = tuple(J[n] for n in ("right_collar", "right_shoulder", "right_elbow", "right_wrist"))
+_HEAD = (J["neck"], J["head"])
 
 
 def _joint_lr(cfg: RefineConfig, j: int) -> float:

@@ -34,7 +34,6 @@ import numpy as np
 import torch
 
 from ..body.skeleton import JOINT_INDEX as J
-from ..body.skeleton import JOINT_NAMES
 from .kinematics import TakeKinematics
 
 Array = np.ndarray
@@ -231,18 +230,6 @@ def _limits() -> dict[str, dict[str, tuple[float, float, str]]]:
     return lim
 
 
-def range_of_motion_table() -> list[dict]:
-    """The limits as rows (for the docs and the JSON): joint, motion, limit (deg), source."""
-    rows = []
-    for joint, chans in _limits().items():
-        for key, (pos, neg, src) in chans.items():
-            p, n = key.split("|")
-            rows.append({"joint": joint, "motion": p, "limit_deg": pos, "source": src})
-            if n != "-" and n != p:
-                rows.append({"joint": joint, "motion": n, "limit_deg": neg, "source": src})
-    return rows
-
-
 def anatomy(k: TakeKinematics, rest_joints: Array, tol: float = TOLERANCE_DEG) -> dict:
     """Range-of-motion excesses: count, worst per joint and overall, hinge hyperextension/sideways."""
     angles = joint_angles(k, rest_joints)
@@ -281,6 +268,3 @@ def anatomy(k: TakeKinematics, rest_joints: Array, tol: float = TOLERANCE_DEG) -
             "worst": dict(sorted(worst.items(), key=lambda kv: -kv[1]["excess_deg"])),
             "hinges": hinge, "pass": count == 0}
 
-
-def joint_name(j: int) -> str:
-    return JOINT_NAMES[j]

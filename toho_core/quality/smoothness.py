@@ -17,14 +17,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body.skeleton import JOINT_NAMES
+from ..body.skeleton import JOINT_INDEX as J
+from ..body.skeleton import JOINT_NAMES, NUM_BODY_JOINTS
 from .kinematics import TakeKinematics
 
 Array = np.ndarray
-SKIPPED = (22, 23, 24)       # jaw and eyes ride on the head
-BODY_JOINTS = tuple(range(22))
-GROUPS = {"trunk": (0, 1, 2, 3, 6, 9, 12, 13, 14, 15, 16, 17),   # hips/shoulders ride on the trunk
-          "legs": (4, 5, 7, 8, 10, 11), "arms": (18, 19, 20, 21), "hands": tuple(range(25, 55))}
+SKIPPED = (J["jaw"], J["left_eye_smplhf"], J["right_eye_smplhf"])   # they ride on the head
+BODY_JOINTS = tuple(range(NUM_BODY_JOINTS))
+_LR = ("left_", "right_")
+GROUPS = {"trunk": (J["pelvis"], J["left_hip"], J["right_hip"], J["spine1"], J["spine2"], J["spine3"],
+                    J["neck"], J["left_collar"], J["right_collar"], J["head"], J["left_shoulder"],
+                    J["right_shoulder"]),   # hips/shoulders ride on the trunk
+          "legs": tuple(J[s + n] for n in ("knee", "ankle", "foot") for s in _LR),
+          "arms": tuple(J[s + n] for n in ("elbow", "wrist") for s in _LR),
+          "hands": tuple(range(J["left_index1"], len(JOINT_NAMES)))}
 # m/s^2, from the corpus (module docstring). Corpus of 300 (60,764 frames), p99.9 / max per group:
 # trunk 25.7 / 38.6, legs 64.0 / 100.8, arms 38.2 / 268.3 (elbows snapping at tool grasps),
 # hands 28.6 / 72.4

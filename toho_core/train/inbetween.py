@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..body.skeleton import JOINT_INDEX as J
 from ..errors import InputError
 from ..models.baselines import CnnInfill, CnnInfillConfig
 from ..models.inbetween import InbetweenConfig, InbetweenINR, inbetween_losses, window_endpoints
@@ -95,16 +96,16 @@ class SyntheticWindows(Dataset):
             amp = 0.5 * speed / 1.2 + 0.05
             s = np.sin(2 * np.pi * cadence * t + ph)
             c = np.cos(2 * np.pi * cadence * t + ph)
-            aa[i, :, 1, 0] = -amp * s                        # left hip flex (about x)
-            aa[i, :, 2, 0] = amp * s
-            aa[i, :, 4, 0] = amp * np.clip(c, 0, None) * 1.5  # knees flex in swing
-            aa[i, :, 5, 0] = amp * np.clip(-c, 0, None) * 1.5
-            aa[i, :, 16, 2] = -1.2 + 0.3 * amp * s           # arms down from the T-pose, swinging
-            aa[i, :, 17, 2] = 1.2 + 0.3 * amp * s
+            aa[i, :, J["left_hip"], 0] = -amp * s            # hips flex (about x)
+            aa[i, :, J["right_hip"], 0] = amp * s
+            aa[i, :, J["left_knee"], 0] = amp * np.clip(c, 0, None) * 1.5  # knees flex in swing
+            aa[i, :, J["right_knee"], 0] = amp * np.clip(-c, 0, None) * 1.5
+            aa[i, :, J["left_shoulder"], 2] = -1.2 + 0.3 * amp * s   # arms down from the T-pose, swinging
+            aa[i, :, J["right_shoulder"], 2] = 1.2 + 0.3 * amp * s
             reach = g.uniform(0, 1) * np.clip((t - g.uniform(0.5, 1.5)) / 0.6, 0, 1)
-            aa[i, :, 17, 1] = -1.0 * reach                   # right arm reaches forward
-            aa[i, :, 19, 1] = -0.8 * reach
-            aa[i, :, 3, 0] = 0.3 * reach                     # lean
+            aa[i, :, J["right_shoulder"], 1] = -1.0 * reach  # right arm reaches forward
+            aa[i, :, J["right_elbow"], 1] = -0.8 * reach
+            aa[i, :, J["spine1"], 0] = 0.3 * reach           # lean
             yaw = g.uniform(-0.5, 0.5) * t / t[-1]
             aa[i, :, 0, 1] = yaw
             heading = np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], -1)

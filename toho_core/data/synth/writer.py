@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from ...body.skeleton import JOINT_INDEX as J
 from ...errors import InputError
 from ...geometry.rotations import np_matrix_to_axis_angle, np_rotation_about_y
 from ...geometry.sdf import ObjectSDF
@@ -108,8 +109,9 @@ def grab_record(scene: Scene, motion: Motion, rig: Rig, subject: str, index: int
         "body": {"params": {
             "transl": transl.astype(np.float32), "global_orient": aa[:, 0].astype(np.float32),
             "body_pose": aa[:, 1:22].reshape(T, 63).astype(np.float32),
-            "jaw_pose": aa[:, 22].astype(np.float32), "leye_pose": aa[:, 23].astype(np.float32),
-            "reye_pose": aa[:, 24].astype(np.float32),
+            "jaw_pose": aa[:, J["jaw"]].astype(np.float32),
+            "leye_pose": aa[:, J["left_eye_smplhf"]].astype(np.float32),
+            "reye_pose": aa[:, J["right_eye_smplhf"]].astype(np.float32),
             "left_hand_pose": aa[:, 25:40].reshape(T, 45).astype(np.float32),
             "right_hand_pose": aa[:, 40:55].reshape(T, 45).astype(np.float32),
             "fullpose": aa.reshape(T, 165).astype(np.float32),

@@ -23,9 +23,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ...errors import InputError
 from ...motion.take import Take
-from ..common import Rig, Tracks, build_rig, build_tracks, euler_filter, same_object, same_rig, unique_names
+from ..common import Rig, Tracks, euler_filter, one_file_takes, unique_names
 from .binary import C, D, I, L, Node, Prop, R, S, arr
 
 KTIME_PER_SECOND = 46186158000
@@ -277,17 +276,7 @@ def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
                 stack_names: Sequence[str] | None = None) -> list[Node]:
     """All top-level FBX nodes for ``takes`` (sharing one body and object: same betas and mesh)."""
     takes = list(takes)
-    if not takes:
-        raise InputError("nothing to export: no takes given")
-    if len(takes) > 1 and bake_shape and not same_rig(takes):
-        raise InputError("these takes have different body shapes (betas); one FBX holds one body: "
-                         "export them as separate files (multiple='files')")
-    if len(takes) > 1 and not same_object(takes):
-        raise InputError("these takes carry different object meshes; one FBX holds one object: "
-                         "export them as separate files (multiple='files')")
-    rig = build_rig(body, takes[0].betas, bake_shape)
-    names = list(stack_names) if stack_names else unique_names([t.name for t in takes])
-    tracks = [build_tracks(t, rig, n) for t, n in zip(takes, names)]
+    rig, names, tracks = one_file_takes(takes, body, bake_shape, stack_names, "FBX")
     sb = SceneBuilder(takes[0].fps)
     taken = set(rig.joint_names)
     body_name, obj_name = unique_names(["body", takes[0].obj_name or "object"], taken)
