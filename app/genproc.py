@@ -6,6 +6,8 @@ max UI gap 26 ms). The child builds its own pipeline from a picklable ``Recipe``
 builds the same one for display and re-timing), runs ``generate_variants`` (each variant from
 its plan, or planned anew) and sends each
 Interaction back without its body and inbetweener (the UI side plugs in its own, identical ones).
+Requests and replies are the typed messages of ``app.messages``; an error keeps its type across
+(``Failed.error()`` is a ``Cancelled``, an ``InputError``, ...).
 
 No Qt here: the child imports only the core. The child ends with the studio, kill -9 included
 (``exit_with_parent``).
@@ -24,6 +26,8 @@ import traceback
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from .messages import Done, Failed, Fatal, GenerateRequest, Message, Progress, Quit, Ready
+
 _SHARED = ("body", "inbetweener")  # Interaction fields the UI process supplies itself
 
 
@@ -41,9 +45,18 @@ class Recipe:
 
 
 def load_pipeline(weights_dir: str | None = None, smplx_dir: str | None = None) -> Any:
-    """The default recipe: ``Pipeline.load`` on the bundled (or given) weights and body."""
+    """The default recipe: ``Pipeline.load`` on the bundled (or given) weights and body. A body
+    that cannot be loaded raises ``BodyLoadError`` (the studio then offers the default body)."""
+    from toho_core.body import BodyModel
+    from toho_core.errors import BodyLoadError, InputError
     from toho_core.pipeline import Pipeline
-    return Pipeline.load(weights_dir=weights_dir, smplx_dir=smplx_dir)
+    try:
+        body = BodyModel.load(smplx_dir)
+    except BodyLoadError:
+        raise
+    except (InputError, OSError) as e:
+        raise BodyLoadError(str(e)) from e
+    return Pipeline.load(weights_dir=weights_dir, body=body)
 
 
 def lean(inter: Any) -> dict:
@@ -91,7 +104,7 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
     exit_with_parent(parent_pid or os.getppid(), use_pdeathsig)
     import torch
 
-    from toho_core.errors import user_message
+    from toho_core.errors import Cancelled
     try:  # below the studio's UI thread: generation takes the CPU the UI leaves
         os.nice(10)
     except (AttributeError, OSError):
@@ -100,40 +113,41 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
     try:
         pipe = recipe()
     except BaseException as e:  # noqa: BLE001 - reported to the parent
-        results.put(("fatal", user_message(e)))
+        results.put(Fatal.of(e))
         return
-    results.put(("ready", os.getpid()))
+    results.put(Ready(os.getpid()))
     from toho_core.scene import Scene
     from toho_core.variant import Variant
     while True:
-        msg = requests.get()
-        if msg[0] == "quit":
+        req = requests.get()
+        if isinstance(req, Quit):
             return
-        _, job, scene_d, specs_d = msg
+        assert isinstance(req, GenerateRequest), req
         last = [0.0]
 
-        def progress(frac: float, stage: str = "", job: int = job) -> None:
+        def progress(frac: float, stage: str = "", job: int = req.job) -> None:
             now = time.monotonic()
             if now - last[0] > 0.05 or frac >= 1.0:
                 last[0] = now
-                results.put(("progress", job, float(frac), str(stage)))
+                results.put(Progress(job, float(frac), str(stage)))
         try:
-            scene = Scene.from_dict(scene_d)
-            variants = [Variant.from_dict(d) for d in specs_d]
+            scene = Scene.from_dict(req.scene)
+            variants = [Variant.from_dict(d) for d in req.variants]
             inters = pipe.generate_variants(scene, variants, progress=progress, cancel=cancel)
-            results.put(("done", job, [lean(i) for i in inters]))
-        except BaseException as e:  # noqa: BLE001
-            cancelled = type(e).__name__ == "Cancelled" or cancel.is_set()
-            if not cancelled:
+            results.put(Done(req.job, [lean(i) for i in inters]))
+        except BaseException as e:  # noqa: BLE001 - reported to the parent
+            if isinstance(e, Cancelled) or cancel.is_set():
+                e = Cancelled(str(e) or "generation cancelled")
+            else:
                 traceback.print_exc()
-            results.put(("error", job, user_message(e), cancelled))
+            results.put(Failed.of(req.job, e))
 
 
 class GenerationProcess:
     """The child process and a reader thread that hands its messages to ``on_message``
     (called on the reader thread: the Qt side re-emits them as queued signals)."""
 
-    def __init__(self, recipe: Recipe, on_message: Callable[[tuple], None], threads: int = 1) -> None:
+    def __init__(self, recipe: Recipe, on_message: Callable[[Message], None], threads: int = 1) -> None:
         ctx = mp.get_context("spawn")  # no fork of a process with Qt and GL state
         self.requests = ctx.Queue()
         self.results = ctx.Queue()
@@ -154,16 +168,16 @@ class GenerationProcess:
             except Exception:  # noqa: BLE001 - queue.Empty, or the queue closed at shutdown
                 if not self.proc.is_alive():
                     if self.proc.exitcode not in (0, None):
-                        self.on_message(("fatal", f"the generation process exited (code {self.proc.exitcode})"))
+                        self.on_message(Fatal("other", f"the generation process exited (code {self.proc.exitcode})"))
                     return
                 continue
             if msg is None:
                 return
             self.on_message(msg)
 
-    def submit(self, job: int, scene_dict: dict, spec_dicts: list[dict]) -> None:
+    def submit(self, request: GenerateRequest) -> None:
         self.cancel_event.clear()  # only called while no job runs: no race with the child
-        self.requests.put(("gen", job, scene_dict, spec_dicts))
+        self.requests.put(request)
 
     def cancel(self) -> None:
         self.cancel_event.set()
@@ -171,7 +185,7 @@ class GenerationProcess:
     def shutdown(self, timeout_s: float = 3.0) -> None:
         self.cancel_event.set()
         try:
-            self.requests.put(("quit",))
+            self.requests.put(Quit())
         except Exception:  # noqa: BLE001
             pass
         self.proc.join(timeout_s)

@@ -17,11 +17,12 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QM
                                QPushButton, QScrollArea, QStackedWidget, QTabWidget, QVBoxLayout, QWidget)
 
 from toho_core.data.objects import UnitError
-from toho_core.errors import InputError
+from toho_core.errors import BodyLoadError, InputError
 from toho_core.export import format_options
 
 from .model import assets, files
-from .model.document import Document
+from .qt.autosave import Autosaver
+from .qt.document import Document
 from .views.dialogs import ask, choose, describe, error_box
 from .views.export_dialog import ExportDialog
 from .views.panels import BodyPanel, ScenePanel, TaskPicker
@@ -75,7 +76,7 @@ class MainWindow(QMainWindow):
         self.generator = Generator(self.doc, self.host, self, use_process=generate_in_process)
         self.baker = FrameBaker(self)
         self.analyzer = Analyzer(self.doc, parent=self)
-        self.autosaver = files.Autosaver(self.doc, autosave_s, parent=self)
+        self.autosaver = Autosaver(self.doc, autosave_s, parent=self)
         self.repro: dict[str, float] = {}
         self._last_progress_text = ""
         self.last_error: tuple[str, str] | None = None
@@ -193,9 +194,9 @@ class MainWindow(QMainWindow):
         self.a_export = A("&Export…", self.export, "Ctrl+E", "Export takes to glTF, FBX, BVH or npz",
                           name="actionExport")
         self.a_quit = A("&Quit", self.close, QKeySequence.StandardKey.Quit)
-        self.a_undo = doc.undo_stack.createUndoAction(self, "&Undo")
+        self.a_undo = doc.undo_action(self, "&Undo")
         self.a_undo.setShortcut(QKeySequence("Ctrl+Z"))
-        self.a_redo = doc.undo_stack.createRedoAction(self, "&Redo")
+        self.a_redo = doc.redo_action(self, "&Redo")
         self.a_redo.setShortcuts([QKeySequence("Ctrl+Shift+Z"), QKeySequence("Ctrl+Y")])
         for a in (self.a_undo, self.a_redo):
             a.setShortcutContext(Qt.ShortcutContext.WindowShortcut)
@@ -276,12 +277,12 @@ class MainWindow(QMainWindow):
         tb.setMovable(False)
         self.tb_undo = QAction("Undo", self)
         self.tb_undo.setToolTip("Undo (Ctrl+Z)")
-        self.tb_undo.triggered.connect(doc.undo_stack.undo)
+        self.tb_undo.triggered.connect(lambda *_: doc.undo_stack.undo())
         self.tb_redo = QAction("Redo", self)
         self.tb_redo.setToolTip("Redo (Ctrl+Shift+Z)")
-        self.tb_redo.triggered.connect(doc.undo_stack.redo)
-        doc.undo_stack.canUndoChanged.connect(self.tb_undo.setEnabled)
-        doc.undo_stack.canRedoChanged.connect(self.tb_redo.setEnabled)
+        self.tb_redo.triggered.connect(lambda *_: doc.undo_stack.redo())
+        doc.canUndoChanged.connect(self.tb_undo.setEnabled)
+        doc.canRedoChanged.connect(self.tb_redo.setEnabled)
         self.tb_undo.setEnabled(False)
         self.tb_redo.setEnabled(False)
         for a in (self.a_open, self.a_save, self.tb_undo, self.tb_redo):
@@ -326,10 +327,10 @@ class MainWindow(QMainWindow):
         self.generator.variantDone.connect(self._variant_done)
         self.host.ready.connect(self._pipeline_ready)
         self.host.failed.connect(self._pipeline_failed)
-        doc.undo_stack.cleanChanged.connect(self._update_title)
+        doc.cleanChanged.connect(self._update_title)
         doc.pathChanged.connect(self._update_title)
         doc.message.connect(self._message)
-        doc.undo_stack.indexChanged.connect(self._undo_status)
+        doc.undoIndexChanged.connect(self._undo_status)
         doc.loopChanged.connect(self.a_loop.setChecked)
         self.autosaver.failed.connect(self._autosave_failed)
         self._body_loaded.connect(self._set_display_body)
@@ -352,7 +353,7 @@ class MainWindow(QMainWindow):
     def _pipeline_failed(self, msg: str) -> None:
         self.pipe_label.setText("models not loaded")
         hint = "Generation is unavailable until this is fixed; you can still edit and save the scene."
-        body_problem = "smpl" in msg.lower() or "body" in msg.lower()
+        body_problem = isinstance(self.host.failure, BodyLoadError)
         if self.smplx_dir and body_problem:
             hint = (f"The SMPL-X directory '{self.smplx_dir}' is set in Edit > Set SMPL-X directory. Choose "
                     "the folder that holds SMPLX_NEUTRAL.npz (download it from smpl-x.is.tue.mpg.de), or "
@@ -369,7 +370,7 @@ class MainWindow(QMainWindow):
 
     def _load_display_body(self) -> None:
         """Without a pipeline, still show the body (for placement and framing)."""
-        from .workers import _Task
+        from .threads import Task
 
         def work() -> None:
             from toho_core.body import BodyModel
@@ -379,7 +380,7 @@ class MainWindow(QMainWindow):
                     return
                 except Exception:  # noqa: BLE001 - try the bundled body next
                     continue
-        self.host.pool.start(_Task(work))
+        self.host.pool.start(Task(work))
 
     def _set_display_body(self, body: Any) -> None:
         if self.doc.body is None:
@@ -491,7 +492,7 @@ class MainWindow(QMainWindow):
         except InputError:
             pass
         self.doc.undo_stack.clear()
-        self.doc.undo_stack.setClean()
+        self.doc.undo_stack.set_clean()
         self.viewport.frame_scene()
         if generate:
             self.sample(k)

@@ -1,28 +1,29 @@
 """Long work off the UI thread: loading the pipeline, generating variants, exporting, baking frames.
 
-Jobs run on QThreadPools; results come back through Qt signals (queued onto the UI thread) and are
-written into the document there. Every job can be cancelled (a ``threading.Event`` the core checks).
+Jobs run on QThreadPools (generation: a worker thread or the generation process, ``app.backends``);
+results come back through Qt signals (queued onto the UI thread) as typed messages
+(``app.messages``) and are written into the document there. Every job can be cancelled (a
+``threading.Event`` the core checks; a cancel ends with ``toho_core.errors.Cancelled``).
 Headless (Qt-core): the generator is tested without a window.
 """
 
 from __future__ import annotations
 
 import copy
-import sys
 import threading
 import time
 import traceback
 from typing import Any, Callable
 
-from PySide6.QtCore import QObject, QRunnable, QThreadPool, QTimer, Signal
+from PySide6.QtCore import QObject, QThreadPool, QTimer, Signal
 
-from toho_core.errors import InputError, user_message
+from toho_core.errors import Cancelled, InputError, user_message
 
-from .model.document import Document
-
-
-def _is_cancel(exc: BaseException, event: threading.Event) -> bool:
-    return type(exc).__name__ in ("Cancelled", "CancelledError") or event.is_set()
+from .backends import GenerationBackend, ProcessBackend, ThreadBackend
+from .messages import Done, Failed, Fatal, Job, JobItem, Message, Progress
+from .pipeline_api import GenerationPipeline
+from .qt.document import Document
+from .threads import Task, emit_safely
 
 
 def configure_torch_threads() -> int:
@@ -37,55 +38,27 @@ def configure_torch_threads() -> int:
     return n
 
 
-BACKGROUND_NICE = 10
 ARRIVAL_GAP_MS = 30   # between two generated variants taken into the document
-
-
-def lower_priority() -> None:
-    """Give the calling thread a lower CPU priority: on two cores the UI thread must win every time
-    it has work. Linux only (its threads are scheduled one by one); elsewhere lowering the calling
-    thread would lower the whole studio, UI included, so nothing is done. (The generation process
-    lowers itself with ``os.nice``.)"""
-    import os
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        who = threading.get_native_id()
-        os.setpriority(os.PRIO_PROCESS, who, max(os.getpriority(os.PRIO_PROCESS, who), BACKGROUND_NICE))
-    except (AttributeError, OSError):  # not allowed: run as is
-        pass
-
-
-class _Task(QRunnable):
-    """Background work on a pool thread, at a lower CPU priority than the UI thread."""
-
-    def __init__(self, fn: Callable[[], None]) -> None:
-        super().__init__()
-        self.fn = fn
-        self.setAutoDelete(True)
-
-    def run(self) -> None:
-        lower_priority()
-        self.fn()
 
 
 class PipelineHost(QObject):
     """Loads the pipeline once on a worker thread; ``when_ready`` runs callbacks after it loads."""
 
     ready = Signal()
-    failed = Signal(str)
+    failed = Signal(str)      # the message to show; ``failure`` holds the error itself
     reloaded = Signal()
-    _done = Signal(object, str)
+    _done = Signal(object, object)   # pipeline | None, error | None
 
     def __init__(self, loader: Callable[[], Any] | None = None, parent: QObject | None = None) -> None:
         """``loader`` builds the pipeline; a ``genproc.Recipe`` (picklable) also lets the
         generator run the networks in a child process."""
         super().__init__(parent)
         self.loader = loader or default_loader()
-        self.pipeline: Any = None
+        self.pipeline: GenerationPipeline | None = None
         self.error: str = ""
+        self.failure: BaseException | None = None   # why the last load failed (isinstance it)
         self.loading = False
-        self._waiting: list[Callable[[Any], None]] = []
+        self._waiting: list[Callable[[GenerationPipeline], None]] = []
         self._done.connect(self._on_done)
         self.pool = QThreadPool(self)
         self.pool.setMaxThreadCount(1)
@@ -93,15 +66,15 @@ class PipelineHost(QObject):
     def start(self) -> None:
         if self.pipeline is not None or self.loading:
             return
-        self.loading, self.error = True, ""
+        self.loading, self.error, self.failure = True, "", None
 
         def work() -> None:
             try:
                 p = self.loader()
-                self._done.emit(p, "")
+                self._done.emit(p, None)
             except BaseException as e:  # noqa: BLE001 - reported to the user
-                self._done.emit(None, user_message(e))
-        self.pool.start(_Task(work))
+                self._done.emit(None, e)
+        self.pool.start(Task(work))
 
     def set_loader(self, loader: Callable[[], Any]) -> None:
         """Use another loader (e.g. a new SMPL-X directory); the next ``start`` reloads."""
@@ -113,12 +86,13 @@ class PipelineHost(QObject):
         from .genproc import Recipe
         return self.loader if isinstance(self.loader, Recipe) else None
 
-    def _on_done(self, pipe: Any, err: str) -> None:
+    def _on_done(self, pipe: Any, exc: BaseException | None) -> None:
         self.loading = False
         if pipe is None:
-            self.error = err
+            self.failure = exc
+            self.error = user_message(exc) if exc is not None else "the pipeline did not load"
             self._waiting.clear()
-            self.failed.emit(err)
+            self.failed.emit(self.error)
             return
         self.pipeline = pipe
         waiting, self._waiting = self._waiting, []
@@ -126,7 +100,7 @@ class PipelineHost(QObject):
         for cb in waiting:
             cb(pipe)
 
-    def when_ready(self, cb: Callable[[Any], None]) -> None:
+    def when_ready(self, cb: Callable[[GenerationPipeline], None]) -> None:
         if self.pipeline is not None:
             cb(self.pipeline)
         else:
@@ -144,17 +118,16 @@ def default_loader(weights_dir: str | None = None, smplx_dir: str | None = None)
 
 
 class Generator(QObject):
-    """Samples variant specs and generates their motions one after another on a worker thread."""
+    """Samples variant specs and generates their motions one job after another, on a backend:
+    the generation process when the host has a recipe (``use_process``), else (or once the
+    process fails) a worker thread. Keeps the books: which variant waits for which job, the
+    overall progress, and the document's job states."""
 
     progress = Signal(float, str)       # overall fraction, text
     busyChanged = Signal(bool)
     variantDone = Signal(str)
     variantFailed = Signal(str, str)    # uid, message
     allDone = Signal()
-    _progress = Signal(str, str, float, str)  # uid, key, fraction, stage (from the worker)
-    _result = Signal(str, str, object, str)   # uid, key, interaction | None, error ("" = ok, "cancel")
-
-    _proc_msg = Signal(object)                # a message from the generation process
 
     def __init__(self, doc: Document, host: PipelineHost, parent: QObject | None = None,
                  use_process: bool = True) -> None:
@@ -163,25 +136,19 @@ class Generator(QObject):
         super().__init__(parent)
         self.doc, self.host = doc, host
         self.use_process = use_process
-        self.proc: Any = None
-        self._proc_ready = False
-        self._pqueue: list[tuple[int, dict, list, threading.Event]] = []
-        self._prunning: tuple[int, list, threading.Event] | None = None
+        self.threads = ThreadBackend(lambda: self.host.pipeline, self._on_message, self)
+        self.process: ProcessBackend | None = None
         self._job_ids = iter(range(1, 1 << 62))
+        self._running: dict[int, Job] = {}     # job id -> job, until its last variant is taken in
         self.batches: list[int] = []          # sizes of the batches sent to the networks
         self._decode_turn = 0                 # bumps per scene edit (ghost decodes of older edits stop)
-        self._proc_msg.connect(self._on_proc_msg)
         host.ready.connect(self._ensure_process)
         host.reloaded.connect(self._stop_process)
-        self.pool = QThreadPool(self)
-        self.pool.setMaxThreadCount(1)
         self._jobs: dict[str, tuple[str, threading.Event]] = {}  # uid -> (key, cancel)
         self._total = 0
         self._finished = 0
         self._fractions: dict[str, float] = {}
         self._last_emit = 0.0
-        self._progress.connect(self._on_progress)
-        self._result.connect(self._on_result)
         doc.sceneChanged.connect(self._scene_changed)
 
     # ---------------------------------------------------------------- public
@@ -189,12 +156,30 @@ class Generator(QObject):
     def busy(self) -> bool:
         return bool(self._jobs)
 
+    @property
+    def backend(self) -> GenerationBackend:
+        return self.process if self.process is not None else self.threads
+
+    @property
+    def process_mode(self) -> bool:
+        """True once the generation process has loaded and takes the jobs."""
+        return self.process is not None and self.process.ready
+
+    @property
+    def proc(self) -> Any:
+        """The generation process (``genproc.GenerationProcess``), or None."""
+        return self.process.proc if self.process is not None else None
+
+    @property
+    def _proc_ready(self) -> bool:   # the name tests/test_faults.py reads
+        return self.process_mode
+
     def sample(self, k: int, seed: int | None = None, generate: bool = True) -> None:
         """Draw ``k`` variant specs (cheap) and generate them; runs once the pipeline is loaded."""
         if not 1 <= int(k) <= 16:
             raise InputError(f"sample 1..16 variants at once, not {k}")
 
-        def go(pipe: Any) -> None:
+        def go(pipe: GenerationPipeline) -> None:
             s = self.doc.sample_seed if seed is None else int(seed)
             try:
                 specs = pipe.sample_variants(copy.deepcopy(self.doc.scene), int(k), s)
@@ -209,7 +194,7 @@ class Generator(QObject):
 
     def reroll(self, uid: str) -> None:
         """Give a variant a new seed/latent (new final pose) and regenerate it."""
-        def go(pipe: Any) -> None:
+        def go(pipe: GenerationPipeline) -> None:
             s = self.doc.sample_seed
             self.doc.sample_seed += 1
             try:
@@ -223,7 +208,7 @@ class Generator(QObject):
 
     def generate(self, uids: list[str] | None = None) -> None:
         """Queue generation of ``uids`` (default: every visible variant without a current motion)."""
-        def go(_pipe: Any) -> None:
+        def go(_pipe: GenerationPipeline) -> None:
             todo = self.doc.needs_generation() if uids is None else list(uids)
             if uids is not None:  # asked for by name: an unusable saved plan is replaced on purpose
                 for uid in todo:
@@ -238,105 +223,79 @@ class Generator(QObject):
 
     def cancel(self) -> None:
         """Cancel every queued and running job (the running one stops at its next check)."""
-        for uid, (key, ev) in list(self._jobs.items()):
+        for _key, ev in list(self._jobs.values()):
             ev.set()
-        if self.proc is not None and self._prunning is not None:
-            self.proc.cancel()
-        queued, self._pqueue = self._pqueue, []
-        self._end([batch for _job, _scene, batch, _ev in queued])
+        self.backend.cancel()
 
     def wait(self, timeout_s: float = 300.0) -> bool:
-        return self.pool.waitForDone(int(timeout_s * 1000))
+        return self.threads.wait(timeout_s)
 
     def shutdown(self) -> None:
         self.cancel()
         self.wait(30)
         self._stop_process()
 
-    # ---------------------------------------------------------------- child process
-    @property
-    def process_mode(self) -> bool:
-        return self.proc is not None and self._proc_ready
-
+    # ---------------------------------------------------------------- the generation process
     def _ensure_process(self) -> None:
         recipe = self.host.recipe
-        if not self.use_process or recipe is None or self.proc is not None:
+        if not self.use_process or recipe is None or self.process is not None:
             return
-        from .genproc import GenerationProcess
         try:
-            self.proc = GenerationProcess(recipe, self._proc_msg.emit, threads=1)
+            self.process = ProcessBackend(recipe, self._on_message, self)
         except Exception:  # noqa: BLE001 - e.g. no multiprocessing here: threads will do
             traceback.print_exc()
-            self.proc = None
+            self.process = None
 
     def _stop_process(self) -> None:
-        proc, self.proc, self._proc_ready = self.proc, None, False
-        if proc is not None:
-            proc.shutdown()
-        running, self._prunning = self._prunning, None
-        pending, self._pqueue = self._pqueue, []
-        self._end(([running[1]] if running else []) + [b[2] for b in pending])
+        process, self.process = self.process, None
+        if process is not None:
+            process.shutdown()   # its unfinished jobs end as cancelled
 
-    def _end(self, batches: list[list], err: str = "cancel") -> None:
-        """Every variant of ``batches`` ends without a motion: cancelled, or ``err``."""
-        for batch in batches:
-            for uid, key, _ in batch:
-                self._on_result(uid, key, None, err)
-
-    def _on_proc_msg(self, msg: tuple) -> None:
-        kind = msg[0]
-        if kind == "ready":
-            self._proc_ready = True
-            self._pump()
-        elif kind == "fatal":
-            # the process could not build the pipeline or died: finish the work on threads
-            self.proc, self._proc_ready = None, False
-            running, self._prunning = self._prunning, None
-            pending, self._pqueue = self._pqueue, []
-            for batch, ev in ([(running[1], running[2])] if running else []) + [(b[2], b[3]) for b in pending]:
-                self._run_thread(batch, ev, copy.deepcopy(self.doc.scene))
-        elif self._prunning is not None and msg[1] == self._prunning[0]:
-            job, batch, ev = self._prunning
-            if kind == "progress":
-                for uid, key, _ in batch:
-                    self._on_progress(uid, key, msg[2], msg[3])
-                return
-            self._prunning = None
-            if kind == "done":
-                # one variant per event-loop turn: the UI breathes between them
-                items = list(zip(batch, msg[2]))
-
-                def next_one() -> None:
-                    from .genproc import rebuild
-                    (uid, key, _), fields = items.pop(0)
-                    try:
-                        inter = rebuild(fields, self.host.pipeline)
-                    except Exception as e:  # noqa: BLE001
-                        self._on_result(uid, key, None, user_message(e))
-                    else:
-                        self._on_result(uid, key, None if ev.is_set() else inter,
-                                        "cancel" if ev.is_set() else "")
-                    if items:  # a pause between arrivals: input and timers get a turn
-                        QTimer.singleShot(ARRIVAL_GAP_MS, next_one)
-                    else:
-                        self._pump()
-                next_one()
-                return
-            elif kind == "error":
-                self._end([batch], "cancel" if msg[3] else msg[2])
-            self._pump()
-
-    def _pump(self) -> None:
-        if not self.process_mode or self._prunning is not None:
+    # ---------------------------------------------------------------- messages from the backends
+    def _on_message(self, msg: Message) -> None:
+        if isinstance(msg, Fatal):
+            # the process could not build the pipeline or died: finish its work on threads
+            process, self.process = self.process, None
+            if process is not None:
+                process.closed = True
+                for job in process.take_jobs():
+                    self.threads.submit(job)
             return
-        while self._pqueue:
-            job, scene_d, batch, ev = self._pqueue.pop(0)
-            if ev.is_set():
-                self._end([batch])
-                continue
-            self._prunning = (job, batch, ev)
-            self.proc.submit(job, scene_d, [variant.to_dict() for _, _, variant in batch])
+        job = self._running.get(getattr(msg, "job", -1))
+        if job is None:
             return
+        if isinstance(msg, Progress):
+            for it in job.items:
+                self._on_progress(it.uid, it.key, msg.fraction, msg.stage)
+        elif isinstance(msg, Failed):
+            del self._running[job.id]
+            err = msg.error()
+            self._end(job, "cancel" if isinstance(err, Cancelled) else user_message(err))
+        elif isinstance(msg, Done):   # from the backend now in use (a closed one drops its messages)
+            self._take_in(job, list(zip(job.items, msg.results)), self.backend)
+
+    def _take_in(self, job: Job, items: list, backend: GenerationBackend) -> None:
+        """One variant per event-loop turn, a pause between arrivals: input and timers get a turn."""
+        it, result = items.pop(0)
+        if job.cancel.is_set():
+            self._on_result(it.uid, it.key, None, "cancel")
+        else:
+            try:
+                inter = backend.result(result, self.host.pipeline)
+            except Exception as e:  # noqa: BLE001
+                self._on_result(it.uid, it.key, None, user_message(e))
+            else:
+                self._on_result(it.uid, it.key, inter, "")
+        if items:
+            QTimer.singleShot(ARRIVAL_GAP_MS, lambda: self._take_in(job, items, backend))
+        else:
+            self._running.pop(job.id, None)
+            backend.resume()
+
+    def _end(self, job: Job, err: str) -> None:
+        """Every variant of ``job`` ends without a motion: cancelled (``"cancel"``), or ``err``."""
+        for it in job.items:
+            self._on_result(it.uid, it.key, None, err)
 
     # ---------------------------------------------------------------- internals
     DECODE_PER_TURN = 4   # ghost poses decoded per event-loop turn (~2 ms each on the UI thread)
@@ -346,7 +305,7 @@ class Generator(QObject):
         The first few now, the rest a few per event-loop turn: a scene with many variants (an
         opened file) must not hold the UI for all of them at once."""
         pipe = self.host.pipeline
-        if pipe is None or not hasattr(pipe, "decode_variant"):
+        if pipe is None:
             return
         scene = copy.deepcopy(self.doc.scene)
         todo = []
@@ -361,14 +320,13 @@ class Generator(QObject):
         self._decode_turn += 1   # a newer edit supersedes the decodes still queued
         self._decode(pipe, scene, todo, self._decode_turn)
 
-    def _decode(self, pipe: Any, scene: Any, uids: list[str], turn: int) -> None:
+    def _decode(self, pipe: GenerationPipeline, scene: Any, uids: list[str], turn: int) -> None:
         if turn != self._decode_turn or not uids:
             return
         now, later = uids[:self.DECODE_PER_TURN], uids[self.DECODE_PER_TURN:]
         vs = [v for v in (self.doc.variant(u) for u in now) if v is not None and v.latent]
         try:  # one condition for all, each latent decoded on its own
-            poses = pipe.decode_variants(scene, [v.latent for v in vs]) \
-                if hasattr(pipe, "decode_variants") else [pipe.decode_variant(scene, v.latent) for v in vs]
+            poses = pipe.decode_variants(scene, [v.latent for v in vs])
         except Exception:  # noqa: BLE001 - an unreachable scene is reported when generating
             return
         for v, pose in zip(vs, poses):
@@ -392,7 +350,7 @@ class Generator(QObject):
     def _submit(self, uids: list[str]) -> None:
         """One job for ``uids`` through ``generate_variants``: each variant rebuilt from its plan or
         planned anew (a variant's result never depends on the others in its job)."""
-        batch: list[tuple[str, str, Any]] = []
+        items: list[JobItem] = []
         ev = threading.Event()
         for uid in uids:
             v = self.doc.variant(uid)
@@ -410,53 +368,24 @@ class Generator(QObject):
                 continue
             jv = self._job_variant(uid, v)
             if jv is not None:
-                batch.append((uid, key, jv))
-        if not batch:
+                items.append(JobItem(uid, key, jv))
+        if not items:
             return
         if self._total == self._finished:
             self._total = self._finished = 0
             self._fractions.clear()
         was_idle = not self._jobs
-        for uid, key, _ in batch:
-            self._jobs[uid] = (key, ev)
+        for it in items:
+            self._jobs[it.uid] = (it.key, ev)
             self._total += 1
-            self._fractions[uid] = 0.0
-            self.doc.set_job_state(uid, key, "queued")
+            self._fractions[it.uid] = 0.0
+            self.doc.set_job_state(it.uid, it.key, "queued")
         if was_idle:
             self.busyChanged.emit(True)
-        self.batches.append(len(batch))
-        scene = copy.deepcopy(self.doc.scene)
-        if self.proc is not None:  # the child process (queued until it has loaded)
-            self._pqueue.append((next(self._job_ids), scene.to_dict(), batch, ev))
-            self._pump()
-            return
-        self._run_thread(batch, ev, scene)
-
-    def _run_thread(self, batch: list, ev: threading.Event, scene: Any) -> None:
-        pipe = self.host.pipeline
-
-        def fail_all(err: str) -> None:
-            for uid, key, _ in batch:
-                self._result.emit(uid, key, None, err)
-
-        def work() -> None:
-            if ev.is_set():
-                return fail_all("cancel")
-            try:
-                def cb_all(fraction: float, stage: str = "") -> None:
-                    for uid, key, _ in batch:
-                        self._progress.emit(uid, key, float(fraction), str(stage))
-                inters = pipe.generate_variants(scene, [b[2] for b in batch], progress=cb_all, cancel=ev)
-                if ev.is_set():
-                    return fail_all("cancel")
-                for (uid, key, _), inter in zip(batch, inters):
-                    self._result.emit(uid, key, inter, "")
-            except BaseException as e:  # noqa: BLE001 - reported per variant
-                if _is_cancel(e, ev):
-                    return fail_all("cancel")
-                traceback.print_exc()
-                fail_all(user_message(e))
-        self.pool.start(_Task(work))
+        self.batches.append(len(items))
+        job = Job(next(self._job_ids), copy.deepcopy(self.doc.scene), items, ev)
+        self._running[job.id] = job
+        self.backend.submit(job)   # the process queues it until it has loaded
 
     def _on_progress(self, uid: str, key: str, fraction: float, stage: str) -> None:
         job = self._jobs.get(uid)
@@ -499,14 +428,6 @@ class Generator(QObject):
             self._total = self._finished = 0
             self.busyChanged.emit(False)
             self.allDone.emit()
-
-
-def _emit(signal, *args) -> None:
-    """Emit from a worker thread; if the receiving object is gone (window closed), drop it."""
-    try:
-        signal.emit(*args)
-    except RuntimeError:  # "Signal source has been deleted": nobody is left to tell
-        pass
 
 
 class Analyzer(QObject):
@@ -570,16 +491,16 @@ class Analyzer(QObject):
             try:
                 full = inter.render(n_frames=n, timing=timing, fps=fps)
                 m = dict(inter.metrics(full))
-                if hasattr(inter, "body"):   # the quality suite's headline (what a viewer sees)
-                    from toho_core.quality import QualityConfig, evaluate_take
-                    m["quality"] = evaluate_take(full, inter.body, scene,
-                                                 config=QualityConfig(per_frame=False))["headline"]
+                # the quality suite's headline (what a viewer sees)
+                from toho_core.quality import QualityConfig, evaluate_take
+                m["quality"] = evaluate_take(full, inter.body, scene,
+                                             config=QualityConfig(per_frame=False))["headline"]
             except Exception as e:  # noqa: BLE001 - figures are informative; report in the panel
                 traceback.print_exc()
-                _emit(self._done, uid, key, None, None, {"error": user_message(e)})
+                emit_safely(self._done, uid, key, None, None, {"error": user_message(e)})
                 return
-            _emit(self._done, uid, key, full.contact, full.penetration, m)
-        self.pool.start(_Task(work))
+            emit_safely(self._done, uid, key, full.contact, full.penetration, m)
+        self.pool.start(Task(work))
 
     def _on_done(self, uid: str, key: Any, contact: Any, pen: Any, metrics: Any) -> None:
         self._running = None
@@ -625,7 +546,7 @@ class ExportJob(QObject):
                 return
             self.running = False
             self.finished.emit(str(out) if out else path)
-        self.pool.start(_Task(work))
+        self.pool.start(Task(work))
 
 
 class FrameBaker(QObject):
@@ -650,7 +571,7 @@ class FrameBaker(QObject):
                     self.baked.emit(source)
             except Exception:  # noqa: BLE001 - display cache only; frames are skinned on demand
                 traceback.print_exc()
-        self.pool.start(_Task(work))
+        self.pool.start(Task(work))
 
     def cancel(self) -> None:
         if self._current is not None:

@@ -16,7 +16,7 @@ import torch
 
 from toho_core.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from toho_core.motion.take import Take
-from toho_core.pipeline import Cancelled
+from toho_core.errors import Cancelled
 from toho_core.variant import Variant
 
 FakeSpec = Variant
@@ -26,6 +26,10 @@ FakeCancelled = Cancelled
 
 
 class FakeInteraction:
+    """``app.pipeline_api.Motion``: renders real Takes; made from no plan."""
+
+    plan = None
+
     def __init__(self, scene, spec, body) -> None:
         self.scene, self.spec, self.body = scene, spec, body
         self.seed = spec.seed
@@ -73,7 +77,10 @@ class FakeInteraction:
 
 
 class FakePipeline:
-    """sample_variants / generate_variant like the real pipeline; ``delay`` s of work per variant."""
+    """``app.pipeline_api.GenerationPipeline`` like the real pipeline (sample_variants,
+    decode_variants, generate_variants, generate_variant); ``delay`` s of work per variant."""
+
+    inbetweener = None   # its motions need none (the generation process runs the real pipeline)
 
     def __init__(self, body, delay: float = 0.05, steps: int = 5) -> None:
         self.body = body
@@ -93,6 +100,9 @@ class FakePipeline:
         p = scene.object.position
         return [p[0] + 0.1 * latent[0], p[1] + 0.35 + 0.05 * latent[1], p[2] - 0.2 + 0.05 * latent[2],
                 0.0, 0.0, 0.0]
+
+    def decode_variants(self, scene, latents) -> list[list[float]]:
+        return [self.decode_variant(scene, lat) for lat in latents]
 
     def generate_variant(self, scene, spec, progress=None, cancel=None) -> FakeInteraction:
         for s in range(self.steps):

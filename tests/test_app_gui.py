@@ -25,12 +25,7 @@ from app.genproc import Recipe
 from app.main_window import MainWindow
 from app.views.dialogs import open_boxes
 
-pytestmark = pytest.mark.gui
-if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) \
-        or os.environ.get("QT_QPA_PLATFORM") == "offscreen":
-    pytest.skip("the studio window needs a display: run pytest with pytest-xvfb (not -p no:xvfb) "
-                "or under xvfb-run; QT_QPA_PLATFORM=offscreen cannot host the 3D viewport",
-                allow_module_level=True)
+pytestmark = pytest.mark.gui   # without a display these fail with the reason (conftest.py)
 GEN_TIMEOUT = 180_000
 
 
@@ -106,8 +101,8 @@ def _mouse_drag(qtbot, widget, a: QPoint, b: QPoint, steps: int = 6) -> None:
 def _object_centre(w: MainWindow) -> np.ndarray:
     o = w.doc.scene.object
     mesh = w.doc.object_mesh()
-    from app.model.document import _rot_from_axis_angle
-    return np.array(o.position) + _rot_from_axis_angle(o.rotation) @ np.asarray(mesh.bounds.mean(0))
+    from app.model.scene_model import rot_from_axis_angle
+    return np.array(o.position) + rot_from_axis_angle(o.rotation) @ np.asarray(mesh.bounds.mean(0))
 
 
 def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path):
@@ -402,11 +397,11 @@ def test_screenshot_command(qtbot, tmp_path, monkeypatch, fixture_body):
     import app.main_window as mw
     from app import main as app_main
     from app.model import files
-    from app.model.document import Document
+    from app.model.document import DocumentModel
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
     pipe = tiny_real_pipeline(fixture_body)
     monkeypatch.setattr(mw, "default_loader", lambda *a, **k: (lambda: pipe))
-    doc = Document()
+    doc = DocumentModel()
     doc.set_body(fixture_body)
     doc.add_variants(pipe.sample_variants(doc.scene, 2, 0))
     scene = tmp_path / "s.toho.json"

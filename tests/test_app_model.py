@@ -1,6 +1,8 @@
-"""Headless tests of the studio's document model: every command undoes and redoes, drags merge,
-scene files round-trip (and bad ones are refused with a clear message), autosave recovers a crash,
-and the generator runs jobs off the UI thread with progress and cancel. No window is created."""
+"""Tests of the studio's document model without Qt: every command undoes and redoes, drags merge,
+scene files round-trip (and bad ones are refused with a clear message), recovery files restore a
+crashed session, motions outdate on an edit and come back from the cache on undo, playback steps
+and loops. Nothing here imports Qt (``test_document_parts.py`` checks that in a subprocess); the
+Qt adapter, the autosave timers and the generator are tested in ``test_app_qt.py``."""
 
 from __future__ import annotations
 
@@ -8,24 +10,19 @@ import json
 import math
 import os
 import stat
-import threading
 
 import pytest
 
-if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")  # the model needs no window
-
-from test_app_fakes import FakePipeline
-
-from app.model import Document, files
-from app.workers import Generator, PipelineHost
-from toho_core.errors import InputError
+from app.model import DocumentModel
+from app.model import files
 from toho_core.motion.timing import TimingCurve
-from toho_core.scene import Scene
+from test_app_fakes import FakeInteraction, FakePipeline
 from toho_core.variant import Variant
+from toho_core.errors import InputError
+from toho_core.scene import Scene
 
 
-def state(doc: Document) -> dict:
+def state(doc: DocumentModel) -> dict:
     d = files.document_to_dict(doc, with_fingerprints=False)
     d.pop("current")
     d.pop("sample_seed")
@@ -33,11 +30,10 @@ def state(doc: Document) -> dict:
 
 
 @pytest.fixture
-def doc(qapp, fixture_body):
-    d = Document()
+def doc(fixture_body):
+    d = DocumentModel()
     d.set_body(fixture_body)
     return d
-
 
 def _spec(seed: int) -> Variant:
     return Variant(seed=seed, latent=[0.1 * seed] * 16, final_obj_pose=[0.1, 1.1, -0.2, 0, 0, 0])
@@ -74,7 +70,7 @@ VARIANT_EDITS = {
 }
 
 
-def _check_undo_redo(doc: Document, edit) -> None:
+def _check_undo_redo(doc: DocumentModel, edit) -> None:
     before = state(doc)
     n = doc.undo_stack.count()
     edit()
@@ -179,7 +175,7 @@ def test_save_load_round_trip(doc, tmp_path, fixture_body):
     assert not doc.dirty and doc.path == str(p)
     raw = json.loads(p.read_text())
     assert raw["format"] == files.FORMAT and raw["version"] == files.FILE_VERSION
-    doc2 = Document()
+    doc2 = DocumentModel()
     doc2.set_body(fixture_body)
     files.open_document(doc2, p)
     assert state(doc2) == state(doc)
@@ -238,282 +234,31 @@ def test_save_into_read_only_folder_fails_cleanly(doc, tmp_path):
             (tmp_path / "ro").chmod(0o755)
 
 
-def test_autosave_and_crash_recovery(doc, tmp_path, fixture_body):
+def test_a_recovery_file_restores_the_crashed_session(doc, tmp_path, fixture_body):
+    """What the autosave timer writes (``files.write_recovery``) restores the session unsaved,
+    with its source path; the Qt timers around it are tested in test_app_qt.py."""
+    good = files.save_document(doc, tmp_path / "saved.toho.json")
     rec = tmp_path / "recovery" / "autosave.toho.json"
     rec.parent.mkdir()
-    saver = files.Autosaver(doc, interval_s=0.05, path=rec)
-    assert not saver.autosave()  # nothing to save yet
     doc.set_task("offhand")
     uids = doc.add_variants([_spec(7)])
     doc.rename_variant(uids[0], "Keeper")
-    assert saver.autosave() and rec.exists()
-    assert not saver.autosave()  # unchanged since
+    assert files.write_recovery(doc, rec) == rec and rec.exists()
     # "crash": a new session finds the recovery file and restores it
     found = files.pending_recovery(rec)
-    assert found is not None
-    doc2 = Document()
+    assert found is not None and found["recovery"]["source_path"] == str(good)
+    doc2 = DocumentModel()
     doc2.set_body(fixture_body)
     files.restore_recovery(doc2, found)
     assert state(doc2) == state(doc)
-    assert doc2.dirty  # restored work is not saved yet
-    # saving (the doc becomes clean) removes the recovery file
-    files.save_document(doc, tmp_path / "saved.toho.json")
-    assert not rec.exists() and files.pending_recovery(rec) is None
-
-
-def test_autosave_timer_fires(doc, tmp_path, qtbot):
-    rec = tmp_path / "a.toho.json"
-    saver = files.Autosaver(doc, interval_s=0.05, path=rec)
-    saver.start()
-    doc.set_task("lift")
-    with qtbot.waitSignal(saver.saved, timeout=5000):
-        pass
-    assert files.read_document_file(rec)["scene"]["task"] == "lift"
-    saver.stop()
-
-
-def test_autosave_follows_each_change_debounced(doc, tmp_path, qtbot):
-    """Every undoable change reaches the recovery file ~debounce_s after the last one (not after
-    the 60 s backstop); a burst of changes is one write."""
-    rec = tmp_path / "a.toho.json"
-    saver = files.Autosaver(doc, interval_s=3600, path=rec, debounce_s=0.1)
-    saver.start()
-    writes = []
-    saver.saved.connect(writes.append)
-    doc.set_task("pour")
-    doc.set_beta(0, 0.5)
-    doc.set_beta(0, 0.75)
-    with qtbot.waitSignal(saver.saved, timeout=3000):
-        pass
-    qtbot.wait(300)
-    assert len(writes) == 1 and files.read_document_file(rec)["scene"]["human"]["betas"][0] == 0.75
-    doc.undo_stack.undo()                               # undo is a change too
-    with qtbot.waitSignal(saver.saved, timeout=3000):
-        pass
-    assert files.read_document_file(rec)["scene"]["human"]["betas"][0] == 0.5
-    saver.stop()
+    assert doc2.dirty and doc2.path == str(good)   # restored work is not saved yet
+    assert doc2.variant(uids[0]).name == "Keeper"
 
 
 def test_corrupt_recovery_file_is_ignored(tmp_path):
     rec = tmp_path / "autosave.toho.json"
     rec.write_text("{ truncated")
     assert files.pending_recovery(rec) is None
-
-
-# ---------------------------------------------------------------- playback
-def test_playback_advances_and_loops(doc, qtbot):
-    doc.set_frames(n_frames=10, fps=100)
-    seen = []
-    doc.currentFrameChanged.connect(seen.append)
-    doc.play()
-    qtbot.waitUntil(lambda: len(seen) > 0 and seen[-1] < max(seen), timeout=5000)  # wrapped around
-    doc.pause()
-    assert not doc.playing
-    doc.set_loop(False)
-    doc.set_frame(7)
-    doc.play()
-    qtbot.waitUntil(lambda: not doc.playing, timeout=5000)
-    assert doc.frame == 9
-
-
-def test_step_and_scrub_clamp(doc):
-    doc.set_frames(n_frames=10)
-    doc.set_frame(50)
-    assert doc.frame == 9
-    doc.set_loop(False)
-    doc.step(1)
-    assert doc.frame == 9
-    doc.set_loop(True)
-    doc.step(1)
-    assert doc.frame == 0
-
-
-# ---------------------------------------------------------------- generation (fake pipeline)
-@pytest.fixture
-def gen(doc, fixture_body):
-    pipe = FakePipeline(fixture_body, delay=0.02)
-    host = PipelineHost(loader=lambda: pipe)
-    g = Generator(doc, host)
-    g.fake = pipe
-    yield g
-    g.cancel()
-    g.wait(10)
-
-
-def test_sample_generates_every_variant(doc, gen, qtbot):
-    with qtbot.waitSignal(gen.allDone, timeout=20000):
-        gen.sample(3, seed=11)
-    assert len(doc.variants) == 3
-    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-    take = doc.take(doc.variants[0].uid)
-    assert take.n_frames == doc.n_frames and take.name == doc.variants[0].name
-    assert doc.metrics(doc.variants[0].uid) is None          # figures come from the analysis worker
-    m = doc.metrics(doc.variants[0].uid, wait=True)
-    assert set(m) >= {"contact_ratio", "penetration_mean_m", "penetration_max_m", "skating_ratio"}
-    # undo of the sampling removes the variants; redo brings them back with motions (cache)
-    doc.undo_stack.undo()
-    assert doc.variants == []
-    doc.undo_stack.redo()
-    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-
-
-def test_scene_edit_outdates_and_undo_restores_from_cache(doc, gen, qtbot):
-    with qtbot.waitSignal(gen.allDone, timeout=20000):
-        gen.sample(2, seed=0)
-    n_gen = len(gen.fake.generated)
-    doc.set_task("lift")
-    assert all(doc.rt(v.uid).state == "outdated" for v in doc.variants)
-    assert doc.take(doc.variants[0].uid) is None
-    doc.undo_stack.undo()
-    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-    assert len(gen.fake.generated) == n_gen  # no network re-run
-    doc.undo_stack.redo()
-    with qtbot.waitSignal(gen.allDone, timeout=20000):
-        gen.generate()
-    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-    assert len(gen.fake.generated) == n_gen + 2
-
-
-def test_retiming_renders_without_regenerating(doc, gen, qtbot):
-    with qtbot.waitSignal(gen.allDone, timeout=20000):
-        gen.sample(1, seed=3)
-    uid = doc.variants[0].uid
-    inter = doc.rt(uid).interaction
-    t0 = doc.take(uid)
-    n = len(gen.fake.generated)
-    with qtbot.waitSignal(doc.takeChanged, timeout=1000):
-        doc.apply_preset("slow-to-fast")
-    t1 = doc.take(uid)
-    assert t1 is not t0 and not (t1.transl == t0.transl).all()
-    assert len(gen.fake.generated) == n and doc.rt(uid).interaction is inter
-    assert doc.take(uid) is t1  # cached until the timing changes again
-
-
-def test_cancel_stops_jobs(doc, gen, qtbot):
-    gen.fake.gate = threading.Event()  # generation blocks until cancelled
-    gen.sample(3, seed=1)
-    qtbot.waitUntil(lambda: len(doc.variants) == 3 and gen.busy, timeout=10000)
-    qtbot.waitUntil(lambda: any(doc.rt(v.uid).state == "generating" for v in doc.variants), timeout=10000)
-    with qtbot.waitSignal(gen.allDone, timeout=10000):
-        gen.cancel()
-    assert all(doc.rt(v.uid).state == "empty" for v in doc.variants)
-    assert gen.fake.generated == []
-    gen.fake.gate = None
-    with qtbot.waitSignal(gen.allDone, timeout=20000):
-        gen.generate()
-    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-
-
-def test_failing_pipeline_load_is_reported(doc, qtbot):
-    def boom():
-        raise InputError("SMPL-X folder '/nope' has no SMPLX_NEUTRAL.npz")
-    host = PipelineHost(loader=boom)
-    with qtbot.waitSignal(host.failed, timeout=5000) as blocker:
-        host.start()
-    assert "SMPLX_NEUTRAL" in blocker.args[0]
-
-
-def test_timing_curve_serialises(doc):
-    c = TimingCurve.preset("fast-to-slow")
-    assert TimingCurve.from_dict(json.loads(json.dumps(c.to_dict()))).to_dict() == c.to_dict()
-
-
-def test_contact_and_figures_arrive_from_the_analysis_worker(doc, gen, qtbot, fixture_body):
-    from test_app_fakes import tiny_real_pipeline
-
-    from app.workers import Analyzer
-    gen.host.pipeline = tiny_real_pipeline(fixture_body)
-    an = Analyzer(doc, delay_ms=10)
-    with qtbot.waitSignal(gen.allDone, timeout=60000):
-        gen.sample(1, seed=2)
-    uid = doc.variants[0].uid
-    qtbot.waitUntil(lambda: not doc.analysis_pending(uid), timeout=30000)
-    take = doc.take(uid)
-    assert take.contact is not None and take.contact.shape == (doc.n_frames,)
-    m0 = doc.metrics(uid)
-    assert m0["frames"] == doc.n_frames
-    # a live drag: the displayed take is re-rendered without the contact pass; figures wait
-    doc.begin_live()
-    i = doc.add_timing_point(0.5, 0.5)
-    tok = doc.begin_drag()
-    doc.move_timing_point(i, 0.5, 0.7, tok)
-    preview = doc.take(uid)
-    assert preview.contact is None and doc.metrics(uid) is None
-    an._kick()                                   # the analyzer does not start mid-drag
-    assert an._running is None and doc.take(uid).contact is None
-    with qtbot.waitSignal(doc.analysisChanged, timeout=30000):
-        doc.end_live()
-    assert doc.take(uid) is preview and preview.contact is not None
-    assert doc.metrics(uid) is not None
-    an.wait(10)
-
-
-def torch_equal(a, b) -> bool:
-    import torch
-    return bool(torch.equal(a, b))
-
-
-def test_scene_edit_re_decodes_the_ghost_pose(doc, gen, qtbot):
-    with qtbot.waitSignal(gen.allDone, timeout=20000):
-        gen.sample(2, seed=4)
-    uid = doc.variants[0].uid
-    before = doc.final_pose(uid)
-    doc.move_object_on_surface(0.2, 0.1)
-    after = doc.final_pose(uid)
-    assert after[0] == pytest.approx(before[0] + 0.2, abs=1e-6)   # the fake decodes relative to the object
-    doc.undo_stack.undo()
-    assert doc.final_pose(uid) == pytest.approx(before)
-
-
-def test_real_pipeline_batches_variants(doc, qtbot, fixture_body):
-    from test_app_fakes import tiny_real_pipeline
-    pipe = tiny_real_pipeline(fixture_body)
-    calls = []
-    orig = pipe.generate_variants
-    pipe.generate_variants = lambda *a, **k: calls.append(len(a[1])) or orig(*a, **k)
-    g = Generator(doc, PipelineHost(loader=lambda: pipe))
-    with qtbot.waitSignal(g.allDone, timeout=120000):
-        g.sample(3, seed=0)
-    assert calls == [3]
-    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-    t = [doc.take(v.uid) for v in doc.variants]
-    assert not torch_equal(t[0].transl, t[1].transl)
-    # a re-roll regenerates only that variant, with a new seed
-    old = doc.variants[1].seed
-    with qtbot.waitSignal(g.allDone, timeout=120000):
-        g.reroll(doc.variants[1].uid)
-    assert doc.variants[1].seed != old and doc.rt(doc.variants[1].uid).state == "ready"
-
-
-def test_generation_process_matches_in_process_and_cancels(qapp, qtbot):
-    """The child-process backend gives the same motions as running the pipeline here."""
-    import torch
-
-    from app.genproc import Recipe
-    recipe = Recipe("test_app_fakes", "tiny_fixture_pipeline")
-    doc = Document()
-    host = PipelineHost(loader=recipe)
-    g = Generator(doc, host)
-    with qtbot.waitSignal(host.ready, timeout=60000):
-        host.start()
-    doc.set_body(host.pipeline.body)
-    qtbot.waitUntil(lambda: g.process_mode, timeout=120000)
-    with qtbot.waitSignal(g.allDone, timeout=120000):
-        g.sample(2, seed=7)
-    assert g.batches == [2] and all(doc.rt(v.uid).state == "ready" for v in doc.variants)
-    local = host.pipeline.generate_variants(doc.scene, [v.without_plan() for v in doc.variants])
-    for v, inter in zip(doc.variants, local):
-        a, b = doc.take(v.uid), inter.render(n_frames=doc.n_frames, timing=doc.timing, fps=doc.fps)
-        assert torch.allclose(a.pose, b.pose, atol=1e-5) and torch.allclose(a.obj_transl, b.obj_transl, atol=1e-5)
-    # cancel a running job in the child
-    doc.set_task("lift")
-    with qtbot.waitSignal(g.allDone, timeout=60000):
-        g.generate()
-        qtbot.waitUntil(lambda: g._prunning is not None, timeout=10000)
-        g.cancel()
-    assert all(doc.rt(v.uid).state in ("empty", "ready") for v in doc.variants)
-    g.shutdown()
-    assert g.proc is None
 
 
 def test_recovery_picks_the_autosave_of_a_dead_session(doc, tmp_path, monkeypatch):
@@ -532,36 +277,21 @@ def test_recovery_picks_the_autosave_of_a_dead_session(doc, tmp_path, monkeypatc
     assert files.recovery_path().name == f"autosave-{os.getpid()}.toho.json"
 
 
-def test_a_saved_scene_exports_what_the_document_shows(doc, qtbot, fixture_body, tmp_path, monkeypatch):
-    """``toho export`` (core, no Qt) of a studio-saved file regenerates the takes the studio shows."""
-    import warnings
+def test_step_and_scrub_clamp(doc):
+    doc.set_frames(n_frames=10)
+    doc.set_frame(50)
+    assert doc.frame == 9
+    doc.set_loop(False)
+    doc.step(1)
+    assert doc.frame == 9
+    doc.set_loop(True)
+    doc.step(1)
+    assert doc.frame == 0
 
-    import torch
-    from test_app_fakes import tiny_real_pipeline
 
-    from toho_core.export import SceneMismatchWarning, load_takes
-    from toho_core.pipeline import Pipeline
-    pipe = tiny_real_pipeline(fixture_body)
-    g = Generator(doc, PipelineHost(loader=lambda: pipe))
-    with qtbot.waitSignal(g.allDone, timeout=120000):
-        g.sample(2, seed=3)
-    uids = [v.uid for v in doc.variants]
-    doc.rename_variant(uids[1], "Späte Tasse")
-    doc.set_chosen(uids[1])
-    doc.apply_preset("ease-in-out")
-    doc.set_frames(n_frames=33, fps=25)
-    path = files.save_document(doc, tmp_path / "saved.toho.json")
-    monkeypatch.setattr(Pipeline, "load", classmethod(lambda cls, *a, **k: pipe))
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", SceneMismatchWarning)  # the saved fingerprints must match
-        takes = load_takes(path, body=fixture_body, variant="all")
-        (chosen,) = load_takes(path, body=fixture_body)
-    assert [t.name for t in takes] == ["Variant 1", "Späte Tasse"] and chosen.name == "Späte Tasse"
-    for uid, t in zip(uids, takes):
-        shown = doc.take(uid)
-        assert (t.n_frames, t.fps) == (shown.n_frames, shown.fps) == (33, 25.0)
-        for k in ("pose", "transl", "obj_transl", "obj_rot"):
-            torch.testing.assert_close(getattr(t, k), getattr(shown, k), atol=1e-5, rtol=0)
+def test_timing_curve_serialises(doc):
+    c = TimingCurve.preset("fast-to-slow")
+    assert TimingCurve.from_dict(json.loads(json.dumps(c.to_dict()))).to_dict() == c.to_dict()
 
 
 def test_frame_source_bakes_vertices_and_normals(fixture_body):
@@ -583,3 +313,99 @@ def test_frame_source_bakes_vertices_and_normals(fixture_body):
     assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-4)
     out = fixture_body(take.betas[None].expand(20, -1), take.pose, take.transl).vertices.numpy()
     assert np.allclose(src.frame(13)[0], out[13], atol=1e-5)
+
+
+# ---------------------------------------------------------------- playback (the model's part)
+def test_playback_advances_by_elapsed_time_and_loops(doc):
+    """The model turns elapsed time into frames (the Qt clock only keeps time)."""
+    pb = doc.playback
+    restarts = []
+    pb.events.restarted.connect(lambda: restarts.append(pb.origin))
+    doc.set_frames(n_frames=10, fps=100)
+    doc.play()
+    assert doc.playing and restarts == [0]
+    pb.advance(35)                      # 3.5 frames at 100 fps
+    assert doc.frame == 3
+    pb.advance(120)                     # past the end: wraps and counts again from there
+    assert doc.frame == 2 and restarts[-1] == 2
+    doc.set_frame(5)                    # a scrub while playing restarts the count
+    assert restarts[-1] == 5
+    doc.pause()
+    pb.advance(1000)                    # a tick after the pause does nothing
+    assert doc.frame == 5 and not doc.playing
+    doc.set_loop(False)
+    doc.set_frame(7)
+    doc.play()
+    pb.advance(500)                     # without looping it stops on the last frame
+    assert doc.frame == 9 and not doc.playing
+    doc.play()                          # played again from the end: starts over
+    assert doc.frame == 0
+
+
+def test_frames_change_keeps_the_place_in_the_take(doc):
+    doc.set_frames(n_frames=101)
+    doc.set_frame(50)
+    doc.set_frames(n_frames=201)
+    assert doc.frame == 100
+    doc.undo_stack.undo()
+    assert (doc.n_frames, doc.frame) == (101, 50)
+
+
+# ---------------------------------------------------------------- motions without Qt
+def _attach_fake(doc, fixture_body, uid: str) -> FakeInteraction:
+    v = doc.variant(uid)
+    inter = FakeInteraction(doc.scene, v, fixture_body)
+    doc.store_motion(uid, doc.motion_key(v), inter)
+    return inter
+
+
+def test_an_edit_outdates_motions_and_undo_brings_them_back_from_the_cache(doc, fixture_body):
+    uids = doc.add_variants([_spec(1), _spec(2)])
+    inters = [_attach_fake(doc, fixture_body, u) for u in uids]
+    assert [doc.rt(u).state for u in uids] == ["ready", "ready"]
+    take = doc.take(uids[0])
+    assert take.n_frames == doc.n_frames and take.name == "Variant 1"
+    assert doc.take(uids[0]) is take                            # cached until the timing changes
+    doc.apply_preset("ease-in-out")
+    assert doc.take(uids[0]) is not take and doc.rt(uids[0]).interaction is inters[0]
+    doc.set_task("lift")
+    assert [doc.rt(u).state for u in uids] == ["outdated", "outdated"]
+    assert doc.take(uids[0]) is None and doc.needs_generation() == uids
+    doc.undo_stack.undo()
+    assert [doc.rt(u).interaction for u in uids] == inters      # no generation needed
+    assert doc.needs_generation() == []
+
+
+def test_listeners_hear_of_an_edit_after_the_runtime_followed_it(doc, fixture_body):
+    """The runtime sub-model listens first: a view told of a scene edit already finds the
+    motions it made stale outdated (it never draws a take of the old scene)."""
+    (uid,) = doc.add_variants([_spec(1)])
+    _attach_fake(doc, fixture_body, uid)
+    seen = []
+    doc.scene_model.events.changed.connect(lambda part: seen.append((part, doc.rt(uid).state, doc.take(uid))))
+    doc.set_task("pour")
+    assert seen == [("task", "outdated", None)]
+
+
+def test_job_states_for_an_outdated_key_are_ignored(doc, fixture_body):
+    (uid,) = doc.add_variants([_spec(1)])
+    key = doc.motion_key(doc.variant(uid))
+    states = []
+    doc.runtime_model.events.state.connect(states.append)
+    doc.set_job_state(uid, key, "generating", 0.5, "grasp")
+    assert doc.rt(uid).state == "generating" and states == [uid]
+    doc.set_task("pour")                          # the job's key is stale now
+    doc.set_job_state(uid, key, "failed", error="late")
+    assert doc.rt(uid).state != "failed"
+
+
+def test_a_ghost_pose_belongs_to_the_scene_it_was_decoded_for(doc, fixture_body):
+    pipe = FakePipeline(fixture_body)
+    (spec,) = pipe.sample_variants(doc.scene, 1, 3)
+    (uid,) = doc.add_variants([spec])
+    assert doc.final_pose(uid) == pytest.approx(spec.final_obj_pose)
+    doc.move_object_on_surface(0.2, 0.1)
+    assert doc.final_pose(uid) == pytest.approx(spec.final_obj_pose)   # not decoded for this scene yet
+    (pose,) = pipe.decode_variants(doc.scene, [spec.latent])
+    doc.set_decoded_pose(uid, pose)
+    assert doc.final_pose(uid) == pytest.approx(pose) and pose != pytest.approx(spec.final_obj_pose)

@@ -1,4 +1,4 @@
-"""Studio scene files (``.toho.json``): the format, reading, validation and the dict a writer saves (no Qt).
+"""Studio scene files (``.toho.json``): the format, reading, validation and writing (no Qt).
 
 A file holds the scene, each variant (seed, latent or pinned final pose, name, status) with its
 ``VariantPlan`` (the refined grasp keyframes and what else the motion is rebuilt from, see
@@ -21,7 +21,7 @@ import numpy as np
 
 from . import limits
 from .errors import InputError
-from .io_utils import read_json
+from .io_utils import atomic_write_json, read_json
 from .motion.timing import TimingCurve
 from .scene import Scene
 from .variant import STATUSES, Variant  # noqa: F401 - re-exported: the file's variant type
@@ -141,6 +141,24 @@ def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None
             "timing": (timing or TimingCurve.preset("uniform")).to_dict(),
             "n_frames": int(n_frames), "fps": float(fps), "sample_seed": int(sample_seed),
             "body": body or None, "fingerprints": fingerprints or {}}
+
+
+# ------------------------------------------------------------------ writing
+def scene_file_path(path: str | os.PathLike) -> Path:
+    """Where a scene file named ``path`` goes: ``SUFFIX`` is appended unless the name ends in .json."""
+    p = Path(path)
+    return p if p.name.endswith(".json") else p.with_name(p.name + SUFFIX)
+
+
+def write_scene_file(path: str | os.PathLike, data: dict) -> Path:
+    """Atomically write ``data`` (a :func:`scene_file_dict`, maybe with extra fields such as an
+    autosave's ``"recovery"``) to :func:`scene_file_path` of ``path``; returns where it went.
+    A reader never sees half a file: a failed write leaves the old file as it was."""
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise InputError(f"not a scene-file dict (no \"format\": \"{FORMAT}\"); build it with scene_file_dict")
+    p = scene_file_path(path)
+    atomic_write_json(p, data)
+    return p
 
 
 def read_document_file(path: str | os.PathLike) -> dict:

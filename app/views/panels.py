@@ -16,7 +16,7 @@ from toho_core.data.sequence import TASK_DESCRIPTIONS, TASKS
 from toho_core.errors import InputError
 
 from ..model import assets
-from ..model.document import Document
+from ..qt.document import Document
 
 ErrorFn = Callable[[str, BaseException], None]
 

@@ -11,7 +11,7 @@ from PySide6.QtCore import Qt, QTimer
 from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import QGridLayout, QHBoxLayout, QLabel, QSizePolicy, QToolButton, QVBoxLayout, QWidget
 
-from ..model.document import Document
+from ..qt.document import Document
 from .render import DisplayOptions
 from .variants_panel import metrics_text, quality_html
 from .viewport import Viewport

@@ -9,7 +9,7 @@ from PySide6.QtWidgets import (QCheckBox, QDoubleSpinBox, QHBoxLayout, QLabel, Q
 from toho_core import limits
 from toho_core.errors import InputError
 
-from ..model.document import Document
+from ..qt.document import Document
 
 
 class Timeline(QWidget):

@@ -19,7 +19,7 @@ from toho_core import limits
 from toho_core.errors import InputError
 from toho_core.motion.timing import PRESETS
 
-from ..model.document import Document
+from ..qt.document import Document
 from ..model.frames import FrameSource
 
 PICK_PX = 9

@@ -12,7 +12,7 @@ from PySide6.QtWidgets import (QCheckBox, QFrame, QHBoxLayout, QLabel, QLineEdit
 
 from toho_core.errors import InputError
 
-from ..model.document import Document
+from ..qt.document import Document
 from .widgets import ProgressStrip
 
 STATE_TEXT = {"empty": "not generated", "queued": "queued", "generating": "generating",

@@ -20,7 +20,8 @@ from pyvistaqt import QtInteractor
 from PySide6.QtCore import QPoint, QTimer, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
 
-from ..model.document import Document, _rot_from_axis_angle
+from ..model.scene_model import rot_from_axis_angle
+from ..qt.document import Document
 from ..model.frames import FrameSource
 from ..workers import FrameBaker
 from .render import DisplayOptions, SceneRenderer, _matrix, display_point, pose6_matrix, ray_plane_y, world_ray
@@ -361,7 +362,7 @@ class Viewport(QWidget):
             c = np.array(sc.object.position)
             d["plane"] = hit[1]
             d["a0"] = math.atan2(hit[0] - c[0], hit[2] - c[2])
-            rot = _rot_from_axis_angle(sc.object.rotation)
+            rot = rot_from_axis_angle(sc.object.rotation)
             d["yaw0"] = math.atan2(rot[0, 2], rot[2, 2])
         elif role in ("start", "body"):
             g = self._floor_hit(x, y, 0.0)

@@ -1,0 +1,125 @@
+"""Typed messages between the generator and its backends (a worker thread, or the generation
+process through its queues): what a job is, what comes back. Qt-free and picklable.
+
+Errors travel as ``(kind, message)`` (``toho_core.errors.error_parts``) and come back as the same
+class (``Failed.error()``), so the receiver tells a cancel from a failure with ``isinstance``.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import astuple, dataclass, field
+from typing import Any, ClassVar, Iterator
+
+from toho_core.errors import TohoError, error_from_kind, error_parts
+from toho_core.scene import Scene
+from toho_core.variant import Variant
+
+
+# ---------------------------------------------------------------- jobs (in this process)
+@dataclass(frozen=True)
+class JobItem:
+    """One variant of a job: whose motion (``uid``) at which motion key, from which variant spec."""
+
+    uid: str
+    key: str
+    variant: Variant
+
+
+@dataclass
+class Job:
+    """Variants generated together through ``generate_variants`` for one scene."""
+
+    id: int
+    scene: Scene
+    items: list[JobItem]
+    cancel: threading.Event = field(default_factory=threading.Event)
+
+
+# ---------------------------------------------------------------- messages
+@dataclass(frozen=True)
+class Message:
+    """Base of every message. ``kind`` names it; iterating gives ``(kind, *fields)``, the tuple
+    the generation process used to send (kept for callers that still read it that way)."""
+
+    kind: ClassVar[str] = ""
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter((self.kind, *astuple(self)))
+
+    def __getitem__(self, i: int) -> Any:
+        return tuple(self)[i]
+
+
+@dataclass(frozen=True)
+class GenerateRequest(Message):
+    """Generate ``variants`` (Variant dicts) in ``scene`` (a Scene dict) as job ``job``."""
+
+    kind: ClassVar[str] = "gen"
+    job: int
+    scene: dict
+    variants: list[dict]
+
+
+@dataclass(frozen=True)
+class Quit(Message):
+    kind: ClassVar[str] = "quit"
+
+
+@dataclass(frozen=True)
+class Ready(Message):
+    """The generation process built its pipeline and waits for jobs."""
+
+    kind: ClassVar[str] = "ready"
+    pid: int
+
+
+@dataclass(frozen=True)
+class Fatal(Message):
+    """The generation process could not build its pipeline, or died: its jobs go elsewhere."""
+
+    kind: ClassVar[str] = "fatal"
+    error_kind: str
+    message: str
+
+    @classmethod
+    def of(cls, exc: BaseException) -> "Fatal":
+        return cls(*error_parts(exc))
+
+    def error(self) -> TohoError:
+        return error_from_kind(self.error_kind, self.message)
+
+
+@dataclass(frozen=True)
+class Progress(Message):
+    kind: ClassVar[str] = "progress"
+    job: int
+    fraction: float
+    stage: str
+
+
+@dataclass(frozen=True)
+class Done(Message):
+    """Job ``job`` finished: one result per variant, in order (an Interaction, or from the
+    process its fields without the shared body and inbetweener: ``genproc.lean``)."""
+
+    kind: ClassVar[str] = "done"
+    job: int
+    results: list
+
+
+@dataclass(frozen=True)
+class Failed(Message):
+    """Job ``job`` ended without motions: cancelled (``error()`` is a ``Cancelled``) or failed."""
+
+    kind: ClassVar[str] = "error"
+    job: int
+    error_kind: str
+    message: str
+
+    @classmethod
+    def of(cls, job: int, exc: BaseException) -> "Failed":
+        return cls(job, *error_parts(exc))
+
+    def error(self) -> TohoError:
+        return error_from_kind(self.error_kind, self.message)
