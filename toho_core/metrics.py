@@ -1,22 +1,24 @@
-"""The evaluation measures of the paper (DESIGN.md section 5), batched, torch in / torch out.
+"""The evaluation measures of the paper (TOHO, WACV 2024, and the works it cites), batched, torch in /
+torch out. The one definition of each measure and threshold: the studio, ``toho eval``, the quality
+suite and ``toho data check`` all use these.
 
 Conventions: +Y up, metres; motions at ``fps`` frames per second. Marker tensors are ``(..., T, M, 3)``
 (M = 99 in our layout; pass indices for subsets). Every function accepts numpy arrays too.
 
-Definitions (and the choices the design notes leave open, fixed here once):
+Definitions (and the choices the papers leave open, fixed here once):
 - ADE: mean over frames and markers of the L2 distance between generated and true markers.
 - APD: mean over the K(K-1)/2 pairs of samples of their distance, where the distance of two samples
   is the mean L2 over their 3-D points (offsets: one point; marker sequences: every marker, frame).
 - Foot skating: frame t (vs t-1) skates when a heel marker (LHEL, RHEL) moves more than 5 mm
-  horizontally (xz) while it is below 5 cm at frame t; the ratio is over the T-1 steps (as
-  ``toho_core.data.quality``). The 5 mm is per frame at 30 fps and scales with 30/fps, so a 4x upsampled motion is held
-  to the same *speed* (15 cm/s).
+  horizontally (xz) while it is below 5 cm at frame t; the ratio is over the T-1 steps. The 5 mm
+  is per frame at 30 fps and scales with 30/fps, so a 4x upsampled motion is held to the same
+  *speed* (15 cm/s).
 - PSKL-J: per joint-coordinate channel, the power spectrum |FFT|^2 over time (full FFT), summed over
   the set of sequences, + 1e-8, normalised over frequency; KL summed over frequency, averaged over
   channels. Both directions are returned.
 - Foot contact (LEMO/SAGA): a foot marker is in contact when its speed (forward difference, the
   last frame repeating the previous) < 0.22 m/s and its height < (lowest foot-marker height in the
-  sequence) + 0.10 m (as ``toho_core.data.quality``). Accuracy = fraction of agreeing labels.
+  sequence) + 0.10 m. Accuracy = fraction of agreeing labels.
 - Contact ratio: fraction of (manipulation) frames in which some right-hand vertex is within 5 mm
   of the object surface or inside it. Penetration depth per frame = max(0, -min signed distance);
   reported as max / min / mean over the frames.

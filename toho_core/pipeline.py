@@ -13,7 +13,7 @@ hypernetwork run per variant; the refinement, measured batch invariant, runs ove
 the same seed gives the same bytes alone, in a batch or in any order, and re-timing never re-runs
 a network.
 
-Frames (ARCHITECTURE.md): the sampler and the goal net work in the *scene frame*: origin on the
+Frames (docs/ARCHITECTURE.md): the sampler and the goal net work in the *scene frame*: origin on the
 floor under the object's initial position, +Z the horizontal direction from the human's start to
 the object. The INR works in world coordinates (it canonicalises internally).
 """

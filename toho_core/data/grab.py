@@ -1,6 +1,6 @@
 """GRAB-layout sequences: read (and write) ``<root>/grab/s<k>/<object>_<intent>_<n>.npz``.
 
-Layout (DESIGN.md section 3): top-level gender, sbj_id, obj_name, motion_intent, framerate,
+Layout (GRAB's released files): top-level gender, sbj_id, obj_name, motion_intent, framerate,
 n_frames, and nested dicts body{params{transl, global_orient, body_pose, jaw_pose, leye_pose,
 reye_pose, left_hand_pose, right_hand_pose, fullpose, expression}, vtemp}, lhand/rhand{params,
 vtemp}, object{params{transl, global_orient}, object_mesh}, table{params, table_mesh},

@@ -11,7 +11,7 @@ Inference is split so the app can re-time live:
 - ``query(weights, tau) -> InbetweenOutput``: any 1-D tau (or (B, N)), all frames at once: a chain of
   batched matmuls and nothing else per frame.
 
-Frames. The network is trained in the *window frame* (ARCHITECTURE.md): first root at x = z = 0,
+Frames. The network is trained in the *window frame* (docs/ARCHITECTURE.md): first root at x = z = 0,
 pelvis facing +Z. ``encode`` takes world-frame endpoints, rotates them about +Y so theta_1's pelvis
 faces +Z, and ``query`` returns world-frame pose/translation (the rotation is folded into the last
 layer). Translations are relative to ``t_1`` (zero unless given).
@@ -21,7 +21,7 @@ frames"), continuous in tau so any frame count gives the same motion: a raised-c
 ``w0(tau) (input_1 - F(0)) + w1(tau) (input_T - F(1))`` with support 5/63 of the window at each end,
 so tau = 0 and tau = 1 reproduce the inputs exactly and the blend spans 5 frames at 30 fps.
 
-Sizing (why not DESIGN's [128, 256, 512, 512, 512, 256, 128]): that INR costs ~0.9 MFLOP/frame
+Sizing (why not the paper-sized hidden [128, 256, 512, 512, 512, 256, 128]): that INR costs ~0.9 MFLOP/frame
 (4.8 ms for 512 frames on 2 cores, no headroom under the 5 ms target) and its hypernet head (27.7k
 outputs) alone is 14-28 MB. We use hidden [128, 256, 256, 256, 128] (0.25 MMAC/frame, ~1.5 ms for
 512 frames) with 32 Fourier frequencies, rank 5, and a 384-wide hypernet with a 192-d head input:

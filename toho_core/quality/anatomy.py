@@ -38,12 +38,12 @@ from .kinematics import TakeKinematics
 
 Array = np.ndarray
 AAOS = ("American Academy of Orthopaedic Surgeons, Joint Motion: Method of Measuring and Recording "
-        "(1965), as DESIGN.md 9 lists them")
-AAOS_HAND = "AAOS (1965) hand and foot table (finger, thumb and toe joints; not in DESIGN.md 9)"
+        "(1965), body joints")
+AAOS_HAND = "AAOS (1965) hand and foot table (finger, thumb and toe joints)"
 STATED = ("stated tolerance: no published active range (a hinge does not move this way); allows "
           "soft-tissue give and the fixed joint axes of our body")
 # A pose counts as an anatomical defect when it passes a limit by more than this: the published
-# norms themselves differ by 5-20 deg between sources (DESIGN.md 9: neck extension 45-60, neck
+# norms themselves differ by 5-20 deg between sources (e.g. neck extension 45-60, neck
 # rotation 60-80, knee hyperextension 5-10), so a smaller excess is within normal people.
 TOLERANCE_DEG = 10.0
 
@@ -87,7 +87,7 @@ def joint_specs() -> list[JointSpec]:
                 Channel(1, m, ("abduction", 45), ("adduction", 30)),
                 Channel(2, m, ("internal rotation", 45), ("external rotation", 45)))),
             JointSpec(f"{s}_knee", (J[f"{s}_knee"],), LEG, (
-                # extension 0, hyperextension < ~5-10 (DESIGN.md 9): the upper bound
+                # extension 0, hyperextension < ~5-10 in the published norms: the upper bound
                 Channel(0, 1, ("flexion", 135), ("hyperextension", 10)),
                 Channel(1, 1, ("sideways (varus)", 10), ("sideways (valgus)", 10), STATED),
                 Channel(2, 1, ("axial rotation", 30), ("axial rotation", 30), STATED))),

@@ -1,7 +1,7 @@
 """Gait over the approach (frames before the grasp), against published adult norms.
 
 Norms (healthy adults at a self-selected 1.2-1.4 m/s; Perry & Burnfield, "Gait Analysis: Normal and
-Pathological Function"; Winter, "Biomechanics and Motor Control of Human Movement"; as DESIGN.md 9):
+Pathological Function"; Winter, "Biomechanics and Motor Control of Human Movement"):
 step 0.5-0.6 s, step length 0.41-0.45 x height, step width 0.08-0.12 m, swing ~40 % of a 1.0-1.2 s
 stride (0.40-0.48 s), swing-foot peak ~3x walking speed, arms swing +-15-20 deg close to the body;
 gait initiation: a 0.3-0.5 s postural adjustment, then a shorter first step, steady speed within 2-3

@@ -1,4 +1,4 @@
-"""Hand-object: contact and penetration (DESIGN.md 5), which hand holds, slip, thumb opposition.
+"""Hand-object: contact and penetration (``toho_core.metrics``), which hand holds, slip, thumb opposition.
 
 Over the manipulation frames (the object in the hand), with the object's signed-distance grid:
 - contact ratio and penetration depth per frame are ``toho_core.metrics.contact_ratio`` /

@@ -10,10 +10,10 @@
   horizontally from the previous frame while both are within 5 cm of the floor, at MOJO's 15 fps
   (AMASS at 120 fps taken every 8th frame), i.e. 75 mm/s (:func:`skating_mojo`). Earlier variant
   (``metrics.foot_skating_ratio``): *either* heel, 5 mm per frame at 30 fps (150 mm/s).
-- Contact ratio and penetration, cited (TOHO Table 3, DESIGN.md 5): each sequence's figure (contact
-  ratio over its manipulation frames; penetration depth, mean and max over those frames), then
-  max / min / average over the sequences (:func:`table3`). Earlier variant: the per-frame mean
-  pooled over all frames of all sequences.
+- Contact ratio and penetration, cited (TOHO Table 3; definitions in ``toho_core.metrics``): each
+  sequence's figure (contact ratio over its manipulation frames; penetration depth, mean and max
+  over those frames), then max / min / average over the sequences (:func:`table3`). Earlier
+  variant: the per-frame mean pooled over all frames of all sequences.
 """
 
 from __future__ import annotations

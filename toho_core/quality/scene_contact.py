@@ -29,7 +29,7 @@ from ..metrics import HAND_CONTACT_M
 from .kinematics import TakeKinematics
 
 Array = np.ndarray
-# Touching is within 5 mm (the contact tolerance of DESIGN.md 5, used for the hand and object); a
+# Touching is within 5 mm (metrics.HAND_CONTACT_M, the hand-object contact tolerance); a
 # point deeper than that inside the table or the floor is through it, not on it.
 PENETRATION_TOL_M = HAND_CONTACT_M
 MAX_OBJECT_POINTS = 1500

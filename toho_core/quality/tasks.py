@@ -7,7 +7,7 @@ cap), the *opening* their mean; *tilt* = the angle between u carried by the obje
 +Y. Points on the body: the mouth and eyes of ``kinematics`` (lip and eyelid markers), the head's
 forward axis, the pelvis with its forward axis.
 
-Checks (issue #13; DESIGN.md 9: "the rim meets the lower lip and the cup tilts ~30-90 deg"):
+Checks (issue #13; drinking: the rim meets the lower lip and the cup tilts ~30-90 deg):
 - drink: in some frame the rim is within 5 cm of the mouth and the object is tilted >= 30 deg;
 - pour: in some frame tilted >= 60 deg with the opening over the table top (no table: tilt only);
 - pass: in some frame held >= 0.35 m in front of the pelvis at 0.9-1.5 m height;
