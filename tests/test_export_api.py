@@ -87,17 +87,23 @@ def test_bad_paths_are_refused(tmp_path, body, take):
     assert _listing(tmp_path) == []
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can write into read-only folders")
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
 def test_unwritable_folder_is_refused(tmp_path, body, take):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(stat.S_IRUSR | stat.S_IXUSR)
-    try:
-        with pytest.raises(InputError, match="not writable"):
-            export_take(take, ro / "x.fbx", body=body)
-        assert _listing(ro) == []
-    finally:
-        ro.chmod(stat.S_IRWXU)
+    """/proc takes no new files from anyone, root included (its permission bits say writable to
+    root: only a real attempt tells); a folder without write permission, for a non-root user."""
+    with pytest.raises(InputError, match="folder '/proc' is not writable"):
+        export_take(take, "/proc/x.fbx", body=body)
+    assert not os.path.exists("/proc/x.fbx")
+    if os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(stat.S_IRUSR | stat.S_IXUSR)
+        try:
+            with pytest.raises(InputError, match="not writable"):
+                export_take(take, ro / "x.fbx", body=body)
+            assert _listing(ro) == []
+        finally:
+            ro.chmod(stat.S_IRWXU)
 
 
 def test_unwritable_target_fails_cleanly(tmp_path, body, take):

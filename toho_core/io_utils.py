@@ -81,16 +81,39 @@ def _clean_now_and_then(folder: Path) -> None:
         clean_stale_temp_files(folder)
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` so that readers see the old file or the whole new one, never half."""
+def _temp_file(path: Path, parent: Path) -> tuple[int, str]:
+    """A new temp file beside ``path`` (the atomic writers' name), InputError when the folder
+    refuses it: permission bits alone do not say (root passes them everywhere, and /proc or a
+    read-only mount refuses new files to everyone)."""
+    try:
+        return tempfile.mkstemp(prefix=f".{path.name}.toho-{os.getpid()}-", suffix=".tmp", dir=parent)
+    except OSError as e:
+        raise InputError(f"cannot write {path}: folder '{parent}' is not writable "
+                         f"({e.strerror or type(e).__name__})") from None
+
+
+def check_writable_folder(path: str | os.PathLike, probe: bool = True) -> Path:
+    """The folder ``path`` would be written into; InputError when it does not exist or is not
+    writable. ``probe``: make (and remove) a temp file there, the one sure test."""
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise InputError(f"cannot write {path}: folder '{parent}' does not exist")
-    if not os.access(parent, os.W_OK):
+    if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"cannot write {path}: folder '{parent}' is not writable")
+    if probe:
+        fd, tmp = _temp_file(path, parent)
+        os.close(fd)
+        os.unlink(tmp)
+    return parent
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` so that readers see the old file or the whole new one, never half."""
+    path = Path(path)
+    parent = check_writable_folder(path, probe=False)
     _clean_now_and_then(parent)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.toho-{os.getpid()}-", suffix=".tmp", dir=parent)
+    fd, tmp = _temp_file(path, parent)
     try:
         # mkstemp makes the file owner-only (0600); give it the mode a plain open() would (or the
         # mode of the file it replaces)

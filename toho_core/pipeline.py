@@ -229,6 +229,7 @@ class Pipeline:
                                  "or a final object pose")
             fp = list(variant.final_obj_pose)
         else:
+            assert variant.latent is not None  # not pinned: it has a latent
             fp = self.decode_variant(scene, variant.latent)
         where = f"variant '{variant.name or variant.seed}'"
         if len(fp) != 6 or not all(math.isfinite(x) for x in fp):
@@ -251,7 +252,8 @@ class Pipeline:
                           names: list[str] | None = None) -> list[Interaction]:
         """The Interactions of ``variants``: each one from its saved plan when it has one (checked
         against the scene and the body: PlanError otherwise), else planned now. The one path from
-        a variant to a motion, shared by the studio, ``toho generate`` and ``toho export``."""
+        a variant to a motion: ``toho generate`` calls it, the studio and ``toho export`` through
+        ``regenerate.regenerate`` (which first drops plans made for another scene)."""
         self._check_scene(scene)
         k = len(variants)
         names = [(names[i] if names else None) or v.name or f"variant {v.seed}" for i, v in enumerate(variants)]

@@ -21,6 +21,7 @@ import trimesh
 
 from ..body.skeleton import JOINT_NAMES, PARENTS
 from ..errors import InputError
+from ..io_utils import check_writable_folder
 from ..geometry.rotations import matrix_to_quaternion, rot6d_to_matrix
 from ..motion.take import Take
 
@@ -106,11 +107,7 @@ def check_output_path(path: str | os.PathLike) -> Path:
     p = Path(s)
     if p.is_dir():
         raise InputError(f"output path {s} is a folder; give a file name")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(f"cannot write {s}: folder '{parent}' does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"cannot write {s}: folder '{parent}' is not writable")
+    check_writable_folder(p)
     if len(p.name.encode("utf-8", "surrogateescape")) > 200:
         raise InputError(f"cannot write {s}: file name longer than 200 bytes")
     return p
