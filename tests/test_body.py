@@ -118,5 +118,20 @@ def test_pickles_are_refused(tmp_path):
 
 
 def test_marker_layout():
+    """99 markers, the feet last, and each foot marker where its name says on the bundled body at
+    rest (+Y up, facing +Z, its left at +X): heels on the floor behind the toes, left ones left."""
+    from toho_core.body import BodyModel
     names = marker_names()
     assert len(names) == 99 and names[-8:] == ("LHEL", "RHEL", "LMT1", "LMT5", "LTOE", "RMT1", "RMT5", "RTOE")
+    body = BodyModel.load()
+    b = torch.zeros(1, 10)
+    with torch.no_grad():
+        m = body.markers(b, identity_rot6d(1, 55), torch.zeros(1, 3))[0]        # (99, 3)
+    at = {n: m[i] for i, n in enumerate(names)}
+    floor = -float(body.floor_offset(b)[0])
+    for side, sign in (("L", 1.0), ("R", -1.0)):
+        heel, toe = at[side + "HEL"], at[side + "TOE"]
+        assert sign * float(heel[0]) > 0.03 and sign * float(toe[0]) > 0.03     # on its own side
+        assert float(toe[2]) > float(heel[2]) + 0.1                             # toes in front
+        assert float(heel[1]) - floor < 0.06                                    # heel at the floor
+    assert float(at["LFHD"][1]) > float(at["LHEL"][1]) + 1.4                     # the head on top

@@ -29,15 +29,21 @@ def corpus(tmp_path_factory, fixture_body):
     return out
 
 
-def test_shapes(corpus, fixture_body):
+def test_shapes_and_what_the_rows_hold(corpus, fixture_body):
     c = Corpus.load(corpus, fixture_body)
     s = SamplerDataset(c)[0]
     assert {k: tuple(v.shape) for k, v in s.items()} == {
         "task": (), "task_onehot": (6,), "betas": (10,), "obj_t0": (3,), "obj_r0": (6,),
         "off_t": (3,), "off_r": (6,)}
+    assert float(s["task_onehot"].sum()) == 1.0 and float(s["task_onehot"][int(s["task"])]) == 1.0
     g = GraspDataset(c)
     assert len(g) == 4 and g.rhand99_ids.shape == (99,)
     item = g[1]
+    # the sampler's target is the offset from the first grasp keyframe's object pose to the second's
+    start, end = g[0], item
+    np.testing.assert_allclose((start["obj_t"] + s["off_t"]).numpy(), end["obj_t"].numpy(), atol=1e-4)
+    np.testing.assert_allclose((rot6d_to_matrix(s["off_r"]) @ rot6d_to_matrix(start["obj_r"])).numpy(),
+                               rot6d_to_matrix(end["obj_r"]).numpy(), atol=1e-4)
     shapes = {k: tuple(v.shape) for k, v in item.items() if torch.is_tensor(v)}
     assert shapes == {"pose": (55, 6), "transl": (3,), "betas": (10,), "obj_t": (3,), "obj_r": (6,),
                       "bps": (1024,), "verts400": (400, 3), "offsets400": (400, 3),

@@ -164,7 +164,11 @@ def test_pca_hands_decoded_with_components_or_fullpose_else_refused(tmp_path, fi
     with pytest.raises(InputError, match=r"PCA hand coefficients.*SMPL-X hand components"):
         load_grab_sequence(path2, fixture_body)
     path3, _, _ = make_grab_fixture(tmp_path / "c", pca=False, fullpose=False)
-    assert load_grab_sequence(path3, fixture_body).pose.shape[1] == 55
+    path4, _, _ = make_grab_fixture(tmp_path / "d", pca=False, fullpose=True)  # same draws + fullpose
+    from_hands, from_full = load_grab_sequence(path3, fixture_body), load_grab_sequence(path4, fixture_body)
+    assert from_hands.pose.shape[1] == 55
+    np.testing.assert_allclose(from_hands.pose, from_full.pose, atol=1e-6)   # the hands read in place
+    assert np.abs(from_hands.pose[:, 40:] - from_hands.pose[:1, 40:]).max() > 1e-3  # and they move
 
 
 def test_missing_key_is_named(tmp_path, fixture_body):

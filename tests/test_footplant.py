@@ -97,5 +97,10 @@ def test_a_long_walk_in_little_time_still_plans_ordered_steps(fixture_body):
     plan = plan_feet(pose, transl, joints, duration_s=2.2)
     assert torch.isfinite(plan.ankle).all() and torch.isfinite(plan.ankle_rot).all()
     assert torch.isfinite(plan.drop).all() and float(plan.drop.min()) >= 0.0
+    # in order: neither foot ever steps back along the path, and both arrive where the root does
+    step_x = plan.ankle[1:, :, 0] - plan.ankle[:-1, :, 0]                  # (S-1, 2)
+    assert float(step_x.min()) >= -1e-6
+    assert plan.steps >= 4 / 0.42                                          # 4 m in steps of <= 0.42 m
+    assert (plan.ankle[-1, :, 0] - transl[-1, 0]).abs().max() < 0.15
     new_pose, new_tr = apply_plan(plan, tau, pose, transl)
     assert torch.isfinite(new_pose).all() and torch.isfinite(new_tr).all()

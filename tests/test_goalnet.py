@@ -109,6 +109,11 @@ def test_loss_is_finite_and_has_all_terms(fixture_body):
     loss, logs = goalnet_loss_fn(fixture_body)(m, ds.rows)
     assert torch.isfinite(loss)
     assert set(logs) == {"pose", "transl_m", "verts_m", "offsets_m", "head", "norm", "kl"}
+    c = m.cfg   # the loss is the configured weighting of exactly these terms, none left out
+    weights = {"pose": c.w_pose, "transl_m": c.w_transl, "verts_m": c.w_verts, "offsets_m": c.w_offsets,
+               "head": c.w_head, "norm": c.w_norm, "kl": c.kl_weight}
+    assert float(loss.detach()) == pytest.approx(sum(weights[k] * logs[k] for k in logs), rel=1e-5)
+    assert all(logs[k] > 0 for k in ("pose", "transl_m", "verts_m", "offsets_m", "head", "norm"))
     loss.backward()
     assert m.dec_out.weight.grad.abs().sum() > 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
+import numpy as np
 import pytest
 import torch
 
@@ -33,9 +34,18 @@ def inr():
 
 
 def test_default_size_fits_the_budget():
+    """The default network is the one that ships, and it keeps the sizing note's budget."""
+    from toho_core.models.checkpoint import load_checkpoint
+    from toho_core.paths import asset
     m = InbetweenINR()
     assert m.num_parameters() * 4 < 20e6      # < 20 MB of float32
     assert m.dims == [65, 128, 256, 256, 256, 128, 341]
+    macs = sum(a * b for a, b in zip(m.dims[:-1], m.dims[1:]))
+    assert macs < 0.3e6                       # ~0.25 MMAC per queried frame (models/inbetween.py)
+    shipped = load_checkpoint(asset("weights", "inbetween.pt"), "inbetween")["config"]
+    default = InbetweenConfig()
+    for k in ("window", "fourier_freqs", "inr_hidden", "rank", "hyper_width", "hyper_blocks", "hyper_head"):
+        assert tuple(np.atleast_1d(shipped[k])) == tuple(np.atleast_1d(getattr(default, k))), k
 
 
 def test_encode_query_shapes_and_exact_end_frames(inr):

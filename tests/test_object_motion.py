@@ -41,8 +41,18 @@ def test_ablation_without_rotation_only_translates():
 
 
 def test_batched_over_variants():
+    """Three different variants in one call give what each gives alone (a batch never mixes them)."""
     tips, palm, _, _ = _hand_track(12)
-    rot, transl = object_motion(tips.expand(3, -1, -1, -1), palm.expand(3, -1, -1),
-                                torch.eye(3).expand(3, 3, 3), torch.zeros(3, 3))
+    turn = axis_angle_to_matrix(torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.7, 0.0], [0.4, 0.0, -0.3]]))
+    shift = torch.tensor([[0.0, 0.0, 0.0], [0.2, 0.0, -0.1], [-0.3, 0.1, 0.2]])
+    tips_b = (turn[:, None, None] @ tips[None, ..., None])[..., 0] + shift[:, None, None]  # (3, 12, 5, 3)
+    palm_b = (turn[:, None] @ palm[None, ..., None])[..., 0] + shift[:, None]              # (3, 12, 3)
+    r1 = axis_angle_to_matrix(torch.tensor([[0.1, 0.2, 0.0], [0.0, -0.5, 0.3], [0.6, 0.0, 0.1]]))
+    t1 = torch.tensor([[0.05, 0.8, 0.0], [0.1, 0.9, -0.1], [0.0, 0.7, 0.2]])
+    rot, transl = object_motion(tips_b, palm_b, r1, t1)
     assert rot.shape == (3, 12, 3, 3) and transl.shape == (3, 12, 3)
+    for v in range(3):
+        r_v, t_v = object_motion(tips_b[v], palm_b[v], r1[v], t1[v])
+        assert torch.allclose(rot[v], r_v, atol=1e-6) and torch.allclose(transl[v], t_v, atol=1e-6)
+    assert not torch.allclose(rot[0], rot[1], atol=1e-3)   # the variants really differ
     assert abs(float(torch.det(rot[1, 5])) - 1) < 1e-5 and math.isfinite(float(transl.sum()))

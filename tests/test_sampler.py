@@ -58,7 +58,10 @@ def test_shapes_and_valid_rotations():
     r = rot6d_to_matrix(off[:, 3:])
     assert torch.allclose(r.transpose(1, 2) @ r, torch.eye(3).expand(7, 3, 3), atol=1e-5)
     t, rf = offsets_to_final(ds.t0[:1].expand(7, 3), ds.r0[:1].expand(7, 6), off)
-    assert t.shape == (7, 3) and rf.shape == (7, 6)
+    # the offset is applied in the scene frame: translation added, rotation composed on the left
+    assert torch.allclose(t, ds.t0[:1] + off[:, :3], atol=1e-6)
+    assert torch.allclose(rot6d_to_matrix(rf), r @ rot6d_to_matrix(ds.r0[:1]), atol=1e-5)
+    assert len({tuple(x) for x in off.round(decimals=4).tolist()}) == 7   # seven distinct samples
 
 
 def test_seeded_sampling_reproducible_and_decode_matches():
