@@ -45,7 +45,7 @@ def clean_stale_temp_files(folder: str | os.PathLike) -> list[Path]:
     removed: list[Path] = []
     now = time.time()
     try:
-        entries = list(os.scandir(folder))
+        entries = list(os.scandir(Path(folder)))
     except OSError:
         return removed
     for e in entries:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal, overload
 
 from .errors import InputError
 
@@ -104,6 +104,15 @@ def check_number(value: Any, name: str, lo: float = -math.inf, hi: float = math.
     return v
 
 
+@overload
+def check_vector(value: Any, name: str, n: Literal[2], where: str | None = None,
+                 bound: float = WORLD_EXTENT_M) -> tuple[float, float]: ...
+@overload
+def check_vector(value: Any, name: str, n: Literal[3], where: str | None = None,
+                 bound: float = WORLD_EXTENT_M) -> tuple[float, float, float]: ...
+@overload
+def check_vector(value: Any, name: str, n: int, where: str | None = None,
+                 bound: float = WORLD_EXTENT_M) -> tuple[float, ...]: ...
 def check_vector(value: Any, name: str, n: int, where: str | None = None,
                  bound: float = WORLD_EXTENT_M) -> tuple[float, ...]:
     """``n`` finite numbers, each within +-``bound``, as a tuple."""

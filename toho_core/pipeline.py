@@ -113,7 +113,7 @@ class _ObjectCache:
         from .models.goalnet import object_surface_samples
         from .optim.grasp import GraspObject
         gobj = GraspObject.from_mesh(mesh)
-        gobj.bps_surface = object_surface_samples(mesh, N_BPS_SAMPLES, seed)
+        gobj.bps_surface = object_surface_samples(mesh, N_BPS_SAMPLES, seed)  # type: ignore[attr-defined]  # the pipeline's own cache field
         self._items[(source, seed, units)] = (name or source, mesh, gobj)
 
     def get(self, source: str, seed: int, units: str = "m"):

@@ -225,6 +225,8 @@ OWN_KEYS = {"v_template": ("V", 3), "f": ("F", 3), "shapedirs": ("V", 3, NUM_BET
 def save_body_npz(body: BodyData, path: str | os.PathLike) -> None:
     """Write a body in our SMPL-X-layout npz (no posedirs), atomically."""
     from ..io_utils import atomic_write_bytes
+    # filled by BodyData.__post_init__
+    assert body.marker_vertices is not None and body.sample_vertices is not None and body.rhand_vertices is not None
     buf = io.BytesIO()
     np.savez_compressed(
         buf, v_template=body.v_template.astype(np.float32), f=body.faces.astype(np.int32),

@@ -132,5 +132,5 @@ def make_fixture_body() -> BodyData:
         d = np.asarray(direction, float)
         centre = v_template[cand].mean(0)
         marker_ids[i] = cand[np.argmax((v_template[cand] - centre) @ d)]
-    return BodyData(name="fixture", v_template=v_template, faces=faces, shapedirs=shapedirs,
+    return BodyData(name="fixture", v_template=v_template, faces=faces, shapedirs=shapedirs,  # type: ignore[arg-type]  # an array by now
                     J_regressor=jreg, weights=weights, marker_vertices=marker_ids, source="built-in")

@@ -55,7 +55,7 @@ def _smplx_module(data: BodyData) -> smplx.SMPLX:
         lmk_faces_idx=np.zeros(0, np.int64), lmk_bary_coords=np.zeros((0, 3), np.float32))
     with tempfile.TemporaryDirectory(prefix="toho-body-") as tmp:
         path = os.path.join(tmp, "SMPLX_NEUTRAL.npz")
-        np.savez(path, **arrays)
+        np.savez(path, **arrays)  # type: ignore[arg-type]  # numpy's stub reads **arrays as allow_pickle
         with contextlib.redirect_stdout(io.StringIO()):  # smplx prints a note about 10 expr dims
             m = smplx.SMPLX(path, ext="npz", num_betas=NUM_BETAS, num_expression_coeffs=10,
                             use_pca=False, flat_hand_mean=True, use_face_contour=False)
@@ -86,6 +86,16 @@ class BodyModel(nn.Module):
 
     forward(betas (B,10), pose (B,55,6) or (B,55,3,3), transl (B,3)) -> BodyOutput.
     """
+
+    # buffers (registered in __init__)
+    j_template: Tensor   # (55, 3)
+    j_dirs: Tensor       # (55, 3, 10)
+    marker_ids: Tensor   # (99,)
+    sample_ids: Tensor   # (400,)
+    rhand_ids: Tensor    # (H,)
+    _sd_flat: Tensor     # (10, 3V)
+    _level0_ids: Tensor
+    _level_inverse: Tensor
 
     def __init__(self, data: BodyData):
         super().__init__()

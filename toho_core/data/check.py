@@ -18,7 +18,7 @@ from ..errors import InputError, TohoError
 from ..quality.corpus import corpus_summary, sequence_report
 from ..tasks import TASKS
 from .grab import grab_files, load_grab_sequence
-from .quality import sequence_quality, summarize
+from .quality import SequenceQuality, sequence_quality, summarize
 
 _W: dict = {}
 
@@ -38,7 +38,7 @@ def _init(body_spec: str | None) -> None:
             pass
 
 
-def _one(path: str) -> tuple[str, dict | None, object | None, str | None]:
+def _one(path: str) -> tuple[str, dict | None, SequenceQuality | None, str | None]:
     body = _W["body"]
     try:
         seq = load_grab_sequence(path, body, hand_components=_W.get("hands"))
@@ -71,7 +71,7 @@ def check_corpus(folder: str | os.PathLike, body_spec: str | None = None, worker
         with mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(body_spec,)) as pool:
             results = list(tqdm(pool.imap(_one, files), total=len(files), desc="check", unit="seq",
                                 disable=not progress))
-    ok = [(p, m, q) for p, m, q, err in results if err is None]
+    ok = [(p, m, q) for p, m, q, err in results if err is None and m is not None and q is not None]
     per_task = Counter(m["task"] for _, m, _ in ok)
     per_object = Counter(m["object"] for _, m, _ in ok)
     figures = summarize([q for _, _, q in ok])

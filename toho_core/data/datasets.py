@@ -32,6 +32,7 @@ import hashlib
 import os
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -158,7 +159,7 @@ def _process_sequence(seq, body, r99: np.ndarray, rng_seed: int) -> dict:
     mesh = seq.obj_mesh
     rng = np.random.default_rng(rng_seed)
     samples, _ = trimesh.sample.sample_surface(mesh, N_BPS_SAMPLES, seed=int(rng.integers(2 ** 31)))
-    g = {"pose": kp, "transl": kt, "obj_t": [], "obj_r": [], "bps": [], "verts400": [],
+    g: dict[str, Any] = {"pose": kp, "transl": kt, "obj_t": [], "obj_r": [], "bps": [], "verts400": [],
          "offsets400": [], "rhand_offsets": [], "head_dir": []}
     for k, f in enumerate(keys):
         r_s = rs @ o_r[f]
@@ -246,12 +247,12 @@ def _cache_path(folder: Path, key: str, cache_dir) -> Path:
 def _build(files: list[Path], body, progress: bool) -> dict:
     from tqdm import tqdm
     r99 = rhand99_ids(body)
-    out = {"names": [], "tasks": [], "objects": [], "subjects": [], "betas": [], "pose": [],
+    out: dict[str, Any] = {"names": [], "tasks": [], "objects": [], "subjects": [], "betas": [], "pose": [],
            "transl": [], "markers": [], "foot_contact": [], "sampler": [], "j0": [], "grasp_frame": [],
            "lengths": [], "unreadable": [], "rhand99_ids": torch.as_tensor(r99)}
     gkeys = ("pose", "transl", "obj_t", "obj_r", "bps", "verts400", "offsets400", "rhand_offsets",
              "head_dir")
-    grasp = {k: [] for k in gkeys}
+    grasp: dict[str, list] = {k: [] for k in gkeys}
     for f in tqdm(files, desc="dataset", disable=not progress):
         try:
             seq = load_grab_sequence(f, body)

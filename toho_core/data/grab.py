@@ -26,6 +26,7 @@ from __future__ import annotations
 import io
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -79,7 +80,7 @@ def read_grab_npz(path: str | os.PathLike) -> dict:
     return raw
 
 
-def _scalar(v) -> object:
+def _scalar(v) -> Any:
     a = np.asarray(v)
     return a.item() if a.size == 1 else a
 
@@ -250,7 +251,7 @@ def _table_from_mesh(raw: dict, path: Path, root) -> dict | None:
     m = trimesh.load(f, force="mesh", process=False)
     r = np_axis_angle_to_matrix(np.asarray(raw["table"]["params"]["global_orient"], float)[0])
     tr = np.asarray(raw["table"]["params"]["transl"], float)[0]
-    v = (np.asarray(m.vertices) @ r.T + tr) @ ZUP_TO_YUP.T
+    v = (np.asarray(m.vertices) @ r.T + tr) @ ZUP_TO_YUP.T  # type: ignore[attr-defined]  # load_mesh gives a Trimesh
     lo, hi = v.min(0), v.max(0)
     centre = 0.5 * (lo + hi)
     centre[1] = 0.0
@@ -312,7 +313,7 @@ def load_grab_sequence(path: str | os.PathLike, body, root: str | os.PathLike | 
         mesh = load_mesh(find_root(path, str(_scalar(raw["object"]["object_mesh"])), root))
     if ext is not None and isinstance(ext.get("table"), dict):
         tb = ext["table"]
-        table = {k: (np.asarray(v).tolist() if not np.isscalar(v) else float(v)) for k, v in tb.items()}
+        table: dict | None = {k: (np.asarray(v).tolist() if not np.isscalar(v) else float(v)) for k, v in tb.items()}  # type: ignore[arg-type]  # a numpy scalar
     else:
         table = _table_from_mesh(raw, path, root)
     o_m = np_axis_angle_to_matrix(o_rv)
@@ -350,6 +351,6 @@ def write_grab_npz(path: str | os.PathLike, record: dict) -> Path:
     """Write a GRAB-layout record (nested dicts become 0-d object arrays), atomically."""
     from ..io_utils import atomic_write_bytes
     buf = io.BytesIO()
-    np.savez_compressed(buf, **{k: (np.array(v, dtype=object) if isinstance(v, dict) else v)
+    np.savez_compressed(buf, **{k: (np.array(v, dtype=object) if isinstance(v, dict) else v)  # type: ignore[arg-type]  # numpy's stub: **kwds as allow_pickle
                                 for k, v in record.items()})
     return atomic_write_bytes(path, buf.getvalue())

@@ -229,7 +229,7 @@ def _load_mesh(path: Path, require_watertight: bool, units: str,
     except Exception as e:  # trimesh raises many kinds on bad files
         raise InputError(f"{path}: cannot read the mesh ({type(e).__name__}: {e})") from e
     if isinstance(mesh, trimesh.Scene):
-        mesh = mesh.dump(concatenate=True) if mesh.geometry else None
+        mesh = mesh.dump(concatenate=True) if mesh.geometry else None  # type: ignore[assignment]  # checked just below
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise InputError(f"{path}: no triangles in the file (a point cloud or an unreadable "
                          f"{suffix[1:].upper()}); give a triangle mesh")

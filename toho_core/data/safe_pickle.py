@@ -15,6 +15,7 @@ import pickle
 import zipfile
 from pathlib import Path
 from struct import error as struct_error  # truncated headers
+from typing import Any
 from zlib import error as zlib_error  # corrupt deflate streams
 
 import numpy as np
@@ -22,14 +23,14 @@ import numpy as np
 from ..errors import InputError, UnsafeFileError
 from ..limits import MAX_ARRAY_BYTES
 
-_reconstruct = np.ndarray.__reduce__(np.zeros(1))[0]       # numpy.(_)core.multiarray._reconstruct
+_reconstruct: Any = np.ndarray.__reduce__(np.zeros(1))[0]       # numpy.(_)core.multiarray._reconstruct
 _scalar = np.float64(1.0).__reduce__()[0]                    # numpy.(_)core.multiarray.scalar
 
 
 def _nbytes(shape, dtype) -> int:
     """Bytes an array of ``shape`` and ``dtype`` would take; InputError for a malformed shape."""
     try:
-        dims = (int(shape),) if np.isscalar(shape) else tuple(int(x) for x in shape)
+        dims = (int(shape),) if np.isscalar(shape) else tuple(int(x) for x in shape)  # type: ignore[arg-type]  # a numpy scalar
         itemsize = np.dtype(dtype).itemsize
     except (TypeError, ValueError) as e:
         raise InputError(f"malformed array header ({e})") from e
@@ -159,7 +160,7 @@ def scan_local_entries(path: str | os.PathLike) -> tuple[list[str], str | None]:
     """
     import struct
     data = Path(path).read_bytes()
-    pos, done = 0, []
+    pos, done = 0, list[str]()
     while pos + 30 <= len(data) and data[pos:pos + 4] == b"PK\x03\x04":
         (_, _, flags, _, _, _, _, csize, _, nlen, xlen) = struct.unpack("<IHHHHHIIIHH", data[pos:pos + 30])
         name = data[pos + 30:pos + 30 + nlen].decode("utf-8", "replace")

@@ -24,7 +24,7 @@ def is_test_subject(subject: str, test_subjects: Iterable[str] | None = None) ->
     if test_subjects is not None:
         return subject in set(test_subjects)
     m = re.fullmatch(r"s(\d+)", subject)
-    return bool(m) and int(m.group(1)) % 10 in (9, 0)
+    return m is not None and int(m.group(1)) % 10 in (9, 0)
 
 
 def is_test_object(obj_name: str, test_objects: Iterable[str] | None = None) -> bool:
@@ -37,7 +37,8 @@ def split_indices(objects: Seq[str], subjects: Seq[str], mode: str = "object",
     """(train, test) indices of sequences given their object names and subjects."""
     if mode not in SPLIT_MODES:
         raise ValueError(f"split mode must be one of {SPLIT_MODES}, got {mode!r}")
-    train, test = [], []
+    train: list[int] = []
+    test: list[int] = []
     for i, (o, s) in enumerate(zip(objects, subjects)):
         held = is_test_object(o, test_objects) if mode == "object" else is_test_subject(s, test_subjects)
         (test if held else train).append(i)

@@ -25,6 +25,7 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -48,7 +49,7 @@ def _scene_of(seq, body):
     rot = rot6d_to_matrix(torch.as_tensor(seq.obj_rot6d[0], dtype=torch.float32))
     tbl = seq.table or {}
     return Scene(task=seq.task,
-                 object=ObjectSpec(f"eval:{seq.name}", 0, tuple(float(x) for x in seq.obj_transl[0]),
+                 object=ObjectSpec(f"eval:{seq.name}", 0, tuple(float(x) for x in seq.obj_transl[0]),  # type: ignore[arg-type]  # (3,)
                                    tuple(matrix_to_axis_angle(rot).tolist())),
                  table=TableSpec(enabled=bool(tbl), height=float(tbl.get("height", 0.0))),
                  human=HumanSpec(tuple(float(b) for b in seq.betas), (float(pel[0]), float(pel[2])),
@@ -111,7 +112,7 @@ def _table(rows: list[dict]) -> dict:
     from ..quality.paper import over_sequences
     if not rows:
         return {}
-    out = {k: over_sequences([r[k] for r in rows if k in r])
+    out: dict[str, Any] = {k: over_sequences([r[k] for r in rows if k in r])
            for k in ("contact_ratio", "penetration_mean_m", "penetration_max_m", "skating_mojo")}
     out["n"] = len(rows)
     out["earlier"] = _mean(rows)
@@ -142,7 +143,8 @@ def evaluate_all(data: str | Path, weights: str | Path | None = None, split: str
     res: dict = {"data": str(data), "weights": str(weights), "split": split, "n_test": len(test),
                  "date": time.strftime("%Y-%m-%d %H:%M"), "body": body.name}
     from ..quality import QualityConfig, evaluate_take
-    gt_rows, ours_rows, raw_rows, nohold_rows, norot_rows, pred_rows, per_task = [], [], [], [], [], [], {}
+    gt_rows, ours_rows, raw_rows, nohold_rows, norot_rows, pred_rows = [], [], [], [], [], []
+    per_task: dict[str, list] = {}
     quality: dict[str, list[bool]] = {}
     for n, i in enumerate(test):
         seq = seqs[i]

@@ -66,7 +66,8 @@ def evaluate_goalnet(model: GoalNet, body, corpus, seqs: list[int], *, refine_cf
     if not seqs:
         raise InputError("no held-out sequences to evaluate")
     rh = model.rhand_ids
-    per = {m: {k: [] for k in KEYFRAMES} for m in ("ground truth", "raw decoder", "refined")}
+    per: dict[str, dict[int, list]] = {m: {k: [] for k in KEYFRAMES}
+                                       for m in ("ground truth", "raw decoder", "refined")}
     t_net, t_ref, n_snap = [], [], 0
     for n_done, s in enumerate(seqs):
         seq = load_grab_sequence(files[d["names"][s]], body)
@@ -132,7 +133,7 @@ def run(args) -> int:
     from ..train.sampler import open_dataset
     a = eval_inputs(args, "goalnet")
     model = load_goalnet(a.weights / "goalnet.pt")
-    note_trained_body("goalnet.pt", model.checkpoint_info.get("body_model_id"), a.body)
+    note_trained_body("goalnet.pt", getattr(model, "checkpoint_info", {}).get("body_model_id"), a.body)
     ds = open_dataset("GraspDataset", a.data, a.body, a.split, a.part)
     res = evaluate_goalnet(model, a.body, ds.corpus, list(ds.seqs), seed=a.seed, limit=a.limit)
     what = "every sequence" if a.split == "none" else f"held-out sequences, {a.split} split"
@@ -142,6 +143,7 @@ def run(args) -> int:
     if getattr(args, "json", None):
         res["meta"] = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "machine": platform.node(),
                        "data": str(a.data), "split": a.split, "seed": a.seed,
-                       "weights": str(a.weights / "goalnet.pt"), "data_hash": model.checkpoint_info.get("data_hash")}
+                       "weights": str(a.weights / "goalnet.pt"),
+                       "data_hash": getattr(model, "checkpoint_info", {}).get("data_hash")}
     write_report(getattr(args, "json", None), res)
     return 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import platform
+from typing import Any
 
 import numpy as np
 import torch
@@ -74,10 +75,11 @@ def evaluate_inbetween(dataset, body, inr, cnn, *, limit: int | None = None, see
     def accel(jt: torch.Tensor) -> torch.Tensor:
         return jt[:, 2:] - 2 * jt[:, 1:-1] + jt[:, :-2]
 
-    acc = {r: {m: {"ade": [], "skate": [], "mojo": [], "ps": 0.0, "ps_acc": 0.0} for m in methods}
+    acc: dict[str, dict[str, dict[str, Any]]] = {
+        r: {m: {"ade": [], "skate": [], "mojo": [], "ps": 0.0, "ps_acc": 0.0} for m in methods}
            for r in RATES}
-    gt_acc = {r: {"skate": [], "mojo": [], "ps": 0.0, "ps_acc": 0.0} for r in RATES}
-    contact = {m: [] for m in methods}
+    gt_acc: dict[str, dict[str, Any]] = {r: {"skate": [], "mojo": [], "ps": 0.0, "ps_acc": 0.0} for r in RATES}
+    contact: dict[str, list] = {m: [] for m in methods}
     it = range(0, len(idx), batch_size)
     if progress:
         from tqdm import tqdm
@@ -173,7 +175,7 @@ def run(args) -> int:
     inr = load_inbetween(a.weights / "inbetween.pt")
     cnn = load_cnn_infill(a.weights / "cnn_infill.pt")
     for name, m in (("inbetween.pt", inr), ("cnn_infill.pt", cnn)):
-        note_trained_body(name, (m.checkpoint_info or {}).get("body_model_id"), a.body)
+        note_trained_body(name, (getattr(m, "checkpoint_info", None) or {}).get("body_model_id"), a.body)
     ds = open_windows(a.data, a.body, a.split, a.part, seed=a.seed)
     res = evaluate_inbetween(ds, a.body, inr, cnn, limit=a.limit, seed=a.seed)
     res["meta"].update({"data": str(a.data), "weights": str(a.weights), "split": a.split})

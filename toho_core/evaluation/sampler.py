@@ -99,8 +99,8 @@ def evaluate_sampler(model: ObjectSampler, dataset, contexts: list[dict] | None 
     n = len(dataset) if limit is None else min(limit, len(dataset))
     if n == 0:
         raise InputError("no held-out sequences to evaluate")
-    best = {k: [] for k in K_LIST}
-    best_rot = {k: [] for k in K_LIST}
+    best: dict[int, list[float]] = {k: [] for k in K_LIST}
+    best_rot: dict[int, list[float]] = {k: [] for k in K_LIST}
     apd, above, reach, both, gt_ok = [], [], [], [], []
     for i in range(n):
         r = dataset[i]
@@ -159,7 +159,7 @@ def run(args) -> int:
             m = load_sampler(a.weights / fname)
             results[name] = evaluate_sampler(m, ds, ctx, seed=a.seed, limit=n)
             results[name]["weights"] = str(a.weights / fname)
-            results[name]["data_hash"] = m.checkpoint_info.get("data_hash")
+            results[name]["data_hash"] = getattr(m, "checkpoint_info", {}).get("data_hash")
     if not results:
         raise InputError(f"{a.weights}: no sampler.pt / sampler_nobetas.pt")
     gt = next(iter(results.values())).get("gt_plausible")

@@ -98,7 +98,7 @@ def encode(takes: Sequence[Take], body, gender: str = "neutral", up: str = "y") 
     if take.penetration is not None:
         arrays["penetration"] = _np(take.penetration)
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub reads **arrays as allow_pickle
     return buf.getvalue()
 
 
@@ -214,7 +214,7 @@ def _numeric(a: dict, key: str, path: Path) -> np.ndarray:
                          f"{getattr(x, 'dtype', type(x).__name__)}")
     x = x.astype(np.float64)
     if not np.isfinite(x).all():
-        bad = np.flatnonzero(~np.isfinite(x).reshape(len(x), -1).all(1)) if x.ndim else []
+        bad = np.flatnonzero(~np.isfinite(x).reshape(len(x), -1).all(1)) if x.ndim else np.zeros(0, int)
         where = f" (frames {bad[:10].tolist()})" if x.ndim > 1 else ""
         raise InputError(f"{path}: '{key}' holds NaN or infinite values{where}")
     return x

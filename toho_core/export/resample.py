@@ -43,6 +43,7 @@ def target_frames(n_src: int, fps_src: float, n_frames: int | None, fps: float |
         return int(n_src), float(fps_src)
     dur = (n_src - 1) / fps_src if n_src > 1 else 0.0
     if n_frames is None:
+        assert fps is not None  # both None returned above
         return int(np.floor(dur * fps + 1e-6)) + 1, float(fps)
     n = int(n_frames)
     if fps is not None:

@@ -164,6 +164,7 @@ class CnnInfill(nn.Module):
         self.out = nn.Conv1d(w, OUT_DIM, k, padding=k // 2)
         with torch.no_grad():
             self.out.weight.mul_(0.1)
+            assert self.out.bias is not None
             self.out.bias.zero_()
 
     @property

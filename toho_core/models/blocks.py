@@ -52,6 +52,9 @@ class Standardizer(nn.Module):
     Fitted once from training data (``fit``); identity until then, so an untrained model still runs.
     """
 
+    mean: Tensor  # (dim,) buffers
+    std: Tensor
+
     def __init__(self, dim: int, min_std: float = 1e-3):
         super().__init__()
         self.register_buffer("mean", torch.zeros(dim))

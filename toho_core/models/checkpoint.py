@@ -35,8 +35,10 @@ def save_checkpoint(path: str | os.PathLike, *, kind: str, config: Any, model: t
                     optimizer: torch.optim.Optimizer | None = None,
                     metrics: dict | None = None, extra: dict | None = None) -> Path:
     """Write a checkpoint atomically. ``config`` is a dataclass (stored as a dict)."""
-    cfg = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(config)
-    state = model.module.state_dict() if hasattr(model, "module") else model.state_dict()
+    is_instance = dataclasses.is_dataclass(config) and not isinstance(config, type)
+    cfg = dataclasses.asdict(config) if is_instance else dict(config)
+    inner = getattr(model, "module", model)    # a DistributedDataParallel wrapper's network
+    state = inner.state_dict()
     blob = {"format_version": FORMAT_VERSION, "kind": kind, "config": cfg,
             "state_dict": {k: v.detach().cpu() for k, v in state.items()},
             "body_model_id": body_model_id, "data_hash": data_hash, "step": int(step),
@@ -102,8 +104,7 @@ def load_checkpoint(path: str | os.PathLike, kind: str | None = None) -> dict:
     return blob
 
 
-def build_network(make: Callable[[], torch.nn.Module], blob: dict, path: str | os.PathLike
-                  ) -> torch.nn.Module:
+def build_network(make: Callable[[], M], blob: dict, path: str | os.PathLike) -> M:
     """``make()`` (a network from the checkpoint's config) with the checkpoint's weights.
 
     The network is first built on the meta device (no memory): a config that cannot build one,
@@ -167,5 +168,6 @@ def load_network(path: str | os.PathLike, kind: str, config_cls: type, make: Cal
     blob = load_checkpoint(path, kind)
     cfg = config_from_dict(config_cls, blob["config"], path)
     model = build_network(lambda: make(cfg), blob, path)
-    model.checkpoint_info = {k: blob.get(k) for k in INFO_KEYS}
-    return model.eval()
+    model.checkpoint_info = {k: blob.get(k) for k in INFO_KEYS}  # type: ignore[assignment]  # not a tensor
+    model.eval()
+    return model

@@ -14,6 +14,7 @@ BPS distances share one loss scale; the buffers travel in the checkpoint with th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import torch
 import torch.nn.functional as F
@@ -70,6 +71,9 @@ OUT_DIM = N_JOINTS * 6 + 3 + N_RHAND * 3 + 3                            # 633 ou
 
 class GoalNet(nn.Module):
     """GOAL-style grasp cVAE. ``rhand_ids`` (99,) are the body vertex ids the offsets refer to."""
+
+    rhand_ids: Tensor    # (99,) buffers
+    sample_ids: Tensor   # (400,)
 
     def __init__(self, cfg: GoalNetConfig | None = None, rhand_ids: Tensor | None = None,
                  sample_ids: Tensor | None = None):
@@ -193,7 +197,7 @@ def goalnet_loss_fn(body):
     """Build loss_fn(model, batch) for the shared loop; ``body`` skins the predicted vertices."""
 
     def loss_fn(model: nn.Module, batch: dict) -> tuple[Tensor, dict[str, float]]:
-        m: GoalNet = model.module if hasattr(model, "module") else model
+        m = cast(GoalNet, model.module if hasattr(model, "module") else model)
         c = m.cfg
         enc_in = m.encoder_input(batch)
         cond = m.condition(batch["betas"], batch["bps"], batch["obj_t"], batch["obj_r"], batch["task"])

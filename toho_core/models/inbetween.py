@@ -222,6 +222,8 @@ def _rotate_out_columns(m: Tensor, rot: Tensor) -> Tensor:
 class InbetweenINR(nn.Module):
     """Hypernetwork + FMM INR. ``forward(theta_1, theta_T, dt, tau)`` = ``query(encode(...), tau)``."""
 
+    freqs: Tensor  # (nf,) buffer: the Fourier frequencies
+
     def __init__(self, cfg: InbetweenConfig | None = None):
         super().__init__()
         self.cfg = cfg = cfg or InbetweenConfig()

@@ -11,6 +11,7 @@ The ``use_betas=False`` flag drops betas from the condition (the paper's ablatio
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import torch
 from torch import nn
@@ -43,6 +44,8 @@ class SamplerConfig:
 
 class ObjectSampler(nn.Module):
     """cVAE over the object's final-pose offsets given task, body shape and initial object pose."""
+
+    recon_w: Tensor  # (9,) buffer
 
     def __init__(self, cfg: SamplerConfig | None = None):
         super().__init__()
@@ -127,7 +130,7 @@ class ObjectSampler(nn.Module):
 
 def sampler_loss(model: nn.Module, batch: dict) -> tuple[Tensor, dict[str, float]]:
     """L2 on offsets (standardised, weighted per dim) + kl_weight * KL; also logs metres/degrees."""
-    m: ObjectSampler = model.module if hasattr(model, "module") else model
+    m = cast(ObjectSampler, model.module if hasattr(model, "module") else model)
     cond = m.condition_from_batch(batch)
     gt = torch.cat([batch["off_t"], batch["off_r"]], -1).float()   # (B, 9)
     out = model(cond, gt)

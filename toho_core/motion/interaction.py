@@ -9,6 +9,7 @@ render queries the INRs at the taus of a timing curve, then runs the closed-form
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -32,7 +33,7 @@ class Segment:
     """One INR-generated piece of the motion (batch of one variant)."""
 
     name: str
-    weights: object          # models.inbetween.InrWeights (or a baseline's equivalent)
+    weights: Any             # models.inbetween.InrWeights (or a baseline's equivalent)
     duration_s: float
     foot_plan: FootPlan | None = None   # planted feet over the segment (footplant.py)
 
@@ -43,11 +44,11 @@ class Interaction:
 
     name: str
     task: str
-    body: object             # BodyModel
+    body: Any                # BodyModel
     betas: Tensor            # (10,)
     approach: Segment
     manipulation: Segment
-    inbetweener: object      # has ``query(weights, tau) -> (pose (1,N,55,6), transl (1,N,3), ...)``
+    inbetweener: Any         # has ``query(weights, tau) -> (pose (1,N,55,6), transl (1,N,3), ...)``
     obj_mesh: trimesh.Trimesh
     obj_sdf: ObjectSDF
     obj_rot0: Tensor         # (3, 3) initial object pose

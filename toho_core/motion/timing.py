@@ -81,7 +81,8 @@ class TimingCurve:
 
     def __post_init__(self) -> None:
         self.points = [(float(a), float(b)) for a, b in self.points]
-        self.end_slopes = tuple(None if s is None else float(s) for s in self.end_slopes)
+        # a tuple of any length here: _validate refuses all but two
+        self.end_slopes = tuple(None if s is None else float(s) for s in self.end_slopes)  # type: ignore[assignment]
         self._validate()
 
     # ------------------------------------------------------------------ invariants
@@ -106,16 +107,17 @@ class TimingCurve:
         if len(self.end_slopes) != 2 or any(s is not None and not (math.isfinite(s) and s >= 0)
                                             for s in self.end_slopes):
             raise InputError(f"end slopes must be two values >= 0 or None, got {self.end_slopes}")
-        self._cache = None
+        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _coeffs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if getattr(self, "_cache", None) is None:
+        cache = getattr(self, "_cache", None)
+        if cache is None:
             u = np.array([a for a, _ in self.points])
             t = np.array([b for _, b in self.points])
             m = np.diff(t) / np.diff(u) if self.interp == "linear" else \
                 _pchip_slopes(u, t, self.end_slopes)
-            self._cache = (u, t, m)
-        return self._cache
+            cache = self._cache = (u, t, m)
+        return cache
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, u):
@@ -213,7 +215,7 @@ class TimingCurve:
         self.name = "custom"
 
     def copy(self) -> TimingCurve:
-        return TimingCurve(list(self.points), tuple(self.end_slopes), self.interp, self.name)
+        return TimingCurve(list(self.points), self.end_slopes, self.interp, self.name)
 
     # ------------------------------------------------------------------ presets
     @classmethod

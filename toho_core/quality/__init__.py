@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 import weakref
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -71,7 +72,7 @@ def evaluate_take(take, body, scene=None, sdf=None, config: QualityConfig | None
     k = take_kinematics(take, body)
     rest = body.rest_joints(take.betas.reshape(1, -1).float())[0].double().numpy()
     sdf = sdf if sdf is not None else object_sdf(take.obj_mesh)
-    res = {"take": {"name": take.name, "task": k.task, "object": take.obj_name, "frames": k.n_frames,
+    res: dict[str, Any] = {"take": {"name": take.name, "task": k.task, "object": take.obj_name, "frames": k.n_frames,
                     "fps": k.fps, "grasp_frame": k.grasp_frame}}
     res["scene_contact"] = scene_contact(k, table, cfg.penetration_tol_m)
     if not cfg.per_frame:
@@ -94,7 +95,7 @@ def headline(res: dict) -> dict:
     ho = res["hand_object"]
     sl = ho.get("slip", {"max_mm": 0.0, "max_deg": 0.0, "pass": True})
     an, sm = res["anatomy"], res["smoothness"]
-    h = {"table_penetration": {"depth_m": body_table["max_m"],
+    h: dict[str, Any] = {"table_penetration": {"depth_m": body_table["max_m"],
                                "past_edge_m": sc.get("body_table_top", {}).get("past_edge_max_m", 0.0),
                                "frames": body_table.get("frames_over", 0), "pass": body_table["pass"]},
          "pops": {"count": sm["pops"], "frames": sm["pop_frames"][:20], "pass": sm["pass"]},

@@ -14,6 +14,8 @@ nothing.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 
@@ -47,7 +49,7 @@ def diversity(markers: list[Array], grasp_frames: list[int]) -> dict:
     if len(markers) < 2:
         return {"variants": len(markers), "pass": True, "flags": []}
     g = [max(1, min(int(f), len(m) - 1)) for f, m in zip(grasp_frames, markers)]
-    out = {"variants": len(markers),
+    out: dict[str, Any] = {"variants": len(markers),
            "apd_whole_m": round(_apd(markers), 4),
            "apd_approach_m": round(_apd([m[:f] for m, f in zip(markers, g)]), 4),
            "apd_grasp_m": round(_apd([m[f:f + 1] for m, f in zip(markers, g)]), 4),

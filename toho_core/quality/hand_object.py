@@ -88,7 +88,7 @@ def hand_object(k: TakeKinematics, sdf) -> dict:
     sd = {h: _sd(sdf, k.hands[h], rot, tr) for h in ("right", "left")}        # (M, H)
     touch = {h: sd[h].min(-1) < HAND_CONTACT_M for h in sd}                   # (M,)
     ratio = {h: float(contact_ratio(torch.as_tensor(sd[h]))) for h in sd}
-    holder = max(ratio, key=ratio.get) if max(ratio.values()) > 0 else "right"
+    holder = max(ratio, key=lambda h: ratio[h]) if max(ratio.values()) > 0 else "right"
     pen = penetration_per_frame(torch.as_tensor(sd["right"])).numpy()        # (M,)
     out.update({
         "contact_ratio": round(ratio["right"], 4), "contact_ratio_left": round(ratio["left"], 4),

@@ -54,7 +54,7 @@ class Table:
         t = scene.table
         if not t.enabled:
             return None
-        return cls(tuple(map(float, t.centre)), tuple(map(float, t.size)), float(t.height))
+        return cls(tuple(map(float, t.centre)), tuple(map(float, t.size)), float(t.height))  # type: ignore[arg-type]  # 2-vectors (Scene)
 
     @classmethod
     def from_dict(cls, d: dict | None) -> Table | None:
@@ -63,7 +63,7 @@ class Table:
             return None
         from ..data.synth.scene import TABLE_TOP_THICKNESS
         c = np.asarray(d["centre"], float)
-        return cls((float(c[0]), float(c[-1])), tuple(map(float, d["size"])), float(d["height"]),
+        return cls((float(c[0]), float(c[-1])), tuple(map(float, d["size"])), float(d["height"]),  # type: ignore[arg-type]  # a 2-vector
                    float(d.get("yaw", 0.0)), TABLE_TOP_THICKNESS, SYNTH_LEG_M)
 
     def boxes(self) -> tuple[Array, Array]:

@@ -93,12 +93,12 @@ def train(model: torch.nn.Module, loss_fn: Callable[[torch.nn.Module, dict], tup
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(model)
-    sampler = None
+    sampler: torch.utils.data.distributed.DistributedSampler | None = None
     if world > 1:
         sampler = torch.utils.data.distributed.DistributedSampler(dataset, world, rank, seed=cfg.seed)
     g = torch.Generator().manual_seed(cfg.seed)
     loader = DataLoader(dataset, batch_size=cfg.batch_size, shuffle=sampler is None, sampler=sampler,
-                        drop_last=len(dataset) > cfg.batch_size, generator=g,
+                        drop_last=len(dataset) > cfg.batch_size, generator=g,  # type: ignore[arg-type]  # sized
                         num_workers=cfg.num_workers, collate_fn=collate_fn)
     batches = _infinite(loader, sampler)
     log_f = None
@@ -130,7 +130,7 @@ def train(model: torch.nn.Module, loss_fn: Callable[[torch.nn.Module, dict], tup
             opt.step()
             if bar is not None:
                 bar.update(1)
-            if rank == 0 and (step % cfg.log_every == 0 or step == cfg.steps - 1):
+            if writer is not None and log_f is not None and (step % cfg.log_every == 0 or step == cfg.steps - 1):
                 row = {"step": step, "loss": loss.item(), "lr": lr, "time_s": round(time.time() - t0, 2),
                        **{k: float(v) for k, v in logs.items()}}
                 if not header_done:

@@ -113,4 +113,4 @@ def table_mesh(scene: Scene) -> trimesh.Trimesh:
     t[:3, :3] = rot_y(scene.table_yaw)
     t[:3, 3] = scene.table_centre
     m.apply_transform(t)
-    return m
+    return m  # type: ignore[return-value]  # a Trimesh: concatenated boxes

@@ -10,6 +10,7 @@ from a ``numpy.random.Generator``: the same seed gives the same mesh.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -147,7 +148,7 @@ def _orient_outward(mesh: trimesh.Trimesh) -> None:
 
 def _combine(parts: list[trimesh.Trimesh]) -> trimesh.Trimesh:
     """Concatenate closed parts and centre the result on its bounding box."""
-    m = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
+    m = cast(trimesh.Trimesh, trimesh.util.concatenate(parts)) if len(parts) > 1 else parts[0]
     m.apply_translation(-m.bounds.mean(0))
     return m
 

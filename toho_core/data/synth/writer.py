@@ -131,7 +131,7 @@ def grab_record(scene: Scene, motion: Motion, rig: Rig, subject: str, index: int
                  "scene_seed": np.int64(scene.seed), "attempt": np.int64(attempt),
                  "index": np.int64(index), "body_model": body_id,
                  "grasp_region": motion.grasp.region,
-                 "obj_params": json.dumps({k: (float(v) if np.isscalar(v) else list(map(float, v)))
+                 "obj_params": json.dumps({k: (float(v) if np.isscalar(v) else list(map(float, v)))  # type: ignore[arg-type]  # a numpy scalar
                                            for k, v in scene.obj.params.items()})},
     }
 
@@ -190,8 +190,8 @@ def ensure_subject(out: Path, body, k: int, seed: int) -> dict:
             if ids is None:
                 m = trimesh.Trimesh(zv, body.faces, process=False)
             else:
-                m = trimesh.PointCloud(zv[ids])
-            atomic_write_bytes(out / f"{rel}{name}.ply", m.export(file_type="ply"))
+                m = trimesh.PointCloud(zv[ids])  # type: ignore[assignment]  # a point cloud also exports to PLY
+            atomic_write_bytes(out / f"{rel}{name}.ply", m.export(file_type="ply"))  # type: ignore[arg-type]  # ply export: bytes
     return {"vtemp": f"{rel}.ply", "rhand": f"{rel}_rhand.ply", "lhand": f"{rel}_lhand.ply",
             "betas": betas}
 
@@ -227,7 +227,7 @@ def make_one(job: Job, body=None) -> dict:
         paths["table"] = f"tools/table_meshes/table_{job.index}.ply"
         for key in ("object", "table"):
             (out / paths[key]).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(out / paths["object"], scene.obj.mesh.export(file_type="ply"))
+        atomic_write_bytes(out / paths["object"], scene.obj.mesh.export(file_type="ply"))  # type: ignore[arg-type]  # ply export: bytes
         atomic_write_bytes(out / paths["table"], _table_local(scene).export(file_type="ply"))
         contacts = contact_labels(body, rig, motion, scene.obj.mesh, sdf)
         rec = grab_record(scene, motion, rig, subject, job.index, paths, contacts, body.model_id(),

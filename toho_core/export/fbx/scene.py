@@ -282,7 +282,7 @@ def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
     body_name, obj_name = unique_names(["body", takes[0].obj_name or "object"], taken)
 
     # skeleton: LimbNode models at rest (the bind pose)
-    joint_ids = []
+    joint_ids: list[int] = []
     for j, name in enumerate(rig.joint_names):
         parent = 0 if rig.parents[j] < 0 else joint_ids[rig.parents[j]]
         mid = sb.model(name, "LimbNode", rig.local_offsets[j], (0.0, 0.0, 0.0), parent)
