@@ -59,6 +59,8 @@ case "$what" in
     fi
     exec .venv/bin/toho-studio "$@" ;;
   test)
+    # the lint gates first (ruff, import-linter contracts, mypy on toho_core); any failure stops here
+    bash scripts/lint.sh
     # pytest-xvfb starts Xvfb for the GUI tests; a hard cap keeps CI inside its time budget
     exec .venv/bin/python -m pytest -q "$@" ;;
   *) echo "usage: $0 [install|studio|test]" >&2; exit 2 ;;
