@@ -80,6 +80,15 @@ def _add_time(stages: dict[str, float], key: str, t0: float) -> None:
     stages[key] = stages.get(key, 0.0) + time.perf_counter() - t0
 
 
+def _stage_log(stages: dict[str, float] | None, step: Callable[[float, str], None] | None,
+               first: str) -> tuple[dict[str, float], Callable[[float, str], None]]:
+    """A stage-time dict and a progress callback (fresh/no-op ones for None), ``first`` reported."""
+    stages = {} if stages is None else stages
+    step = step or (lambda f, s: None)
+    step(0.0, first)
+    return stages, step
+
+
 def scene_frame(scene: Scene) -> SceneFrame:
     ox, _, oz = scene.object.position
     sx, sz = scene.human.position
@@ -170,6 +179,12 @@ class Pipeline:
         task[TASKS.index(scene.task)] = 1
         betas = torch.tensor(scene.human.betas, dtype=torch.float32)
         return task, betas, t0_s, r0_s, t0, rot0
+
+    def _scene_inputs(self, scene: Scene) -> tuple[tuple, SceneFrame, tuple]:
+        """The object (name, mesh, GraspObject), the scene frame and the condition of ``scene``."""
+        obj = self.objects.get(scene.object.source, scene.object.seed, scene.object.units)
+        frame = scene_frame(scene)
+        return obj, frame, self._condition(scene, frame)
 
     def _check_scene(self, scene: Scene) -> None:
         """Fields, reach (``Scene.check_generable``) and the body's height at the scene's betas."""
@@ -299,16 +314,12 @@ class Pipeline:
         variant's two grasps alone; the refinement (per-element ops, per-item tiny bmm, grid
         samples) gives the same bits in any batch, so all grasps refine together (~4x faster for 6
         variants than one by one)."""
-        stages = {} if stages is None else stages
-        step = step or (lambda f, s: None)
         from .models.blocks import latent_generator
         from .models.goalnet import object_bps
         from .optim.grasp import refine_grasps
-        step(0.0, "object")
+        stages, step = _stage_log(stages, step, "object")
         t = time.perf_counter()
-        _, _, gobj = self.objects.get(scene.object.source, scene.object.seed, scene.object.units)
-        frame = scene_frame(scene)
-        task, betas, t0_s, r0_s, _, _ = self._condition(scene, frame)
+        (_, _, gobj), frame, (task, betas, t0_s, r0_s, _, _) = self._scene_inputs(scene)
         finals = [self.final_pose_of(scene, v) for v in variants]
         _add_time(stages, "object_s", t)
 
@@ -367,13 +378,9 @@ class Pipeline:
                 stages: dict[str, float] | None = None) -> Interaction:
         """A plan -> its Interaction: the hypernetwork (approach and manipulation), the foot plans
         and the contact hold. No sampling, no refinement: smooth, cheap functions of the plan."""
-        stages = {} if stages is None else stages
-        step = step or (lambda f, s: None)
-        step(0.0, "motion")
+        stages, step = _stage_log(stages, step, "motion")
         t = time.perf_counter()
-        obj_name, mesh, gobj = self.objects.get(scene.object.source, scene.object.seed, scene.object.units)
-        frame = scene_frame(scene)
-        task, betas, t0_s, r0_s, t0_w, rot0_w = self._condition(scene, frame)
+        (obj_name, mesh, gobj), frame, (task, betas, t0_s, r0_s, t0_w, rot0_w) = self._scene_inputs(scene)
         grasp_pose, grasp_transl = plan.grasp_pose.float(), plan.grasp_transl.float()
         start_transl = self.start_transl(scene, betas)
         th1 = torch.stack([standing_pose(scene.human.heading), grasp_pose[0]])     # (2, 55, 6)

@@ -164,6 +164,14 @@ def _shift(regions: list[GraspRegion], offset: Array) -> None:
         g.sym_point = g.sym_point + offset
 
 
+def _centred(name: str, m: trimesh.Trimesh, regions: list[GraspRegion], params: dict) -> ObjectShape:
+    """A container shape with its bounding-box centre at the origin (its grasp regions moved too)."""
+    off = -m.bounds.mean(0)
+    m.apply_translation(off)
+    _shift(regions, off)
+    return ObjectShape(name, m, regions, CONTAINER_TASKS, params)
+
+
 # ----------------------------------------------------------------------------- the library
 
 def make_bottle(rng: np.random.Generator) -> ObjectShape:
@@ -176,10 +184,7 @@ def make_bottle(rng: np.random.Generator) -> ObjectShape:
             (rn * 1.15, h), (0, h)]
     m = lathe(prof)
     g = [_vertical_wrap("body", body_h * rng.uniform(0.45, 0.6), r)]
-    off = -m.bounds.mean(0)
-    m.apply_translation(off)
-    _shift(g, off)
-    return ObjectShape("bottle", m, g, CONTAINER_TASKS, {"radius": r, "height": h})
+    return _centred("bottle", m, g, {"radius": r, "height": h})
 
 
 def make_glass(rng: np.random.Generator) -> ObjectShape:
@@ -192,10 +197,7 @@ def make_glass(rng: np.random.Generator) -> ObjectShape:
     m = lathe(prof)
     y = h * rng.uniform(0.4, 0.55)
     g = [_vertical_wrap("wall", y, r0 + (r1 - r0) * y / h)]
-    off = -m.bounds.mean(0)
-    m.apply_translation(off)
-    _shift(g, off)
-    return ObjectShape("glass", m, g, CONTAINER_TASKS, {"radius": r0, "height": h})
+    return _centred("glass", m, g, {"radius": r0, "height": h})
 
 
 def make_wineglass(rng: np.random.Generator) -> ObjectShape:
@@ -216,10 +218,7 @@ def make_wineglass(rng: np.random.Generator) -> ObjectShape:
     m = lathe(prof)
     y = sh + bowl_h * rng.uniform(0.3, 0.45)
     g = [_vertical_wrap("bowl", y, bowl_r * 0.9)]
-    off = -m.bounds.mean(0)
-    m.apply_translation(off)
-    _shift(g, off)
-    return ObjectShape("wineglass", m, g, CONTAINER_TASKS, {"radius": bowl_r, "height": sh + bowl_h})
+    return _centred("wineglass", m, g, {"radius": bowl_r, "height": sh + bowl_h})
 
 
 def make_mug(rng: np.random.Generator) -> ObjectShape:
@@ -252,10 +251,7 @@ def make_can(rng: np.random.Generator) -> ObjectShape:
     b = 0.004
     m = lathe([(0, 0), (r - b, 0), (r, b), (r, h - b), (r - b, h), (0, h)])
     g = [_vertical_wrap("body", h * rng.uniform(0.4, 0.6), r)]
-    off = -m.bounds.mean(0)
-    m.apply_translation(off)
-    _shift(g, off)
-    return ObjectShape("cylinder", m, g, CONTAINER_TASKS, {"radius": r, "height": h})
+    return _centred("cylinder", m, g, {"radius": r, "height": h})
 
 
 def make_bowl(rng: np.random.Generator) -> ObjectShape:
@@ -268,10 +264,7 @@ def make_bowl(rng: np.random.Generator) -> ObjectShape:
     prof += [(rr - wall, y) for rr, y in reversed(outer[1:-1])] + [(0, wall + 0.002)]
     m = lathe(prof)
     g = [_vertical_wrap("rim", h * 0.72, r * 0.97)]
-    off = -m.bounds.mean(0)
-    m.apply_translation(off)
-    _shift(g, off)
-    return ObjectShape("bowl", m, g, CONTAINER_TASKS, {"radius": r, "height": h})
+    return _centred("bowl", m, g, {"radius": r, "height": h})
 
 
 def make_box(rng: np.random.Generator) -> ObjectShape:
