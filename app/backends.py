@@ -9,7 +9,8 @@ to know which backend runs a job.
 from __future__ import annotations
 
 import traceback
-from typing import Any, Callable, Protocol
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from PySide6.QtCore import QObject, QThreadPool, Signal
 
@@ -100,6 +101,7 @@ class ProcessBackend(QObject):
     (``take_jobs``) and runs them on a thread."""
 
     _message = Signal(object)   # from the process's reader thread, queued onto the UI thread
+    handled = Signal(object)    # the same message, after it was handled
 
     def __init__(self, recipe: Any, deliver: Deliver, parent: QObject | None = None) -> None:
         super().__init__(parent)
@@ -155,6 +157,10 @@ class ProcessBackend(QObject):
     def _on_message(self, msg: Message) -> None:
         if self.closed:
             return
+        self._handle(msg)
+        self.handled.emit(msg)
+
+    def _handle(self, msg: Message) -> None:
         if isinstance(msg, Ready):
             self.ready = True
             self.resume()

@@ -23,8 +23,9 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from .messages import Done, Failed, Fatal, GenerateRequest, Message, Progress, Quit, Ready
 
@@ -125,7 +126,7 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
         assert isinstance(req, GenerateRequest), req
         last = [0.0]
 
-        def progress(frac: float, stage: str = "", job: int = req.job) -> None:
+        def progress(frac: float, stage: str = "", job: int = req.job, last: list = last) -> None:
             now = time.monotonic()
             if now - last[0] > 0.05 or frac >= 1.0:
                 last[0] = now

@@ -75,8 +75,8 @@ def screenshot(window, app, args) -> int:
             return 2
     else:
         window.open_demo(generate=True)
-    ok = wait_until(app, lambda: (window.host.pipeline is not None or window.host.error)
-                    and not window.generator.busy and not window.doc.needs_generation()
+    ok = wait_until(app, lambda: ((window.host.pipeline is not None or window.host.error)
+                    and not window.generator.busy and not window.doc.needs_generation())
                     or bool(window.host.error), args.timeout)
     if window.host.error:
         print(f"toho-studio: models not loaded: {window.host.error}", file=sys.stderr)
@@ -122,9 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     if scene:
         window.open_file(scene)
     elif not window.offer_recovery(on_done=lambda restored: None if restored or args.no_demo
-                                   else window.open_demo()):
-        if not args.no_demo:
-            window.open_demo()
+                                   else window.open_demo()) and not args.no_demo:
+        window.open_demo()
     return app.exec()
 
 

@@ -8,13 +8,25 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from PySide6.QtCore import QByteArray, QSettings, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKeySequence
-from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox,
-                               QPushButton, QScrollArea, QStackedWidget, QTabWidget, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (
+    QDockWidget,
+    QFileDialog,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QPushButton,
+    QScrollArea,
+    QStackedWidget,
+    QTabWidget,
+    QVBoxLayout,
+    QWidget,
+)
 
 from toho_core.data.objects import UnitError
 from toho_core.errors import BodyLoadError, InputError
@@ -700,11 +712,11 @@ class MainWindow(QMainWindow):
         self.last_error_box = error_box(self, title, msg, hint)
 
     # ------------------------------------------------------------------ drag and drop
-    def dragEnterEvent(self, e: QDragEnterEvent) -> None:  # noqa: N802
+    def dragEnterEvent(self, e: QDragEnterEvent) -> None:
         if e.mimeData().hasUrls():
             e.acceptProposedAction()
 
-    def dropEvent(self, e: QDropEvent) -> None:  # noqa: N802
+    def dropEvent(self, e: QDropEvent) -> None:
         for url in e.mimeData().urls():
             p = url.toLocalFile()
             if not p:
@@ -717,7 +729,7 @@ class MainWindow(QMainWindow):
             return
 
     # ------------------------------------------------------------------ closing
-    def closeEvent(self, e: QCloseEvent) -> None:  # noqa: N802
+    def closeEvent(self, e: QCloseEvent) -> None:
         if self.confirm_close and self.doc.dirty:
             r = QMessageBox.question(self, APP_NAME, "Save changes before closing?",
                                      QMessageBox.StandardButton.Save | QMessageBox.StandardButton.Discard

@@ -8,8 +8,9 @@ class (``Failed.error()``), so the receiver tells a cancel from a failure with `
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterator
 from dataclasses import astuple, dataclass, field
-from typing import Any, ClassVar, Iterator
+from typing import Any, ClassVar
 
 from toho_core.errors import TohoError, error_from_kind, error_parts
 from toho_core.scene import Scene
@@ -83,7 +84,7 @@ class Fatal(Message):
     message: str
 
     @classmethod
-    def of(cls, exc: BaseException) -> "Fatal":
+    def of(cls, exc: BaseException) -> Fatal:
         return cls(*error_parts(exc))
 
     def error(self) -> TohoError:
@@ -118,7 +119,7 @@ class Failed(Message):
     message: str
 
     @classmethod
-    def of(cls, job: int, exc: BaseException) -> "Failed":
+    def of(cls, job: int, exc: BaseException) -> Failed:
         return cls(job, *error_parts(exc))
 
     def error(self) -> TohoError:

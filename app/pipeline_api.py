@@ -7,7 +7,8 @@
 from __future__ import annotations
 
 import threading
-from typing import Any, Callable, Protocol, Sequence, runtime_checkable
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol, runtime_checkable
 
 from toho_core.scene import Scene
 from toho_core.variant import Variant

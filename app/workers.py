@@ -13,7 +13,8 @@ import copy
 import threading
 import time
 import traceback
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from PySide6.QtCore import QObject, QThreadPool, QTimer, Signal
 
@@ -128,6 +129,7 @@ class Generator(QObject):
     variantDone = Signal(str)
     variantFailed = Signal(str, str)    # uid, message
     allDone = Signal()
+    _proc_msg = Signal(object)          # each message of the generation process, once handled (bench waits on it)
 
     def __init__(self, doc: Document, host: PipelineHost, parent: QObject | None = None,
                  use_process: bool = True) -> None:
@@ -245,6 +247,8 @@ class Generator(QObject):
         except Exception:  # noqa: BLE001 - e.g. no multiprocessing here: threads will do
             traceback.print_exc()
             self.process = None
+            return
+        self.process.handled.connect(self._proc_msg)
 
     def _stop_process(self) -> None:
         process, self.process = self.process, None

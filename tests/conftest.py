@@ -35,8 +35,8 @@ def display_problem() -> str | None:
     if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
         return "QT_QPA_PLATFORM=offscreen cannot host the 3D viewport"
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        return ("no display: pytest-xvfb could not start Xvfb (install it: apt-get install xvfb) "
-                "and DISPLAY is not set")
+        return ("no display: DISPLAY is not set (Xvfb is not installed, so pytest-xvfb could not "
+                "start one: apt-get install xvfb; or pytest-xvfb was disabled)")
     return None
 
 

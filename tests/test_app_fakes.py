@@ -14,9 +14,9 @@ import time
 import numpy as np
 import torch
 
+from toho_core.errors import Cancelled
 from toho_core.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from toho_core.motion.take import Take
-from toho_core.errors import Cancelled
 from toho_core.variant import Variant
 
 FakeSpec = Variant

@@ -12,14 +12,13 @@ import os
 import stat
 
 import pytest
-
-from app.model import DocumentModel
-from app.model import files
-from toho_core.motion.timing import TimingCurve
 from test_app_fakes import FakeInteraction, FakePipeline
-from toho_core.variant import Variant
+
+from app.model import DocumentModel, files
 from toho_core.errors import InputError
+from toho_core.motion.timing import TimingCurve
 from toho_core.scene import Scene
+from toho_core.variant import Variant
 
 
 def state(doc: DocumentModel) -> dict:

@@ -5,17 +5,15 @@ errors. They need a QApplication, so they are GUI tests (run under pytest-xvfb).
 
 from __future__ import annotations
 
-import json
-import os
 import threading
 
 import pytest
+from test_app_fakes import FakePipeline
 
 from app.model import files
 from app.qt.autosave import Autosaver
 from app.qt.document import Document
 from app.workers import Generator, PipelineHost
-from test_app_fakes import FakePipeline
 from toho_core.errors import BodyLoadError, InputError
 from toho_core.variant import Variant
 

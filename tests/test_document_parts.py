@@ -16,8 +16,18 @@ import pytest
 
 from app.model.events import Event, EventGroup
 from app.model.undo import Command, UndoStack
-from toho_core.errors import (BodyLoadError, Cancelled, InputError, TohoError, UnsafeFileError,
-                              WorkerError, error_from_kind, error_kind, error_parts, user_message)
+from toho_core.errors import (
+    BodyLoadError,
+    Cancelled,
+    InputError,
+    TohoError,
+    UnsafeFileError,
+    WorkerError,
+    error_from_kind,
+    error_kind,
+    error_parts,
+    user_message,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +59,7 @@ class SetValue(Command):
         super().__init__(f"set {value}")
         self.box, self.before, self.after, self.token = box, box["v"], value, token
 
-    def id(self) -> int:  # noqa: A003
+    def id(self) -> int:
         return 1 if self.token is not None else -1
 
     def merge_with(self, other: Command) -> bool:
@@ -231,8 +241,9 @@ def _params(fn) -> list[str]:
 
 @pytest.mark.parametrize("proto_name", ["GenerationPipeline", "Motion"])
 def test_the_pipeline_and_the_fake_implement_the_protocols(fixture_body, proto_name):
-    from app import pipeline_api
     from test_app_fakes import FakeInteraction, FakePipeline, tiny_real_pipeline
+
+    from app import pipeline_api
     from toho_core.scene import Scene
     proto = getattr(pipeline_api, proto_name)
     real_pipe, fake_pipe = tiny_real_pipeline(fixture_body), FakePipeline(fixture_body)
@@ -252,6 +263,7 @@ def test_the_pipeline_and_the_fake_implement_the_protocols(fixture_body, proto_n
 
 def test_the_fake_decodes_like_it_samples(fixture_body):
     from test_app_fakes import FakePipeline
+
     from toho_core.scene import Scene
     pipe = FakePipeline(fixture_body)
     specs = pipe.sample_variants(Scene(), 2, 5)

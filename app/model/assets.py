@@ -13,9 +13,8 @@ import warnings
 import numpy as np
 import trimesh
 
-from toho_core.errors import InputError
-
 from toho_core.data import objects as _objects
+from toho_core.errors import InputError
 
 MESH_SUFFIXES = _objects.MESH_SUFFIXES
 

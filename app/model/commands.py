@@ -29,7 +29,7 @@ class DocCommand(Command):
         super().__init__(text)
         self.doc, self.key, self.before, self.after, self.token = doc, key, before, after, token
 
-    def id(self) -> int:  # noqa: A003 - the undo stack's name
+    def id(self) -> int:
         return _KEY_IDS[self.key] if self.token is not None else -1
 
     def merge_with(self, other: Command) -> bool:

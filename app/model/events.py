@@ -7,7 +7,8 @@ Qt signals' ``emit`` to them, so views keep receiving Qt signals; tests connect 
 
 from __future__ import annotations
 
-from typing import Any, Callable, get_type_hints
+from collections.abc import Callable
+from typing import Any, get_type_hints
 
 Callback = Callable[..., Any]
 

@@ -15,10 +15,19 @@ import time
 from pathlib import Path
 
 from toho_core.errors import InputError
+
 # the format itself is shared with `toho export`: re-exported here for the studio
-from toho_core.scenefile import (FILE_VERSION, FORMAT, SUFFIX, fingerprint_distance,
-                                 parse_document_dict, read_document_file, scene_file_dict,
-                                 take_fingerprint, write_scene_file)
+from toho_core.scenefile import (
+    FILE_VERSION,
+    FORMAT,
+    SUFFIX,
+    fingerprint_distance,
+    parse_document_dict,
+    read_document_file,
+    scene_file_dict,
+    take_fingerprint,
+    write_scene_file,
+)
 
 from .document import DocumentModel
 
@@ -56,7 +65,7 @@ def document_to_dict(doc: DocumentModel, with_fingerprints: bool = True) -> dict
             if rt is not None and rt.interaction is not None:
                 try:
                     fps[v.uid] = take_fingerprint(doc.take(v.uid))
-                except Exception:  # a fingerprint is a courtesy, never a reason to lose a save
+                except Exception:  # noqa: BLE001 - a fingerprint is a courtesy, never a reason to lose a save
                     pass
             elif v.uid in doc.saved_fingerprints:
                 fps[v.uid] = doc.saved_fingerprints[v.uid]

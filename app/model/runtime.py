@@ -127,10 +127,9 @@ class RuntimeModel:
         rt.extra.pop("plan_error", None)
         v = self.variant_list.variant(uid)
         plan = interaction.plan   # an ``app.pipeline_api.Motion``
-        if v is not None and plan is not None and plan.fits(self.scene_model.scene, v):
-            if v.plan is not plan:
-                v.plan = plan   # derived, not an edit: what a save writes, so a reopen shows this motion
-                self.events.plan_adopted.emit(uid)   # ...and what an autosave should keep
+        if v is not None and plan is not None and v.plan is not plan and plan.fits(self.scene_model.scene, v):
+            v.plan = plan   # derived, not an edit: what a save writes, so a reopen shows this motion
+            self.events.plan_adopted.emit(uid)   # ...and what an autosave should keep
         rt.take, rt.take_key, rt.metrics = None, None, None
         self.events.state.emit(uid)
         self.events.take.emit(uid)

@@ -20,10 +20,10 @@ class Command:
         self.text = text
         self.obsolete = False
 
-    def id(self) -> int:  # noqa: A003 - QUndoCommand's name, kept for the same meaning
+    def id(self) -> int:
         return -1
 
-    def merge_with(self, other: "Command") -> bool:
+    def merge_with(self, other: Command) -> bool:
         """Take ``other`` (pushed after this one) into this command; True if merged."""
         return False
 

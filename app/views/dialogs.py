@@ -3,7 +3,7 @@ workers keep running while a dialog is up; every error dialog says what went wro
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QMessageBox, QWidget

@@ -4,13 +4,28 @@ thread with a progress bar. Failures (e.g. a read-only folder) show a dialog; no
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from PySide6.QtCore import Signal
-from PySide6.QtWidgets import (QButtonGroup, QCheckBox, QComboBox, QDialog, QDialogButtonBox, QFileDialog,
-                               QFormLayout, QHBoxLayout, QLabel, QLineEdit, QProgressBar, QPushButton,
-                               QRadioButton, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (
+    QButtonGroup,
+    QCheckBox,
+    QComboBox,
+    QDialog,
+    QDialogButtonBox,
+    QFileDialog,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QProgressBar,
+    QPushButton,
+    QRadioButton,
+    QVBoxLayout,
+    QWidget,
+)
 
 from ..qt.document import Document
 from ..workers import ExportJob
@@ -202,8 +217,19 @@ class ExportDialog(QDialog):
         self.bar.setVisible(False)
         self.export_btn.setEnabled(True)
         self.status.setText("Export failed.")
-        folder = os.path.dirname(self.path.text()) or "."
         hint = ("Pick a folder you can write to (e.g. your home or Documents folder), then export again."
-                if not os.access(folder, os.W_OK) or "writ" in msg.lower() or "permission" in msg.lower()
-                or "read-only" in msg.lower() else "Check the options and the file name, then try again.")
+                if not _writable_folder(self.path.text())
+                else "Check the options and the file name, then try again.")
         self.last_error = error_box(self, "Export failed", msg, hint)
+
+
+def _writable_folder(path: str) -> bool:
+    """Whether a file can be made where ``path`` would go (the core's probe: permission bits
+    alone do not say, root passes them everywhere), not a guess from the error's wording."""
+    from toho_core.errors import InputError
+    from toho_core.io_utils import check_writable_folder
+    try:
+        check_writable_folder(path, probe=True)
+    except (InputError, OSError):
+        return False
+    return True

@@ -18,7 +18,7 @@ from .viewport import Viewport
 
 
 class _Header(QWidget):
-    def __init__(self, grid: "SideBySide", uid: str) -> None:
+    def __init__(self, grid: SideBySide, uid: str) -> None:
         super().__init__()
         self.grid, self.uid = grid, uid
         outer = QVBoxLayout(self)
@@ -45,13 +45,13 @@ class _Header(QWidget):
         outer.addWidget(self.figures)
         outer.addWidget(self.quality)
 
-    def mousePressEvent(self, e: QMouseEvent) -> None:  # noqa: N802
+    def mousePressEvent(self, e: QMouseEvent) -> None:
         self.grid.doc.set_current(self.uid)
         super().mousePressEvent(e)
 
 
 class _Card(QWidget):
-    def __init__(self, grid: "SideBySide", uid: str) -> None:
+    def __init__(self, grid: SideBySide, uid: str) -> None:
         super().__init__()
         self.uid = uid
         self.setObjectName(f"card-{uid}")

@@ -13,14 +13,14 @@ from typing import Any
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, QSignalBlocker, Qt, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor, QFont, QMouseEvent, QPainter, QPen, QPixmap, QPolygonF
-from PySide6.QtWidgets import (QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSpinBox, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QSizePolicy, QSpinBox, QVBoxLayout, QWidget
 
 from toho_core import limits
 from toho_core.errors import InputError
 from toho_core.motion.timing import PRESETS
 
-from ..qt.document import Document
 from ..model.frames import FrameSource
+from ..qt.document import Document
 
 PICK_PX = 9
 
@@ -61,8 +61,8 @@ class _Plot(QWidget):
         qp.drawLine(QPointF(x, r.top()), QPointF(x, r.bottom()))
 
     def plot_rect(self) -> QRectF:
-        l, t, r, b = self.MARGIN
-        return QRectF(l, t, max(self.width() - l - r, 10), max(self.height() - t - b, 10))
+        left, t, r, b = self.MARGIN
+        return QRectF(left, t, max(self.width() - left - r, 10), max(self.height() - t - b, 10))
 
     def to_px(self, x: float, y: float, y_max: float = 1.0) -> QPointF:
         r = self.plot_rect()
@@ -148,7 +148,7 @@ class TimingCurveEditor(_Plot):
         return float(g) if isinstance(g, (int, float)) else None
 
     # ------------------------------------------------------------------ painting
-    def paintEvent(self, _e: Any) -> None:  # noqa: N802
+    def paintEvent(self, _e: Any) -> None:
         doc = self.doc
         key = (tuple(doc.timing.points), doc.timing.name, tuple(doc.timing.end_slopes), doc.timing.interp,
                doc.n_frames, doc.fps, self._grasp_tau(), self._hover,
@@ -191,7 +191,7 @@ class TimingCurveEditor(_Plot):
                     f"{doc.timing.name}  ·  {len(pts)} points  ·  drag / double-click add / right-click remove")
 
     # ------------------------------------------------------------------ mouse
-    def mousePressEvent(self, e: QMouseEvent) -> None:  # noqa: N802
+    def mousePressEvent(self, e: QMouseEvent) -> None:
         pos = e.position()
         i = self.point_at(pos)
         if e.button() == Qt.MouseButton.RightButton:
@@ -203,7 +203,7 @@ class TimingCurveEditor(_Plot):
             self.doc.begin_live()
             self.update()
 
-    def mouseMoveEvent(self, e: QMouseEvent) -> None:  # noqa: N802
+    def mouseMoveEvent(self, e: QMouseEvent) -> None:
         if self._drag is None:
             h = self.point_at(e.position())
             if h != self._hover:
@@ -216,14 +216,14 @@ class TimingCurveEditor(_Plot):
         pu, pt = self.doc.timing.points[i]
         self.dragMoved.emit(i, pu, pt)
 
-    def mouseReleaseEvent(self, e: QMouseEvent) -> None:  # noqa: N802
+    def mouseReleaseEvent(self, e: QMouseEvent) -> None:
         if self._drag is not None:
             self._drag = None
             self.doc.end_live()
             self.update()
             self.dragFinished.emit()
 
-    def mouseDoubleClickEvent(self, e: QMouseEvent) -> None:  # noqa: N802
+    def mouseDoubleClickEvent(self, e: QMouseEvent) -> None:
         if self.point_at(e.position()) is not None:
             return
         u, tau = self.from_px(e.position())
@@ -266,7 +266,7 @@ class VelocityPlot(_Plot):
             self.speed = FrameSource(take, self.doc.body).hand_speed()
         self.update()
 
-    def paintEvent(self, _e: Any) -> None:  # noqa: N802
+    def paintEvent(self, _e: Any) -> None:
         doc = self.doc
         qp = QPainter(self)
         qp.drawPixmap(0, 0, self.layer((id(self.speed), doc.n_frames, doc.fps), self._draw_static))

@@ -3,12 +3,24 @@ progress, figures, keep / choose / re-roll / discard). Clicking a row makes it t
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from PySide6.QtCore import QSignalBlocker, Qt, QTimer, Signal
 from PySide6.QtGui import QMouseEvent
-from PySide6.QtWidgets import (QCheckBox, QFrame, QHBoxLayout, QLabel, QLineEdit, QPushButton,
-                               QScrollArea, QSpinBox, QToolButton, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (
+    QCheckBox,
+    QFrame,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QPushButton,
+    QScrollArea,
+    QSpinBox,
+    QToolButton,
+    QVBoxLayout,
+    QWidget,
+)
 
 from toho_core.errors import InputError
 
@@ -62,7 +74,7 @@ def quality_html(h: dict | None) -> tuple[str, str]:
 class VariantRow(QFrame):
     clicked = Signal(str)
 
-    def __init__(self, panel: "VariantsPanel", uid: str) -> None:
+    def __init__(self, panel: VariantsPanel, uid: str) -> None:
         super().__init__()
         self.panel, self.uid = panel, uid
         self.setObjectName(f"variantRow-{uid}")
@@ -111,7 +123,7 @@ class VariantRow(QFrame):
         outer.addWidget(self.figures)
         outer.addWidget(self.quality)
 
-    def mousePressEvent(self, e: QMouseEvent) -> None:  # noqa: N802
+    def mousePressEvent(self, e: QMouseEvent) -> None:
         self.clicked.emit(self.uid)
         super().mousePressEvent(e)
 

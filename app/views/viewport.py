@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 import torch
 import vtk
-from pyvistaqt import QtInteractor
 from PySide6.QtCore import QPoint, QTimer, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
+from pyvistaqt import QtInteractor
 
+from ..model.frames import FrameSource
 from ..model.scene_model import rot_from_axis_angle
 from ..qt.document import Document
-from ..model.frames import FrameSource
 from ..workers import FrameBaker
 from .render import DisplayOptions, SceneRenderer, _matrix, display_point, pose6_matrix, ray_plane_y, world_ray
 
@@ -33,7 +33,7 @@ DEFAULT_VIEW = (np.array([-2.6, 1.9, 1.7]), np.array([0.0, 0.75, -0.9]))  # came
 class _PickStyle(vtk.vtkInteractorStyleTrackballCamera):
     """Trackball camera, except that a left press on a handle starts a placement drag."""
 
-    def __init__(self, viewport: "Viewport") -> None:
+    def __init__(self, viewport: Viewport) -> None:
         super().__init__()
         self.vp = viewport
         self.AddObserver("LeftButtonPressEvent", self._press)

@@ -22,24 +22,24 @@ class ProgressStrip(QWidget):
         self.show_text = show_text
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
 
-    def sizeHint(self) -> QSize:  # noqa: N802
+    def sizeHint(self) -> QSize:
         return QSize(120, self._h)
 
     def value(self) -> int:
         return self._value
 
-    def setValue(self, v: int) -> None:  # noqa: N802 - Qt-style name
+    def setValue(self, v: int) -> None:
         v = int(max(0, min(100, v)))
         if v != self._value:
             self._value = v
             self.update()
 
-    def setFormat(self, text: str) -> None:  # noqa: N802
+    def setFormat(self, text: str) -> None:
         if text != self._text:
             self._text = text
             self.update()
 
-    def paintEvent(self, _e: Any) -> None:  # noqa: N802
+    def paintEvent(self, _e: Any) -> None:
         qp = QPainter(self)
         r = QRectF(self.rect()).adjusted(0.5, 0.5, -0.5, -0.5)
         qp.setPen(QColor("#b8bcc8"))
