@@ -14,7 +14,7 @@ import time
 import numpy as np
 import torch
 
-from toho_core.errors import Cancelled
+from toho_core.errors import Cancelled, InputError
 from toho_core.geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d
 from toho_core.motion.take import Take
 from toho_core.variant import Variant
@@ -130,6 +130,22 @@ class FakePipeline:
             cb = None if progress is None else (lambda f, s="", i=i: progress((i + f) / len(variants), s))
             out.append(self.generate_variant(scene, v, progress=cb, cancel=cancel))
         return out
+
+
+REFUSAL = "the object is out of the start pose's reach (a test refusal)"
+
+
+class RefusingPipeline(FakePipeline):
+    """Generation refuses every job with an InputError, as the real pipeline refuses a scene."""
+
+    def generate_variants(self, scene, variants, progress=None, cancel=None, names=None) -> list:
+        raise InputError(REFUSAL)
+
+
+def refusing_fixture_pipeline():
+    """Recipe target: a RefusingPipeline on the fixture body (in the UI and the generation process)."""
+    from toho_core.body import BodyModel, make_fixture_body
+    return RefusingPipeline(BodyModel(make_fixture_body()))
 
 
 def tiny_real_pipeline(body):

@@ -369,3 +369,28 @@ def test_a_saved_scene_exports_what_the_document_shows(doc, qtbot, fixture_body,
         assert (t.n_frames, t.fps) == (shown.n_frames, shown.fps) == (33, 25.0)
         for k in ("pose", "transl", "obj_transl", "obj_rot"):
             torch.testing.assert_close(getattr(t, k), getattr(shown, k), atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("in_process", [True, False])
+def test_a_refused_job_keeps_its_error_type_on_either_backend(qapp, qtbot, in_process):
+    """An InputError raised by generate_variants reaches the variant as itself (its own message,
+    no type prefix), from the generation process as from the worker thread."""
+    from app.genproc import Recipe
+    from test_app_fakes import REFUSAL
+    doc = Document()
+    host = PipelineHost(loader=Recipe("test_app_fakes", "refusing_fixture_pipeline"))
+    g = Generator(doc, host, use_process=in_process)
+    with qtbot.waitSignal(host.ready, timeout=60000):
+        host.start()
+    doc.set_body(host.pipeline.body)
+    if in_process:
+        qtbot.waitUntil(lambda: g.process_mode, timeout=120000)
+    failures = []
+    g.variantFailed.connect(lambda uid, m: failures.append((uid, m)))
+    with qtbot.waitSignal(g.allDone, timeout=60000):
+        g.sample(2, seed=0)
+    uids = [v.uid for v in doc.variants]
+    assert sorted(failures) == sorted((u, REFUSAL) for u in uids)
+    assert all(doc.rt(u).state == "failed" and doc.rt(u).error == REFUSAL for u in uids)
+    assert (g.proc is not None) == in_process
+    g.shutdown()
