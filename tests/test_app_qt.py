@@ -375,8 +375,9 @@ def test_a_saved_scene_exports_what_the_document_shows(doc, qtbot, fixture_body,
 def test_a_refused_job_keeps_its_error_type_on_either_backend(qapp, qtbot, in_process):
     """An InputError raised by generate_variants reaches the variant as itself (its own message,
     no type prefix), from the generation process as from the worker thread."""
-    from app.genproc import Recipe
     from test_app_fakes import REFUSAL
+
+    from app.genproc import Recipe
     doc = Document()
     host = PipelineHost(loader=Recipe("test_app_fakes", "refusing_fixture_pipeline"))
     g = Generator(doc, host, use_process=in_process)
