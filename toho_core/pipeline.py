@@ -35,6 +35,7 @@ import trimesh
 from . import limits
 from .body import BodyModel
 from .body.skeleton import JOINT_INDEX as J
+from .data.grab import WINDOW_S
 from .errors import InputError, TohoError
 from .geometry.rotations import (
     axis_angle_to_matrix,
@@ -54,7 +55,6 @@ from .variant import Variant, VariantPlan, plan_key
 Tensor = torch.Tensor
 Progress = Callable[[float, str], None]
 APPROACH_SPEED = 1.1       # m/s walking speed used to size the approach segment
-WINDOW_S = 63 / 30         # one INR window at 30 fps
 
 
 class Cancelled(TohoError):
@@ -118,7 +118,7 @@ class _ObjectCache:
     def put(self, source: str, mesh: trimesh.Trimesh, name: str | None = None, seed: int = 0,
             units: str = "m") -> None:
         """Register a mesh under a source key (e.g. an evaluation sequence's own object)."""
-        from .data.datasets import N_BPS_SAMPLES
+        from .geometry.bps import N_BPS_SAMPLES
         from .models.goalnet import object_surface_samples
         from .optim.grasp import GraspObject
         gobj = GraspObject.from_mesh(mesh)

@@ -42,6 +42,7 @@ from torch.utils.data import Dataset
 from ..body.skeleton import JOINT_INDEX
 from ..errors import InputError, TohoError
 from ..geometry import bps as bps_mod
+from ..geometry.bps import N_BPS_SAMPLES
 from ..geometry.rotations import matrix_to_rot6d, np_rotation_about_y, rot6d_to_matrix, rotation_about_y
 from ..metrics import foot_contact_labels
 from ..tasks import TASKS
@@ -49,7 +50,6 @@ from .grab import STRIDE, WINDOW, grab_files, load_grab_sequence, window_starts
 from .splits import split_indices
 
 CACHE_VERSION = "toho-datasets-1"
-N_BPS_SAMPLES = 2048
 Tensor = torch.Tensor
 
 

@@ -45,6 +45,7 @@ ZUP_TO_YUP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 GRAB_FPS = 120.0
 TARGET_FPS = 30.0
 WINDOW = 64
+WINDOW_S = (WINDOW - 1) / TARGET_FPS   # one training window: the INR's tau 0..1 at 30 fps (s)
 STRIDE = 16
 REQUIRED_KEYS: tuple[str, ...] = (
     "gender", "sbj_id", "obj_name", "motion_intent", "framerate", "n_frames",

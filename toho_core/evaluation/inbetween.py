@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from .. import metrics as M
+from ..data.grab import WINDOW_S
 from ..errors import InputError
 from ..models.baselines import SlerpInbetweener, load_cnn_infill, resample
 from ..models.inbetween import load_inbetween, window_endpoints
@@ -30,7 +31,6 @@ from . import eval_inputs, note_trained_body, write_report
 
 METHODS = (("slerp", "SLERP"), ("cnn", "CNN"), ("inr", "TOHO-INR"))
 RATES = {"1x": 64, "4x": 256}
-WINDOW_S = 63 / 30.0          # a 64-frame window at 30 fps
 
 
 def _collate(items: list[dict]) -> dict:

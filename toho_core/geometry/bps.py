@@ -13,6 +13,7 @@ from ..paths import asset
 
 BPS_RADIUS = 0.15
 N_BPS = 1024
+N_BPS_SAMPLES = 2048  # surface samples of an object the BPS distances are taken to (data and pipeline)
 _BASIS: torch.Tensor | None = None
 
 

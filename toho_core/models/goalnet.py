@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..geometry.bps import N_BPS
+from ..geometry.bps import N_BPS, N_BPS_SAMPLES
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 from ..tasks import TASKS
 from .blocks import ResMLP, Standardizer, kl_normal, latent_generator
@@ -237,7 +237,6 @@ def load_goalnet(path, device: str | torch.device = "cpu") -> GoalNet:
     return load_network(path, KIND, GoalNetConfig, GoalNet).to(device)
 
 
-N_BPS_SAMPLES = 2048  # surface samples per object for the BPS (as toho_core.data.datasets)
 
 
 def object_surface_samples(mesh, n: int = N_BPS_SAMPLES, seed: int = 0) -> Tensor:

@@ -34,7 +34,6 @@ Array = np.ndarray
 PENETRATION_TOL_M = HAND_CONTACT_M
 MAX_OBJECT_POINTS = 1500
 STUDIO_TOP_M, STUDIO_LEG_M = 0.04, 0.04          # app/model/assets.table_meshes
-SYNTH_LEG_M = 0.05                                # data/synth/scene.table_mesh
 
 
 @dataclass(frozen=True)
@@ -61,10 +60,10 @@ class Table:
         """A synthesized sequence's table ({'height', 'centre' (3,), 'size', 'yaw'})."""
         if not d:
             return None
-        from ..data.synth.scene import TABLE_TOP_THICKNESS
+        from ..data.synth.scene import TABLE_LEG, TABLE_TOP_THICKNESS
         c = np.asarray(d["centre"], float)
         return cls((float(c[0]), float(c[-1])), tuple(map(float, d["size"])), float(d["height"]),  # type: ignore[arg-type]  # a 2-vector
-                   float(d.get("yaw", 0.0)), TABLE_TOP_THICKNESS, SYNTH_LEG_M)
+                   float(d.get("yaw", 0.0)), TABLE_TOP_THICKNESS, TABLE_LEG)
 
     def boxes(self) -> tuple[Array, Array]:
         """Box centres (5, 3) and half extents (5, 3) in the table frame; row 0 is the top."""

@@ -23,13 +23,11 @@ import torch
 from torch.utils.data import Dataset
 
 from ..body.skeleton import JOINT_INDEX as J
+from ..data.grab import TARGET_FPS, WINDOW
 from ..errors import InputError
 from ..models.baselines import CnnInfill, CnnInfillConfig
 from ..models.inbetween import InbetweenConfig, InbetweenINR, inbetween_losses, window_endpoints
 from .loop import TrainConfig, train
-
-WINDOW = 64
-FPS = 30.0
 
 
 # ---------------------------------------------------------------------------------- config
@@ -86,7 +84,7 @@ class SyntheticWindows(Dataset):
         from ..geometry.rotations import axis_angle_to_rot6d
         from ..metrics import foot_contact_labels
         g = np.random.default_rng(seed)
-        t = np.arange(window) / FPS
+        t = np.arange(window) / TARGET_FPS
         aa = np.zeros((n, window, 55, 3))
         transl = np.zeros((n, window, 3))
         for i in range(n):
@@ -109,7 +107,7 @@ class SyntheticWindows(Dataset):
             yaw = g.uniform(-0.5, 0.5) * t / t[-1]
             aa[i, :, 0, 1] = yaw
             heading = np.stack([np.sin(yaw), np.zeros_like(yaw), np.cos(yaw)], -1)
-            step = speed / FPS * heading
+            step = speed / TARGET_FPS * heading
             transl[i] = np.cumsum(step, 0) - step[0]
             transl[i, :, 1] = 0.02 * np.abs(s)
         pose = axis_angle_to_rot6d(torch.as_tensor(aa, dtype=torch.float32))
@@ -122,7 +120,7 @@ class SyntheticWindows(Dataset):
             tr[..., 1] -= floor[:, None]
             mk[..., 1] -= floor[:, None, None]
         self.items = {"pose": pose, "transl": tr, "betas": betas, "markers": mk,
-                      "foot_contact": foot_contact_labels(mk, body.foot_marker_idx, FPS).float()}
+                      "foot_contact": foot_contact_labels(mk, body.foot_marker_idx, TARGET_FPS).float()}
         self.n = n
         self.seed = seed
 

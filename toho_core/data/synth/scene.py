@@ -18,6 +18,7 @@ from .shapes import ObjectShape
 
 Array = np.ndarray
 TABLE_TOP_THICKNESS = 0.03
+TABLE_LEG = 0.05  # square legs this wide (m)
 
 
 @dataclass
@@ -102,7 +103,7 @@ def table_mesh(scene: Scene) -> trimesh.Trimesh:
     h = scene.table_height
     parts = [trimesh.creation.box(extents=(w, TABLE_TOP_THICKNESS, d))]
     parts[0].apply_translation([0, h - TABLE_TOP_THICKNESS / 2, 0])
-    leg = 0.05
+    leg = TABLE_LEG
     for sx in (-1, 1):
         for sz in (-1, 1):
             b = trimesh.creation.box(extents=(leg, h - TABLE_TOP_THICKNESS, leg))
