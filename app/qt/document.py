@@ -43,8 +43,9 @@ class Document(QObject, DocumentModel):
     redoTextChanged = Signal(str)
 
     def __init__(self, parent: QObject | None = None) -> None:
-        QObject.__init__(self, parent)
-        DocumentModel.__init__(self)
+        QObject.__init__(self, parent)   # PySide6 runs DocumentModel.__init__ from here (cooperative
+        if not hasattr(self, "undo_stack"):   # multiple inheritance); bindings that do not: now
+            DocumentModel.__init__(self)
         self.clock = PlaybackClock(self.playback, self)   # before the signals: the timer runs
         sm, vl, rm, pb, ud = (self.scene_model.events, self.variant_list.events,  # when views hear
                               self.runtime_model.events, self.playback.events, self.undo_stack.events)
