@@ -51,6 +51,13 @@ def test_the_check_finds_cycles_upward_arrows_and_unplaced_packages(ig):
     assert any("toho_core.newpkg is in no layer" in p for p in problems), problems
     dg.add_edge("toho_core.commands", "app")
     assert "upward arrow: toho_core.commands (entry points) -> app (app)" in ig.check(dg, layers)
+    # the picture's red arrows: the upward ones, and the one against the flow of the data/models cycle
+    dg.add_edge("toho_core.models", "toho_core.geometry")
+    dg.add_edge("toho_core.data", "toho_core.geometry")
+    wrong = ig.wrong_way(dg, layers + [["toho_core.geometry", "toho_core.newpkg"]])
+    assert ("toho_core.models", "toho_core.pipeline") in wrong and ("toho_core.commands", "app") in wrong
+    assert len(wrong & {("toho_core.models", "toho_core.data"), ("toho_core.data", "toho_core.models")}) == 1
+    assert ("toho_core.pipeline", "toho_core.models") not in wrong
 
 
 def test_every_core_package_is_a_node(ig):

@@ -73,6 +73,20 @@ def check(dg: nx.DiGraph, layers: list[list[str]]) -> list[str]:
     return problems
 
 
+def wrong_way(dg: nx.DiGraph, layers: list[list[str]]) -> set[tuple[str, str]]:
+    """The arrows drawn red: upward ones, and in each cycle the arrows against its flow (nodes
+    ordered by layer, then by out- minus in-degree inside the cycle: a greedy feedback-arc choice)."""
+    rank = {APP: 0} | {n: i + 1 for i, layer in enumerate(layers) for n in layer}
+    bad = {(a, b) for a, b in dg.edges if a in rank and b in rank and rank[b] < rank[a]}
+    for c in nx.strongly_connected_components(dg):
+        if len(c) > 1:
+            sub = dg.subgraph(c)
+            ranked = sorted(c, key=lambda n, sub=sub: (rank.get(n, len(rank)), sub.in_degree(n) - sub.out_degree(n), n))
+            order = {n: i for i, n in enumerate(ranked)}
+            bad |= {(a, b) for a, b in sub.edges if order[b] < order[a]}
+    return bad
+
+
 def _positions(dg: nx.DiGraph, layers: list[list[str]]) -> tuple[dict, list[tuple[str, float, float]]]:
     """Node positions: one band per layer (highest on top); inside a band, rows by the longest
     chain of arrows within the layer, nodes ordered by their neighbours' mean x (fewer crossings)."""
@@ -113,27 +127,32 @@ def _mean_x(dg: nx.DiGraph, n: str, pos: dict) -> float:
 
 
 def draw(dg: nx.DiGraph, layers: list[list[str]], out: Path, problems: list[str]) -> None:
-    """A PNG of the layered graph (transitive reduction of the arrows; every arrow while it has a cycle)."""
+    """A PNG of the layered graph: the transitive reduction of the arrows, and in red every arrow
+    that closes a cycle or points up (none, on a tree that passes the check)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import FancyArrowPatch
 
-    pos, spans = _positions(dg, layers)
-    red = nx.transitive_reduction(dg) if nx.is_directed_acyclic_graph(dg) else dg
+    bad = wrong_way(dg, layers)
+    dag = nx.DiGraph(dg)
+    dag.remove_edges_from(bad)
+    pos, spans = _positions(dag, layers)
+    red = nx.transitive_reduction(dag) if nx.is_directed_acyclic_graph(dag) else dag
     height = -min(y for _, y in pos.values()) + 1.5
     fig, ax = plt.subplots(figsize=(15, 1.1 * height + 1))
     colours = ["#f4d6cc", "#f7e7b4", "#d3e4f4", "#d5efd2", "#e6e0f0"]
     for (band, top, bottom), colour in zip(spans, colours):
         ax.add_patch(plt.Rectangle((-0.06, bottom), 1.12, top - bottom, color=colour, zorder=0))
         ax.text(-0.055, top - 0.08, band, fontsize=13, fontweight="bold", va="top", zorder=1)
-    for a, b in red.edges:
+    for (a, b), wrong in [(e, False) for e in red.edges] + [(e, True) for e in sorted(bad)]:
         (xa, ya), (xb, yb) = pos[a], pos[b]
         same_row = abs(ya - yb) < 1e-6
-        ax.add_patch(FancyArrowPatch((xa, ya), (xb, yb), arrowstyle="-|>", mutation_scale=13,
-                                     color="#555555", lw=0.9, alpha=0.75, shrinkA=16, shrinkB=16,
-                                     connectionstyle="arc3,rad=0.25" if same_row else "arc3,rad=0.04",
-                                     zorder=2))
+        ax.add_patch(FancyArrowPatch((xa, ya), (xb, yb), arrowstyle="-|>", mutation_scale=15 if wrong else 13,
+                                     color="#d62728" if wrong else "#555555", lw=2.0 if wrong else 0.9,
+                                     alpha=0.9 if wrong else 0.75, shrinkA=16, shrinkB=16,
+                                     connectionstyle="arc3,rad=0.25" if same_row or wrong else "arc3,rad=0.04",
+                                     zorder=2.5 if wrong else 2))
     for n, (x, y) in pos.items():
         ax.text(x, y, n.removeprefix("toho_core."), ha="center", va="center", fontsize=11, zorder=3,
                 bbox={"boxstyle": "round,pad=0.35", "fc": "white", "ec": "#333333", "lw": 1.0})
@@ -144,7 +163,8 @@ def draw(dg: nx.DiGraph, layers: list[list[str]], out: Path, problems: list[str]
                  "importer to imported, always downward or within a layer;\nan arrow implied by a chain "
                  f"of others is not drawn. {dg.number_of_nodes()} nodes, {dg.number_of_edges()} arrows "
                  f"({red.number_of_edges()} drawn), "
-                 + (f"{len(problems)} PROBLEM(S): see tools/import_graph.py" if problems else "no cycles")
+                 + (f"{len(problems)} PROBLEM(S), the red arrows close a cycle or point up" if problems
+                    else "no cycles")
                  + ". Layers: .importlinter (core-layers).",
                  fontsize=11)
     fig.tight_layout()
