@@ -10,6 +10,7 @@ import pytest
 import torch
 import trimesh
 
+from toho_core.body.safe_pickle import load_npz_restricted, restricted_loads
 from toho_core.data.grab import (
     GRAB_FPS,
     REQUIRED_KEYS,
@@ -24,7 +25,6 @@ from toho_core.data.grab import (
     zup_to_yup_body,
 )
 from toho_core.data.intents import UnmappableIntent, map_intent
-from toho_core.data.safe_pickle import load_npz_restricted, restricted_loads
 from toho_core.data.splits import GRAB_TEST_OBJECTS, is_test_subject, split_indices
 from toho_core.errors import InputError, UnsafeFileError
 

@@ -115,7 +115,7 @@ def load_npz_safely(path: str | os.PathLike, trust_pickle: bool = False) -> dict
     if not path.is_file():
         raise InputError(f"{path}: file not found")
     if not trust_pickle:
-        from ..data.safe_pickle import load_npz_restricted
+        from .safe_pickle import load_npz_restricted
         try:
             return load_npz_restricted(path, allow_objects=False)  # type: ignore[return-value]
         except UnsafeFileError as e:

@@ -5,6 +5,9 @@ would unpickle it with the full pickle machinery, which can import and call anyt
 pickle is read by an Unpickler whose ``find_class`` admits only what numpy arrays and plain
 containers need: array reconstruction, dtypes, numpy scalars, and builtins dict/list/str/int/float/
 tuple. Anything else raises :class:`UnsafeFileError` naming the refused global.
+
+In ``body`` because the body loaders read SMPL-X releases with it first; the GRAB reader
+(``data.grab``, a layer that already reads the body) uses it too.
 """
 
 from __future__ import annotations

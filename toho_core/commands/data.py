@@ -50,7 +50,7 @@ def run_synth(args) -> int:
 
 
 def run_check(args) -> int:
-    from ..data.check import check_corpus
+    from ..quality.corpus_check import check_corpus
     report = check_corpus(args.dir, _body_spec(args), workers=max(1, args.workers), limit=args.limit,
                           progress=not args.no_progress)
     print(f"sequences read: {report['sequences']}  unreadable: {len(report['unreadable'])}")

@@ -34,11 +34,11 @@ import trimesh
 from scipy.spatial.transform import Rotation, Slerp
 
 from .. import limits
+from ..body.safe_pickle import load_npz_restricted
 from ..body.skeleton import RIGHT_HAND_JOINTS
 from ..errors import InputError
 from ..geometry.rotations import np_axis_angle_to_matrix, np_matrix_to_axis_angle, np_matrix_to_rot6d
 from .intents import task_for
-from .safe_pickle import load_npz_restricted
 from .sequence import Sequence
 
 ZUP_TO_YUP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])

@@ -1,7 +1,8 @@
-"""Corpus check: read every sequence through the GRAB loader, count, and measure quality.
+"""Corpus check (``toho data check``): read every sequence through the GRAB loader, count, and
+measure quality (here, not in ``data``: it runs the quality suite, which reads the data layer).
 
 Nothing is dropped silently: a file that cannot be read or mapped goes into ``unreadable`` with
-the reason. Figures (see quality.py): skating ratio over all frames, contact ratio over the
+the reason. Figures (see data/quality.py): skating ratio over all frames, contact ratio over the
 manipulation frames (grasp frame to release or end), penetration mean over manipulation frames and
 max over all frames, and the number of frames where the object floats.
 """
@@ -14,11 +15,11 @@ from pathlib import Path
 
 import torch
 
+from ..data.grab import grab_files, load_grab_sequence
+from ..data.quality import SequenceQuality, sequence_quality, summarize
 from ..errors import InputError, TohoError
-from ..quality.corpus import corpus_summary, sequence_report
 from ..tasks import TASKS
-from .grab import grab_files, load_grab_sequence
-from .quality import SequenceQuality, sequence_quality, summarize
+from .corpus import corpus_summary, sequence_report
 
 _W: dict = {}
 
@@ -26,8 +27,8 @@ _W: dict = {}
 def _init(body_spec: str | None) -> None:
     """Per process: the body, and SMPL-X's hand components when a real SMPL-X folder is given
     (GRAB stores PCA hand poses)."""
-    from .grab import hand_components_from_smplx
-    from .synth.writer import load_body_spec
+    from ..data.grab import hand_components_from_smplx
+    from ..data.synth.writer import load_body_spec
     torch.set_num_threads(1)
     _W["body"] = load_body_spec(body_spec)
     _W["hands"] = None

@@ -98,7 +98,7 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
 
     # 2. quality of the corpus
     t = time.perf_counter()
-    from ..data.check import check_corpus
+    from ..quality.corpus_check import check_corpus
     # the full check reads every sequence again (seconds each); the card reports a fixed sample,
     # `toho data check CORPUS` gives the whole corpus
     quality = check_corpus(corpus, workers=workers, limit=cfg.check_limit, progress=progress)
