@@ -21,8 +21,8 @@ import trimesh
 
 from ..body.skeleton import JOINT_NAMES, PARENTS
 from ..errors import InputError
-from ..io_utils import check_writable_folder
 from ..geometry.rotations import matrix_to_quaternion, rot6d_to_matrix
+from ..io_utils import check_writable_folder
 from ..motion.take import Take
 
 MAX_INFLUENCES = 4  # skin influences per vertex in glTF (JOINTS_0) and what we keep for FBX too
