@@ -65,6 +65,6 @@ def test_a_fitting_plan_is_rebuilt_a_stale_one_replanned_another_body_refused(pi
     other = job_variant(scene, v, None)                           # body not known yet: not checked
     assert other.plan is not None
     v.plan.body = "smplx-neutral-abcdef"
-    with pytest.raises(PlanError, match="plan.body is 'smplx-neutral-abcdef'"):
+    with pytest.raises(PlanError, match=r"plan\.body is 'smplx-neutral-abcdef'"):
         regenerate(pipe, scene, [v])
     assert CountingPipeline.planned == before + 1                 # refused before any network ran
