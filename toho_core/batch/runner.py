@@ -14,8 +14,9 @@ import io
 import json
 import multiprocessing as mp
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 from ..errors import InputError
 from .spec import TakeSpec
@@ -64,15 +65,14 @@ def _local(todo: list[TakeSpec], out: Path, workers: int, weights, smplx_dir) ->
         # 2 cores, a third of a 24-take batch). Safe because the driver has run torch single-
         # threaded only (load_pipeline), so no OpenMP pool exists to be lost across the fork.
         _PIPE = load_pipeline(weights, smplx_dir)
-        ctx = mp.get_context("fork")
         try:
-            with ctx.Pool(workers, initializer=_init_forked) as pool:
+            with mp.get_context("fork").Pool(workers, initializer=_init_forked) as pool:
                 yield from pool.imap_unordered(_work, jobs, chunksize=1)
         finally:
             _PIPE = None
         return
-    ctx = mp.get_context("spawn")      # macOS/Windows: no fork; each worker loads the pipeline
-    with ctx.Pool(workers, initializer=_init, initargs=(weights, smplx_dir)) as pool:
+    # macOS/Windows: no fork; each worker loads the pipeline
+    with mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(weights, smplx_dir)) as pool:
         yield from pool.imap_unordered(_work, jobs, chunksize=1)
 
 

@@ -51,7 +51,7 @@ def thumbnail(take, body) -> np.ndarray:
     start, goal = j[0, 0, [0, 2]], obj[0, [0, 2]]
     d = goal - start
     d = d / max(float(np.linalg.norm(d)), 1e-6)
-    u = lambda p: (p[..., [0, 2]] - start) @ d                                          # noqa: E731
+    u = lambda p: (p[..., [0, 2]] - start) @ d
     us, vs = np.concatenate([u(j).ravel(), u(obj)]), np.concatenate([j[..., 1].ravel(), obj[:, 1]])
     lo, hi = np.array([us.min(), 0.0]), np.array([us.max(), max(vs.max(), 1.0)])
     scale = 0.9 * min(W / max(hi[0] - lo[0], 1e-3), H / max(hi[1] - lo[1], 1e-3))

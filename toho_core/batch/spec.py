@@ -13,7 +13,6 @@ A line that cannot be read becomes a failed take with its error: the batch repor
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import re
@@ -55,8 +54,8 @@ def slug(text: str) -> str:
 
 def _scene(d: dict) -> dict:
     """A Scene dict from a line: its ``scene`` part, or the ``toho generate`` shorthand."""
-    from ..commands.generate import scene_from_args
     from ..scene import Scene
+    from ..shorthand import scene_from_shorthand
     if "scene" in d:
         return Scene.from_dict(d["scene"]).to_dict()
     if "task" not in d:
@@ -64,12 +63,9 @@ def _scene(d: dict) -> dict:
     start = d.get("start", (0.0, -2.0, 0.0))
     if not isinstance(start, (list, tuple)) or len(start) != 3:
         raise InputError(f"\"start\" must be [x, z, heading], got {start!r}")
-    ns = argparse.Namespace(task=d["task"], object=d.get("object", "mug"),
-                            object_seed=int(d.get("object_seed", 0)), object_pose=d.get("object_pose"),
-                            final_pose=d.get("final_pose"), table_height=float(d.get("table_height", 0.75)),
-                            start=[float(x) for x in start], betas=d.get("betas"),
-                            units=d.get("units", "m"))
-    return scene_from_args(ns).to_dict()
+    return scene_from_shorthand(d["task"], d.get("object", "mug"), int(d.get("object_seed", 0)),
+                                d.get("object_pose"), d.get("final_pose"), float(d.get("table_height", 0.75)),
+                                [float(x) for x in start], d.get("betas"), d.get("units", "m")).to_dict()
 
 
 def _take(index: int, d: Any, defaults: dict) -> TakeSpec:

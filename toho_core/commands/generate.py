@@ -79,28 +79,10 @@ def _mesh_progress():
 
 
 def scene_from_args(args):
-    from ..data.library import resolve_object, rest_height
-    from ..scene import HumanSpec, ObjectSpec, Scene, TableSpec
-    betas = list(args.betas or [])
-    if len(betas) > 10:
-        raise InputError(f"--betas takes at most 10 values, got {len(betas)}")
-    betas += [0.0] * (10 - len(betas))
-    on_table = args.table_height > 0
-    units = getattr(args, "units", "m")
-    if args.object_pose is None:
-        _, mesh = resolve_object(args.object, args.object_seed, units, progress=_mesh_progress())
-        base = args.table_height if on_table else 0.0
-        pos, rot = (0.0, base + rest_height(mesh), 0.0), (0.0, 0.0, 0.0)
-    else:
-        pos, rot = tuple(args.object_pose[:3]), tuple(args.object_pose[3:])
-    scene = Scene(task=args.task,
-                  object=ObjectSpec(args.object, args.object_seed, pos, rot,
-                                    tuple(args.final_pose) if args.final_pose else None, units),
-                  table=TableSpec(enabled=on_table, centre=(pos[0], pos[2]),
-                                  height=max(args.table_height, 0.0)),
-                  human=HumanSpec(tuple(betas), (args.start[0], args.start[1]), args.start[2]))
-    scene.check_generable()  # before any network is loaded
-    return scene
+    from ..shorthand import scene_from_shorthand
+    return scene_from_shorthand(args.task, args.object, args.object_seed, args.object_pose, args.final_pose,
+                                args.table_height, args.start, args.betas, getattr(args, "units", "m"),
+                                progress=_mesh_progress())
 
 
 def headline_text(h: dict) -> str:
