@@ -100,9 +100,8 @@ def test_installed_toho_generate_runs_on_the_bundled_defaults(wheel_venv):
 
 @pytest.mark.gui
 def test_installed_studio_screenshot_mode(wheel_venv):
-    """The studio from the wheel opens the demo scene, generates it and saves a screenshot."""
-    if not os.environ.get("DISPLAY"):
-        pytest.fail("no X display: run under pytest-xvfb (the default) or xvfb-run")
+    """The studio from the wheel opens the demo scene, generates it and saves a screenshot (on the
+    test display: the ``gui`` marker fails the test where there is none, see conftest.py)."""
     cwd = wheel_venv["cwd"]
     r = _run([str(wheel_venv["venv"] / "bin" / "toho-studio"), "--screenshot", "shot.png",
               "--size", "760x540", "--timeout", "120"], cwd, wheel_venv["env"], 200)
