@@ -5,6 +5,7 @@ import csv
 import pytest
 import torch
 import torch.nn.functional as F
+from tiny import one_torch_thread
 from torch.utils.data import Dataset
 
 from toho_core.geometry.rotations import identity_rot6d, rot6d_to_matrix
@@ -16,12 +17,7 @@ from toho_core.train.goalnet import fit_goalnet
 TINY = GoalNetConfig(enc_hidden=32, enc_blocks=1, dec_hidden=48, dec_blocks=1)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+one_thread = pytest.fixture(autouse=True)(one_torch_thread)
 
 
 class ToyGrasps(Dataset):

@@ -4,6 +4,7 @@ optimisation removes penetration and offset error on a constructed case (fixture
 import pytest
 import torch
 import trimesh
+from tiny import one_torch_thread
 
 from toho_core.geometry.rotations import identity_rot6d, rot6d_to_matrix
 from toho_core.optim.grasp import (
@@ -17,13 +18,7 @@ from toho_core.optim.grasp import (
 )
 from toho_core.optim.skinning import PartialSkinner
 
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+one_thread = pytest.fixture(autouse=True)(one_torch_thread)
 
 
 @pytest.fixture(scope="module")

@@ -8,13 +8,11 @@ import math
 
 import pytest
 import torch
+from tiny import tiny_pipeline
 
 from toho_core.errors import InputError
-from toho_core.models.goalnet import GoalNet, GoalNetConfig
-from toho_core.models.inbetween import InbetweenConfig, InbetweenINR
-from toho_core.models.sampler import ObjectSampler, SamplerConfig
+from toho_core.models.inbetween import InbetweenINR
 from toho_core.motion.timing import TimingCurve
-from toho_core.optim.grasp import default_rhand99
 from toho_core.pipeline import Pipeline, scene_frame
 from toho_core.scene import Scene
 from toho_core.variant import Variant
@@ -30,11 +28,7 @@ class CountingINR(InbetweenINR):
 
 @pytest.fixture(scope="module")
 def pipe(fixture_body):
-    torch.manual_seed(0)
-    goal = GoalNet(GoalNetConfig(enc_hidden=32, dec_hidden=32, enc_blocks=1, dec_blocks=1),
-                   rhand_ids=default_rhand99(fixture_body), sample_ids=fixture_body.sample_ids)
-    return Pipeline(fixture_body, ObjectSampler(SamplerConfig(hidden=32, n_blocks=1)).eval(),
-                    goal.eval(), CountingINR(InbetweenConfig.tiny()).eval())
+    return tiny_pipeline(fixture_body, inr_cls=CountingINR)
 
 
 def _scene(**kw):

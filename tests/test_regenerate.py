@@ -6,11 +6,8 @@ from __future__ import annotations
 
 import pytest
 import torch
+from tiny import tiny_pipeline
 
-from toho_core.models.goalnet import GoalNet, GoalNetConfig
-from toho_core.models.inbetween import InbetweenConfig, InbetweenINR
-from toho_core.models.sampler import ObjectSampler, SamplerConfig
-from toho_core.optim.grasp import default_rhand99
 from toho_core.pipeline import Pipeline
 from toho_core.regenerate import has_stale_plan, job_variant, regenerate
 from toho_core.scene import Scene
@@ -29,11 +26,7 @@ class CountingPipeline(Pipeline):
 
 @pytest.fixture(scope="module")
 def pipe(fixture_body):
-    torch.manual_seed(0)
-    goal = GoalNet(GoalNetConfig(enc_hidden=32, dec_hidden=32, enc_blocks=1, dec_blocks=1),
-                   rhand_ids=default_rhand99(fixture_body), sample_ids=fixture_body.sample_ids)
-    return CountingPipeline(fixture_body, ObjectSampler(SamplerConfig(hidden=32, n_blocks=1)).eval(),
-                            goal.eval(), InbetweenINR(InbetweenConfig.tiny()).eval())
+    return tiny_pipeline(fixture_body, CountingPipeline)
 
 
 def _scene(x: float = 0.0) -> Scene:

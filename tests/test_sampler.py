@@ -4,6 +4,7 @@ import csv
 
 import pytest
 import torch
+from tiny import one_torch_thread
 from torch.utils.data import Dataset
 
 from toho_core.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
@@ -11,14 +12,7 @@ from toho_core.models.sampler import ObjectSampler, SamplerConfig, load_sampler,
 from toho_core.train import TrainConfig, load_checkpoint
 from toho_core.train.sampler import fit_sampler
 
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny tensors: one intra-op thread is faster (and robust on a busy machine); restored after."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+one_thread = pytest.fixture(autouse=True)(one_torch_thread)
 
 
 class ToyRows(Dataset):
