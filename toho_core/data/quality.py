@@ -81,7 +81,7 @@ def sequence_quality(seq, body, sdf=None) -> SequenceQuality:
     with torch.no_grad():
         markers = body.markers(betas, pose, transl).double().numpy()
         hand = body.vertices_at(body.rhand_ids, betas, pose, transl).double().numpy()
-    heels = markers[:, body.foot_marker_idx[:2]]  # LHEL, RHEL
+    heels = markers[:, [body.marker_index["LHEL"], body.marker_index["RHEL"]]]
     skate = float(foot_skating_ratio(heels, heel_idx=[0, 1]))
     o_rot = rot6d_to_matrix(torch.as_tensor(seq.obj_rot6d, dtype=torch.float64)).numpy()
     d = hand_object_distances(hand, o_rot, seq.obj_transl.astype(np.float64), sdf)  # (T, H)
