@@ -126,7 +126,7 @@ def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None
                     current: str | None = None, timing: TimingCurve | None = None,
                     n_frames: int = 120, fps: float = 30.0, sample_seed: int = 0,
                     body: str | None = None, fingerprints: dict | None = None) -> dict:
-    """The JSON dict of a scene file (what the studio saves and ``toho generate --scene-out`` writes).
+    """The JSON dict of a scene file (what the studio saves and ``toho batch`` writes per take).
 
     Only plans made for this scene and these variants are written: a stale plan (the scene was
     edited after generation) would rebuild another motion, so such a variant is saved without one."""

@@ -46,7 +46,7 @@ def make_take(pipe, spec: TakeSpec, folder: Path) -> dict:
     from ..io_utils import atomic_write_json
     from ..motion.timing import TimingCurve
     from ..scene import Scene
-    from ..scenefile import scene_file_dict, take_fingerprint
+    from ..scenefile import scene_file_dict, take_fingerprint, write_scene_file
     scene = Scene.from_dict(spec.scene)
     inters = pipe.generate(scene, spec.variants, spec.seed)
     takes = [i.render(spec.frames, None, spec.fps) for i in inters]
@@ -55,7 +55,7 @@ def make_take(pipe, spec: TakeSpec, folder: Path) -> dict:
         files += [p.name for p in export_take(takes, folder / f"take.{fmt}", body=pipe.body)]
     variants = [_variant(inter, i) for i, inter in enumerate(inters)]
     n = takes[0].n_frames
-    atomic_write_json(folder / PLAN, scene_file_dict(
+    write_scene_file(folder / PLAN, scene_file_dict(
         scene, variants, chosen=variants[0].uid, current=variants[0].uid, timing=TimingCurve.preset("uniform"),
         n_frames=n, fps=spec.fps, sample_seed=spec.seed + spec.variants, body=pipe.body.model_id(),
         fingerprints={v.uid: take_fingerprint(t) for v, t in zip(variants, takes)}))
