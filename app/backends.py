@@ -15,6 +15,7 @@ from typing import Any, Protocol
 from PySide6.QtCore import QObject, QThreadPool, Signal
 
 from toho_core.errors import Cancelled
+from toho_core.regenerate import regenerate
 
 from .messages import Done, Failed, Fatal, GenerateRequest, Job, Message, Progress, Ready
 from .pipeline_api import GenerationPipeline
@@ -69,8 +70,8 @@ class ThreadBackend(QObject):
             def progress(fraction: float, stage: str = "") -> None:
                 emit_safely(self._message, Progress(job.id, float(fraction), str(stage)))
             try:
-                inters = pipe.generate_variants(job.scene, [i.variant for i in job.items],
-                                                progress=progress, cancel=job.cancel)
+                inters = regenerate(pipe, job.scene, [i.variant for i in job.items],
+                                    progress=progress, cancel=job.cancel)
             except BaseException as e:  # noqa: BLE001 - reported per variant
                 if isinstance(e, Cancelled) or job.cancel.is_set():
                     return emit_safely(self._message, cancelled(job))

@@ -106,6 +106,7 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
     import torch
 
     from toho_core.errors import Cancelled
+    from toho_core.regenerate import regenerate
     try:  # below the studio's UI thread: generation takes the CPU the UI leaves
         os.nice(10)
     except (AttributeError, OSError):
@@ -134,7 +135,7 @@ def _child(recipe: Recipe, requests: Any, results: Any, cancel: Any, threads: in
         try:
             scene = Scene.from_dict(req.scene)
             variants = [Variant.from_dict(d) for d in req.variants]
-            inters = pipe.generate_variants(scene, variants, progress=progress, cancel=cancel)
+            inters = regenerate(pipe, scene, variants, progress=progress, cancel=cancel)
             results.put(Done(req.job, [lean(i) for i in inters]))
         except BaseException as e:  # noqa: BLE001 - reported to the parent
             if isinstance(e, Cancelled) or cancel.is_set():

@@ -8,9 +8,8 @@ class (``Failed.error()``), so the receiver tells a cancel from a failure with `
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
-from dataclasses import astuple, dataclass, field
-from typing import Any, ClassVar
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 from toho_core.errors import TohoError, error_from_kind, error_parts
 from toho_core.scene import Scene
@@ -40,16 +39,9 @@ class Job:
 # ---------------------------------------------------------------- messages
 @dataclass(frozen=True)
 class Message:
-    """Base of every message. ``kind`` names it; iterating gives ``(kind, *fields)``, the tuple
-    the generation process used to send (kept for callers that still read it that way)."""
+    """Base of every message; ``kind`` names it (in logs and across the process pipe)."""
 
     kind: ClassVar[str] = ""
-
-    def __iter__(self) -> Iterator[Any]:
-        return iter((self.kind, *astuple(self)))
-
-    def __getitem__(self, i: int) -> Any:
-        return tuple(self)[i]
 
 
 @dataclass(frozen=True)

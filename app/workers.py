@@ -172,10 +172,6 @@ class Generator(QObject):
         """The generation process (``genproc.GenerationProcess``), or None."""
         return self.process.proc if self.process is not None else None
 
-    @property
-    def _proc_ready(self) -> bool:   # the name tests/test_faults.py reads
-        return self.process_mode
-
     def sample(self, k: int, seed: int | None = None, generate: bool = True) -> None:
         """Draw ``k`` variant specs (cheap) and generate them; runs once the pipeline is loaded."""
         if not 1 <= int(k) <= 16:

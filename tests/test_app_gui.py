@@ -101,8 +101,8 @@ def _mouse_drag(qtbot, widget, a: QPoint, b: QPoint, steps: int = 6) -> None:
 def _object_centre(w: MainWindow) -> np.ndarray:
     o = w.doc.scene.object
     mesh = w.doc.object_mesh()
-    from app.model.scene_model import rot_from_axis_angle
-    return np.array(o.position) + rot_from_axis_angle(o.rotation) @ np.asarray(mesh.bounds.mean(0))
+    from toho_core.geometry.rotations import np_axis_angle_to_matrix
+    return np.array(o.position) + np_axis_angle_to_matrix(o.rotation) @ np.asarray(mesh.bounds.mean(0))
 
 
 def test_place_pick_sample_compare_retime_undo_save_reload(win, qtbot, tmp_path):

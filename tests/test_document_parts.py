@@ -230,8 +230,10 @@ def test_messages_are_typed_and_pickle_with_their_error():
     assert (p.job, p.fraction, p.stage) == (2, 0.5, "grasp")
     assert pickle.loads(pickle.dumps(GenerateRequest(1, {"task": "pour"}, [{}]))).scene == {"task": "pour"}
     assert Done(1, []).results == []
-    r = Ready(1234)                           # the tuple view older readers use
-    assert r.pid == 1234 and r[0] == "ready" and tuple(r) == ("ready", 1234)
+    r = pickle.loads(pickle.dumps(Ready(1234)))
+    assert r.pid == 1234 and r.kind == "ready"
+    with pytest.raises(TypeError):            # no tuple view: fields are read by name
+        r[0]
 
 
 # ---------------------------------------------------------------- the pipeline protocol

@@ -110,7 +110,7 @@ def run() -> None:
 
     def poll():
         g = w.generator
-        if g.proc is not None and g._proc_ready and not state["asked"]:
+        if g.proc is not None and g.process_mode and not state["asked"]:
             state["asked"] = True
             w.doc.set_task("pour")                       # the last change before the kill
             w.doc.set_beta(0, 1.5)
@@ -167,11 +167,12 @@ import sys, threading, time
 
 def run() -> None:
     from app.genproc import GenerationProcess, Recipe
+    from app.messages import Ready
     box = {}
 
     def start() -> None:   # not the main thread: no PR_SET_PDEATHSIG, the pipe watch must do it
         box["gp"] = GenerationProcess(Recipe("builtins", "dict"),
-                                      lambda m: print(*m, flush=True) if m[0] == "ready" else None)
+                                      lambda m: print("ready", m.pid, flush=True) if isinstance(m, Ready) else None)
     t = threading.Thread(target=start)
     t.start()
     t.join()

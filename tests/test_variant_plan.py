@@ -93,7 +93,7 @@ def test_generate_variants_1_and_3_give_the_same_first_variant(tmp_path, shared_
 
 
 def _studio(pipe, qtbot):
-    from app.model import Document
+    from app.qt.document import Document
     from app.workers import Generator, PipelineHost
     doc = Document()
     doc.set_body(pipe.body)

@@ -36,7 +36,7 @@ from . import limits
 from .body import BodyModel
 from .body.skeleton import JOINT_INDEX as J
 from .data.grab import WINDOW_S
-from .errors import InputError, TohoError
+from .errors import Cancelled, InputError
 from .geometry.rotations import (
     axis_angle_to_matrix,
     matrix_to_axis_angle,
@@ -55,10 +55,6 @@ from .variant import Variant, VariantPlan, plan_key
 Tensor = torch.Tensor
 Progress = Callable[[float, str], None]
 APPROACH_SPEED = 1.1       # m/s walking speed used to size the approach segment
-
-
-class Cancelled(TohoError):
-    """The user cancelled a generation."""
 
 
 @dataclass

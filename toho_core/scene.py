@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from typing import Any, ClassVar
 
 from . import limits
 from .errors import InputError
@@ -33,6 +33,11 @@ class ObjectSpec:
 
 @dataclass
 class TableSpec:
+    """The scene's table: a top ``TOP_M`` thick on four square legs ``LEG_M`` wide, each centred
+    ``LEG_M`` in from its corner (what the studio draws and the quality suite measures against)."""
+
+    TOP_M: ClassVar[float] = 0.04
+    LEG_M: ClassVar[float] = 0.04
     enabled: bool = True
     centre: tuple[float, float] = (0.0, 0.0)   # x, z of the table top's centre
     size: tuple[float, float] = (0.8, 0.6)     # x, z extent (m)

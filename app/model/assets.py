@@ -15,6 +15,7 @@ import trimesh
 
 from toho_core.data import objects as _objects
 from toho_core.errors import InputError
+from toho_core.scene import TableSpec
 
 MESH_SUFFIXES = _objects.MESH_SUFFIXES
 
@@ -64,8 +65,9 @@ def bottom_offset(mesh: trimesh.Trimesh, rot: np.ndarray) -> float:
 
 
 def table_meshes(centre: tuple[float, float], size: tuple[float, float], height: float,
-                 thickness: float = 0.04) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
-    """(top, legs) boxes of the table in world coordinates."""
+                 thickness: float = TableSpec.TOP_M) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    """(top, legs) boxes of the table in world coordinates (the core's TableSpec geometry)."""
+    leg_w = TableSpec.LEG_M
     cx, cz = centre
     sx, sz = size
     top = trimesh.creation.box(extents=(sx, thickness, sz))
@@ -74,7 +76,7 @@ def table_meshes(centre: tuple[float, float], size: tuple[float, float], height:
     leg_h = max(height - thickness, 0.01)
     for dx in (-1, 1):
         for dz in (-1, 1):
-            leg = trimesh.creation.box(extents=(0.04, leg_h, 0.04))
-            leg.apply_translation((cx + dx * (sx / 2 - 0.04), leg_h / 2, cz + dz * (sz / 2 - 0.04)))
+            leg = trimesh.creation.box(extents=(leg_w, leg_h, leg_w))
+            leg.apply_translation((cx + dx * (sx / 2 - leg_w), leg_h / 2, cz + dz * (sz / 2 - leg_w)))
             legs.append(leg)
     return top, trimesh.util.concatenate(legs)

@@ -20,22 +20,22 @@ from typing import Any
 import numpy as np
 
 from toho_core import limits
-from toho_core.data.sequence import TASKS
 from toho_core.errors import InputError
 from toho_core.motion.timing import TimingCurve
 from toho_core.scene import Scene
+from toho_core.tasks import TASKS
 
 from .commands import DocCommand
 from .events import Event, EventGroup
 from .playback import DEFAULT_FPS, DEFAULT_FRAMES, PlaybackState
 from .runtime import MotionCache, RuntimeModel
-from .scene_model import SCENE_KEYS, SceneModel, check_finite, rot_from_axis_angle
+from .scene_model import SCENE_KEYS, SceneModel, check_finite
 from .undo import UndoStack
 from .variant import Variant, VariantRuntime
 from .variant_list import VariantList
 
 __all__ = ["DEFAULT_FPS", "DEFAULT_FRAMES", "MAX_FRAMES", "DocumentModel", "MotionCache",
-           "new_drag_token", "rot_from_axis_angle"]
+           "new_drag_token"]
 
 MAX_FRAMES = limits.MAX_FRAMES   # the core's limits (README "Limits")
 UNDO_LIMIT = 500

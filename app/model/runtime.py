@@ -8,10 +8,11 @@ depends on outdates it (or attaches a cached one), a re-timing re-renders the ta
 
 from __future__ import annotations
 
-import copy
 import json
 from collections import OrderedDict
 from typing import Any
+
+from toho_core.regenerate import job_variant
 
 from .events import Event, EventGroup
 from .playback import PlaybackState
@@ -166,16 +167,10 @@ class RuntimeModel:
                 and "plan_error" not in self.rt(v.uid).extra]
 
     def job_variant(self, v: Variant) -> Variant:
-        """What to hand the pipeline for ``v``: a copy that keeps its plan only when the plan was
-        made for the current scene and variant (else it is regenerated). A plan made with another
-        body raises PlanError (the user must load that body or regenerate on purpose)."""
-        out = copy.deepcopy(v)
-        if out.plan is not None:
-            if not out.plan.fits(self.scene_model.scene, out):
-                out.plan = None
-            elif self.body_id and out.plan.body != self.body_id:
-                out.plan.check(out.plan.key, self.body_id, out.seed, f"variant '{v.name}'")
-        return out
+        """What to hand the pipeline for ``v`` (``toho_core.regenerate.job_variant``, the rule
+        ``toho export`` uses): its plan only while it fits the current scene and variant; a plan
+        made with another body raises PlanError (the user must load that body or regenerate)."""
+        return job_variant(self.scene_model.scene, v, self.body_id or None)
 
     def set_plan_error(self, uid: str, message: str) -> None:
         """The variant's saved plan is unusable: it shows as failed with ``message`` until the user

@@ -13,9 +13,8 @@ import math
 from dataclasses import asdict
 from typing import Any
 
-import numpy as np
-
 from toho_core.errors import InputError
+from toho_core.geometry.rotations import np_axis_angle_to_matrix
 from toho_core.motion.timing import TimingCurve
 from toho_core.scene import Scene
 
@@ -23,17 +22,6 @@ from . import assets
 from .events import Event, EventGroup
 
 SCENE_KEYS = ("task", "object", "table", "human", "scene")
-
-
-def rot_from_axis_angle(aa: Any) -> np.ndarray:
-    """(3, 3) rotation of an axis-angle vector (3,), in float64: placement needs the precision."""
-    aa = np.asarray(aa, dtype=np.float64)
-    th = float(np.linalg.norm(aa))
-    if th < 1e-12:
-        return np.eye(3)
-    k = aa / th
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(th) * kx + (1 - math.cos(th)) * kx @ kx
 
 
 def check_finite(vals: Any, what: str) -> None:
@@ -118,7 +106,7 @@ class SceneModel:
     def resting_height(self, x: float, z: float, rotation: Any, mesh: Any = None) -> float:
         """The object's y at (x, z) turned by ``rotation`` (axis-angle) so it rests on the surface."""
         mesh = self.object_mesh() if mesh is None else mesh
-        return self.surface_height(x, z) - assets.bottom_offset(mesh, rot_from_axis_angle(rotation))
+        return self.surface_height(x, z) - assets.bottom_offset(mesh, np_axis_angle_to_matrix(rotation))
 
     def object_with_source(self, source: str, seed: int = 0, units: str = "m") -> dict:
         """The object snapshot using a library object or a mesh file (read in ``units``), resting

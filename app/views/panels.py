@@ -26,8 +26,8 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from toho_core.data.sequence import TASK_DESCRIPTIONS, TASKS
 from toho_core.errors import InputError
+from toho_core.tasks import TASK_DESCRIPTIONS, TASKS
 
 from ..model import assets
 from ..qt.document import Document

@@ -20,8 +20,9 @@ from PySide6.QtCore import QPoint, QTimer, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
 
+from toho_core.geometry.rotations import np_axis_angle_to_matrix
+
 from ..model.frames import FrameSource
-from ..model.scene_model import rot_from_axis_angle
 from ..qt.document import Document
 from ..workers import FrameBaker
 from .render import DisplayOptions, SceneRenderer, _matrix, display_point, pose6_matrix, ray_plane_y, world_ray
@@ -362,7 +363,7 @@ class Viewport(QWidget):
             c = np.array(sc.object.position)
             d["plane"] = hit[1]
             d["a0"] = math.atan2(hit[0] - c[0], hit[2] - c[2])
-            rot = rot_from_axis_angle(sc.object.rotation)
+            rot = np_axis_angle_to_matrix(sc.object.rotation)
             d["yaw0"] = math.atan2(rot[0, 2], rot[2, 2])
         elif role in ("start", "body"):
             g = self._floor_hit(x, y, 0.0)

@@ -101,6 +101,7 @@ class BodyModel(nn.Module):
         super().__init__()
         self.data = data
         self.name = data.name
+        self._model_id: str | None = None
         self.smplx = _smplx_module(data)
         s = self.smplx
         self.has_posedirs = data.posedirs is not None and bool(np.any(data.posedirs))
@@ -157,7 +158,10 @@ class BodyModel(nn.Module):
         return self.data.num_vertices
 
     def model_id(self) -> str:
-        return self.data.model_id()
+        """``BodyData.model_id`` (a hash of the geometry, ~20 ms), computed once per model."""
+        if self._model_id is None:
+            self._model_id = self.data.model_id()
+        return self._model_id
 
     # ------------------------------------------------------------------ pieces
     @staticmethod

@@ -7,8 +7,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from ..tasks import TASK_DESCRIPTIONS, TASKS  # noqa: F401 - re-exported (the studio)
-
 
 @dataclass
 class Sequence:

@@ -3,7 +3,7 @@
 The table is five boxes in its own frame (origin on the floor under the top's centre, +Y up, x along
 its width): the top, from ``height - thickness`` to ``height``, and four square legs under it. Two
 geometries exist in the project and both are reproduced here, so the measure sees what is drawn:
-- the studio's table (``app/model/assets.table_meshes``, which also draws the scene in the viewer):
+- the scene's table (``scene.TableSpec``, which the studio draws with ``app/model/assets.table_meshes``):
   4 cm top, 4 cm square legs centred 4 cm in from each corner;
 - the synthesizer's table (``data/synth/scene.table_mesh``): ``TABLE_TOP_THICKNESS`` top, 5 cm
   square legs centred 5 cm in from each corner, turned by its yaw.
@@ -26,6 +26,7 @@ import numpy as np
 
 from ..geometry.rotations import np_rotation_about_y
 from ..metrics import HAND_CONTACT_M
+from ..scene import TableSpec
 from .kinematics import TakeKinematics
 
 Array = np.ndarray
@@ -33,7 +34,7 @@ Array = np.ndarray
 # point deeper than that inside the table or the floor is through it, not on it.
 PENETRATION_TOL_M = HAND_CONTACT_M
 MAX_OBJECT_POINTS = 1500
-STUDIO_TOP_M, STUDIO_LEG_M = 0.04, 0.04          # app/model/assets.table_meshes
+STUDIO_TOP_M, STUDIO_LEG_M = TableSpec.TOP_M, TableSpec.LEG_M   # the scene's table (the studio draws it)
 
 
 @dataclass(frozen=True)
