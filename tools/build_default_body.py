@@ -162,13 +162,9 @@ def frame(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(N,3),(N,) -> (N,3,3) rotation matrices (Rodrigues)."""
-    axis = _unit(axis)
-    k = np.zeros(axis.shape[:-1] + (3, 3))
-    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -axis[..., 2], axis[..., 1], -axis[..., 0]
-    k = k - np.swapaxes(k, -1, -2)
-    s, c = np.sin(angle)[..., None, None], np.cos(angle)[..., None, None]
-    return np.eye(3) + s * k + (1 - c) * k @ k
+    """(N,3),(N,) -> (N,3,3) rotation matrices (the core's one rotation module)."""
+    from toho_core.geometry.rotations import np_axis_angle_to_matrix
+    return np_axis_angle_to_matrix(_unit(axis) * np.asarray(angle)[..., None])
 
 
 def twist_angle(rot: np.ndarray, axis: np.ndarray) -> np.ndarray:
