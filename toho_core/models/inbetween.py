@@ -228,7 +228,8 @@ class InbetweenINR(nn.Module):
         super().__init__()
         self.cfg = cfg = cfg or InbetweenConfig()
         g = torch.Generator().manual_seed(cfg.fourier_seed)
-        self.register_buffer("freqs", torch.randn(cfg.fourier_freqs, generator=g) * cfg.fourier_sigma)
+        self.register_buffer("freqs", torch.randn(cfg.fourier_freqs, generator=g, device="cpu")  # CPU: see head
+                             * cfg.fourier_sigma)
         self.dims = [1 + 2 * cfg.fourier_freqs, *cfg.inr_hidden, OUT_DIM]
         self.shared_w = nn.ParameterList()
         self.shared_b = nn.ParameterList()
@@ -244,7 +245,12 @@ class InbetweenINR(nn.Module):
         self.hyper = nn.Sequential(ResMLP(COND_DIM, cfg.hyper_width, cfg.hyper_blocks),
                                    nn.Linear(cfg.hyper_width, cfg.hyper_head), nn.LeakyReLU(0.2))
         self.head = nn.Linear(cfg.hyper_head, sum(self.split))
-        nn.init.normal_(self.head.weight, std=cfg.head_init_std / math.sqrt(cfg.hyper_head), generator=g)
+        # drawn on the CPU and copied in: the same numbers as nn.init.normal_, and on the meta
+        # device (checkpoint.build_network's probe) no random op, whose meta kernel imports
+        # torch._dynamo (1.2 s of every pipeline load)
+        with torch.no_grad():
+            self.head.weight.copy_(torch.empty(self.head.weight.shape, device="cpu").normal_(
+                0.0, cfg.head_init_std / math.sqrt(cfg.hyper_head), generator=g))
         nn.init.zeros_(self.head.bias)
 
     @property

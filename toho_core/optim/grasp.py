@@ -32,6 +32,7 @@ from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..metrics import HAND_CONTACT_M
 from ..threads import intra_op_threads
+from .adam import Adam
 from .skinning import PartialSkinner
 
 Tensor = torch.Tensor
@@ -294,7 +295,7 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
     u = torch.zeros(b, len(OPT_JOINTS), 6, requires_grad=True)   # 6D delta = scale * u
     d_t = torch.zeros(b, 3, requires_grad=True)
     groups = [(u, 1.0), (d_t, cfg.lr_transl)]
-    adam = torch.optim.Adam([{"params": [p], "lr": lr} for p, lr in groups], betas=tuple(cfg.adam_betas))
+    adam = Adam([([p], lr) for p, lr in groups], betas=(cfg.adam_betas[0], cfg.adam_betas[1]))
     surf = _world_surface(obj, obj_rot, obj_t).contiguous()               # (B, M, 3)
     w_off = torch.exp(-cfg.offset_decay * pred.norm(dim=-1))             # (B, 99)
     w_off = w_off / w_off.sum(-1, keepdim=True)
@@ -328,7 +329,7 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
                    + cfg.w_prior_transl * d_t.pow(2).sum(-1))
         loss = (cfg.w_offset * l_off + cfg.w_pen * l_pen + cfg.w_contact * l_con + cfg.w_feet * l_feet
                 + cfg.w_gaze * l_gaze + l_prior).sum()
-        adam.zero_grad(set_to_none=True)
+        adam.zero_grad()
         loss.backward()
         adam.step()
         history.append(float(loss.detach()) / b)
