@@ -1,7 +1,9 @@
 """Benchmark: `toho batch` throughput on a 24-take grid, for 1 and 2 local workers and Ray (2 CPUs).
 
-Prints JSON: takes_per_min per engine (wall clock from start to summary, pipeline loads included),
-steady_s_per_take (from the first finished take to the last, divided by the takes in between: what
+Every run of every engine is a fresh Python process (as a `toho batch` call is), so no engine
+starts with caches another run warmed. Prints JSON: takes_per_min per engine (wall clock of
+``run_batch`` from start to summary: pipeline load and worker start included, interpreter start not),
+steady_s_per_take (over the second half of the takes, from the middle one finishing to the last: what
 a long batch costs per take once the workers are up), the scaling ratio 2 workers / 1 worker, the
 overhead of Ray vs 2 local workers (whole run and steady state), and each worker's peak RSS. Every
 engine writes the same bytes (checked here too). --runs repeats each engine; medians are reported.
@@ -10,9 +12,12 @@ engine writes the same bytes (checked here too). --runs repeats each engine; med
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,13 +34,32 @@ def files(out: Path) -> dict[str, bytes]:
             for p in sorted(d.iterdir())}
 
 
+def one_run(workers: int, ray: str | None, out: str) -> dict:
+    """One engine run in this (fresh) process: wall, finish times of the takes, summary rows."""
+    from toho_core.batch import expand_grid, run_batch
+    finished: list[float] = []
+    t0 = time.perf_counter()
+    s = run_batch(expand_grid(GRID), out, workers=workers, ray=ray, progress=False, sheet=0,
+                  on_row=lambda row: finished.append(time.perf_counter()))
+    return {"wall": time.perf_counter() - t0, "finished": finished, "ok": s["ok"], "rows": s["rows"]}
+
+
+def run_fresh(workers: int, ray: str | None, out: Path) -> dict:
+    here = str(Path(__file__).parent)
+    code = (f"import json, sys; sys.path.insert(0, {here!r}); from bench_batch import one_run; "
+            f"print('RESULT ' + json.dumps(one_run({workers}, {ray!r}, {str(out)!r})))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")][-1]
+    return json.loads(line[len("RESULT "):])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", help="also write the JSON here")
     ap.add_argument("--runs", type=int, default=1)
     ap.add_argument("--no-ray", action="store_true")
     a = ap.parse_args()
-    from toho_core.batch import expand_grid, run_batch
+    from toho_core.batch import expand_grid
     specs = expand_grid(GRID)
     tmp = Path(tempfile.mkdtemp(prefix="bench-batch-"))
     engines = [("local_1", 1, None), ("local_2", 2, None)] + ([] if a.no_ray else [("ray_2", 2, "local")])
@@ -46,12 +70,11 @@ def main() -> int:
         walls, steadies, rss = [], [], []
         for r in range(a.runs):
             out = tmp / f"{name}-{r}"
-            finished: list[float] = []
-            t0 = time.perf_counter()
-            s = run_batch(specs, out, workers=workers, ray=ray, progress=False, sheet=0,
-                          on_row=lambda row, finished=finished: finished.append(time.perf_counter()))
-            walls.append(time.perf_counter() - t0)
-            steadies.append((finished[-1] - finished[0]) / max(len(finished) - 1, 1))
+            s = run_fresh(workers, ray, out)
+            finished = s["finished"]
+            walls.append(s["wall"])
+            h = len(finished) // 2        # the second half: every worker up and warm
+            steadies.append((finished[-1] - finished[h]) / max(len(finished) - 1 - h, 1))
             assert s["ok"] == len(specs), s
             got = files(out)
             ref = ref or got

@@ -10,6 +10,7 @@ bytes. ``resume`` skips take folders that exist (they are complete by constructi
 from __future__ import annotations
 
 import csv
+import gc
 import io
 import json
 import multiprocessing as mp
@@ -35,15 +36,45 @@ def load_pipeline(weights: str | None, smplx_dir: str | None):
     return Pipeline.load(weights, smplx_dir)
 
 
+def one_core():
+    """numpy's BLAS on one thread (a context; also called for good in each worker process). A
+    worker is one core: a second BLAS thread per worker oversubscribes the machine, and a
+    threaded BLAS sum rounds by its thread count, which must not reach a take's bytes."""
+    from threadpoolctl import threadpool_limits
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def _init(weights: str | None, smplx_dir: str | None) -> None:
     global _PIPE
+    one_core()
     _PIPE = load_pipeline(weights, smplx_dir)
 
 
 def _init_forked() -> None:
-    """A forked worker inherits the driver's loaded pipeline; it only pins itself to one thread."""
+    """A forked worker inherits the driver's loaded pipeline; it only pins itself to one core."""
     import torch
     torch.set_num_threads(1)
+    one_core()
+
+
+def warm(pipe, todo: list[TakeSpec]) -> None:
+    """Build, before the fork, what every worker would otherwise build for itself on its first
+    takes: each object's mesh, SDF grid and BPS samples, and the quality suite's vertex sets of
+    the body (~0.5 s an object, ~0.9 s the body). Caches only: a take's bytes do not change."""
+    from ..quality.kinematics import body_index
+    from ..scene import Scene
+    body_index(pipe.body)
+    seen = set()
+    for s in todo:
+        if s.error or not s.scene:
+            continue
+        o = Scene.from_dict(s.scene).object
+        if (o.source, o.seed, o.units) not in seen:
+            seen.add((o.source, o.seed, o.units))
+            try:
+                pipe.objects.get(o.source, o.seed, o.units)
+            except Exception:  # noqa: BLE001 - a bad object fails its own take, with its error
+                pass
 
 
 def _work(args: tuple[dict, str]) -> dict:
@@ -53,24 +84,36 @@ def _work(args: tuple[dict, str]) -> dict:
 
 def _local(todo: list[TakeSpec], out: Path, workers: int, weights, smplx_dir) -> Iterator[dict]:
     global _PIPE
+    if not todo:
+        return
     if workers <= 1:
         pipe = load_pipeline(weights, smplx_dir)
-        for s in todo:
-            yield run_take(pipe, s, out)
+        with one_core():
+            for s in todo:
+                yield run_take(pipe, s, out)
         return
-    jobs = [(s.to_dict(), str(out)) for s in todo]
     if "fork" in mp.get_all_start_methods():
         # Load once here and fork: workers share the weights copy-on-write and start in
         # milliseconds (a spawned worker re-imports torch and reloads the pipeline: ~5 s each on
-        # 2 cores, a third of a 24-take batch). Safe because the driver has run torch single-
-        # threaded only (load_pipeline), so no OpenMP pool exists to be lost across the fork.
+        # 2 cores, a third of a 24-take batch). The driver also makes the first take itself, so
+        # every lazy first-use cost (imports, allocator, object caches) is paid once, before the
+        # fork, and not once per worker. Safe because the driver has run torch single-threaded
+        # only (load_pipeline), so no OpenMP pool exists to be lost across the fork.
         _PIPE = load_pipeline(weights, smplx_dir)
+        warm(_PIPE, todo)
+        with one_core():
+            yield run_take(_PIPE, todo[0], out)
+        rest = [(s.to_dict(), str(out)) for s in todo[1:]]
         try:
-            with mp.get_context("fork").Pool(workers, initializer=_init_forked) as pool:
-                yield from pool.imap_unordered(_work, jobs, chunksize=1)
+            if rest:
+                gc.freeze()   # the collector would touch (and so copy) every inherited object page
+                with mp.get_context("fork").Pool(min(workers, len(rest)), initializer=_init_forked) as pool:
+                    yield from pool.imap_unordered(_work, rest, chunksize=1)
         finally:
+            gc.unfreeze()
             _PIPE = None
         return
+    jobs = [(s.to_dict(), str(out)) for s in todo]
     # macOS/Windows: no fork; each worker loads the pipeline
     with mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(weights, smplx_dir)) as pool:
         yield from pool.imap_unordered(_work, jobs, chunksize=1)

@@ -62,7 +62,7 @@ def make_take(pipe, spec: TakeSpec, folder: Path) -> dict:
     from ..io_utils import atomic_write_bytes
     from ..quality import QualityConfig, evaluate_scene
     from .sheet import png_bytes, thumbnail
-    qs = evaluate_scene(takes, pipe.body, scene, config=QualityConfig(per_frame=False))
+    qs = evaluate_scene(takes, pipe.body, scene, inters[0].obj_sdf, QualityConfig(per_frame=False))
     atomic_write_bytes(folder / THUMB, png_bytes(thumbnail(takes[0], pipe.body)))
     report = {"id": spec.id, "task": scene.task, "object": scene.object.source, "seed": spec.seed,
               "frames": n, "fps": spec.fps, "files": sorted(files + [PLAN, REPORT, THUMB]),

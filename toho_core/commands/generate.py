@@ -140,7 +140,7 @@ def run(args) -> int:
     written = export_take(takes, args.out, body=pipe.body)
     report["files"] = [str(p) for p in written]
     from ..quality import QualityConfig, evaluate_scene
-    qs = evaluate_scene(takes, pipe.body, scene, config=QualityConfig(per_frame=False))
+    qs = evaluate_scene(takes, pipe.body, scene, inters[0].obj_sdf, QualityConfig(per_frame=False))
     report["diversity"] = qs["diversity"]
     for v, q in zip(report["variants"], qs["takes"]):
         v["quality"] = {k: x for k, x in q.items() if k != "seconds"}
