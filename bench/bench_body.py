@@ -20,7 +20,7 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from _report import emit
+from _report import cpu_model, emit
 
 from toho_core.body import BodyModel, load_body_npz
 from toho_core.body.data import load_default_body
@@ -52,20 +52,9 @@ def bench(body: BodyModel, frames: int = 64, runs: int = 9) -> dict:
         "markers_runs_ms": [round(t, 2) for t in mk_all],
         "body": body.name, "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
         "cpu_count": os.cpu_count(), "machine": platform.machine(),
-        "processor": _cpu_name(), "date": datetime.datetime.now().isoformat(timespec="seconds"),
+        "processor": cpu_model(), "date": datetime.datetime.now().isoformat(timespec="seconds"),
         "loadavg_1min": round(os.getloadavg()[0], 2),  # other work on the machine skews timings
     }
-
-
-def _cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
 
 
 def main(argv: list[str] | None = None) -> None:

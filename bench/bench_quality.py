@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import time
@@ -22,18 +21,7 @@ import torch
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from _report import emit
-
-
-def _cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
+from _report import cpu_model, emit
 
 
 def parts(take, body, scene, sdf) -> dict[str, float]:
@@ -100,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
            "parts_ms": parts(take, pipe.body, scene, sdf),
            "sdf_build_once_s": round(sdf_s, 3), "headline_pass": res["headline"]["pass"],
            "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
-           "cpu_count": os.cpu_count(), "processor": _cpu_name(), "body": pipe.body.name,
+           "cpu_count": os.cpu_count(), "processor": cpu_model(), "body": pipe.body.name,
            "date": time.strftime("%Y-%m-%d %H:%M"), "loadavg_1min": round(os.getloadavg()[0], 2)}
     emit(out, a.json)
     return 0

@@ -9,6 +9,7 @@ import threading
 
 import pytest
 from test_app_fakes import FakePipeline
+from test_app_model import state
 
 from app.model import files
 from app.qt.autosave import Autosaver
@@ -18,13 +19,6 @@ from toho_core.errors import BodyLoadError, InputError
 from toho_core.variant import Variant
 
 pytestmark = pytest.mark.gui
-
-
-def state(doc: Document) -> dict:
-    d = files.document_to_dict(doc, with_fingerprints=False)
-    d.pop("current")
-    d.pop("sample_seed")
-    return d
 
 
 @pytest.fixture
