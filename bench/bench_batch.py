@@ -34,9 +34,10 @@ def files(out: Path) -> dict[str, bytes]:
             for p in sorted(d.iterdir())}
 
 
-def one_run(workers: int, ray: str | None, out: str) -> dict:
+def one_run(workers: int, ray: str | None, out: str, seeds: int = 1) -> dict:
     """One engine run in this (fresh) process: wall, finish times of the takes, summary rows."""
     from toho_core.batch import expand_grid, run_batch
+    GRID["seeds"] = list(range(seeds))
     finished: list[float] = []
     t0 = time.perf_counter()
     s = run_batch(expand_grid(GRID), out, workers=workers, ray=ray, progress=False, sheet=0,
@@ -44,10 +45,10 @@ def one_run(workers: int, ray: str | None, out: str) -> dict:
     return {"wall": time.perf_counter() - t0, "finished": finished, "ok": s["ok"], "rows": s["rows"]}
 
 
-def run_fresh(workers: int, ray: str | None, out: Path) -> dict:
+def run_fresh(workers: int, ray: str | None, out: Path, seeds: int = 1) -> dict:
     here = str(Path(__file__).parent)
     code = (f"import json, sys; sys.path.insert(0, {here!r}); from bench_batch import one_run; "
-            f"print('RESULT ' + json.dumps(one_run({workers}, {ray!r}, {str(out)!r})))")
+            f"print('RESULT ' + json.dumps(one_run({workers}, {ray!r}, {str(out)!r}, {seeds})))")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")][-1]
     return json.loads(line[len("RESULT "):])
@@ -58,7 +59,9 @@ def main() -> int:
     ap.add_argument("--json", help="also write the JSON here")
     ap.add_argument("--runs", type=int, default=1)
     ap.add_argument("--no-ray", action="store_true")
+    ap.add_argument("--seeds", type=int, default=1, help="seeds per task x object: 24 takes each")
     a = ap.parse_args()
+    GRID["seeds"] = list(range(a.seeds))
     from toho_core.batch import expand_grid
     specs = expand_grid(GRID)
     tmp = Path(tempfile.mkdtemp(prefix="bench-batch-"))
@@ -70,7 +73,7 @@ def main() -> int:
         walls, steadies, rss = [], [], []
         for r in range(a.runs):
             out = tmp / f"{name}-{r}"
-            s = run_fresh(workers, ray, out)
+            s = run_fresh(workers, ray, out, a.seeds)
             finished = s["finished"]
             walls.append(s["wall"])
             h = len(finished) // 2        # the second half: every worker up and warm
