@@ -16,6 +16,7 @@ if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")  # the document model needs no window
 
 from toho_core import scenefile as sf
+from toho_core.body.skeleton import JOINT_INDEX
 from toho_core.cli import main
 from toho_core.errors import InputError
 from toho_core.export import load_takes
@@ -90,6 +91,25 @@ def test_generate_variants_1_and_3_give_the_same_first_variant(tmp_path, shared_
     a = load_amass_npz(tmp_path / "g1.npz", body=shared_pipeline.body)
     b = load_amass_npz(tmp_path / "g3_variant_1.npz", body=shared_pipeline.body)
     assert _diff(a, b) == 0.0
+
+
+def test_generate_no_plant_feet_gives_the_networks_own_legs(tmp_path, shared_pipeline, pipe):
+    """--no-plant-feet renders the same variant without foot planting: the legs change, the
+    report says so, and the file equals the Interaction rendered with plant_feet=False."""
+    out = {}
+    for flag in ([], ["--no-plant-feet"]):
+        f, rep = tmp_path / f"g{len(flag)}.npz", tmp_path / f"r{len(flag)}.json"
+        assert main(["generate", "--task", "drink", "--seed", "2", "--frames", "40", "--out", str(f),
+                     "--report", str(rep), *flag]) == 0
+        out[bool(flag)] = (load_amass_npz(f, body=pipe.body), json.loads(rep.read_text()))
+    (planted, rep_p), (free, rep_f) = out[False], out[True]
+    assert rep_p["plant_feet"] is True and rep_f["plant_feet"] is False
+    legs = [JOINT_INDEX[f"{side}_{j}"] for side in ("left", "right") for j in ("hip", "knee", "ankle", "foot")]
+    assert float((planted.pose[:, legs] - free.pose[:, legs]).abs().max()) > 1e-3
+    from toho_core.shorthand import scene_from_shorthand
+    inter = pipe.generate(scene_from_shorthand("drink"), 1, 2)[0]    # the CLI's scene
+    want = inter.render(40, None, 30.0, plant_feet=False)
+    assert float((rot6d_to_matrix(free.pose) - rot6d_to_matrix(want.pose)).abs().max()) < 1e-4  # npz: axis-angle
 
 
 def _studio(pipe, qtbot):

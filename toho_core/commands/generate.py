@@ -47,6 +47,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", required=True, help="output file: .glb, .gltf, .fbx (one file, an "
                    "animation per variant), .bvh or .npz (one file per variant: STEM_variant_N.EXT)")
     p.add_argument("--report", help="write a JSON report with per-variant figures")
+    p.add_argument("--no-plant-feet", dest="plant_feet", action="store_false",
+                   help="the network's own legs: no foot planting (feet may slide; the report's skating "
+                        "and quality figures then measure the network alone)")
     p.set_defaults(func=run)
 
 
@@ -123,10 +126,10 @@ def run(args) -> int:
     for msg in dict.fromkeys(str(w.message) for w in caught):  # each note once
         print(f"toho: note: {msg}", file=sys.stderr)
     takes, report = [], {"task": scene.task, "object": args.object, "seed": args.seed,
-                         "load_s": round(load_s, 3), "variants": []}
+                         "plant_feet": args.plant_feet, "load_s": round(load_s, 3), "variants": []}
     for inter in inters:
         t = time.perf_counter()
-        take = inter.render(args.frames, timing, args.fps)
+        take = inter.render(args.frames, timing, args.fps, plant_feet=args.plant_feet)
         render_s = time.perf_counter() - t
         m = inter.metrics(take)
         takes.append(take)
