@@ -242,6 +242,9 @@ class MainWindow(QMainWindow):
         self.a_first = A("First frame", lambda: doc.set_frame(0), "Home")
         self.a_last = A("Last frame", lambda: doc.set_frame(doc.n_frames - 1), "End")
         self.a_loop = A("&Loop", doc.set_loop, "L", checkable=True, checked=doc.loop)
+        self.a_plant = A("Planted &feet", doc.set_plant_feet, None,
+                         "Hold the feet still while they carry weight (off: the network's own legs)",
+                         checkable=True, checked=doc.plant_feet)
         self.a_about = A("&About", self.about)
         self.a_keys = A("&Keyboard shortcuts", self.shortcuts_help, "F1")
 
@@ -279,7 +282,8 @@ class MainWindow(QMainWindow):
         for a in (self.a_keep, self.a_choose, self.a_reroll, self.a_discard, self.a_next):
             m.addAction(a)
         m = mb.addMenu("&Playback")
-        for a in (self.a_play, self.a_prev_frame, self.a_next_frame, self.a_first, self.a_last, self.a_loop):
+        for a in (self.a_play, self.a_prev_frame, self.a_next_frame, self.a_first, self.a_last, self.a_loop,
+                  self.a_plant):
             m.addAction(a)
         m = mb.addMenu("&Help")
         m.addAction(self.a_keys)
@@ -344,6 +348,7 @@ class MainWindow(QMainWindow):
         doc.message.connect(self._message)
         doc.undoIndexChanged.connect(self._undo_status)
         doc.loopChanged.connect(self.a_loop.setChecked)
+        doc.framesChanged.connect(lambda: self.a_plant.setChecked(doc.plant_feet))
         self.autosaver.failed.connect(self._autosave_failed)
         self._body_loaded.connect(self._set_display_body)
 

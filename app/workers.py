@@ -482,14 +482,14 @@ class Analyzer(QObject):
         doc.take(uid)  # the displayed take exists at the current key
         rt = doc.rt(uid)
         key, inter = rt.take_key, rt.interaction
-        n, fps = doc.n_frames, doc.fps
+        n, fps, plant = doc.n_frames, doc.fps, doc.plant_feet
         timing = type(doc.timing).from_dict(doc.timing.to_dict())
         scene = copy.deepcopy(doc.scene)
         self._running = (uid, key)
 
         def work() -> None:
             try:
-                full = inter.render(n_frames=n, timing=timing, fps=fps)
+                full = inter.render(n_frames=n, timing=timing, fps=fps, plant_feet=plant)
                 m = dict(inter.metrics(full))
                 # the quality suite's headline (what a viewer sees)
                 from toho_core.quality import QualityConfig, evaluate_take

@@ -290,6 +290,13 @@ def test_shortcuts_playback_and_ghost_pin(win, qtbot):
     qtbot.waitUntil(lambda: doc.frame > 5, timeout=10000)
     qtbot.keyClick(w, Qt.Key.Key_Space)
     assert not doc.playing
+    # the planted-feet switch: a click turns foot planting off (an undoable edit), undo turns it on
+    box = w.timeline.plant
+    assert box.isChecked() and doc.plant_feet
+    qtbot.mouseClick(box, Qt.MouseButton.LeftButton)
+    assert not doc.plant_feet and doc.undo_stack.undo_text() == "Planted feet off"
+    doc.undo_stack.undo()
+    assert doc.plant_feet and box.isChecked()
     cam = w.viewport.plotter.renderer.GetActiveCamera()
     before = cam.GetPosition()
     qtbot.keyClick(w, Qt.Key.Key_F)

@@ -271,3 +271,49 @@ def test_a_stale_plan_is_not_saved_and_a_plan_is_small(pipe, tmp_path):
     moved.object.position = (0.1, 0.8, 0.0)
     d2 = sf.scene_file_dict(moved, vs)
     assert all(x["plan"] is None for x in d2["variants"])
+
+
+def test_studio_planted_feet_switch_rerenders_undoes_saves_and_exports(pipe, shared_pipeline, qtbot,
+                                                                       tmp_path, recwarn):
+    """The studio's "Planted feet" switch (issue #14): off shows the network's own legs (the
+    Interaction rendered with plant_feet=False), undo brings the planted take back bit for bit,
+    and the switch is saved with the scene, reopened and honoured by `toho export`."""
+    from app.model import files
+    doc, gen = _studio(pipe, qtbot)
+    doc.set_scene(_scene())
+    with qtbot.waitSignal(gen.allDone, timeout=120000):
+        gen.sample(1, seed=3)
+    doc.set_frames(n_frames=40)
+    uid = doc.variants[0].uid
+    inter = doc.rt(uid).interaction
+    planted = doc.take(uid)
+    assert doc.plant_feet is True
+    doc.set_plant_feet(False)
+    free = doc.take(uid)
+    legs = [JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("hip", "knee", "ankle")]
+    assert float((free.pose[:, legs] - planted.pose[:, legs]).abs().max()) > 1e-3
+    assert _diff(free, inter.render(40, doc.timing, doc.fps, with_contact=False, plant_feet=False)) == 0.0
+    assert doc.undo_stack.undo_text() == "Planted feet off"
+    doc.undo_stack.undo()
+    assert doc.plant_feet is True and _diff(doc.take(uid), planted) == 0.0
+    doc.undo_stack.redo()
+    assert doc.plant_feet is False
+    path = files.save_document(doc, tmp_path / "free.toho.json")
+    assert json.loads(path.read_text())["plant_feet"] is False
+    doc2, _ = _studio(pipe, qtbot)
+    files.open_document(doc2, path)
+    assert doc2.plant_feet is False
+    out = tmp_path / "free.npz"
+    assert main(["export", str(path), "--out", str(out)]) == 0
+    assert not [w for w in recwarn if issubclass(w.category, (SceneMismatchWarning, LegacySceneWarning))]
+    assert _diff(load_amass_npz(out, body=pipe.body), free) < 1e-5
+
+
+def test_scene_file_plant_feet_defaults_on_and_must_be_a_bool():
+    base = sf.scene_file_dict(Scene(), [])
+    assert base["plant_feet"] is True
+    d = dict(base)
+    d.pop("plant_feet")
+    assert sf.parse_document_dict(d)["plant_feet"] is True       # files written before the switch
+    with pytest.raises(InputError, match="plant_feet"):
+        sf.parse_document_dict({**base, "plant_feet": "no"})

@@ -62,8 +62,9 @@ def parse_document_dict(d: Any, where: str = "the file") -> dict:
     """Validate a loaded JSON dict; raises InputError saying what is wrong and what to do.
 
     Returns the normalised state: scene, variants (dicts), chosen, current, timing, n_frames, fps,
-    sample_seed, fingerprints, body, recovery, plan_errors ({uid: message} of plans that could not
-    be used: those variants load without a plan, the rest of the scene opens) and legacy (a note
+    plant_feet (the takes' foot planting: on unless the file says false), sample_seed,
+    fingerprints, body, recovery, plan_errors ({uid: message} of plans that could not be used:
+    those variants load without a plan, the rest of the scene opens) and legacy (a note
     when the file predates plans, else None). A bare core Scene dict reads as a file without variants.
     """
     if not isinstance(d, dict):
@@ -97,6 +98,9 @@ def parse_document_dict(d: Any, where: str = "the file") -> dict:
         n_frames = limits.check_frames(d.get("n_frames", 120), "n_frames")
         fps = limits.check_fps(d.get("fps", 30.0), "fps")
         sample_seed = limits.check_seed(d.get("sample_seed", 0), "sample_seed")
+        plant_feet = d.get("plant_feet", True)
+        if not isinstance(plant_feet, bool):
+            raise InputError(f"\"plant_feet\" must be true or false, got {plant_feet!r}")
         chosen, current, body = (_optional_text(d, k) for k in ("chosen", "current", "body"))
         fingerprints = d.get("fingerprints") or {}
         if not isinstance(fingerprints, dict) or not all(
@@ -112,7 +116,7 @@ def parse_document_dict(d: Any, where: str = "the file") -> dict:
     legacy = LEGACY_NOTE.format(v=v) if v < 2 and variants else None
     return {"scene": scene.to_dict(), "variants": [x.to_dict() for x in variants],
             "chosen": chosen, "current": current, "timing": timing.to_dict(),
-            "n_frames": n_frames, "fps": fps, "sample_seed": sample_seed,
+            "n_frames": n_frames, "fps": fps, "plant_feet": plant_feet, "sample_seed": sample_seed,
             "fingerprints": fingerprints, "body": body,
             "recovery": recovery, "plan_errors": plan_errors, "legacy": legacy}
 
@@ -125,7 +129,8 @@ def _optional_text(d: dict, key: str) -> str | None:
 def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None = None,
                     current: str | None = None, timing: TimingCurve | None = None,
                     n_frames: int = 120, fps: float = 30.0, sample_seed: int = 0,
-                    body: str | None = None, fingerprints: dict | None = None) -> dict:
+                    body: str | None = None, fingerprints: dict | None = None,
+                    plant_feet: bool = True) -> dict:
     """The JSON dict of a scene file (what the studio saves and ``toho batch`` writes per take).
 
     Only plans made for this scene and these variants are written: a stale plan (the scene was
@@ -139,8 +144,8 @@ def scene_file_dict(scene: Scene, variants: list[Variant], *, chosen: str | None
     return {"format": FORMAT, "version": FILE_VERSION, "scene": scene.to_dict(), "variants": out,
             "chosen": chosen, "current": current,
             "timing": (timing or TimingCurve.preset("uniform")).to_dict(),
-            "n_frames": int(n_frames), "fps": float(fps), "sample_seed": int(sample_seed),
-            "body": body or None, "fingerprints": fingerprints or {}}
+            "n_frames": int(n_frames), "fps": float(fps), "plant_feet": bool(plant_feet),
+            "sample_seed": int(sample_seed), "body": body or None, "fingerprints": fingerprints or {}}
 
 
 # ------------------------------------------------------------------ writing

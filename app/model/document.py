@@ -132,6 +132,10 @@ class DocumentModel:
         return self.playback.loop
 
     @property
+    def plant_feet(self) -> bool:
+        return self.playback.plant_feet
+
+    @property
     def dirty(self) -> bool:
         return not self.undo_stack.is_clean()
 
@@ -147,6 +151,8 @@ class DocumentModel:
             return self.variant_list.snapshot()
         if key == "frames":
             return self.playback.snapshot()
+        if key == "plant_feet":
+            return self.playback.plant_feet
         raise KeyError(key)
 
     def _apply(self, key: str, value: Any) -> None:
@@ -157,6 +163,8 @@ class DocumentModel:
             self.variant_list.apply(copy.deepcopy(value))
         elif key == "frames":
             self.playback.apply(value)
+        elif key == "plant_feet":
+            self.playback.apply_plant_feet(value)
         else:
             raise KeyError(key)
 
@@ -420,6 +428,10 @@ class DocumentModel:
         f = limits.check_fps(f)
         self._push("frames", (n, f), f"Frames: {n} at {f:g} fps")
 
+    def set_plant_feet(self, on: bool) -> None:
+        """Foot planting on (a contact clean-up of the network's legs) or off (its own legs)."""
+        self._push("plant_feet", bool(on), f"Planted feet {'on' if on else 'off'}")
+
     # ------------------------------------------------------------------ current frame, playback
     def set_frame(self, i: int) -> None:
         self.playback.set_frame(i)
@@ -452,7 +464,7 @@ class DocumentModel:
         self.undo_stack.clear()
         self.scene_model.load(Scene.from_dict(state["scene"]), TimingCurve.from_dict(state["timing"]))
         self.variant_list.load(state.get("variants", []), state.get("chosen"), state.get("current"))
-        self.playback.load(state["n_frames"], state["fps"])
+        self.playback.load(state["n_frames"], state["fps"], state.get("plant_feet", True))
         self.sample_seed = int(state.get("sample_seed", 0))
         self.saved_fingerprints = dict(state.get("fingerprints", {}))
         self.runtime_model.reset()

@@ -70,7 +70,7 @@ def document_to_dict(doc: DocumentModel, with_fingerprints: bool = True) -> dict
             elif v.uid in doc.saved_fingerprints:
                 fps[v.uid] = doc.saved_fingerprints[v.uid]
     return scene_file_dict(doc.scene, doc.variants, chosen=doc.chosen_uid, current=doc.current_uid,
-                           timing=doc.timing, n_frames=doc.n_frames, fps=doc.fps,
+                           timing=doc.timing, n_frames=doc.n_frames, fps=doc.fps, plant_feet=doc.plant_feet,
                            sample_seed=doc.sample_seed, body=doc.body_id or None, fingerprints=fps)
 
 

@@ -13,7 +13,7 @@ DEFAULT_FPS = 30.0
 
 
 class PlaybackEvents(EventGroup):
-    frames: Event     # () n_frames or fps changed
+    frames: Event     # () n_frames, fps or foot planting changed (the takes re-render)
     frame: Event      # (i: int) the current frame changed
     playing: Event    # (playing: bool)
     loop: Event       # (loop: bool)
@@ -27,6 +27,7 @@ class PlaybackState:
     def __init__(self) -> None:
         self.n_frames = DEFAULT_FRAMES
         self.fps = DEFAULT_FPS
+        self.plant_feet = True   # foot planting in the takes (off: the network's own legs)
         self.frame = 0
         self.playing = False
         self.loop = True
@@ -46,9 +47,15 @@ class PlaybackState:
         if old_n != self.n_frames:
             self.set_frame(round(self.frame * (self.n_frames - 1) / max(old_n - 1, 1)))
 
-    def load(self, n_frames: int, fps: float) -> None:
+    def load(self, n_frames: int, fps: float, plant_feet: bool = True) -> None:
         """Frames/fps of a loaded document, shown from frame 0 (no events: the load announces itself)."""
         self.n_frames, self.fps, self.frame = int(n_frames), float(fps), 0
+        self.plant_feet = bool(plant_feet)
+
+    def apply_plant_feet(self, on: bool) -> None:
+        """Foot planting on/off (the undo commands call this); takes re-render as for new frames."""
+        self.plant_feet = bool(on)
+        self.events.frames.emit()
 
     def set_frame(self, i: int) -> None:
         i = int(min(max(i, 0), self.n_frames - 1))

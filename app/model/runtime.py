@@ -217,7 +217,7 @@ class RuntimeModel:
 
     def take_key(self) -> tuple:
         p = self.playback
-        return (json.dumps(self.scene_model.timing.to_dict(), sort_keys=True), p.n_frames, p.fps)
+        return (json.dumps(self.scene_model.timing.to_dict(), sort_keys=True), p.n_frames, p.fps, p.plant_feet)
 
     def take(self, uid: str | None = None, full: bool = False) -> Any:
         """The variant's Take at the current timing/frames/fps (rendered lazily, no network run).
@@ -236,13 +236,14 @@ class RuntimeModel:
         inter = rt.interaction
         p, timing = self.playback, self.scene_model.timing
         if rt.take is None or rt.take_key != key:
-            take = inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps, with_contact=False)
+            take = inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps, with_contact=False,
+                                plant_feet=p.plant_feet)
             v = self.variant_list.variant(uid)
             if v is not None:
                 take.name = v.name
             rt.take, rt.take_key = take, key
         if full and rt.take.contact is None:
-            t = inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps)
+            t = inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps, plant_feet=p.plant_feet)
             self.set_analysis(uid, key, t.contact, t.penetration, None)
         return rt.take
 

@@ -36,6 +36,11 @@ class Timeline(QWidget):
         self.slider.valueChanged.connect(doc.set_frame)
         self.loop = QCheckBox("Loop")
         self.loop.toggled.connect(doc.set_loop)
+        self.plant = QCheckBox("Planted feet")
+        self.plant.setObjectName("plantFeet")
+        self.plant.setToolTip("Plant the feet while they carry weight (a contact clean-up);\n"
+                              "off: the network's own legs, which may slide")
+        self.plant.toggled.connect(doc.set_plant_feet)
         self.counter = QLabel()
         self.counter.setObjectName("frameCounter")
         self.counter.setMinimumWidth(120)
@@ -50,6 +55,7 @@ class Timeline(QWidget):
             lay.addWidget(w)
         lay.addWidget(self.slider, 1)
         lay.addWidget(self.counter)
+        lay.addWidget(self.plant)
         lay.addWidget(self.loop)
         lay.addWidget(self.fps)
         doc.currentFrameChanged.connect(self._frame)
@@ -82,6 +88,8 @@ class Timeline(QWidget):
             self.slider.setRange(0, self.doc.n_frames - 1)
         with QSignalBlocker(self.loop):
             self.loop.setChecked(self.doc.loop)
+        with QSignalBlocker(self.plant):
+            self.plant.setChecked(self.doc.plant_feet)
         with QSignalBlocker(self.fps):
             self.fps.setValue(self.doc.fps)
         self._frame(self.doc.frame)

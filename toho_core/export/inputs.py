@@ -114,14 +114,15 @@ def _load_scene(path: Path, body, variant: str | None, n_frames: int | None = No
                               "regenerated from its seed", LegacySceneWarning, stacklevel=2)
     pipe = load_pipeline(weights, body=body)
     inters = regenerate(pipe, scene, picked, names=[v.name for v in picked])
-    takes = [inter.render(n, timing, f) for inter in inters]
+    pf = state["plant_feet"]
+    takes = [inter.render(n, timing, f, plant_feet=pf) for inter in inters]
     saved_body, body_id = state.get("body"), None
     for v, inter, take in zip(picked, inters, takes):
         saved = state["fingerprints"].get(v.uid)
         if not isinstance(saved, dict):
             continue
         check = take if n == state["n_frames"] else \
-            inter.render(state["n_frames"], timing, state["fps"], with_contact=False)
+            inter.render(state["n_frames"], timing, state["fps"], with_contact=False, plant_feet=pf)
         try:
             d = fingerprint_distance(saved, take_fingerprint(check))
         except (KeyError, TypeError, ValueError):
