@@ -67,8 +67,18 @@ class Ready(Message):
     pid: int
 
 
+class _CarriesError:
+    """A message with an error as ``(error_kind, message)``; ``error()`` is the same class again."""
+
+    error_kind: str
+    message: str
+
+    def error(self) -> TohoError:
+        return error_from_kind(self.error_kind, self.message)
+
+
 @dataclass(frozen=True)
-class Fatal(Message):
+class Fatal(Message, _CarriesError):
     """The generation process could not build its pipeline, or died: its jobs go elsewhere."""
 
     kind: ClassVar[str] = "fatal"
@@ -78,9 +88,6 @@ class Fatal(Message):
     @classmethod
     def of(cls, exc: BaseException) -> Fatal:
         return cls(*error_parts(exc))
-
-    def error(self) -> TohoError:
-        return error_from_kind(self.error_kind, self.message)
 
 
 @dataclass(frozen=True)
@@ -102,7 +109,7 @@ class Done(Message):
 
 
 @dataclass(frozen=True)
-class Failed(Message):
+class Failed(Message, _CarriesError):
     """Job ``job`` ended without motions: cancelled (``error()`` is a ``Cancelled``) or failed."""
 
     kind: ClassVar[str] = "error"
@@ -113,6 +120,3 @@ class Failed(Message):
     @classmethod
     def of(cls, job: int, exc: BaseException) -> Failed:
         return cls(job, *error_parts(exc))
-
-    def error(self) -> TohoError:
-        return error_from_kind(self.error_kind, self.message)
