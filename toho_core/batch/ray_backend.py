@@ -8,7 +8,6 @@ all-or-nothing rename as local workers, so the output layout and ``--resume`` ar
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import tempfile
@@ -31,11 +30,12 @@ def _ray():
 class _TakeMaker:
     """Actor body: loads the pipeline once, makes takes into a scratch folder, returns bytes."""
 
-    def __init__(self, weights: str | None, smplx_dir: str | None, specs: list[dict]) -> None:
+    def __init__(self, weights: str | None, smplx_dir: str | None,
+                 objects: list[tuple[str, int, str]]) -> None:
         from .runner import load_pipeline, one_core, warm
         one_core()
         self.pipe = load_pipeline(weights, smplx_dir)
-        warm(self.pipe, [TakeSpec(**d) for d in specs])   # as local workers get from their fork
+        warm(self.pipe, objects)   # as local workers get from their fork
         self.scratch = Path(tempfile.mkdtemp(prefix="toho-ray-"))
 
     def make(self, spec_d: dict) -> tuple[dict, dict[str, bytes]]:
@@ -72,10 +72,9 @@ def run_ray(todo: list[TakeSpec], out: Path, address: str, workers: int, weights
     try:
         n = max(1, min(workers, len(todo)))
         maker = ray.remote(num_cpus=1)(_TakeMaker)
-        objects: dict[str, dict] = {}      # one spec per object: what warm() builds
-        for s in todo:
-            objects.setdefault(json.dumps((s.scene or {}).get("object"), sort_keys=True), s.to_dict())
-        actors = [maker.remote(weights, smplx_dir, list(objects.values())) for _ in range(n)]
+        from .runner import object_keys
+        objects = object_keys(todo)
+        actors = [maker.remote(weights, smplx_dir, objects) for _ in range(n)]
         from ray.util import ActorPool
         pool = ActorPool(actors)
         for row, files in pool.map_unordered(lambda a, s: a.make.remote(s.to_dict()), todo):

@@ -57,24 +57,28 @@ def _init_forked() -> None:
     one_core()
 
 
-def warm(pipe, todo: list[TakeSpec]) -> None:
-    """Build, before the fork, what every worker would otherwise build for itself on its first
-    takes: each object's mesh, SDF grid and BPS samples, and the quality suite's vertex sets of
-    the body (~0.5 s an object, ~0.9 s the body). Caches only: a take's bytes do not change."""
-    from ..quality.kinematics import body_index
+def object_keys(todo: list[TakeSpec]) -> list[tuple[str, int, str]]:
+    """The distinct objects (source, seed, units) of the takes, in first-use order."""
     from ..scene import Scene
-    body_index(pipe.body)
-    seen = set()
+    keys: dict[tuple[str, int, str], None] = {}
     for s in todo:
-        if s.error or not s.scene:
-            continue
-        o = Scene.from_dict(s.scene).object
-        if (o.source, o.seed, o.units) not in seen:
-            seen.add((o.source, o.seed, o.units))
-            try:
-                pipe.objects.get(o.source, o.seed, o.units)
-            except Exception:  # noqa: BLE001 - a bad object fails its own take, with its error
-                pass
+        if not s.error and s.scene:
+            o = Scene.from_dict(s.scene).object
+            keys.setdefault((o.source, o.seed, o.units), None)
+    return list(keys)
+
+
+def warm(pipe, objects: list[tuple[str, int, str]]) -> None:
+    """Build what every worker would otherwise build for itself on its first takes: each object's
+    mesh, SDF grid and BPS samples (``object_keys``), and the quality suite's vertex sets of the
+    body (~0.5 s an object, ~0.9 s the body). Caches only: a take's bytes do not change."""
+    from ..quality.kinematics import body_index
+    body_index(pipe.body)
+    for source, seed, units in objects:
+        try:
+            pipe.objects.get(source, seed, units)
+        except Exception:  # noqa: BLE001 - a bad object fails its own take, with its error
+            pass
 
 
 def _work(args: tuple[dict, str]) -> dict:
@@ -97,10 +101,10 @@ def _local(todo: list[TakeSpec], out: Path, workers: int, weights, smplx_dir) ->
         # milliseconds (a spawned worker re-imports torch and reloads the pipeline: ~5 s each on
         # 2 cores, a third of a 24-take batch). The driver also makes the first take itself, so
         # every lazy first-use cost (imports, allocator, object caches) is paid once, before the
-        # fork, and not once per worker. Safe because the driver has run torch single-threaded
-        # only (load_pipeline), so no OpenMP pool exists to be lost across the fork.
+        # fork, and not once per worker. Each worker then runs torch on one thread
+        # (_init_forked), so it never needs an OpenMP thread team, which a fork does not carry.
         _PIPE = load_pipeline(weights, smplx_dir)
-        warm(_PIPE, todo)
+        warm(_PIPE, object_keys(todo))
         with one_core():
             yield run_take(_PIPE, todo[0], out)
         rest = [(s.to_dict(), str(out)) for s in todo[1:]]
