@@ -87,6 +87,11 @@ class ExportDialog(QDialog):
         self.bake_shape.setChecked(True)
         self.compress = QCheckBox("Compress arrays (FBX)")
         self.compress.setChecked(True)
+        self.root_motion = QCheckBox("Root motion (root bone under the pelvis)")
+        self.root_motion.setObjectName("exportRootMotion")
+        self.root_motion.setToolTip("glTF/FBX: a 'root' bone on the floor carries the horizontal travel "
+                                    "and heading, as game engines want; off: in place, the pelvis on top")
+        self.root_motion.setChecked(False)
         self.unit = QComboBox()
         self.unit.addItem("metres", "m")
         self.unit.addItem("centimetres", "cm")
@@ -98,11 +103,13 @@ class ExportDialog(QDialog):
         self.up.addItem("+Z up (AMASS)", "z")
         form.addRow("Options", self.bake_shape)
         form.addRow("", self.compress)
+        form.addRow("", self.root_motion)
         form.addRow("BVH unit", self.unit)
         form.addRow("npz gender", self.gender)
         form.addRow("npz up axis", self.up)
-        self._opt_rows = {"bake_shape": self.bake_shape, "compress": self.compress, "unit": self.unit,
-                          "gender": self.gender, "up": self.up}
+        self._opt_rows = {"bake_shape": self.bake_shape, "compress": self.compress,
+                          "root_motion": self.root_motion, "unit": self.unit, "gender": self.gender,
+                          "up": self.up}
         self._form = form
         lay.addLayout(form)
         self.status = QLabel()
@@ -175,8 +182,8 @@ class ExportDialog(QDialog):
     def options(self) -> dict:
         fmt = self.format.currentData()
         vals = {"bake_shape": self.bake_shape.isChecked(), "compress": self.compress.isChecked(),
-                "unit": self.unit.currentData(), "gender": self.gender.currentData(),
-                "up": self.up.currentData()}
+                "root_motion": self.root_motion.isChecked(), "unit": self.unit.currentData(),
+                "gender": self.gender.currentData(), "up": self.up.currentData()}
         opts = {k: v for k, v in vals.items() if k in self.allowed_options(fmt)}
         return {"body": self.doc.body, "multiple": self.multiple.currentData(), **opts}
 

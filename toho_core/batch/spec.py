@@ -4,7 +4,8 @@ A JSONL line is one take: either ``{"scene": {...}}`` (a ``.toho.json`` scene pa
 ``Scene.to_dict()``) or the shorthand of ``toho generate`` (``task``, ``object``, ``object_seed``,
 ``object_pose``, ``final_pose``, ``table_height``, ``start`` [x, z, heading], ``betas``, ``units``
 of a mesh file), plus
-``variants``, ``seed``, ``frames``, ``fps``, ``formats`` and an optional ``id``. A grid (``.json``,
+``variants``, ``seed``, ``frames``, ``fps``, ``formats``, ``root_motion`` (glb/gltf/fbx get a floor
+root bone, as ``toho export --root-motion``) and an optional ``id``. A grid (``.json``,
 ``.yaml``) lists ``tasks`` x ``objects`` x ``placements`` x ``betas`` x ``seeds`` and the shared
 options; it expands in that order, so the same grid always gives the same takes with the same ids.
 
@@ -27,7 +28,8 @@ MAX_TAKES = 100_000
 MAX_SPEC_BYTES = 64 * 2 ** 20
 SHORTHAND = ("task", "object", "object_seed", "object_pose", "final_pose", "table_height", "start", "betas",
              "units")
-OPTIONS = ("variants", "seed", "frames", "fps", "formats", "id")
+OPTIONS = ("variants", "seed", "frames", "fps", "formats", "root_motion", "id")
+ROOT_MOTION_FORMATS = ("glb", "gltf", "fbx")   # the skinned formats that can carry a root bone
 
 
 @dataclass
@@ -42,6 +44,7 @@ class TakeSpec:
     frames: int | None = None
     fps: float = 30.0
     formats: list[str] = field(default_factory=lambda: ["glb"])
+    root_motion: bool = False                 # glb/gltf/fbx: a floor root bone (export's root_motion)
     error: str | None = None                  # the line could not be read: reported, not run
 
     def to_dict(self) -> dict:
@@ -95,10 +98,16 @@ def _take(index: int, d: Any, defaults: dict) -> TakeSpec:
         formats = [formats] if isinstance(formats, str) else formats
         if not isinstance(formats, list) or not formats or any(f not in FORMATS for f in formats):
             raise InputError(f"\"formats\" must list some of {', '.join(FORMATS)}, got {formats!r}")
+        root_motion = d.get("root_motion", False)
+        if not isinstance(root_motion, bool):
+            raise InputError(f"\"root_motion\" must be true or false, got {root_motion!r}")
+        if root_motion and not set(formats) & set(ROOT_MOTION_FORMATS):
+            raise InputError(f"\"root_motion\" adds a root bone to {', '.join(ROOT_MOTION_FORMATS)} "
+                             f"files; \"formats\" {formats!r} has none of them")
         obj = scene["object"]["source"]
         name = d.get("id") or f"{scene['task']}-{Path(str(obj)).stem}-s{seed}"
         return TakeSpec(index, f"{tid}-{slug(name)}", scene, variants, seed, frames, float(fps),
-                        list(dict.fromkeys(formats)))
+                        list(dict.fromkeys(formats)), root_motion)
     except (InputError, TypeError, ValueError, KeyError) as e:
         msg = str(e) if isinstance(e, InputError) else f"{type(e).__name__}: {e}"
         return TakeSpec(index, f"{tid}-bad", None, error=msg)
@@ -109,10 +118,10 @@ def expand_grid(g: dict) -> list[TakeSpec]:
     if not isinstance(g, dict):
         raise InputError("a grid must be a JSON/YAML object with \"tasks\" and \"objects\"")
     unknown = sorted(set(g) - {"tasks", "objects", "placements", "betas", "seeds", "variants", "frames",
-                                "fps", "formats"})
+                                "fps", "formats", "root_motion"})
     if unknown:
         raise InputError(f"unknown grid field(s) {unknown}; a grid has tasks, objects, placements, "
-                         "betas, seeds, variants, frames, fps, formats")
+                         "betas, seeds, variants, frames, fps, formats, root_motion")
     axes = []
     for name, default in (("tasks", None), ("objects", ["mug"]), ("placements", [{}]),
                           ("betas", [None]), ("seeds", [0])):
@@ -125,7 +134,7 @@ def expand_grid(g: dict) -> list[TakeSpec]:
         n *= len(a)
     if n > MAX_TAKES:
         raise InputError(f"the grid expands to {n} takes; at most {MAX_TAKES} per batch")
-    shared = {k: g[k] for k in ("variants", "frames", "fps", "formats") if k in g}
+    shared = {k: g[k] for k in ("variants", "frames", "fps", "formats", "root_motion") if k in g}
     out = []
     for i, (task, obj, place, betas, seed) in enumerate(itertools.product(*axes)):
         if not isinstance(place, dict):

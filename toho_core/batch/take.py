@@ -12,6 +12,7 @@ import os
 import shutil
 import time
 from pathlib import Path
+from typing import Any
 
 from ..errors import user_message
 from .spec import TakeSpec
@@ -40,9 +41,20 @@ def clean_partials(out: Path) -> int:
     return n
 
 
+def export_files(takes: list, folder: Path, spec: TakeSpec, body) -> list[str]:
+    """Write ``take.<fmt>`` for each of the spec's formats; the names written. ``root_motion``
+    reaches the formats that carry a root bone (glb/gltf/fbx); bvh/npz keep the SMPL-X root."""
+    from ..export import export_take
+    from .spec import ROOT_MOTION_FORMATS
+    files = []
+    for fmt in spec.formats:
+        opts: dict[str, Any] = {"root_motion": True} if spec.root_motion and fmt in ROOT_MOTION_FORMATS else {}
+        files += [p.name for p in export_take(takes, folder / f"take.{fmt}", body=body, **opts)]
+    return files
+
+
 def make_take(pipe, spec: TakeSpec, folder: Path) -> dict:
     """Generate ``spec`` and write its files into ``folder``; returns the take's report."""
-    from ..export import export_take
     from ..io_utils import atomic_write_json
     from ..motion.timing import TimingCurve
     from ..scene import Scene
@@ -50,9 +62,7 @@ def make_take(pipe, spec: TakeSpec, folder: Path) -> dict:
     scene = Scene.from_dict(spec.scene)
     inters = pipe.generate(scene, spec.variants, spec.seed)
     takes = [i.render(spec.frames, None, spec.fps) for i in inters]
-    files = []
-    for fmt in spec.formats:
-        files += [p.name for p in export_take(takes, folder / f"take.{fmt}", body=pipe.body)]
+    files = export_files(takes, folder, spec, pipe.body)
     variants = [_variant(inter, i) for i, inter in enumerate(inters)]
     n = takes[0].n_frames
     write_scene_file(folder / PLAN, scene_file_dict(

@@ -8,7 +8,8 @@ import sys
 _EPILOG = """SPEC: a .jsonl file, one take a line: {"scene": {...}} (the scene part of a .toho.json) or
 the shorthand of `toho generate` ({"task": "drink", "object": "mug", "table_height": 0.75,
 "start": [0, -2, 0], "betas": [...]}), plus "variants", "seed", "frames", "fps", "formats"
-(glb gltf fbx bvh npz) and an optional "id". Or a .json/.yaml grid: {"tasks": [...], "objects":
+(glb gltf fbx bvh npz), "root_motion" (true: glb/gltf/fbx get a floor root bone, as `toho export
+--root-motion`) and an optional "id". Or a .json/.yaml grid: {"tasks": [...], "objects":
 [...], "placements": [{"object_pose": [...], "start": [...], "table_height": ...}], "betas":
 [[...]], "seeds": [...], "variants": 1, "frames": 90, "formats": ["glb"]}, expanded as tasks x
 objects x placements x betas x seeds.

@@ -1,5 +1,5 @@
 """``toho export SCENE_OR_MOTION --format glb|gltf|fbx|bvh|npz --out FILE [--frames N] [--fps F]
-[--variant NAME|all] [--weights DIR]``.
+[--variant NAME|all] [--weights DIR] [--root-motion]``.
 
 Input types are dispatched by :func:`toho_core.export.load_takes`: a motion .npz (resampled) or a
 studio scene .toho.json (its variants rebuilt from their plans and rendered). Output is written atomically.
@@ -52,6 +52,10 @@ def add_parser(sub) -> None:
                    "one file with several animations, or one file each")
     p.add_argument("--no-bake-shape", action="store_true",
                    help="export the template body (betas 0) instead of the take's shaped body")
+    p.add_argument("--root-motion", action="store_true",
+                   help="glb/gltf/fbx: add a 'root' bone on the floor under the pelvis carrying its "
+                   "horizontal travel and heading, as game engines want (default: in place, the "
+                   "pelvis at the top)")
     p.add_argument("--bvh-unit", choices=("m", "cm"), default="m", help="BVH length unit")
     p.add_argument("--gender", choices=("neutral", "male", "female"), default="neutral",
                    help="npz: gender written into the file")
@@ -70,9 +74,13 @@ def _body(args):
 
 
 def run_export(args) -> int:
+    from ..errors import InputError
     from ..export import export_take, format_from_path, load_takes
     from ..export.common import check_output_path
     fmt = args.format or format_from_path(args.out)
+    if args.root_motion and fmt not in ("glb", "gltf", "fbx"):
+        raise InputError(f"--root-motion adds a root bone to a skinned glb, gltf or fbx file; a .{fmt} "
+                         "keeps the SMPL-X root (the pelvis)")
     check_output_path(args.out)  # before a scene's (slow) regeneration
     body = _body(args)
     with warnings.catch_warnings(record=True) as caught:
@@ -84,6 +92,8 @@ def run_export(args) -> int:
     opts: dict = {}
     if fmt in ("glb", "gltf", "fbx", "bvh"):
         opts["bake_shape"] = not args.no_bake_shape
+    if args.root_motion:
+        opts["root_motion"] = True
     if fmt == "bvh":
         opts["unit"] = args.bvh_unit
     if fmt == "npz":

@@ -28,10 +28,10 @@ def _register() -> None:
     from .fbx import scene as fbx_scene
     _ENCODERS.update({
         "glb": (lambda takes, body, **o: gltf.encode(takes, body, binary=True, **o),
-                frozenset({"bake_shape"}), True),
+                frozenset({"bake_shape", "root_motion"}), True),
         "gltf": (lambda takes, body, **o: gltf.encode(takes, body, binary=False, **o),
-                 frozenset({"bake_shape"}), True),
-        "fbx": (fbx_scene.encode, frozenset({"bake_shape", "compress"}), True),
+                 frozenset({"bake_shape", "root_motion"}), True),
+        "fbx": (fbx_scene.encode, frozenset({"bake_shape", "compress", "root_motion"}), True),
         "bvh": (bvh.encode, frozenset({"bake_shape", "unit"}), False),
         "npz": (amass.encode, frozenset({"gender", "up"}), False),
     })
@@ -109,8 +109,10 @@ def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: s
     multiple: 'auto' (one file for glb/gltf/fbx, one file per take for bvh/npz), 'one' (all takes
     as animations of one file; they must share betas and object) or 'files' (one file per take,
     named ``stem_<take>.ext``).
-    options: glb/gltf ``bake_shape``; fbx ``bake_shape``, ``compress``; bvh ``bake_shape``,
-    ``unit`` ('m' | 'cm'); npz ``gender``, ``up`` ('y' | 'z').
+    options: glb/gltf ``bake_shape``, ``root_motion``; fbx ``bake_shape``, ``compress``,
+    ``root_motion``; bvh ``bake_shape``, ``unit`` ('m' | 'cm'); npz ``gender``, ``up`` ('y' | 'z').
+    ``root_motion=True`` adds a ``root`` bone on the floor under the pelvis carrying its horizontal
+    travel and heading (:mod:`.root_motion`); the default (False) is the in-place layout.
     progress: optional ``callback(fraction in [0, 1], stage)`` (the studio's export job uses it).
     Raises InputError (nothing written) for an empty or invalid take (0 frames, NaN), a bad path,
     an unknown format or option.

@@ -18,6 +18,11 @@ Content of one file:
   the pelvis sits directly under the scene root), one rotation channel per joint, object T and R.
   Several takes share the body and object nodes (same betas and object mesh required); otherwise
   export them as several files.
+- ``root_motion=True`` (:mod:`.root_motion`): a ``root`` node at the scene root, the pelvis's parent,
+  keyed with the floor projection of the pelvis and its heading; the pelvis keys its local track
+  under it. The root is appended as the skin's last joint (identity inverse bind matrix: it rests
+  at the origin), so JOINTS_0 and the other joints' bind matrices are those of the in-place file.
+  Without it the file is byte for byte the in-place export.
 Pose correctives (SMPL-X posedirs) have no glTF counterpart and are not exported.
 """
 
@@ -33,6 +38,7 @@ import pygltflib as gl
 
 from ..motion.take import Take
 from .common import Tracks, one_file_takes, unique_names
+from .root_motion import ROOT_BONE, split_root_motion
 
 BODY_COLOR = (0.80, 0.58, 0.47, 1.0)    # linear RGBA, a light skin tone
 OBJECT_COLOR = (0.12, 0.40, 0.85, 1.0)  # a distinct blue
@@ -94,8 +100,10 @@ def _unit_f32(v: np.ndarray) -> np.ndarray:
 
 
 def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
-                   anim_names: Sequence[str] | None = None) -> tuple[gl.GLTF2, bytes]:
-    """The glTF document and its binary buffer for ``takes`` sharing one body and one object."""
+                   anim_names: Sequence[str] | None = None,
+                   root_motion: bool = False) -> tuple[gl.GLTF2, bytes]:
+    """The glTF document and its binary buffer for ``takes`` sharing one body and one object
+    (``root_motion``: with a floor root bone above the pelvis, see the module doc)."""
     takes = list(takes)
     rig, names, tracks = one_file_takes(takes, body, bake_shape, anim_names, "glTF")
 
@@ -107,7 +115,7 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
     doc.scenes = [gl.Scene(name="TOHO", nodes=[])]
     doc.materials = [_material("skin", BODY_COLOR, 0.0, 0.65), _material("object", OBJECT_COLOR, 0.1, 0.4)]
     b = _Builder(doc)
-    node_names = set(rig.joint_names)
+    node_names = set(rig.joint_names) | ({ROOT_BONE} if root_motion else set())
     body_name, obj_name = unique_names(["body", takes[0].obj_name or "object"], node_names)
 
     # --- skeleton: 55 joint nodes at rest (pelvis at J_rest[0], others at their local offset)
@@ -118,7 +126,14 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
     for j, p in enumerate(rig.parents):
         if p >= 0:
             doc.nodes[j0 + p].children.append(j0 + j)
-    doc.scenes[0].nodes.append(j0)
+    root_node = None
+    if root_motion:  # the floor root bone at rest: the origin, no rotation; the pelvis under it
+        root_node = len(doc.nodes)
+        doc.nodes.append(gl.Node(name=ROOT_BONE, translation=[0.0, 0.0, 0.0],
+                                 rotation=[0.0, 0.0, 0.0, 1.0], children=[j0]))
+        doc.scenes[0].nodes.append(root_node)
+    else:
+        doc.scenes[0].nodes.append(j0)
 
     # --- skinned body mesh
     v = rig.vertices.astype(np.float32)
@@ -133,9 +148,13 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
         attributes=attrs, indices=ind, material=0, mode=gl.TRIANGLES)]))
     ibm = np.tile(np.eye(4), (len(rig.joint_names), 1, 1))
     ibm[:, :3, 3] = -rig.rest_joints               # inverse of the rest world transform (no rotation)
+    skin_joints = list(range(j0, j0 + len(rig.joint_names)))
+    if root_node is not None:   # last, so JOINTS_0 keeps its ids; it rests at the origin
+        ibm = np.concatenate([ibm, np.eye(4)[None]])
+        skin_joints.append(root_node)
     ibm_acc = b.add(np.transpose(ibm, (0, 2, 1)).reshape(-1, 16), _FLOAT, gl.MAT4)  # column-major
-    doc.skins.append(gl.Skin(name="smplx", joints=list(range(j0, j0 + len(rig.joint_names))),
-                             inverseBindMatrices=ibm_acc, skeleton=j0))
+    doc.skins.append(gl.Skin(name="smplx", joints=skin_joints, inverseBindMatrices=ibm_acc,
+                             skeleton=j0 if root_node is None else root_node))
     doc.nodes.append(gl.Node(name=body_name, mesh=0, skin=0))
     doc.scenes[0].nodes.append(len(doc.nodes) - 1)
 
@@ -155,14 +174,15 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
 
     # --- one animation per take
     for tr in tracks:
-        _add_animation(doc, b, tr, j0, obj_node)
+        _add_animation(doc, b, tr, j0, obj_node, root_node)
 
     blob = b.blob()
     doc.buffers = [gl.Buffer(byteLength=len(blob))]
     return doc, blob
 
 
-def _add_animation(doc: gl.GLTF2, b: _Builder, tr: Tracks, j0: int, obj_node: int) -> None:
+def _add_animation(doc: gl.GLTF2, b: _Builder, tr: Tracks, j0: int, obj_node: int,
+                   root_node: int | None = None) -> None:
     times = tr.times.astype(np.float32)  # (T,) seconds; one frame gives a constant pose
     t_acc = b.add(times, _FLOAT, gl.SCALAR, minmax=True)
     anim = gl.Animation(name=tr.name, samplers=[], channels=[])
@@ -173,9 +193,18 @@ def _add_animation(doc: gl.GLTF2, b: _Builder, tr: Tracks, j0: int, obj_node: in
         anim.channels.append(gl.AnimationChannel(sampler=len(anim.samplers) - 1,
                                                  target=gl.AnimationChannelTarget(node=node, path=path)))
 
-    channel(j0, "translation", tr.root_pos, gl.VEC3)
-    for j in range(tr.quat.shape[1]):
-        channel(j0 + j, "rotation", _unit_f32(tr.quat[:, j]), gl.VEC4)
+    quat = tr.quat
+    if root_node is None:
+        channel(j0, "translation", tr.root_pos, gl.VEC3)
+    else:  # the floor root carries the travel and heading; the pelvis keys the rest under it
+        rm = split_root_motion(tr.root_pos, tr.rot[:, 0])
+        channel(root_node, "translation", rm.root_pos, gl.VEC3)
+        channel(root_node, "rotation", _unit_f32(rm.root_quat), gl.VEC4)
+        channel(j0, "translation", rm.pelvis_pos, gl.VEC3)
+        quat = quat.copy()
+        quat[:, 0] = rm.pelvis_quat
+    for j in range(quat.shape[1]):
+        channel(j0 + j, "rotation", _unit_f32(quat[:, j]), gl.VEC4)
     channel(obj_node, "translation", tr.obj_pos, gl.VEC3)
     channel(obj_node, "rotation", _unit_f32(tr.obj_quat), gl.VEC4)
     doc.animations.append(anim)
@@ -186,9 +215,9 @@ def _json_bytes(doc: gl.GLTF2) -> bytes:
 
 
 def encode(takes: Sequence[Take], body, binary: bool = True, bake_shape: bool = True,
-           anim_names: Sequence[str] | None = None) -> bytes:
+           anim_names: Sequence[str] | None = None, root_motion: bool = False) -> bytes:
     """The bytes of a .glb (``binary``) or a self-contained .gltf (buffer as a data URI)."""
-    doc, blob = build_document(takes, body, bake_shape, anim_names)
+    doc, blob = build_document(takes, body, bake_shape, anim_names, root_motion)
     if not binary:
         doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
         return _json_bytes(doc)

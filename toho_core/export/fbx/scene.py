@@ -14,6 +14,11 @@ Conventions (chosen so Blender, Unity, Unreal and Maya import at the right size,
 - Time: KTime ticks, 46186158000 per second; TimeMode set from the take's fps (custom if unusual).
 - Root: the pelvis LimbNode sits under the scene root; its translation key is J_rest[0] + transl[t]
   (SMPL-X semantics). Bind pose = the shaped rest pose (identity joint rotations).
+  ``root_motion=True`` (:mod:`..root_motion`): a ``root`` LimbNode at the origin sits above the
+  pelvis, keyed with the pelvis's floor projection and its heading (Lcl Rotation (0, yaw, 0), the
+  unwrapped yaw in degrees); the pelvis keys its local track under it. The root gets an empty
+  Cluster and a BindPose entry (identity) like every other bone. Without it the file is byte for
+  byte the in-place export.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from scipy.spatial.transform import Rotation
 
 from ...motion.take import Take
 from ..common import Rig, Tracks, euler_filter, one_file_takes, unique_names
+from ..root_motion import ROOT_BONE, split_root_motion
 from .binary import C, D, I, L, Node, Prop, R, S, arr
 
 KTIME_PER_SECOND = 46186158000
@@ -273,18 +279,24 @@ class SceneBuilder:
 
 
 def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
-                stack_names: Sequence[str] | None = None) -> list[Node]:
-    """All top-level FBX nodes for ``takes`` (sharing one body and object: same betas and mesh)."""
+                stack_names: Sequence[str] | None = None, root_motion: bool = False) -> list[Node]:
+    """All top-level FBX nodes for ``takes`` (sharing one body and object: same betas and mesh;
+    ``root_motion``: with a floor root bone above the pelvis, see the module doc)."""
     takes = list(takes)
     rig, names, tracks = one_file_takes(takes, body, bake_shape, stack_names, "FBX")
     sb = SceneBuilder(takes[0].fps)
-    taken = set(rig.joint_names)
+    taken = set(rig.joint_names) | ({ROOT_BONE} if root_motion else set())
     body_name, obj_name = unique_names(["body", takes[0].obj_name or "object"], taken)
 
-    # skeleton: LimbNode models at rest (the bind pose)
+    # skeleton: LimbNode models at rest (the bind pose); the root bone rests at the origin
+    root_id = None
+    if root_motion:
+        root_id = sb.model(ROOT_BONE, "LimbNode", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        sb.limb_attribute(ROOT_BONE, root_id, 0.1)
     joint_ids: list[int] = []
     for j, name in enumerate(rig.joint_names):
-        parent = 0 if rig.parents[j] < 0 else joint_ids[rig.parents[j]]
+        top = 0 if root_id is None else root_id
+        parent = top if rig.parents[j] < 0 else joint_ids[rig.parents[j]]
         mid = sb.model(name, "LimbNode", rig.local_offsets[j], (0.0, 0.0, 0.0), parent)
         length = float(np.linalg.norm(rig.local_offsets[j])) if j else 0.1
         sb.limb_attribute(name, mid, max(length, 0.01))
@@ -294,7 +306,7 @@ def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
     mesh_id = sb.model(body_name, "Mesh", (0, 0, 0), (0, 0, 0))
     geo = sb.geometry(body_name, rig.vertices, rig.faces, rig.normals, mesh_id)
     sb.material("skin", BODY_COLOR, mesh_id)
-    _skin(sb, rig, geo, mesh_id, joint_ids, body_name)
+    _skin(sb, rig, geo, mesh_id, joint_ids, body_name, root_id)
 
     # object
     tr0 = tracks[0]
@@ -303,12 +315,14 @@ def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
     sb.material("object", OBJECT_COLOR, obj_id)
 
     for tr in tracks:
-        _animate(sb, tr, joint_ids, obj_id)
+        _animate(sb, tr, joint_ids, obj_id, root_id)
     return sb.sections()
 
 
-def _skin(sb: SceneBuilder, rig: Rig, geo: int, mesh_id: int, joint_ids: list[int], name: str) -> None:
-    """Skin deformer with one Cluster per joint, and the BindPose (mesh at identity)."""
+def _skin(sb: SceneBuilder, rig: Rig, geo: int, mesh_id: int, joint_ids: list[int], name: str,
+          root_id: int | None = None) -> None:
+    """Skin deformer with one Cluster per joint, and the BindPose (mesh at identity); the root bone
+    (``root_id``) gets an empty cluster and an identity pose node, after the 55 joints."""
     skin, n = sb.obj("Deformer", name, "Deformer", "Skin")
     n.add("Version", I(101))
     n.add("Link_DeformAcuracy", D(50.0))
@@ -331,10 +345,18 @@ def _skin(sb: SceneBuilder, rig: Rig, geo: int, mesh_id: int, joint_ids: list[in
         c.add("TransformLink", matrix_prop(link))                       # bone world at bind
         sb.oo(cl, skin)
         sb.oo(joint_ids[j], cl)
+    if root_id is not None:
+        cl, c = sb.obj("Deformer", ROOT_BONE, "SubDeformer", "Cluster")
+        c.add("Version", I(100))
+        c.add("UserData", S(""), S(""))
+        c.add("Transform", matrix_prop(eye))
+        c.add("TransformLink", matrix_prop(eye))
+        sb.oo(cl, skin)
+        sb.oo(root_id, cl)
     pose, n = sb.obj("Pose", name, "Pose", "BindPose")
     n.add("Type", S("BindPose"))
     n.add("Version", I(100))
-    n.add("NbPoseNodes", I(1 + len(joint_ids)))
+    n.add("NbPoseNodes", I(1 + len(joint_ids) + (root_id is not None)))
     pn = n.add("PoseNode", children=[])
     pn.add("Node", L(mesh_id))
     pn.add("Matrix", matrix_prop(eye))
@@ -344,13 +366,29 @@ def _skin(sb: SceneBuilder, rig: Rig, geo: int, mesh_id: int, joint_ids: list[in
         pn = n.add("PoseNode", children=[])
         pn.add("Node", L(mid))
         pn.add("Matrix", matrix_prop(link))
+    if root_id is not None:
+        pn = n.add("PoseNode", children=[])
+        pn.add("Node", L(root_id))
+        pn.add("Matrix", matrix_prop(eye))
 
 
-def _animate(sb: SceneBuilder, tr: Tracks, joint_ids: list[int], obj_id: int) -> None:
+def _animate(sb: SceneBuilder, tr: Tracks, joint_ids: list[int], obj_id: int,
+             root_id: int | None = None) -> None:
     layer = sb.stack(tr.name, float(tr.times[-1]))
     tk = ktime(tr.times)
-    sb.curve_node(layer, joint_ids[0], "Lcl Translation", "T", tk, tr.root_pos)
-    eul = euler_xyz_deg(tr.rot)                      # (T, 55, 3), continuous per joint
+    rot = tr.rot
+    if root_id is None:
+        sb.curve_node(layer, joint_ids[0], "Lcl Translation", "T", tk, tr.root_pos)
+    else:  # the floor root carries the travel and heading; the pelvis keys the rest under it
+        rm = split_root_motion(tr.root_pos, tr.rot[:, 0])
+        zero = np.zeros_like(rm.yaw)
+        sb.curve_node(layer, root_id, "Lcl Translation", "T", tk, rm.root_pos)
+        sb.curve_node(layer, root_id, "Lcl Rotation", "R", tk,
+                      np.stack([zero, np.degrees(rm.yaw), zero], -1))    # yaw only, unwrapped
+        sb.curve_node(layer, joint_ids[0], "Lcl Translation", "T", tk, rm.pelvis_pos)
+        rot = rot.copy()
+        rot[:, 0] = rm.pelvis_rot
+    eul = euler_xyz_deg(rot)                         # (T, 55, 3), continuous per joint
     for k in range(eul.shape[1]):
         sb.curve_node(layer, joint_ids[k], "Lcl Rotation", "R", tk, eul[:, k])
     sb.curve_node(layer, obj_id, "Lcl Translation", "T", tk, tr.obj_pos)
@@ -358,7 +396,8 @@ def _animate(sb: SceneBuilder, tr: Tracks, joint_ids: list[int], obj_id: int) ->
 
 
 def encode(takes: Sequence[Take], body, bake_shape: bool = True, compress: bool = True,
-           stack_names: Sequence[str] | None = None) -> bytes:
-    """The bytes of a binary FBX 7.4 file for ``takes``."""
+           stack_names: Sequence[str] | None = None, root_motion: bool = False) -> bytes:
+    """The bytes of a binary FBX 7.4 file for ``takes`` (``root_motion``: see the module doc)."""
     from .binary import encode as encode_nodes
-    return encode_nodes(build_scene(takes, body, bake_shape, stack_names), compress=compress)
+    return encode_nodes(build_scene(takes, body, bake_shape, stack_names, root_motion),
+                        compress=compress)
