@@ -8,12 +8,14 @@ a live writer's file is never touched.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import stat
 import tempfile
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -145,6 +147,43 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 def atomic_write_json(path: str | os.PathLike, obj, indent: int = 2) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=indent, sort_keys=False) + "\n")
+
+
+@contextlib.contextmanager
+def atomic_outputs(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
+    """Temporary files beside ``paths`` (the atomic writers' names) for writers that stream to a
+    file, such as an encoder process, rather than hand over bytes. When the block ends they are
+    fsynced and renamed onto ``paths``, all of them after the last one is complete, so a failure
+    halfway leaves none of them written; when the block raises they are removed."""
+    targets = [Path(p) for p in paths]
+    temps: list[Path] = []
+    try:
+        for path in targets:
+            parent = check_writable_folder(path, probe=False)
+            _clean_now_and_then(parent)
+            fd, name = _temp_file(path, parent)
+            os.close(fd)
+            temps.append(Path(name))
+        yield list(temps)
+        for tmp, path in zip(temps, targets):
+            try:
+                mode = stat.S_IMODE(path.stat().st_mode)
+            except FileNotFoundError:
+                umask = os.umask(0)
+                os.umask(umask)
+                mode = 0o666 & ~umask
+            os.chmod(tmp, mode)
+            with open(tmp, "rb") as f:
+                os.fsync(f.fileno())
+        for tmp, path in zip(temps, targets):
+            os.replace(tmp, path)
+    except BaseException:
+        for tmp in temps:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        raise
 
 
 # ------------------------------------------------------------------ bounded JSON reading

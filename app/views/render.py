@@ -219,6 +219,22 @@ class SceneRenderer:
         else:
             t.SetInput(text)
 
+    def style_text(self, font_size: int, box: bool = False) -> None:
+        """The corner text at ``font_size`` points, on a framed light box when ``box`` (preview
+        videos: legible over any background, and the box is where the frame counter is)."""
+        t = self._text
+        if t is None:
+            return
+        if isinstance(t, vtk.vtkCornerAnnotation):
+            t.SetMinimumFontSize(int(font_size))
+            t.SetMaximumFontSize(int(font_size))
+        prop = t.GetTextProperty()
+        prop.SetFontSize(int(font_size))
+        prop.SetBackgroundColor(1.0, 1.0, 1.0)
+        prop.SetBackgroundOpacity(0.8 if box else 0.0)
+        prop.SetFrame(bool(box))
+        prop.SetFrameColor(0.6, 0.6, 0.7)
+
     # ------------------------------------------------------------------ scene parts
     def set_table(self, table: Any) -> None:
         key = (table.enabled, tuple(table.centre), tuple(table.size), table.height)

@@ -93,6 +93,9 @@ def encode(takes: Sequence[Take], body, gender: str = "neutral", up: str = "y") 
         obj_vertices=np.asarray(mesh.vertices, dtype=np.float64),
         obj_faces=np.asarray(mesh.faces, dtype=np.int64),
         up_axis=np.array(up), take_name=np.array(str(take.name)), toho_npz_version=np.array(NPZ_VERSION))
+    task = take.meta.get("task") if isinstance(take.meta, dict) else None
+    if isinstance(task, str) and task:
+        arrays["task"] = np.array(task)   # what the take does (toho render writes it on each frame)
     if take.contact is not None:
         arrays["contact"] = take.contact.detach().cpu().numpy().astype(bool)
     if take.penetration is not None:
@@ -193,6 +196,9 @@ def load_amass_npz(path: str | os.PathLike, body=None, up: str | None = None) ->
         mesh, placeholder = trimesh.creation.box(extents=(0.01, 0.01, 0.01)), True
     meta = {"source": str(path), "gender": _str(a.get("gender"), "neutral"),
             "placeholder_object": placeholder or not has_obj}
+    if "task" in a and isinstance(a["task"], np.ndarray) and a["task"].dtype.kind in "US" \
+            and a["task"].size == 1:
+        meta["task"] = _str(a["task"], "")[:64]
     f32 = torch.float32
     return Take(
         name=_str(a.get("take_name"), path.stem), fps=fps,
