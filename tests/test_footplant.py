@@ -5,6 +5,7 @@ import torch
 
 from toho_core.geometry.rotations import rot6d_to_matrix
 from toho_core.metrics import heel_marker_idx
+from toho_core.motion.approach import query_chain
 from toho_core.motion.footplant import N_SAMPLES, apply_plan, leg_chain, plan_feet
 from toho_core.motion.timing import TimingCurve
 from toho_core.pipeline import Pipeline, standing_pose
@@ -73,9 +74,9 @@ def test_generated_walks_do_not_skate_and_keep_the_keyframes(real):
             assert torch.allclose(planted.transl[f], raw.transl[f], atol=1e-5), f
         for seg in (inter.approach, inter.manipulation):
             ends = torch.tensor([0.0, 1.0])
-            out = inter.inbetweener.query(seg.weights, ends)
-            p, t = apply_plan(seg.foot_plan, ends, out.pose[0], out.transl[0])
-            assert torch.allclose(p, out.pose[0], atol=1e-5) and torch.allclose(t, out.transl[0], atol=1e-5)
+            pose, transl = query_chain(inter.inbetweener, seg.weights, seg.bounds, ends)
+            p, t = apply_plan(seg.foot_plan, ends, pose, transl)
+            assert torch.allclose(p, pose, atol=1e-5) and torch.allclose(t, transl, atol=1e-5)
         # only the legs change
         legs = [1, 2, 4, 5, 7, 8]
         other = [j for j in range(55) if j not in legs]

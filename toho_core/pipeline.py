@@ -44,7 +44,10 @@ from .geometry.rotations import (
     rot6d_to_matrix,
     rotation_about_y,
 )
+from .motion.approach import ApproachChain, plan_chain, query_chain
 from .motion.contact_hold import plan_contact_hold
+from .motion.floor_path import Box, plan_path
+from .motion.gait_bank import GaitBank
 from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
@@ -54,7 +57,7 @@ from .variant import Variant, VariantPlan, plan_key
 
 Tensor = torch.Tensor
 Progress = Callable[[float, str], None]
-APPROACH_SPEED = 1.1       # m/s walking speed used to size the approach segment
+GAIT_BANK_FILE = "gait_bank.npz"   # beside the weights: mined from the corpus they were trained on
 
 
 @dataclass
@@ -133,8 +136,10 @@ class _ObjectCache:
 class Pipeline:
     """The four stages over one body model. Not thread-safe: use one per worker thread."""
 
-    def __init__(self, body: BodyModel, sampler, goalnet, inbetweener, weights_dir: Path | None = None):
+    def __init__(self, body: BodyModel, sampler, goalnet, inbetweener, weights_dir: Path | None = None,
+                 gait_bank: GaitBank | None = None):
         self.body = body
+        self.gait_bank = gait_bank      # walking key poses for chained approach windows (None: one window)
         self.sampler = sampler
         self.goalnet = goalnet
         self.inbetweener = inbetweener
@@ -162,8 +167,9 @@ class Pipeline:
                 raise InputError(f"weights folder '{wd}' has no {f}; train the networks with "
                                  f"`toho train all --out {wd}` or point --weights at a trained folder")
         body = body or BodyModel.load(smplx_dir)
+        bank = GaitBank.load(wd / GAIT_BANK_FILE) if (wd / GAIT_BANK_FILE).is_file() else None
         return cls(body, load_sampler(wd / "sampler.pt"), load_goalnet(wd / "goalnet.pt"),
-                   load_inbetween(wd / "inbetween.pt"), wd)
+                   load_inbetween(wd / "inbetween.pt"), wd, bank)
 
     # ------------------------------------------------------------------ stage 1
     def _condition(self, scene: Scene, frame: SceneFrame):
@@ -348,17 +354,37 @@ class Pipeline:
                             rhand99=getattr(self.goalnet, "rhand_ids", None))
         grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), betas, frame)
         _add_time(stages, "refine_s", t)
-        start_transl = self.start_transl(scene, betas)
         plans = []
         for i, v in enumerate(variants):
             gp, gt = grasp_pose[2 * i:2 * i + 2].clone(), grasp_transl[2 * i:2 * i + 2].clone()
-            approach_s = max(WINDOW_S, float(torch.linalg.norm((gt[0] - start_transl)[[0, 2]]))
-                             / APPROACH_SPEED + 1.0)
+            approach_s = self.approach_chain(scene, int(v.seed), gp[0], gt[0], betas).duration_s
             plans.append(VariantPlan(key=plan_key(scene, v), body=self.body.model_id(), seed=int(v.seed),
                                      final_obj_pose=[float(x) for x in finals[i]], goal_z=zs[i].clone(),
                                      grasp_pose=gp, grasp_transl=gt, durations=(approach_s, WINDOW_S)))
         step(1.0, "grasps refined")
         return plans
+
+    def approach_chain(self, scene: Scene, seed: int, grasp_pose: Tensor, grasp_transl: Tensor,
+                       betas: Tensor) -> ApproachChain:
+        """The approach's INR windows (approach.py): the walking path from the start to the grasp
+        keyframe's standing spot, around the table (floor_path.py), and the gait-bank joins on it.
+        A function of the scene, the variant's seed and its grasp keyframe: planning and realising
+        a variant make the same chain."""
+        j0 = self.body.rest_joints(betas[None])[0, 0]
+        start_transl = self.start_transl(scene, betas)
+        start = (start_transl + j0)[[0, 2]].double().numpy()
+        goal = (grasp_transl + j0)[[0, 2]].double().numpy()
+        f = rot6d_to_matrix(grasp_pose[0].double())[:, 2]
+        goal_yaw = math.atan2(float(f[0]), float(f[2]))
+        t = scene.table
+        box = Box((t.centre[0], t.centre[1]), (t.size[0] / 2, t.size[1] / 2)) if t.enabled else None
+        rng = np.random.default_rng([int(seed), 14])
+        side = int(rng.integers(2)) * 2 - 1
+        path = plan_path(start, scene.human.heading, goal, goal_yaw, box, prefer_side=side)
+        height = float(self.body.height(betas[None])[0])
+        start_pose = None if self.gait_bank is not None else standing_pose(scene.human.heading)
+        return plan_chain(self.gait_bank, path, start_pose, start_transl,
+                          grasp_pose, grasp_transl, j0, height, WINDOW_S, rng)
 
     def start_transl(self, scene: Scene, betas: Tensor) -> Tensor:
         """(3,) root translation of the start human: feet on the floor at the start position."""
@@ -378,21 +404,27 @@ class Pipeline:
         t = time.perf_counter()
         (obj_name, mesh, gobj), frame, (task, betas, t0_s, r0_s, t0_w, rot0_w) = self._scene_inputs(scene)
         grasp_pose, grasp_transl = plan.grasp_pose.float(), plan.grasp_transl.float()
-        start_transl = self.start_transl(scene, betas)
-        th1 = torch.stack([standing_pose(scene.human.heading), grasp_pose[0]])     # (2, 55, 6)
-        t_1 = torch.stack([start_transl, grasp_transl[0]])                         # (2, 3)
-        weights = self.inbetweener.encode(th1, grasp_pose, grasp_transl - t_1, t_1)
-        durations = [float(d) for d in plan.durations]
-        plans = self._foot_plans(weights, betas, durations)
+        chain = self.approach_chain(scene, int(variant.seed), grasp_pose[0], grasp_transl[0], betas)
+        k = len(chain.durations)
+        # one batch: the approach's K windows (start -> keys -> first grasp), then the manipulation
+        th1 = torch.cat([chain.poses[:-1], grasp_pose[:1]])                        # (K+1, 55, 6)
+        thT = torch.cat([chain.poses[1:], grasp_pose[1:]])
+        t_1 = torch.cat([chain.transl[:-1], grasp_transl[:1]])                     # (K+1, 3)
+        t_T = torch.cat([chain.transl[1:], grasp_transl[1:]])
+        weights = self.inbetweener.encode(th1, thT, t_T - t_1, t_1)
+        durations = [chain.duration_s, float(plan.durations[1])]
+        bounds = chain.bounds() if k > 1 else None
+        approach = Segment("approach", weights.select(list(range(k))), durations[0], None, bounds)
+        manipulation = Segment("manipulation", weights.select([k]), durations[1])
+        approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas)
         _add_time(stages, "inbetween_s", t)
         inter = Interaction(
             name=name or variant.name or f"variant {variant.seed}", task=scene.task, body=self.body,
-            betas=betas, approach=Segment("approach", weights.select([0]), durations[0], plans[0]),
-            manipulation=Segment("manipulation", weights.select([1]), durations[1], plans[1]),
+            betas=betas, approach=approach, manipulation=manipulation,
             inbetweener=self.inbetweener, obj_mesh=mesh, obj_sdf=gobj.sdf, obj_rot0=rot0_w,
             obj_t0=t0_w, obj_name=obj_name, seed=int(variant.seed), latent=variant.latent,
             final_obj_pose=list(plan.final_obj_pose), plan=plan,
-            meta={"grasp_pose": grasp_pose, "grasp_transl": grasp_transl})
+            meta={"grasp_pose": grasp_pose, "grasp_transl": grasp_transl, "approach": chain.info})
         # stage 4: the object follows the fingertips (in render); its contact hold, once
         step(0.6, "object motion")
         t = time.perf_counter()
@@ -400,14 +432,16 @@ class Pipeline:
         _add_time(stages, "object_motion_s", t)
         return inter
 
-    def _foot_plans(self, weights, betas: Tensor, durations: list[float]) -> list:
+    def _foot_plans(self, segments: list[Segment], betas: Tensor) -> list:
         """Planted feet of each segment (footplant.py), from its INR sampled densely."""
         from .motion.footplant import N_SAMPLES, plan_feet
-        out = self.inbetweener.query(weights, torch.linspace(0, 1, N_SAMPLES))
         joints = self.body.rest_joints(betas[None])[0]
         scale = float(self.body.height(betas[None])[0]) / 1.7
-        return [plan_feet(out.pose[i], out.transl[i], joints, durations[i], scale)
-                for i in range(len(durations))]
+        out = []
+        for seg in segments:
+            pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, torch.linspace(0, 1, N_SAMPLES))
+            out.append(plan_feet(pose, transl, joints, seg.duration_s, scale))
+        return out
 
     def _to_world(self, pose: Tensor, transl: Tensor, betas: Tensor, frame: SceneFrame
                   ) -> tuple[Tensor, Tensor]:

@@ -20,6 +20,7 @@ from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..metrics import HAND_CONTACT_M  # a frame is in contact when a right-hand vertex is this near
 from ..optim.skinning import PartialSkinner
+from .approach import query_chain
 from .footplant import FootPlan, apply_plan
 from .object_motion import object_motion
 from .take import Take
@@ -36,6 +37,7 @@ class Segment:
     weights: Any             # models.inbetween.InrWeights (or a baseline's equivalent)
     duration_s: float
     foot_plan: FootPlan | None = None   # planted feet over the segment (footplant.py)
+    bounds: Tensor | None = None        # (K+1,) tau boundaries of K chained windows (approach.py)
 
 
 @dataclass
@@ -134,8 +136,7 @@ class Interaction:
 
     def _segment(self, seg: Segment, tau: Tensor, plant_feet: bool) -> tuple[Tensor, Tensor]:
         """One segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3)."""
-        out = self.inbetweener.query(seg.weights, tau)
-        pose, transl = out.pose[0], out.transl[0]
+        pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
         if plant_feet and seg.foot_plan is not None:
             pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
         return pose, transl

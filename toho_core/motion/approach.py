@@ -1,0 +1,174 @@
+"""The approach as a chain of INR windows along the walking path (issue #14).
+
+Every window keeps the length the INR was trained on (``WINDOW_S``), so the network's own steps
+keep their trained cadence and length instead of being stretched over a long walk. The joins are
+walking poses from the gait bank (gait_bank.py), placed on the path (floor_path.py):
+
+    start pose --W--> first key (gait initiated) --...cruise keys...--> last key --W--> grasp keyframe
+
+- the first key is where a corpus person is one window after starting (distance and gait phase);
+- cruise keys follow at the walking speed and stride frequency of that same person (one style per
+  variant), their gait phase advancing with time, so each window starts and ends in step;
+- the last key is a corpus pose one window before its grasp; among the bank's, the one whose gait
+  phase the walk reaches (within +-12 % of the speed) is chosen, so the stop is in step too.
+
+Short approaches (the walk shorter than the first and last windows need) stay one window. Every
+choice is drawn from the variant's seed: two variants walk with different people's gaits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
+from .floor_path import FloorPath
+from .gait_bank import GaitBank
+
+Tensor = torch.Tensor
+SPEED_SLACK = 0.12          # the middle of the walk may go this much faster or slower to stay in step
+SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach (as before chaining)
+SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
+
+
+@dataclass
+class ApproachChain:
+    """Joins (K+1) of K windows: poses (K+1, 55, 6), root translations (K+1, 3), window durations
+    (K,) s. Join 0 is the start, join K the grasp keyframe."""
+
+    poses: Tensor
+    transl: Tensor
+    durations: list[float]
+    info: dict = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        return float(sum(self.durations))
+
+    def bounds(self) -> Tensor:
+        """(K+1,) the windows' boundaries in the approach's own tau (0 .. 1)."""
+        c = np.concatenate([[0.0], np.cumsum(self.durations)])
+        return torch.tensor(c / c[-1], dtype=torch.float64)
+
+
+def _place(pose: np.ndarray, yaw: float) -> Tensor:
+    """A canonical bank pose (55, 6) turned to walk along ``yaw``."""
+    out = torch.as_tensor(pose, dtype=torch.float32).clone()
+    r = rotation_about_y(torch.tensor(float(yaw), dtype=torch.float64))
+    out[0] = matrix_to_rot6d(r @ rot6d_to_matrix(out[0].double())).float()
+    return out
+
+
+def _circ(a: np.ndarray | float) -> np.ndarray:
+    """Circular distance of phases (in cycles) to 0."""
+    a = np.asarray(a) % 1.0
+    return np.minimum(a, 1.0 - a)
+
+
+def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None, start_transl: Tensor,
+               grasp_pose: Tensor, grasp_transl: Tensor, j0: Tensor, height: float,
+               window_s: float, rng: np.random.Generator) -> ApproachChain:
+    """The approach's windows from the start (pose (55, 6), transl (3,)) to the grasp keyframe
+    along ``path``. j0: (3,) the body's rest pelvis; height: its standing height (m). start_pose
+    None: the walker's own standing pose from the bank (at start_transl's floor position)."""
+    W = float(window_s)
+    length = path.length
+    if bank is None or len(bank) == 0:
+        if start_pose is None:
+            raise ValueError("plan_chain: a start pose is needed without a gait bank")
+        return ApproachChain(torch.stack([start_pose, grasp_pose]), torch.stack([start_transl, grasp_transl]),
+                             [max(W, length / SHORT_WALK_SPEED + SHORT_EXTRA_S)],
+                             {"windows": 1, "reason": "no gait bank"})
+    # the walker: one corpus person (style, speed, cadence), scaled to this body's height; the
+    # chain starts from that person's standing pose (facing the start heading, at the start)
+    i = int(rng.integers(len(bank)))
+    r_i = height / float(bank.height[i])
+    if start_pose is None:
+        heading = float(path.yaw[0] - path.pivot)
+        start_pose = _place(bank.start_pose[i], heading)
+        start_transl = start_transl.clone()
+        start_transl[1] = float(bank.start_pelvis_y[i]) * r_i - float(j0[1])
+    one = ApproachChain(torch.stack([start_pose, grasp_pose]), torch.stack([start_transl, grasp_transl]),
+                        [max(W, length / SHORT_WALK_SPEED + SHORT_EXTRA_S)], {"windows": 1, "reason": "short"})
+    d_first = float(bank.first_dist[i]) * r_i
+    speed = float(bank.speed[i]) * r_i
+    stride = float(bank.stride[i])
+    r_all = height / bank.height.astype(float)
+    d_last = bank.last_dist.astype(float) * r_all                           # (S,)
+    if length < 0.6 * d_first + float(np.median(d_last)):
+        return one
+    middle = length - d_first - d_last                                      # (S,) metres between keys
+    keys: list[tuple[float, np.ndarray, float]] = []    # (distance along the path, pose, pelvis y)
+    y_scale = r_i
+    if np.median(middle) < 0.5 * speed * W:
+        # two windows: start -> last key -> grasp; the first stretched a little to reach the key
+        ok = np.flatnonzero(length - d_last > 0.6 * d_first)
+        j = int(ok[rng.integers(len(ok))]) if len(ok) else int(np.argmin(d_last))
+        first_s = float(np.clip(W * (length - d_last[j]) / d_first, 0.75 * W, 1.4 * W))
+        keys.append((length - d_last[j], bank.last_pose[j], float(bank.last_pelvis_y[j]) * r_all[j]))
+        durations = [first_s, W]
+        info: dict = {"windows": 2, "walker": i, "last": j}
+    else:
+        # first key, cruise keys in step, last key whose phase the walk reaches
+        phi0 = float(bank.first_phase[i])
+        best = []
+        for j in range(len(bank)):
+            if middle[j] <= 0.25 * speed * W:
+                continue
+            t_nom = middle[j] / speed
+            lo, hi = t_nom / (1 + SPEED_SLACK), t_nom / (1 - SPEED_SLACK)
+            # times at which the phase reaches last_phase[j]: (last - phi0 + m) / stride
+            m = np.arange(np.floor(lo * stride) - 1, np.ceil(hi * stride) + 2)
+            t = (float(bank.last_phase[j]) - phi0 + m) / stride
+            t = t[(t >= lo) & (t <= hi)]
+            if len(t):
+                tj = float(t[np.argmin(np.abs(t - t_nom))])
+                best.append((abs(tj - t_nom) / t_nom, j, tj))
+        if not best:
+            return one
+        best.sort()
+        pick = best[: min(5, len(best))]
+        _, j, t_mid = pick[int(rng.integers(len(pick)))]
+        n_mid = max(1, int(round(t_mid / W)))
+        keys.append((d_first, bank.first_pose[i], float(bank.first_pelvis_y[i]) * y_scale))
+        n_c = int(bank.cruise_n[i])
+        for k in range(1, n_mid):
+            phase = (phi0 + k * t_mid / n_mid * stride) % 1.0
+            c = int(np.argmin(_circ(bank.cruise_phase[i, :n_c] - phase)))
+            keys.append((d_first + k * middle[j] / n_mid, bank.cruise_pose[i, c],
+                         float(bank.cruise_pelvis_y[i, c]) * y_scale))
+        keys.append((length - d_last[j], bank.last_pose[j], float(bank.last_pelvis_y[j]) * r_all[j]))
+        durations = [W] + [t_mid / n_mid] * n_mid + [W]
+        info = {"windows": len(durations), "walker": i, "last": j, "speed_ms": round(speed, 3),
+                "middle_speed_ms": round(float(middle[j]) / t_mid, 3)}
+    poses, transl = [start_pose], [start_transl]
+    for s, pose, pel_y in keys:
+        p, yaw = path.at(s)
+        poses.append(_place(pose, float(yaw)))
+        transl.append(torch.tensor([p[0], pel_y, p[1]], dtype=torch.float32) - j0.float())
+    poses.append(grasp_pose)
+    transl.append(grasp_transl)
+    info["path_m"] = round(length, 3)
+    return ApproachChain(torch.stack(poses), torch.stack(transl), [float(d) for d in durations], info)
+
+
+def query_chain(inbetweener, weights, bounds: Tensor | None, tau: Tensor) -> tuple[Tensor, Tensor]:
+    """A chained segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3): each tau goes to
+    its window (weights batch K, bounds (K+1,)), at the window's own tau. Without bounds, one window."""
+    if bounds is None:
+        out = inbetweener.query(weights, tau)
+        return out.pose[0], out.transl[0]
+    k = len(bounds) - 1
+    b = bounds.to(tau.dtype)
+    idx = torch.bucketize(tau, b[1:-1].contiguous(), right=True).clamp(0, k - 1)   # (N,) window of each tau
+    pose = torch.empty(tau.shape[0], 55, 6, dtype=tau.dtype)
+    transl = torch.empty(tau.shape[0], 3, dtype=tau.dtype)
+    for w in range(k):
+        m = idx == w
+        if bool(m.any()):
+            local = ((tau[m] - b[w]) / (b[w + 1] - b[w])).clamp(0, 1)
+            out = inbetweener.query(weights.select([w]), local)
+            pose[m], transl[m] = out.pose[0].to(tau.dtype), out.transl[0].to(tau.dtype)
+    return pose, transl
