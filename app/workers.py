@@ -549,6 +549,64 @@ class ExportJob(QObject):
         self.pool.start(Task(work))
 
 
+class VideoJob(QObject):
+    """Renders preview videos (``app.video``) in a child process (``app.videoproc``) with
+    progress and cancel; the signals arrive on the UI thread."""
+
+    progress = Signal(float, str)
+    finished = Signal(str)    # the files written, ", "-joined
+    failed = Signal(str)      # message
+    cancelled = Signal()
+    _message = Signal(object)
+
+    def __init__(self, parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self._message.connect(self._on_message)
+        self._render: Any = None
+        self._jobs = 0
+
+    @property
+    def running(self) -> bool:
+        return self._render is not None
+
+    def start(self, takes: list[Any], path: str, body: Any, options: Any, table: Any = None,
+              task: str | None = None) -> None:
+        """Render ``takes`` to ``path`` (``app.video.render_video``'s arguments) unless one runs."""
+        if self._render is not None:
+            return
+        from .videoproc import VideoRender, VideoRequest
+        self._jobs += 1
+        req = VideoRequest(self._jobs, list(takes), str(path), body, options, table, task)
+        self.progress.emit(0.0, "starting the renderer")
+        self._render = VideoRender(req, lambda m: emit_safely(self._message, m))
+
+    def cancel(self) -> None:
+        if self._render is not None:
+            self._render.cancel()
+
+    def shutdown(self) -> None:
+        """Cancel and wait (the dialog or the studio is closing)."""
+        r, self._render = self._render, None
+        if r is not None:
+            r.shutdown()
+
+    def _on_message(self, msg: Message) -> None:
+        r = self._render
+        if r is None or getattr(msg, "job", None) != r.job:
+            return   # a render that was shut down
+        if isinstance(msg, Progress):
+            self.progress.emit(msg.fraction, msg.stage)
+        elif isinstance(msg, Done):
+            self._render = None
+            self.finished.emit(", ".join(msg.results))
+        elif isinstance(msg, Failed):
+            self._render = None
+            if isinstance(msg.error(), Cancelled):
+                self.cancelled.emit()
+            else:
+                self.failed.emit(msg.message)
+
+
 class FrameBaker(QObject):
     """Skins all frames of a FrameSource in the background (latest request wins)."""
 

@@ -322,3 +322,52 @@ def test_cli_renders_every_variant_of_a_scene(tmp_path, capsys):
     assert main(["render", str(path), "--out", str(tmp_path / "x.mp4"), "--variant", "nope"]) == 2
     assert "no variant 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "x.mp4").exists() and not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+
+
+# ------------------------------------------------------------------ the studio's export dialog
+@pytest.mark.gui
+def test_export_dialog_renders_a_preview_video_and_cancels(qtbot, tmp_path, monkeypatch):
+    """File > Export, format mp4: the current take rendered in the video process with progress,
+    the file decoded back at the take's frame count and the chosen size; a cancelled GIF render
+    writes nothing; the other formats keep their options."""
+    from PySide6.QtCore import Qt
+    from test_app_gui import TINY, _close_boxes, _make_window
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    w = _make_window(qtbot, tmp_path, TINY)
+    with qtbot.waitSignal(w.generator.allDone, timeout=180_000):
+        w.sample(1)
+    take = w.doc.take(w.doc.current_uid)
+    w.export()
+    dlg = w.export_dialog
+    dlg.format.setCurrentIndex(dlg.format.findData("mp4"))
+    assert dlg.camera.isEnabled() and dlg.video_size.isEnabled()
+    assert not dlg.bake_shape.isEnabled() and not dlg.multiple.isEnabled()
+    dlg.r_current.setChecked(True)
+    dlg.camera.setCurrentIndex(dlg.camera.findData("front"))
+    dlg.video_size.setCurrentIndex(dlg.video_size.findData("480x270"))
+    out = tmp_path / "videos" / "preview.mp4"
+    out.parent.mkdir()
+    dlg.path.setText(str(out))
+    seen: list[float] = []
+    dlg.video_job.progress.connect(lambda f, stage: seen.append(f))
+    with qtbot.waitSignal(dlg.video_job.finished, timeout=120_000):
+        qtbot.mouseClick(dlg.export_btn, Qt.MouseButton.LeftButton)
+        assert dlg.cancel_btn.isVisible() and not dlg.export_btn.isEnabled()
+    assert not _close_boxes()
+    assert seen and seen[-1] == pytest.approx(1.0) and any(0 < f < 1 for f in seen)
+    assert dlg.status.text() == f"Exported to {out}" and not dlg.cancel_btn.isVisible()
+    assert iio.imread(out, index=None).shape == (take.n_frames, 270, 480, 3)
+    assert _files(out.parent) == ["preview.mp4"]
+    # a GIF render cancelled at once: nothing written, the dialog ready again
+    gif = tmp_path / "videos" / "cancelled.gif"
+    dlg.format.setCurrentIndex(dlg.format.findData("gif"))
+    dlg.path.setText(str(gif))
+    with qtbot.waitSignal(dlg.video_job.cancelled, timeout=120_000):
+        qtbot.mouseClick(dlg.export_btn, Qt.MouseButton.LeftButton)
+        qtbot.mouseClick(dlg.cancel_btn, Qt.MouseButton.LeftButton)
+    assert "nothing was written" in dlg.status.text() and dlg.export_btn.isEnabled()
+    assert _files(out.parent) == ["preview.mp4"]
+    # back to a motion format: its options again, the video's off
+    dlg.format.setCurrentIndex(dlg.format.findData("glb"))
+    assert dlg.bake_shape.isEnabled() and dlg.multiple.isEnabled() and not dlg.camera.isEnabled()
+    dlg.close()

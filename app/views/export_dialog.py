@@ -1,5 +1,8 @@
 """File > Export: format, which takes, options, output path; runs the core's exporter on a worker
-thread with a progress bar. Failures (e.g. a read-only folder) show a dialog; nothing is lost."""
+thread with a progress bar. Failures (e.g. a read-only folder) show a dialog; nothing is lost.
+
+The MP4/GIF formats are preview videos (``app.video``, what ``toho render`` writes): the takes
+rendered off-screen in a child process (``VideoJob``), with progress and a Cancel button."""
 
 from __future__ import annotations
 
@@ -28,7 +31,8 @@ from PySide6.QtWidgets import (
 )
 
 from ..qt.document import Document
-from ..workers import ExportJob
+from ..video import CAMERAS, VIDEO_FORMATS
+from ..workers import ExportJob, VideoJob
 from .dialogs import error_box
 
 FORMATS = {
@@ -37,7 +41,10 @@ FORMATS = {
     "fbx": "FBX 7.4 binary (.fbx): Blender, Unity, Unreal",
     "bvh": "BVH skeleton motion (.bvh): body only",
     "npz": "AMASS-style NumPy archive (.npz): poses, trans, betas",
+    "mp4": "Preview video (.mp4, H.264): rendered off-screen, task and frame counter on each frame",
+    "gif": "Preview video (.gif): looping, for chats and issue trackers",
 }
+VIDEO_SIZES = ("960x540", "1280x720", "640x360", "480x270")
 
 
 class ExportDialog(QDialog):
@@ -53,6 +60,11 @@ class ExportDialog(QDialog):
         self.job.progress.connect(self._progress)
         self.job.finished.connect(self._finished)
         self.job.failed.connect(self._failed)
+        self.video_job = VideoJob(self)
+        self.video_job.progress.connect(self._progress)
+        self.video_job.finished.connect(self._finished)
+        self.video_job.failed.connect(self._failed)
+        self.video_job.cancelled.connect(self._cancelled)
         lay = QVBoxLayout(self)
         form = QFormLayout()
         self.format = QComboBox()
@@ -107,9 +119,20 @@ class ExportDialog(QDialog):
         form.addRow("BVH unit", self.unit)
         form.addRow("npz gender", self.gender)
         form.addRow("npz up axis", self.up)
+        self.camera = QComboBox()
+        self.camera.setObjectName("exportCamera")
+        for c in CAMERAS:
+            self.camera.addItem(c, c)
+        self.video_size = QComboBox()
+        self.video_size.setObjectName("exportVideoSize")
+        for sz in VIDEO_SIZES:
+            self.video_size.addItem(sz, sz)
+        form.addRow("Video camera", self.camera)
+        form.addRow("Video size", self.video_size)
         self._opt_rows = {"bake_shape": self.bake_shape, "compress": self.compress,
                           "root_motion": self.root_motion, "unit": self.unit, "gender": self.gender,
-                          "up": self.up}
+                          "up": self.up, "camera": self.camera, "size": self.video_size,
+                          "multiple": self.multiple}
         self._form = form
         lay.addLayout(form)
         self.status = QLabel()
@@ -122,6 +145,10 @@ class ExportDialog(QDialog):
         self.buttons = QDialogButtonBox()
         self.export_btn = self.buttons.addButton("Export", QDialogButtonBox.ButtonRole.AcceptRole)
         self.export_btn.setObjectName("exportButton")
+        self.cancel_btn = self.buttons.addButton("Cancel rendering", QDialogButtonBox.ButtonRole.ActionRole)
+        self.cancel_btn.setObjectName("exportCancelButton")
+        self.cancel_btn.setVisible(False)
+        self.cancel_btn.clicked.connect(self.video_job.cancel)
         self.buttons.addButton(QDialogButtonBox.StandardButton.Close)
         self.export_btn.clicked.connect(self.start)
         self.buttons.rejected.connect(self.reject)
@@ -175,9 +202,16 @@ class ExportDialog(QDialog):
 
     @staticmethod
     def allowed_options(fmt: str) -> set[str]:
-        """The options the core's exporter accepts for ``fmt``."""
+        """The options the core's exporter accepts for ``fmt`` (and how several takes go); a
+        preview video's: its camera and size."""
+        if fmt in VIDEO_FORMATS:
+            return {"camera", "size"}
         from toho_core.export import format_options
-        return set(format_options(fmt))
+        return set(format_options(fmt)) | {"multiple"}
+
+    def video_options(self) -> Any:
+        from ..video import VideoOptions, parse_size
+        return VideoOptions(camera=self.camera.currentData(), size=parse_size(self.video_size.currentData()))
 
     def options(self) -> dict:
         fmt = self.format.currentData()
@@ -188,7 +222,7 @@ class ExportDialog(QDialog):
         return {"body": self.doc.body, "multiple": self.multiple.currentData(), **opts}
 
     def start(self) -> None:
-        if self.job.running:
+        if self.job.running or self.video_job.running:
             return
         takes = self.takes()
         if not takes:
@@ -203,11 +237,19 @@ class ExportDialog(QDialog):
         self.bar.setVisible(True)
         self.bar.setValue(0)
         self.export_btn.setEnabled(False)
+        if fmt in VIDEO_FORMATS:
+            self.status.setText(f"Rendering {len(takes)} take(s) to {path}…")
+            self.cancel_btn.setVisible(True)
+            self.cancel_btn.setEnabled(True)
+            scene = self.doc.scene
+            self.video_job.start(takes, path, self.doc.body, self.video_options(), table=scene.table,
+                                 task=scene.task)
+            return
         self.status.setText(f"Exporting {len(takes)} take(s) to {path}…")
         self.job.start(takes, path, fmt, self.options(), exporter=self.exporter)
 
     def _progress(self, f: float, stage: str) -> None:
-        if f <= 0 and stage == "exporting":
+        if f <= 0 and stage in ("exporting", "starting the renderer"):
             self.bar.setRange(0, 0)  # busy until the exporter reports (or finishes)
         else:
             self.bar.setRange(0, 100)
@@ -217,12 +259,27 @@ class ExportDialog(QDialog):
         self.bar.setRange(0, 100)
         self.bar.setValue(100)
         self.export_btn.setEnabled(True)
+        self.cancel_btn.setVisible(False)
         self.status.setText(f"Exported to {path}")
         self.exported.emit(path)
+
+    def _cancelled(self) -> None:
+        self.bar.setVisible(False)
+        self.export_btn.setEnabled(True)
+        self.cancel_btn.setVisible(False)
+        self.status.setText("Rendering cancelled; nothing was written.")
+
+    def reject(self) -> None:
+        """Closing the dialog stops a video being rendered (an export of bytes just finishes)."""
+        if self.video_job.running:
+            self.video_job.shutdown()
+            self._cancelled()
+        super().reject()
 
     def _failed(self, msg: str) -> None:
         self.bar.setVisible(False)
         self.export_btn.setEnabled(True)
+        self.cancel_btn.setVisible(False)
         self.status.setText("Export failed.")
         hint = ("Pick a folder you can write to (e.g. your home or Documents folder), then export again."
                 if not _writable_folder(self.path.text())
