@@ -98,6 +98,19 @@ def test_installed_toho_generate_runs_on_the_bundled_defaults(wheel_venv):
     assert rep["variants"] and len(rep["variants"]) == 1, rep.keys()
 
 
+def test_installed_toho_render_reaches_the_studio_renderer(wheel_venv):
+    """``toho render`` is the studio's plugin (the wheel's ``toho.commands`` entry point): a
+    motion made by the installed ``toho generate`` is filmed to an MP4 off-screen."""
+    cwd, env = wheel_venv["cwd"], dict(wheel_venv["env"])
+    env.pop("DISPLAY", None)   # no display needed
+    toho = str(wheel_venv["venv"] / "bin" / "toho")
+    _run([toho, "generate", "--task", "lift", "--variants", "1", "--frames", "8", "--out", "r.npz"],
+         cwd, env, 180)
+    r = _run([toho, "render", "r.npz", "--out", "r.mp4", "--size", "64x48", "--no-progress"], cwd, env, 180)
+    assert "wrote" in r.stdout and (cwd / "r.mp4").stat().st_size > 1000
+    assert (cwd / "r.mp4").read_bytes()[4:8] == b"ftyp"   # an MP4 container
+
+
 @pytest.mark.gui
 def test_installed_studio_screenshot_mode(wheel_venv):
     """The studio from the wheel opens the demo scene, generates it and saves a screenshot (on the
