@@ -203,7 +203,8 @@ class MainWindow(QMainWindow):
         self.a_save = A("&Save", self.save, "Ctrl+S", "Save the scene", name="actionSave")
         self.a_save_as = A("Save &as…", self.save_as_dialog, "Ctrl+Shift+S", "Save under a new name")
         self.a_import = A("&Import object mesh…", self.import_dialog, "Ctrl+I", "Use a mesh file as the object")
-        self.a_export = A("&Export…", self.export, "Ctrl+E", "Export takes to glTF, FBX, BVH or npz",
+        self.a_export = A("&Export…", self.export, "Ctrl+E",
+                          "Export takes to glTF, FBX, BVH or npz, or render a preview video (MP4, GIF)",
                           name="actionExport")
         self.a_quit = A("&Quit", self.close, QKeySequence.StandardKey.Quit)
         self.a_undo = doc.undo_action(self, "&Undo")
