@@ -340,7 +340,7 @@ def test_export_dialog_renders_a_preview_video_and_cancels(qtbot, tmp_path, monk
     w.export()
     dlg = w.export_dialog
     dlg.format.setCurrentIndex(dlg.format.findData("mp4"))
-    assert dlg.camera.isEnabled() and dlg.video_size.isEnabled()
+    assert dlg.camera.isEnabled() and dlg.video_size.isEnabled() and dlg.export_btn.text() == "Render video"
     assert not dlg.bake_shape.isEnabled() and not dlg.multiple.isEnabled()
     dlg.r_current.setChecked(True)
     dlg.camera.setCurrentIndex(dlg.camera.findData("front"))
@@ -370,4 +370,5 @@ def test_export_dialog_renders_a_preview_video_and_cancels(qtbot, tmp_path, monk
     # back to a motion format: its options again, the video's off
     dlg.format.setCurrentIndex(dlg.format.findData("glb"))
     assert dlg.bake_shape.isEnabled() and dlg.multiple.isEnabled() and not dlg.camera.isEnabled()
+    assert dlg.export_btn.text() == "Export" and dlg.path.text().endswith("cancelled.glb")
     dlg.close()

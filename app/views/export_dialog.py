@@ -175,6 +175,7 @@ class ExportDialog(QDialog):
             root, ext = os.path.splitext(p)
             self.path.setText(root + "." + fmt)
         allowed = self.allowed_options(fmt)
+        self.export_btn.setText("Render video" if fmt in VIDEO_FORMATS else "Export")
         for k, w in self._opt_rows.items():
             w.setEnabled(k in allowed)
             lab = self._form.labelForField(w)
