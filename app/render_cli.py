@@ -63,7 +63,7 @@ def _scene_info(path: str) -> tuple[object, str | None]:
 def run_render(args) -> int:
     from pathlib import Path
 
-    from toho_core.errors import InputError
+    from toho_core.errors import InputError, TohoError
     from toho_core.export.common import check_output_path
 
     from . import video
@@ -94,6 +94,8 @@ def run_render(args) -> int:
         paths = video.render_video(takes, args.out, body, video.VideoOptions(camera, size, not args.no_text),
                                    table=table, task=task,
                                    progress=lambda done, total: bar.update(done - bar.n))
+    except OSError as e:   # the disk filled up, the encoder died: nothing was written
+        raise TohoError(f"could not write {args.out}: {e}") from e
     finally:
         bar.close()
     for p in paths:

@@ -63,6 +63,12 @@ def require_renderer() -> None:
     if missing:
         raise InputError(f"rendering videos needs {', '.join(missing)}, which cannot be imported "
                          f"here: {INSTALL_HINT}")
+    import imageio_ffmpeg
+    try:
+        imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError as e:   # a wheel without its binary and no system ffmpeg
+        raise InputError(f"rendering MP4s needs an ffmpeg binary ({e}); reinstall imageio-ffmpeg "
+                         "(pip install --force-reinstall imageio-ffmpeg) or set IMAGEIO_FFMPEG_EXE") from None
 
 
 def video_format(path: str | os.PathLike) -> str:

@@ -258,6 +258,24 @@ def test_cli_without_pyvista_says_what_to_install(take_npz, tmp_path, monkeypatc
     assert _files(tmp_path) == []
 
 
+def test_cli_without_ffmpeg_or_when_the_encoder_dies_says_so(take_npz, tmp_path, monkeypatch, capsys):
+    import imageio_ffmpeg
+
+    def no_exe():
+        raise RuntimeError("No ffmpeg exe could be found")
+    with monkeypatch.context() as m:
+        m.setattr(imageio_ffmpeg, "get_ffmpeg_exe", no_exe)
+        assert main(["render", str(take_npz), "--out", str(tmp_path / "o.mp4")]) == 2
+        assert "needs an ffmpeg binary" in capsys.readouterr().err
+
+    def pipe_breaks(self, frame):
+        raise BrokenPipeError(32, "Broken pipe")
+    monkeypatch.setattr(video._Mp4, "add", pipe_breaks)
+    assert main(["render", str(take_npz), "--out", str(tmp_path / "o.mp4"), "--size", "64x48"]) == 2
+    assert "could not write" in capsys.readouterr().err
+    assert _files(tmp_path) == []
+
+
 def test_cli_plugin_that_cannot_load_or_is_missing_becomes_a_stub(monkeypatch, capsys):
     import importlib.metadata as md
 
