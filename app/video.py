@@ -31,6 +31,7 @@ DEFAULT_SIZE = {"mp4": (960, 540), "gif": (480, 270)}
 SIZE_RANGE = (32, 4096)           # each side, in pixels; even (H.264's 4:2:0 chroma needs it)
 VIEW_ANGLE_DEG = 30.0             # vertical field of view
 ELEVATION_DEG = 12.0              # fixed cameras look down this much
+FRAME_MARGIN = 1.12               # distance beyond the tightest fit of the joints (the skin, a border)
 HAND_DISTANCE_M = 0.8             # the hand camera's distance from the right wrist
 HAND_SMOOTH_S = 0.3               # the hand camera follows the wrist averaged over this window
 SKIN_CHUNK = 32                   # frames skinned per body call
@@ -166,20 +167,18 @@ def camera_track(take: Any, joints: np.ndarray, camera: str, size: tuple[int, in
     if extra_points is not None and len(extra_points):
         pts.append(np.asarray(extra_points, dtype=np.float64).reshape(-1, 3))
     allp = np.concatenate(pts)
-    lo, hi = allp.min(0), allp.max(0)
-    focus = 0.5 * (lo + hi)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    focus = 0.5 * (allp.min(0) + allp.max(0))
     e = math.radians(ELEVATION_DEG)
     if camera in ("side", "front"):
         h = right if camera == "side" else fwd
         back = math.cos(e) * h + math.sin(e) * up
-        d = 1.05 * _fit_distance(corners, focus, back, aspect)
+        d = FRAME_MARGIN * _fit_distance(allp, focus, back, aspect)
         return np.tile(focus + d * back, (t, 1)), np.tile(focus, (t, 1))
     angles = 2 * math.pi * np.arange(t) / max(t, 1)                   # orbit, from the right side
     c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
     horiz = c * right + s * fwd
     backs = math.cos(e) * horiz + math.sin(e) * up
-    d = 1.05 * max(_fit_distance(corners, focus, b, aspect) for b in backs[:: max(1, t // 24)])
+    d = FRAME_MARGIN * max(_fit_distance(allp, focus, b, aspect) for b in backs[:: max(1, t // 24)])
     return focus + d * backs, np.tile(focus, (t, 1))
 
 
