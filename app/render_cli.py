@@ -29,13 +29,14 @@ def add_parser(sub) -> None:
     from toho_core.commands import FPS, FRAMES
     p = sub.add_parser("render", help="render a scene or a motion to a preview video (MP4 or GIF), "
                        "off-screen", description="Render takes off-screen (no display needed) to an "
-                       "H.264 MP4 or a looping GIF, with the task's name and a frame counter drawn "
+                       "H.264 MP4 or a looping GIF,\nwith the task's name and a frame counter drawn "
                        "on each frame.", epilog=_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input", help="studio scene .toho.json or motion .npz")
     p.add_argument("--out", required=True, help="output .mp4 or .gif")
-    p.add_argument("--camera", default="side", help="side (default) | front | orbit | hand")
-    p.add_argument("--size", help="WIDTHxHEIGHT in pixels, even (default 960x540 for MP4, "
+    p.add_argument("--camera", default="side", metavar="NAME",
+                   help="side (default) | front | orbit | hand")
+    p.add_argument("--size", metavar="WxH", help="WIDTHxHEIGHT in pixels, even (default 960x540 for MP4, "
                    "480x270 for GIF)")
     p.add_argument("--frames", type=FRAMES, help="N frames (as toho export: the duration is kept "
                    "unless --fps is given too)")
