@@ -578,7 +578,11 @@ class VideoJob(QObject):
         self._jobs += 1
         req = VideoRequest(self._jobs, list(takes), str(path), body, options, table, task)
         self.progress.emit(0.0, "starting the renderer")
-        self._render = VideoRender(req, lambda m: emit_safely(self._message, m))
+        try:
+            self._render = VideoRender(req, lambda m: emit_safely(self._message, m))
+        except Exception as e:  # noqa: BLE001 - no process could be started: say so
+            self._render = None
+            self.failed.emit(user_message(e))
 
     def cancel(self) -> None:
         if self._render is not None:
