@@ -351,7 +351,7 @@ class Pipeline:
         ref = refine_grasps(self.body, bb, torch.cat([r.pose for r in rows]),
                             torch.cat([r.transl for r in rows]), torch.cat([r.rhand_offsets for r in rows]),
                             gobj, torch.cat(obj_rs), torch.cat(obj_ts),
-                            rhand99=getattr(self.goalnet, "rhand_ids", None))
+                            rhand99=getattr(self.goalnet, "rhand_ids", None), table=self._table_slab(scene, frame))
         grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), betas, frame)
         _add_time(stages, "refine_s", t)
         plans = []
@@ -378,13 +378,25 @@ class Pipeline:
         goal_yaw = math.atan2(float(f[0]), float(f[2]))
         t = scene.table
         box = Box((t.centre[0], t.centre[1]), (t.size[0] / 2, t.size[1] / 2)) if t.enabled else None
-        rng = np.random.default_rng([int(seed), 14])
+        # seeded by the variant and the task: variants, and takes of different tasks, walk differently
+        rng = np.random.default_rng([int(seed), 14, TASKS.index(scene.task)])
         side = int(rng.integers(2)) * 2 - 1
         path = plan_path(start, scene.human.heading, goal, goal_yaw, box, prefer_side=side)
         height = float(self.body.height(betas[None])[0])
         start_pose = None if self.gait_bank is not None else standing_pose(scene.human.heading)
         return plan_chain(self.gait_bank, path, start_pose, start_transl,
-                          grasp_pose, grasp_transl, j0, height, WINDOW_S, rng)
+                          grasp_pose, grasp_transl, j0, height, WINDOW_S, rng, scene.human.pace)
+
+    @staticmethod
+    def _table_slab(scene: Scene, frame: SceneFrame):
+        """The scene's table top in the scene frame (the refinement keeps the body out of it)."""
+        from .optim.grasp import TableSlab
+        from .scene import TableSpec
+        t = scene.table
+        if not t.enabled:
+            return None
+        c = frame.to_scene(torch.tensor([t.centre[0], t.height, t.centre[1]], dtype=torch.float32))
+        return TableSlab(c, frame.rot.clone(), (t.size[0] / 2, t.size[1] / 2), TableSpec.TOP_M)
 
     def start_transl(self, scene: Scene, betas: Tensor) -> Tensor:
         """(3,) root translation of the start human: feet on the floor at the start position."""
@@ -411,7 +423,8 @@ class Pipeline:
         thT = torch.cat([chain.poses[1:], grasp_pose[1:]])
         t_1 = torch.cat([chain.transl[:-1], grasp_transl[:1]])                     # (K+1, 3)
         t_T = torch.cat([chain.transl[1:], grasp_transl[1:]])
-        weights = self.inbetweener.encode(th1, thT, t_T - t_1, t_1)
+        clock = None if chain.phase is None else torch.cat([chain.phase, torch.zeros(1, 2)])  # manipulation: none
+        weights = self.inbetweener.encode(th1, thT, t_T - t_1, t_1, clock)
         durations = [chain.duration_s, float(plan.durations[1])]
         bounds = chain.bounds() if k > 1 else None
         approach = Segment("approach", weights.select(list(range(k))), durations[0], None, bounds)

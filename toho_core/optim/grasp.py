@@ -72,6 +72,9 @@ class RefineConfig:
                                    # are small, and on a busy 2-core machine 2 threads ran ~10x
                                    # slower than 1 (OpenMP waits); None leaves torch's setting
     n_hand_verts: int = 400        # right-hand vertices in the penetration/contact losses (subset)
+    w_table: float = 5000.0        # squared depth of body points past the table top's edge (m^2)
+    table_margin: float = 0.02     # the body keeps this far from the table top's edge (m)
+    n_body_verts: int = 300        # body points (all but the right hand) in the table loss (subset)
     nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
 
 
@@ -91,6 +94,43 @@ class GraspObject:
         return cls(sdf, torch.as_tensor(np.asarray(pts), dtype=torch.float32))
 
 
+@dataclass(frozen=True)
+class TableSlab:
+    """A table top in the grasps' frame: p_table = rot @ (p - centre); half (x, z) extents of the
+    top (m), its surface at centre's height, ``thickness`` below it. The refinement keeps the body
+    out of the slab (people lean over a table; they do not stand in it)."""
+
+    centre: Tensor      # (3,) top surface centre
+    rot: Tensor         # (3, 3) grasp frame -> table frame
+    half: tuple[float, float]
+    thickness: float
+
+    def depth(self, v: Tensor, margin: float) -> Tensor:
+        """(B, N, 3) points -> (B, N) horizontal depth (m, >= 0) past the top's edge of the points
+        at the slab's height (grown by ``margin``; 5 mm under the surface: a hand on the top is not in it)."""
+        local = (v - self.centre) @ self.rot.T
+        inside = torch.minimum(self.half[0] + margin - local[..., 0].abs(), self.half[1] + margin - local[..., 2].abs())
+        band = (local[..., 1] < -0.005) & (local[..., 1] > -self.thickness - margin)
+        return inside.clamp_min(0) * band
+
+    def exit_shift(self, v: Tensor, margin: float) -> Tensor:
+        """(B, N, 3) body points -> (B, 3) the horizontal shift that takes them out of the slab:
+        across the edge nearest the body's centre, by the deepest point's depth plus ``margin``."""
+        local = (v - self.centre) @ self.rot.T                               # (B, N, 3)
+        c = local.mean(1)                                                     # (B, 3)
+        across_x = c[:, 0].abs() / self.half[0] > c[:, 2].abs() / self.half[1]  # (B,) leave along x
+        band = (local[..., 1] < -0.005) & (local[..., 1] > -self.thickness - margin)
+        dx = (self.half[0] + margin - local[..., 0].abs()).clamp_min(0)
+        dz = (self.half[1] + margin - local[..., 2].abs()).clamp_min(0)
+        inside = (dx > 0) & (dz > 0) & band
+        need = torch.where(across_x[:, None], dx, dz) * inside                # (B, N)
+        amount = need.amax(-1)
+        e = torch.zeros_like(c)
+        e[:, 0] = torch.where(across_x, torch.sign(c[:, 0]), 0.0)
+        e[:, 2] = torch.where(across_x, 0.0, torch.sign(c[:, 2]))
+        return (amount[:, None] * e) @ self.rot                               # table -> grasp frame
+
+
 @dataclass
 class BodyParts:
     """Vertex/marker index sets of one body that refinement and the grasp metrics need."""
@@ -102,12 +142,16 @@ class BodyParts:
     foot_r: Tensor     # (F,)
     head_front: Tensor  # (2,) LFHD, RFHD vertex ids
     head_back: Tensor   # (2,) LBHD, RBHD
+    body_sub: Tensor | None = None  # (<= 300,) farthest-point subset of every other vertex (table loss)
 
-    def all_ids(self, full: bool = True) -> tuple[Tensor, dict[str, slice]]:
-        """Concatenated ids and the slice of each set; ``full=False`` uses the hand subset."""
+    def all_ids(self, full: bool = True, with_body: bool = False) -> tuple[Tensor, dict[str, slice]]:
+        """Concatenated ids and the slice of each set; ``full=False`` uses the hand subset,
+        ``with_body`` adds the body subset (the table loss)."""
         parts = [("rhand99", self.rhand99), ("rhand", self.rhand if full else self.rhand_sub),
                  ("foot_l", self.foot_l),
                  ("foot_r", self.foot_r), ("head_front", self.head_front), ("head_back", self.head_back)]
+        if with_body and self.body_sub is not None:
+            parts.append(("body", self.body_sub))
         sl, i = {}, 0
         for n, t in parts:
             sl[n] = slice(i, i + len(t))
@@ -134,10 +178,10 @@ def _fps_subset(body, ids: Tensor, n: int) -> Tensor:
     return ids[torch.as_tensor(np.sort(farthest_point_ids(v, n)))]
 
 
-def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400) -> BodyParts:
+def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400, n_body: int = 300) -> BodyParts:
     """Index sets of ``body``; ``rhand99`` defaults to :func:`default_rhand99`."""
     cache = body.__dict__.setdefault("_toho_grasp_parts", {})
-    key = (None if rhand99 is None else tuple(int(i) for i in rhand99), n_sub)
+    key = (None if rhand99 is None else tuple(int(i) for i in rhand99), n_sub, n_body)
     if key in cache:
         return cache[key]
     mi = body.marker_index
@@ -146,7 +190,9 @@ def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400) -> BodyPar
         rhand99=default_rhand99(body) if rhand99 is None else torch.as_tensor(rhand99).long(),
         rhand=body.rhand_ids.long(), rhand_sub=_fps_subset(body, body.rhand_ids.long(), n_sub),
         foot_l=sole_vertex_ids(body, LEFT_FOOT_JOINTS), foot_r=sole_vertex_ids(body, RIGHT_FOOT_JOINTS),
-        head_front=mids[[mi["LFHD"], mi["RFHD"]]], head_back=mids[[mi["LBHD"], mi["RBHD"]]])
+        head_front=mids[[mi["LFHD"], mi["RFHD"]]], head_back=mids[[mi["LBHD"], mi["RBHD"]]],
+        body_sub=_fps_subset(body, torch.as_tensor(np.setdiff1d(np.arange(body.num_vertices),
+                                                                body.rhand_ids.numpy())), n_body))
     cache[key] = parts
     return parts
 
@@ -265,21 +311,22 @@ class RefineResult:
 
 def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offsets: Tensor,
                   obj: GraspObject, obj_rot: Tensor, obj_t: Tensor, rhand99: Tensor | None = None,
-                  cfg: RefineConfig | None = None) -> RefineResult:
+                  cfg: RefineConfig | None = None, table: TableSlab | None = None) -> RefineResult:
     """Refine B raw grasps of one object (batched; deterministic: no random steps).
 
     betas (B,10); pose (B,55,6) raw net pose; transl (B,3); pred_offsets (B,99,3) the net's
-    hand-to-object offsets; obj_rot (B,3,3) and obj_t (B,3) the object pose of each grasp.
+    hand-to-object offsets; obj_rot (B,3,3) and obj_t (B,3) the object pose of each grasp; table:
+    the top the body must stay out of (same frame), or None.
     Works inside ``torch.no_grad()`` too (it enables grad for its own variables only).
     """
     cfg = cfg or RefineConfig()
     with intra_op_threads(cfg.threads), torch.enable_grad():
-        return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg)
+        return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table)
 
 
-def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg) -> RefineResult:
-    parts = body_parts(body, rhand99, cfg.n_hand_verts)
-    ids, sl = parts.all_ids(full=False)
+def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table) -> RefineResult:
+    parts = body_parts(body, rhand99, cfg.n_hand_verts, cfg.n_body_verts)
+    ids, sl = parts.all_ids(full=False, with_body=table is not None)
     b = pose.shape[0]
     betas, pose0, t0 = betas.float(), pose.detach().float(), transl.detach().float()
     obj_rot, obj_t, pred = obj_rot.float(), obj_t.float(), pred_offsets.detach().float()
@@ -289,6 +336,10 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
             v0, _, _ = sk(rot6d_to_matrix(pose0), t0)
             low = torch.minimum(v0[:, sl["foot_l"], 1].min(-1).values, v0[:, sl["foot_r"], 1].min(-1).values)
             t0 = t0 - low[:, None] * torch.tensor([0.0, 1.0, 0.0])
+    if table is not None:  # closed form: step back out of the table top (the arm re-reaches below)
+        with torch.no_grad():
+            v0, _, _ = sk(rot6d_to_matrix(pose0), t0)
+            t0 = t0 + table.exit_shift(v0[:, sl["body"]], cfg.table_margin)
     opt_j = torch.tensor(OPT_JOINTS)
     scale = torch.tensor([_joint_lr(cfg, j) for j in OPT_JOINTS])[None, :, None]  # (1, J, 1)
     hand = torch.tensor([j in HAND_JOINTS for j in OPT_JOINTS])
@@ -328,13 +379,18 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
         l_prior = (cfg.w_prior_body * d2[:, ~hand].sum(-1) + cfg.w_prior_hand * d2[:, hand].sum(-1)
                    + cfg.w_prior_transl * d_t.pow(2).sum(-1))
         loss = (cfg.w_offset * l_off + cfg.w_pen * l_pen + cfg.w_contact * l_con + cfg.w_feet * l_feet
-                + cfg.w_gaze * l_gaze + l_prior).sum()
+                + cfg.w_gaze * l_gaze + l_prior)
+        if table is not None:
+            l_table = table.depth(verts[:, sl["body"]], cfg.table_margin).pow(2).sum(-1)
+            loss = loss + cfg.w_table * l_table
+        loss = loss.sum()
         adam.zero_grad()
         loss.backward()
         adam.step()
         history.append(float(loss.detach()) / b)
     terms = {"offset": cfg.w_offset * l_off, "pen": cfg.w_pen * l_pen, "contact": cfg.w_contact * l_con,
-             "feet": cfg.w_feet * l_feet, "gaze": cfg.w_gaze * l_gaze, "prior": l_prior} if cfg.steps else {}
+             "feet": cfg.w_feet * l_feet, "gaze": cfg.w_gaze * l_gaze, "prior": l_prior,
+             **({"table": cfg.w_table * l_table} if table is not None else {})} if cfg.steps else {}
     terms = {k: float(v.detach().mean()) for k, v in terms.items()}
 
     with torch.no_grad():
