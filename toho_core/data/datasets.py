@@ -341,6 +341,18 @@ class GraspDataset(_Base):
         return item
 
 
+def window_phase(markers: Tensor, transl: Tensor) -> Tensor:
+    """(2,) gait clock [phi0, cycles] of a window from its heel markers (T, 99, 3) and root
+    translation (T, 3) (gait_phase.py); zeros where the window does not walk (< 0.3 m)."""
+    from ..metrics import heel_marker_idx
+    from .gait_phase import separation, window_clock
+    move = (transl[-1] - transl[0])[[0, 2]].double().numpy()
+    if float(np.linalg.norm(move)) < 0.3:
+        return torch.zeros(2)
+    h = markers[:, heel_marker_idx()].double().numpy()
+    return torch.tensor(window_clock(separation(h[:, 0], h[:, 1], move)), dtype=torch.float32)
+
+
 class WindowDataset(_Base):
     """64-frame windows (stride 16) of every sequence, canonicalized to the window frame."""
 
@@ -361,5 +373,6 @@ class WindowDataset(_Base):
         pose, transl, rot, off = canonicalize_window(d["pose"][sl], d["transl"][sl], d["j0"][s])
         markers = d["markers"][sl] @ rot.T + off
         return {"pose": pose, "transl": transl, "betas": d["betas"][s], "markers": markers,
+                "phase": window_phase(markers, transl),
                 "foot_contact": d["foot_contact"][sl], "task": d["tasks"][s].long(),
                 "seq": torch.tensor(s), "start": torch.tensor(st)}

@@ -34,7 +34,7 @@ RATES = {"1x": 64, "4x": 256}
 
 
 def _collate(items: list[dict]) -> dict:
-    keys = ("pose", "transl", "betas", "foot_contact")
+    keys = ("pose", "transl", "betas", "foot_contact") + (("phase",) if "phase" in items[0] else ())
     return {k: torch.stack([torch.as_tensor(np.asarray(it[k])) if not torch.is_tensor(it[k]) else it[k]
                             for it in items]).float() for k in keys}
 
@@ -99,7 +99,10 @@ def evaluate_inbetween(dataset, body, inr, cnn, *, limit: int | None = None, see
             gt_acc[rate]["ps"] = gt_acc[rate]["ps"] + M.power_sum(g_jt)
             gt_acc[rate]["ps_acc"] = gt_acc[rate]["ps_acc"] + M.power_sum(accel(g_jt))
             for name, m in methods.items():
-                out = m.query(m.encode(th1, thT, dt, t1), tau)
+                # the INR's gait clock comes with the window (the data's, as in training)
+                clock = batch.get("phase") if getattr(getattr(m, "cfg", None), "phase_harmonics", 0) else None
+                args = (th1, thT, dt, t1) if clock is None else (th1, thT, dt, t1, clock)
+                out = m.query(m.encode(*args), tau)
                 mk, jt = _skin(body, betas, out.pose, out.transl)
                 a = acc[rate][name]
                 a["ade"].append(M.ade(mk, g_mk, reduce=False))

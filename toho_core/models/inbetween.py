@@ -47,6 +47,7 @@ Tensor = torch.Tensor
 N_JOINTS = 55
 POSE_DIM = N_JOINTS * 6      # 330
 N_CONTACT = 8
+DATA_FPS = 30.0             # the training windows' frame rate (data.grab.TARGET_FPS)
 OUT_DIM = POSE_DIM + 3 + N_CONTACT  # 341: pose 6D, root offset, foot-contact logits
 COND_DIM = 2 * POSE_DIM + 3  # theta_1, theta_T, dt
 
@@ -70,7 +71,11 @@ class InbetweenConfig:
     w_transl: float = 1.0
     w_marker: float = 1.0
     w_contact: float = 0.1
+    w_vel: float = 0.0                 # marker velocity L1 (m/s) on consecutive frame pairs
+    w_foot: float = 0.0                # foot-marker speed (m/s) where the data's foot is down
     train_frames: int = 0              # frames sampled per window per step (0: all)
+    frame_pairs: bool = False          # sample them as consecutive pairs (i, i+1): velocity losses
+    phase_harmonics: int = 0           # gait-phase clock inputs sin/cos(k phi(tau)), k = 1..H (0: none)
 
     def __post_init__(self) -> None:
         self.inr_hidden = tuple(int(h) for h in self.inr_hidden)
@@ -114,6 +119,7 @@ class InrWeights:
     t_1: Tensor
     blend_tau: float = 5 / 63
     meta: dict = field(default_factory=dict)
+    phase: Tensor | None = None     # (B, 2) gait clock [phi0, cycles] (None: no clock)
 
     @property
     def batch_size(self) -> int:
@@ -122,7 +128,8 @@ class InrWeights:
     def _map(self, fn) -> InrWeights:
         return InrWeights([fn(w) for w in self.weights], [fn(b) for b in self.biases], fn(self.extra),
                           fn(self.heading), fn(self.theta_1), fn(self.theta_T), fn(self.dt),
-                          fn(self.t_1), self.blend_tau, dict(self.meta))
+                          fn(self.t_1), self.blend_tau, dict(self.meta),
+                          None if self.phase is None else fn(self.phase))
 
     def select(self, idx) -> InrWeights:
         """Variants ``idx`` (int, slice or index tensor), keeping the batch dimension."""
@@ -140,12 +147,13 @@ class InrWeights:
         """Plain tensors/numbers (for torch.save with weights_only=True)."""
         return {"weights": list(self.weights), "biases": list(self.biases), "extra": self.extra,
                 "heading": self.heading, "theta_1": self.theta_1, "theta_T": self.theta_T,
-                "dt": self.dt, "t_1": self.t_1, "blend_tau": self.blend_tau}
+                "dt": self.dt, "t_1": self.t_1, "blend_tau": self.blend_tau,
+                **({} if self.phase is None else {"phase": self.phase})}
 
     @classmethod
     def from_state(cls, d: dict) -> InrWeights:
         return cls(list(d["weights"]), list(d["biases"]), d["extra"], d["heading"], d["theta_1"],
-                   d["theta_T"], d["dt"], d["t_1"], float(d["blend_tau"]))
+                   d["theta_T"], d["dt"], d["t_1"], float(d["blend_tau"]), phase=d.get("phase"))
 
     @staticmethod
     def cat(items: list[InrWeights]) -> InrWeights:
@@ -154,7 +162,10 @@ class InrWeights:
         return InrWeights([c(lambda w, i=i: w.weights[i]) for i in range(len(a.weights))],
                           [c(lambda w, i=i: w.biases[i]) for i in range(len(a.biases))],
                           c(lambda w: w.extra), c(lambda w: w.heading), c(lambda w: w.theta_1),
-                          c(lambda w: w.theta_T), c(lambda w: w.dt), c(lambda w: w.t_1), a.blend_tau)
+                          c(lambda w: w.theta_T), c(lambda w: w.dt), c(lambda w: w.t_1), a.blend_tau,
+                          phase=None if all(w.phase is None for w in items) else torch.cat(
+                              [w.phase if w.phase is not None else w.dt.new_zeros(w.batch_size, 2)
+                               for w in items]))
 
 
 # ---------------------------------------------------------------------------------- helpers
@@ -230,7 +241,7 @@ class InbetweenINR(nn.Module):
         g = torch.Generator().manual_seed(cfg.fourier_seed)
         self.register_buffer("freqs", torch.randn(cfg.fourier_freqs, generator=g, device="cpu")  # CPU: see head
                              * cfg.fourier_sigma)
-        self.dims = [1 + 2 * cfg.fourier_freqs, *cfg.inr_hidden, OUT_DIM]
+        self.dims = [1 + 2 * cfg.fourier_freqs + 2 * cfg.phase_harmonics, *cfg.inr_hidden, OUT_DIM]
         self.shared_w = nn.ParameterList()
         self.shared_b = nn.ParameterList()
         for i, (a, b) in enumerate(zip(self.dims[:-1], self.dims[1:])):
@@ -261,10 +272,28 @@ class InbetweenINR(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
     # ------------------------------------------------------------------ pieces
-    def features(self, tau: Tensor) -> Tensor:
-        """(..., N) -> (..., N, 1 + 2 nf) random Fourier features of tau."""
+    def features(self, tau: Tensor, phase: Tensor | None = None) -> Tensor:
+        """(1|B, N) -> (1|B, N, 1 + 2 nf [+ 2 H]) random Fourier features of tau, then the gait
+        clock: sin/cos of k * 2 pi (phi0 + cycles tau) for phase (B, 2) = [phi0, cycles] (gait
+        cycles: left heel strike at 0; zeros for None, or a window without a walk).
+
+        A window's endpoints do not say how many steps lie between them (three or four steps
+        join the same two poses), so a regression from them alone averages the phasings into
+        feet that glide; the clock says where each step falls."""
         ang = (2 * math.pi) * tau[..., None] * self.freqs
-        return torch.cat([tau[..., None], torch.sin(ang), torch.cos(ang)], -1)
+        out = torch.cat([tau[..., None], torch.sin(ang), torch.cos(ang)], -1)
+        h = self.cfg.phase_harmonics
+        if not h:
+            return out
+        if phase is None:
+            return torch.cat([out, out.new_zeros(out.shape[:-1] + (2 * h,))], -1)
+        phi = (2 * math.pi) * (phase[:, 0:1] + phase[:, 1:2] * tau)           # (B, N)
+        k = torch.arange(1, h + 1, dtype=tau.dtype, device=tau.device)
+        a = phi[..., None] * k
+        clock = torch.cat([torch.sin(a), torch.cos(a)], -1)                   # (B, N, 2H)
+        # a window with no walk (cycles 0) gets no clock, as in training
+        clock = clock * (phase[:, 1:2] != 0).to(clock.dtype)[..., None]
+        return torch.cat([out.expand(clock.shape[0], -1, -1), clock], -1)
 
     def condition(self, theta_1: Tensor, theta_T: Tensor, dt: Tensor) -> Tensor:
         return torch.cat([theta_1.reshape(-1, POSE_DIM), theta_T.reshape(-1, POSE_DIM), dt], -1)
@@ -305,10 +334,13 @@ class InbetweenINR(nn.Module):
         return h
 
     # ------------------------------------------------------------------ the API
-    def encode(self, theta_1: Tensor, theta_T: Tensor, dt: Tensor, t_1: Tensor | None = None
-               ) -> InrWeights:
+    def encode(self, theta_1: Tensor, theta_T: Tensor, dt: Tensor, t_1: Tensor | None = None,
+               phase: Tensor | None = None) -> InrWeights:
         """World-frame endpoints theta_1, theta_T (B, 55, 6), dt = t_T - t_1 (B, 3), optional t_1
-        (B, 3) -> the variants' INR weights (world frame folded in)."""
+        (B, 3) and gait clock phase (B, 2) [phi0, cycles] -> the variants' INR weights (world frame
+        folded in)."""
+        if phase is not None and not self.cfg.phase_harmonics:
+            phase = None                      # a network trained without the clock ignores it
         b = theta_1.shape[0]
         t_1 = torch.zeros(b, 3, dtype=theta_1.dtype, device=theta_1.device) if t_1 is None else t_1
         rot = heading_rotation(theta_1)                               # world -> window (B, 3, 3)
@@ -318,8 +350,8 @@ class InbetweenINR(nn.Module):
         grad = torch.is_grad_enabled()
         chain = self._chain_autograd if grad else self._chain
         ends = torch.tensor([0.0, 1.0], dtype=theta_1.dtype, device=theta_1.device)
-        raw_ends = chain(self.features(ends)[None].expand(b, -1, -1) if grad else self.features(ends)[None],
-                         ws, bs)                                       # (B, 2, 341), no last bias
+        f_ends = self.features(ends[None], phase)
+        raw_ends = chain(f_ends.expand(b, -1, -1) if grad else f_ends, ws, bs)  # (B, 2, 341), no last bias
         raw_ends = raw_ends + bs[-1]
         extra = _extra_terms(th1c, thTc, dt_c, raw_ends[:, :1], raw_ends[:, 1:], self.cfg.residual_lerp)
         extra = extra.clone()
@@ -329,7 +361,7 @@ class InbetweenINR(nn.Module):
         extra = _rotate_out_columns(extra, rot)
         extra[:, 0, POSE_DIM:POSE_DIM + 3] += t_1
         return InrWeights(ws, bs[:-1] + [torch.zeros_like(bs[-1])], extra, rot, theta_1, theta_T, dt,
-                          t_1, self.blend_tau)
+                          t_1, self.blend_tau, phase=phase)
 
     def query(self, w: InrWeights, tau: Tensor) -> InbetweenOutput:
         """tau (N,) for every variant or (B, N) -> InbetweenOutput (B, N, ...), world frame.
@@ -338,7 +370,7 @@ class InbetweenINR(nn.Module):
         """
         tau = torch.as_tensor(tau, dtype=w.extra.dtype, device=w.extra.device).clamp(0, 1)
         t2 = tau[None] if tau.dim() == 1 else tau                       # (1|B, N)
-        feat = self.features(t2)
+        feat = self.features(t2, w.phase)
         basis = tau_basis(t2, w.blend_tau)                              # (1|B, N, 4)
         if torch.is_grad_enabled():
             b = w.batch_size
@@ -352,8 +384,8 @@ class InbetweenINR(nn.Module):
                                out[..., POSE_DIM:POSE_DIM + 3], out[..., POSE_DIM + 3:])
 
     def forward(self, theta_1: Tensor, theta_T: Tensor, dt: Tensor, tau: Tensor,
-                t_1: Tensor | None = None) -> InbetweenOutput:
-        return self.query(self.encode(theta_1, theta_T, dt, t_1), tau)
+                t_1: Tensor | None = None, phase: Tensor | None = None) -> InbetweenOutput:
+        return self.query(self.encode(theta_1, theta_T, dt, t_1, phase), tau)
 
     @torch.no_grad()
     def fit_normalizer(self, theta_1: Tensor, theta_T: Tensor, dt: Tensor) -> None:
@@ -392,6 +424,21 @@ def inbetween_losses(out: InbetweenOutput, batch: dict, frames: Tensor | None, b
         l_c = F.binary_cross_entropy_with_logits(out.contact_logits, contact_gt.to(out.contact_logits))
         total = total + cfg.w_contact * l_c
         logs["contact"] = l_c.item()
+    if cfg.frame_pairs and (cfg.w_vel > 0 or cfg.w_foot > 0):
+        # frames come as pairs (i, i+1): velocities of the predicted and the data's markers.
+        # A regressed walk averages its phases into feet that glide; the data's feet stand still
+        # while they are down, so their speed there is penalised directly (MDM's foot-contact loss)
+        fps = DATA_FPS
+        mk = mk.reshape(b, n // 2, 2, -1, 3)
+        gt = markers_gt.reshape(b, n // 2, 2, -1, 3)
+        v_p = (mk[:, :, 1] - mk[:, :, 0]) * fps
+        v_g = (gt[:, :, 1] - gt[:, :, 0]) * fps
+        l_vel = (v_p - v_g).abs().mean()
+        down = contact_gt.reshape(b, n // 2, 2, -1).amin(2)                  # (B, n/2, 8) both frames
+        feet = v_p[:, :, body.foot_marker_idx].norm(dim=-1)                  # (B, n/2, 8) m/s
+        l_foot = (feet * down).sum() / down.sum().clamp_min(1.0)
+        total = total + cfg.w_vel * l_vel + cfg.w_foot * l_foot
+        logs["vel"], logs["foot"] = l_vel.item(), l_foot.item()
     return total, logs
 
 

@@ -36,7 +36,8 @@ class InbetweenTrainConfig:
     """Everything ``train_inbetween`` needs; JSON-overridable (``--config``), stored in checkpoints."""
 
     # the defaults are what the bundled weights were trained with (docs/inbetween.md)
-    inr: InbetweenConfig = field(default_factory=lambda: InbetweenConfig(train_frames=16))
+    inr: InbetweenConfig = field(default_factory=lambda: InbetweenConfig(
+        train_frames=16, frame_pairs=True, w_vel=0.05, w_foot=0.2, phase_harmonics=2))
     cnn: CnnInfillConfig = field(default_factory=lambda: CnnInfillConfig(train_frames=16))
     train_inr: TrainConfig = field(default_factory=lambda: TrainConfig(
         steps=2000, batch_size=32, lr=1e-3, lr_decay_at=0.75, ckpt_every=500, log_every=25))
@@ -200,11 +201,14 @@ def _inr_loss(body, cfg: InbetweenConfig, seed: int):
         th1, thT, dt, _ = window_endpoints(batch)
         t = batch["pose"].shape[1]
         frames = None
-        if cfg.train_frames and cfg.train_frames < t:
+        if cfg.frame_pairs:  # train_frames // 2 pairs (i, i+1), for the velocity losses
+            i = torch.randperm(t - 1, generator=g)[:max(cfg.train_frames // 2, 1) if cfg.train_frames else t - 1]
+            frames = torch.stack([i, i + 1], 1).reshape(-1)
+        elif cfg.train_frames and cfg.train_frames < t:
             frames = torch.randperm(t, generator=g)[:cfg.train_frames].sort().values
         idx = torch.arange(t) if frames is None else frames
         tau = idx.to(th1) / (t - 1)
-        out = net(th1, thT, dt, tau)
+        out = net(th1, thT, dt, tau, phase=batch.get("phase") if cfg.phase_harmonics else None)
         return inbetween_losses(out, batch, frames, body, cfg)
     return loss_fn
 
