@@ -28,6 +28,7 @@ from .floor_path import FloorPath
 from .gait_bank import GaitBank
 
 Tensor = torch.Tensor
+MERGE_BELOW = 0.7           # a middle shorter than this many windows joins the first window
 SPEED_SLACK = 0.12          # the middle of the walk may go this much faster or slower to stay in step
 SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach (as before chaining)
 SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
@@ -42,6 +43,7 @@ class ApproachChain:
     transl: Tensor
     durations: list[float]
     info: dict = field(default_factory=dict)
+    phase: Tensor | None = None     # (K, 2) each window's gait clock [phi0, cycles] (gait_phase.py)
 
     @property
     def duration_s(self) -> float:
@@ -69,10 +71,14 @@ def _circ(a: np.ndarray | float) -> np.ndarray:
 
 def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None, start_transl: Tensor,
                grasp_pose: Tensor, grasp_transl: Tensor, j0: Tensor, height: float,
-               window_s: float, rng: np.random.Generator) -> ApproachChain:
+               window_s: float, rng: np.random.Generator, pace: float = 1.0) -> ApproachChain:
     """The approach's windows from the start (pose (55, 6), transl (3,)) to the grasp keyframe
     along ``path``. j0: (3,) the body's rest pelvis; height: its standing height (m). start_pose
-    None: the walker's own standing pose from the bank (at start_transl's floor position)."""
+    None: the walker's own standing pose from the bank (at start_transl's floor position).
+    pace: walking speed x the walker's own. People walk faster with longer *and* quicker steps,
+    each about with the square root of the speed (Grieve & Gear 1966; Winter: speed = step length
+    x cadence), so the distances between keys scale with ``pace`` and the gait phase advances
+    ``sqrt(pace)`` faster, while every window keeps its trained length."""
     W = float(window_s)
     length = path.length
     if bank is None or len(bank) == 0:
@@ -90,13 +96,15 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
         start_pose = _place(bank.start_pose[i], heading)
         start_transl = start_transl.clone()
         start_transl[1] = float(bank.start_pelvis_y[i]) * r_i - float(j0[1])
+    one_s = max(W, length / SHORT_WALK_SPEED + SHORT_EXTRA_S)
     one = ApproachChain(torch.stack([start_pose, grasp_pose]), torch.stack([start_transl, grasp_transl]),
-                        [max(W, length / SHORT_WALK_SPEED + SHORT_EXTRA_S)], {"windows": 1, "reason": "short"})
-    d_first = float(bank.first_dist[i]) * r_i
-    speed = float(bank.speed[i]) * r_i
-    stride = float(bank.stride[i])
+                        [one_s], {"windows": 1, "reason": "short"},
+                        torch.tensor([[0.0, float(bank.stride[i]) * max(one_s - 1.2, 0.0)]]))
+    d_first = float(bank.first_dist[i]) * r_i * pace
+    speed = float(bank.speed[i]) * r_i * pace
+    stride = float(bank.stride[i]) * float(np.sqrt(pace))
     r_all = height / bank.height.astype(float)
-    d_last = bank.last_dist.astype(float) * r_all                           # (S,)
+    d_last = bank.last_dist.astype(float) * r_all * pace                    # (S,)
     if length < 0.6 * d_first + float(np.median(d_last)):
         return one
     middle = length - d_first - d_last                                      # (S,) metres between keys
@@ -109,6 +117,7 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
         first_s = float(np.clip(W * (length - d_last[j]) / d_first, 0.75 * W, 1.4 * W))
         keys.append((length - d_last[j], bank.last_pose[j], float(bank.last_pelvis_y[j]) * r_all[j]))
         durations = [first_s, W]
+        phases = [float(bank.last_phase[j])]
         info: dict = {"windows": 2, "walker": i, "last": j}
     else:
         # first key, cruise keys in step, last key whose phase the walk reaches
@@ -131,18 +140,38 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
         best.sort()
         pick = best[: min(5, len(best))]
         _, j, t_mid = pick[int(rng.integers(len(pick)))]
+        if t_mid < MERGE_BELOW * W:
+            # too little between the keys for a window of its own: the first window walks on to
+            # the last key (1.0-1.7 W; the corpus's first windows cover their d_first in W)
+            keys.append((length - d_last[j], bank.last_pose[j], float(bank.last_pelvis_y[j]) * r_all[j]))
+            info = {"windows": 2, "walker": i, "last": j, "speed_ms": round(speed, 3)}
+            return _chain(path, start_pose, start_transl, grasp_pose, grasp_transl, j0, keys,
+                          [W + t_mid, W], info, [float(bank.last_phase[j])], stride)
         n_mid = max(1, int(round(t_mid / W)))
         keys.append((d_first, bank.first_pose[i], float(bank.first_pelvis_y[i]) * y_scale))
+        phases = [phi0]
         n_c = int(bank.cruise_n[i])
         for k in range(1, n_mid):
             phase = (phi0 + k * t_mid / n_mid * stride) % 1.0
             c = int(np.argmin(_circ(bank.cruise_phase[i, :n_c] - phase)))
             keys.append((d_first + k * middle[j] / n_mid, bank.cruise_pose[i, c],
                          float(bank.cruise_pelvis_y[i, c]) * y_scale))
+            phases.append(phase)
         keys.append((length - d_last[j], bank.last_pose[j], float(bank.last_pelvis_y[j]) * r_all[j]))
+        phases.append(float(bank.last_phase[j]))
         durations = [W] + [t_mid / n_mid] * n_mid + [W]
         info = {"windows": len(durations), "walker": i, "last": j, "speed_ms": round(speed, 3),
                 "middle_speed_ms": round(float(middle[j]) / t_mid, 3)}
+    return _chain(path, start_pose, start_transl, grasp_pose, grasp_transl, j0, keys, durations, info,
+                  phases, stride)
+
+
+def _chain(path: FloorPath, start_pose: Tensor, start_transl: Tensor, grasp_pose: Tensor,
+           grasp_transl: Tensor, j0: Tensor, keys: list, durations: list[float], info: dict,
+           phases: list[float], stride: float) -> ApproachChain:
+    """The chain through ``keys`` (distance along the path, canonical pose, pelvis height), each
+    with its gait phase; window w's clock starts at its first key's phase and runs at ``stride``
+    cycles per second (the first window's is the same line, traced back from the first key)."""
     poses, transl = [start_pose], [start_transl]
     for s, pose, pel_y in keys:
         p, yaw = path.at(s)
@@ -150,8 +179,11 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
         transl.append(torch.tensor([p[0], pel_y, p[1]], dtype=torch.float32) - j0.float())
     poses.append(grasp_pose)
     transl.append(grasp_transl)
-    info["path_m"] = round(length, 3)
-    return ApproachChain(torch.stack(poses), torch.stack(transl), [float(d) for d in durations], info)
+    info["path_m"] = round(path.length, 3)
+    cyc = [stride * float(d) for d in durations]
+    phi0 = [(phases[0] - cyc[0]) % 1.0, *phases]
+    clock = torch.tensor([[p, c] for p, c in zip(phi0, cyc)], dtype=torch.float32)
+    return ApproachChain(torch.stack(poses), torch.stack(transl), [float(d) for d in durations], info, clock)
 
 
 def query_chain(inbetweener, weights, bounds: Tensor | None, tau: Tensor) -> tuple[Tensor, Tensor]:

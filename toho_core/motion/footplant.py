@@ -47,6 +47,8 @@ class FootPlan:
     drop: Tensor
     legs: Tensor
     steps: int
+    mode: str = "procedural"   # "own": the INR's own footfalls pinned; "procedural": steps made on its
+                               # root path (its feet glide too much to find them); "standing"
 
     def at(self, tau: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """The planned targets at tau (N,) -> ankle (N,2,3), rotation (N,2,3,3), drop (N,)."""
@@ -95,6 +97,77 @@ def leg_chain(rot: Tensor, transl: Tensor, joints: Tensor) -> dict[str, Tensor]:
     return {k: torch.stack(v, 1) for k, v in out.items()}
 
 
+def _own_steps(ch: dict, u: Tensor, xz: Tensor, scale: float, length: float
+               ) -> list[tuple[int, float, float, Tensor, Tensor, float]] | None:
+    """The INR's own footfalls as footsteps, or None when its feet glide too much to find them.
+
+    A foot is down where its ankle moves at under half the pelvis's speed (or under 0.15 m/s)
+    within 5 cm of its lowest height; each run of down samples (>= 0.12 s) pins the ankle where
+    it moved least, kept only as long as the INR's own ankle stays within 6 cm of that spot (a
+    glide is not a stance). The steps land at the runs' starts and swing from the previous one's
+    end: the walk's timing, lengths and placement stay the network's.
+    """
+    s_n = u.shape[0]
+    dt = float(u[1] - u[0])
+    a = ch["ankle"]                                                  # (S, 2, 3)
+    sp = (a[1:, :, [0, 2]] - a[:-1, :, [0, 2]]).norm(dim=-1) / dt    # (S-1, 2)
+    sp = torch.cat([sp[:1], sp])
+    pel = (xz[1:] - xz[:-1]).norm(dim=-1) / dt
+    pel = torch.cat([pel[:1], pel])                                  # (S,)
+    low = a[..., 1] - a[..., 1].amin(0) < 0.05 * scale
+    down = ((sp < 0.5 * pel[:, None]) | (sp < 0.15)) & low           # (S, 2)
+    min_run = max(2, int(round(0.12 / dt)))
+    plants: list[tuple[int, int, int, int]] = []                     # (foot, start, end, anchor)
+    for f in (0, 1):
+        i = 0
+        while i < s_n:
+            if not bool(down[i, f]):
+                i += 1
+                continue
+            j = i
+            while j + 1 < s_n and bool(down[j + 1, f]):
+                j += 1
+            if j - i + 1 >= min_run or i == 0 or j == s_n - 1:
+                k = 0 if i == 0 else s_n - 1 if j == s_n - 1 else i + int(sp[i:j + 1, f].argmin())
+                # keep the run only where the INR's ankle stays near the pinned spot
+                near = (a[i:j + 1, f, [0, 2]] - a[k, f, [0, 2]]).norm(dim=-1) <= 0.06 * scale
+                lo = k - i
+                while lo > 0 and bool(near[lo - 1]):
+                    lo -= 1
+                hi = k - i
+                while hi < j - i and bool(near[hi + 1]):
+                    hi += 1
+                if hi - lo + 1 >= min_run or i == 0 or j == s_n - 1:
+                    plants.append((f, i + lo, i + hi, k))
+            i = j + 1
+    # alternate feet in time order; the walk must have been found (a step per ~1.2 m at most)
+    plants.sort(key=lambda p: p[1])
+    moving = [p for p in plants if p[1] > 0 and p[2] < s_n - 1]
+    if length > 0.5 * scale and len(moving) < length / (1.2 * scale):
+        return None
+    # a walk, not a glide: feet alternate, and the pelvis passes a standing foot by at most a step
+    # and a half (0.65 m for 1.7 m) while it stands (Perry: step 0.41-0.45 x height)
+    seg = torch.cat([xz.new_zeros(1), (xz[1:] - xz[:-1]).norm(dim=-1).cumsum(0)])
+    for (f0, *_), (f1, *_) in zip(moving, moving[1:]):
+        if f0 == f1:
+            return None
+    if any(float(seg[j] - seg[i]) > 0.65 * scale for _, i, j, _ in moving):
+        return None
+    steps = []
+    last_end = {0: 0, 1: 0}
+    for f, i, j, k in plants:
+        if i == 0:
+            last_end[f] = j
+            continue
+        t_land = float(u[i])
+        t_sw = max(float(u[i] - u[last_end[f]]), 2 * dt)
+        lift = float((a[last_end[f]:i + 1, f, 1] - a[k, f, 1]).amax().clamp_min(0.0))
+        steps.append((f, t_land, t_sw, a[k, f].clone(), ch["g_ankle"][k, f].clone(), max(lift, 0.5 * LIFT * scale)))
+        last_end[f] = j
+    steps.sort(key=lambda st: st[1])
+    return steps
+
+
 def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
               scale: float = 1.0) -> FootPlan:
     """Plan the footsteps of an approach sampled at N_SAMPLES uniform taus.
@@ -131,9 +204,11 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
     start_a, end_a = ch["ankle"][0], ch["ankle"][-1]             # (2, 3)
     start_r, end_r = ch["g_ankle"][0], ch["g_ankle"][-1]         # (2, 3, 3)
     lift_h = LIFT * scale
+    mode = "procedural"
     # footsteps: (foot, land time, swing time, ankle target (3,), ankle rotation (3, 3), lift)
     steps: list[tuple[int, float, float, Tensor, Tensor, float]] = []
     if length < 0.2 * scale:
+        mode = "standing"
         # standing (a manipulation, a short approach): each foot keeps its place and settles into
         # the end pose's; a step if that is more than 3 cm away, else a slow slide over the 2nd half
         t = 0.35 * duration_s
@@ -144,6 +219,9 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
                 steps.append((f, t, SWING_S, end_a[f].clone(), end_r[f].clone(), lift_h))
             else:
                 steps.append((f, duration_s, 0.5 * duration_s, end_a[f].clone(), end_r[f].clone(), 0.0))
+    elif (own := _own_steps(ch, u, xz, scale, length)) is not None:
+        steps = own
+        mode = "own"
     else:
         n = max(1, math.ceil(length / (STEP_LEN * scale)))
         ln = length / n
@@ -213,7 +291,7 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
     # the IK is solved here, at the plan's samples; a render interpolates its result
     solved = _solve_legs(ankle, arot, drop, pose, rot, transl, joints)
-    return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps))
+    return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), mode)
 
 
 def _frame(a: Tensor, b: Tensor) -> Tensor:

@@ -16,8 +16,8 @@ to Next-Gen Animation", GDC 2016): per sequence,
   the last steps, the stop and the reach follow), with the distance still to walk.
 
 Poses are stored with the root's yaw taken relative to the walking direction, so a pose can be
-placed on any path heading. Gait phase: 0 at the frame the left ankle is furthest ahead of the
-right along the walk (left heel strike), 0.5 at the opposite extreme, linear between them.
+placed on any path heading. Gait phase (data/gait_phase.py): 0 at the frame the left ankle is
+furthest ahead of the right along the walk (left heel strike), 0.5 at the opposite extreme.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from ..body.skeleton import JOINT_INDEX as J
+from ..data.gait_phase import phase_track
 from ..errors import InputError
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
 
@@ -95,22 +96,6 @@ class GaitBank:
 
 
 # ---------------------------------------------------------------------- mining the corpus
-def _phase(sep: Array) -> Array:
-    """Gait phase (T,) in [0, 1) (NaN outside the first and last extremum) from the signed
-    fore-aft separation left - right ankle (T,): maxima 0, minima 0.5."""
-    from scipy.signal import find_peaks
-    hi, _ = find_peaks(sep, prominence=0.08)
-    lo, _ = find_peaks(-sep, prominence=0.08)
-    ev = sorted([(int(i), 0.0) for i in hi] + [(int(i), 0.5) for i in lo])
-    ph = np.full(len(sep), np.nan)
-    for (a, pa), (b, pb) in zip(ev, ev[1:]):
-        if pa == pb:          # two strikes of one foot in a row: no alternating step there
-            continue
-        u = (np.arange(a, b + 1) - a) / max(b - a, 1)
-        ph[a:b + 1] = (pa + 0.5 * u) % 1.0
-    return ph
-
-
 def _walk_frame(rot: Array, vel: Array) -> Array:
     """Yaw (T,) of the walking direction (pelvis velocity, floor) where it moves, else its facing."""
     face = np.arctan2(rot[:, 0, 2], rot[:, 2, 2])
@@ -146,7 +131,7 @@ def mine_sequence(seq, body) -> dict | None:
     yaw = _walk_frame(rot, vel)
     fwd = np.stack([np.sin(yaw), np.cos(yaw)], -1)
     sep = ((j[:, J["left_ankle"], [0, 2]] - j[:, J["right_ankle"], [0, 2]]) * fwd).sum(-1)
-    ph = _phase(sep[:g])
+    ph = phase_track(sep[:g])
     walk = np.arange(g)
     top = float(speed[:g].max())
     cruise = walk[(speed[:g] >= CRUISE_FRACTION * top) & np.isfinite(ph)]

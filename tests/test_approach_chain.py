@@ -1,0 +1,120 @@
+"""The approach as chained INR windows through gait-bank key poses (issue #14 item 3).
+
+Windows keep the trained length; joins are continuous; variants (and tasks) walk differently; the
+grasp keyframes stay out of the table; the gait bank file is checked on load."""
+
+import numpy as np
+import pytest
+import torch
+
+from toho_core.data.grab import WINDOW_S
+from toho_core.errors import InputError
+from toho_core.evaluation.quality import LAYOUTS, make_scene
+from toho_core.metrics import apd
+from toho_core.motion.gait_bank import GaitBank
+from toho_core.pipeline import Pipeline, scene_frame
+
+
+@pytest.fixture(scope="module")
+def pipe():
+    return Pipeline.load()
+
+
+@pytest.fixture(scope="module")
+def far(pipe):
+    """4 m from a 1.00 m table, starting with the back to it: a long walk with a turn."""
+    scene = make_scene("lift", "bottle", LAYOUTS[2])
+    return scene, pipe.generate(scene, 3, seed=2)
+
+
+def test_the_bundled_weights_ship_a_gait_bank(pipe):
+    assert pipe.gait_bank is not None and len(pipe.gait_bank) >= 16
+
+
+def test_a_long_walk_is_several_windows_of_the_trained_length(far):
+    _, inters = far
+    for it in inters:
+        info = it.meta["approach"]
+        assert info["windows"] >= 2
+        k = it.approach.weights.batch_size
+        assert k == info["windows"] == len(it.approach.bounds) - 1
+        d = np.diff(it.approach.bounds.numpy()) * it.approach.duration_s
+        assert d.min() >= 0.7 * WINDOW_S and d.max() <= 1.75 * WINDOW_S, d
+
+
+def test_windows_join_without_a_jump(far):
+    """At every join the two windows meet: positions continuous, velocity without a pop."""
+    _, inters = far
+    it = inters[0]
+    for tb in it.approach.bounds[1:-1].tolist():
+        tau = torch.tensor([tb - 2e-4, tb - 1e-4, tb, tb + 1e-4, tb + 2e-4])
+        _, transl = it._segment(it.approach, tau, plant_feet=False)
+        step = (transl[1:] - transl[:-1]).norm(dim=-1)
+        assert float(step.max()) < 2e-3, step                       # no jump across the join
+
+
+def test_variants_walk_differently(pipe, far):
+    scene, inters = far
+    takes = [i.render(with_contact=False) for i in inters]
+    n = min(int(t.meta["grasp_frame"]) for t in takes)
+    mk = [pipe.body.markers(t.betas.reshape(1, -1).expand(n, -1), t.pose[:n], t.transl[:n]) for t in takes]
+    assert float(apd(torch.stack(mk))) > 0.05                       # issue #14: APD of the approach
+
+
+def test_takes_of_different_tasks_do_not_share_their_walker(pipe):
+    walkers = set()
+    for task in ("lift", "pass", "inspect"):
+        scene = make_scene(task, "bottle", LAYOUTS[2])
+        walkers.add(pipe.generate(scene, 1, seed=5)[0].meta["approach"].get("walker"))
+    assert len(walkers) > 1
+
+
+def test_grasp_keyframes_stay_out_of_the_table_top(pipe):
+    """The object 35 cm in from the edge: the refinement steps the body back out of the top."""
+    scene = make_scene("lift", "bottle", LAYOUTS[2])
+    plans = pipe.plan_variants(scene, pipe.sample_variants(scene, 2, 2))
+    slab = pipe._table_slab(scene, scene_frame(scene))
+    betas = torch.tensor(scene.human.betas, dtype=torch.float32)[None].expand(2, -1)
+    for p in plans:
+        v = pipe.body(betas, p.grasp_pose.float(), p.grasp_transl.float()).vertices
+        assert float(slab.depth(scene_frame(scene).to_scene(v), 0.0).max()) <= 0.005
+
+
+def test_without_a_gait_bank_the_approach_is_one_window(pipe):
+    bare = Pipeline(pipe.body, pipe.sampler, pipe.goalnet, pipe.inbetweener, pipe.weights_dir, None)
+    scene = make_scene("lift", "bottle", LAYOUTS[2])
+    it = bare.generate(scene, 1, seed=2)[0]
+    assert it.approach.bounds is None and it.meta["approach"]["windows"] == 1
+    assert torch.isfinite(it.render(with_contact=False).pose).all()
+
+
+def test_gait_bank_round_trip_and_bad_files(tmp_path, pipe):
+    bank = pipe.gait_bank
+    bank.save(tmp_path / "bank.npz")
+    again = GaitBank.load(tmp_path / "bank.npz")
+    assert np.array_equal(again.first_pose, bank.first_pose) and len(again) == len(bank)
+    with pytest.raises(InputError, match="does not exist"):
+        GaitBank.load(tmp_path / "missing.npz")
+    np.savez(tmp_path / "other.npz", format=np.array("something-else"))
+    with pytest.raises(InputError, match="format"):
+        GaitBank.load(tmp_path / "other.npz")
+
+
+def test_a_faster_pace_walks_faster_with_longer_steps(pipe):
+    """pace re-plans the walk (longer, quicker steps); the windows keep their trained length."""
+    import copy
+    scene = make_scene("lift", "bottle", LAYOUTS[2])
+    fast = copy.deepcopy(scene)
+    fast.human.pace = 1.4
+    slow_it = pipe.generate(scene, 1, seed=3)[0]
+    fast_it = pipe.generate(fast, 1, seed=3)[0]
+    assert fast_it.approach.duration_s < slow_it.approach.duration_s
+    assert fast_it.meta["approach"]["speed_ms"] > 1.2 * slow_it.meta["approach"]["speed_ms"]
+    # the scene file keeps the pace; an older file (no pace) reads as 1.0, a bad one is refused
+    from toho_core.scene import Scene
+    assert Scene.from_dict(fast.to_dict()).human.pace == 1.4
+    assert "pace" not in scene.to_dict()["human"]
+    bad = fast.to_dict()
+    bad["human"]["pace"] = 3.0
+    with pytest.raises(InputError, match="pace"):
+        Scene.from_dict(bad)
