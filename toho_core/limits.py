@@ -179,3 +179,9 @@ def check_reach(initial: Sequence[float], final: Sequence[float], where: str | N
 def _short_repr(x: Any, n: int = 40) -> str:
     r = repr(x)
     return r if len(r) <= n else r[:n] + "..."
+
+
+# walking pace: a multiple of the gait-bank walker's own speed (people walk 0.8-1.8 m/s; the corpus
+# walkers 0.8-1.15 m/s, so 0.6-1.5 keeps the chained windows' steps within what the INR has seen
+# scaled by at most +-50 %)
+PACE_RANGE = (0.6, 1.5)

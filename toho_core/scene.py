@@ -50,6 +50,7 @@ class HumanSpec:
     position: tuple[float, float] = (0.0, -2.0)  # start x, z on the floor
     heading: float = 0.0                         # rad about +Y; 0 faces +Z
     gender: str = "neutral"
+    pace: float = 1.0                            # walking speed x the gait bank walker's own (0.6-1.5)
 
 
 GENDERS = ("neutral", "male", "female")
@@ -126,7 +127,9 @@ class Scene:
                 "table": {"enabled": t.enabled, "centre": tuple(t.centre), "size": tuple(t.size),
                           "height": t.height},
                 "human": {"betas": tuple(h.betas), "position": tuple(h.position),
-                          "heading": h.heading, "gender": h.gender}}
+                          "heading": h.heading, "gender": h.gender,
+                          # the default is left out, so plan keys of older files still match
+                          **({"pace": h.pace} if h.pace != 1.0 else {})}}
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "scene") -> Scene:
@@ -173,5 +176,6 @@ class Scene:
         human = HumanSpec(limits.check_betas(h["betas"], name=f"{w}.betas"),
                           limits.check_vector(h["position"], f"{w}.position", 2),
                           limits.check_number(h["heading"], f"{w}.heading", -limits.MAX_ANGLE_RAD,
-                                              limits.MAX_ANGLE_RAD, unit="rad"), h["gender"])
+                                              limits.MAX_ANGLE_RAD, unit="rad"), h["gender"],
+                          limits.check_number(h["pace"], f"{w}.pace", *limits.PACE_RANGE))
         return cls(task=task, object=obj, table=table, human=human)

@@ -226,8 +226,8 @@ class DocumentModel:
         self._push("table", self.scene_model.table_with(**fields), "Edit table", token)
 
     def set_human(self, position: Any = None, heading: float | None = None, betas: Any = None,
-                  token: int | None = None, text: str = "Edit start pose") -> None:
-        self._push("human", self.scene_model.human_with(position, heading, betas), text, token)
+                  token: int | None = None, text: str = "Edit start pose", pace: float | None = None) -> None:
+        self._push("human", self.scene_model.human_with(position, heading, betas, pace), text, token)
 
     def set_beta(self, i: int, value: float, token: int | None = None) -> None:
         b = list(self.scene.human.betas)

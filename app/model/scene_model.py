@@ -13,6 +13,7 @@ import math
 from dataclasses import asdict
 from typing import Any
 
+from toho_core import limits
 from toho_core.errors import InputError
 from toho_core.geometry.rotations import np_axis_angle_to_matrix
 from toho_core.motion.timing import TimingCurve
@@ -136,8 +137,11 @@ class SceneModel:
         t.update(fields)
         return t
 
-    def human_with(self, position: Any = None, heading: float | None = None, betas: Any = None) -> dict:
+    def human_with(self, position: Any = None, heading: float | None = None, betas: Any = None,
+                   pace: float | None = None) -> dict:
         h = asdict(self.scene.human)
+        if pace is not None:
+            h["pace"] = limits.check_number(pace, "walking pace", *limits.PACE_RANGE)
         if position is not None:
             h["position"] = (float(position[0]), float(position[1]))
         if heading is not None:

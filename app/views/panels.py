@@ -27,6 +27,7 @@ from PySide6.QtWidgets import (
 )
 
 from toho_core.errors import InputError
+from toho_core.limits import PACE_RANGE
 from toho_core.tasks import TASK_DESCRIPTIONS, TASKS
 
 from ..model import assets
@@ -154,6 +155,12 @@ class ScenePanel(_Panel):
             s.valueChanged.connect(self._human_edited)
         f.addRow("Position x z (m)", _row(*self.human_pos))
         f.addRow("Heading", self.heading)
+        self.pace = _spin(*PACE_RANGE, 0.05, 2, " x")
+        self.pace.setObjectName("walkingPace")
+        self.pace.setToolTip("Walking speed x the walker's own. A faster pace takes longer and quicker steps; "
+                             "the timing curve only plays the same steps faster or slower.")
+        self.pace.valueChanged.connect(self._pace_edited)
+        f.addRow("Walking pace", self.pace)
         hint = QLabel("Drag the green disc / arrow in the viewport to move / turn.")
         hint.setWordWrap(True)
         hint.setStyleSheet("color: #666;")
@@ -183,7 +190,7 @@ class ScenePanel(_Panel):
     def refresh(self, *_: object) -> None:
         sc = self.doc.scene
         widgets = self.pos + self.rot + self.table_centre + self.table_size + [self.table_height] \
-            + self.human_pos + [self.heading, self.table_on, self.library, self.obj_seed]
+            + self.human_pos + [self.heading, self.pace, self.table_on, self.library, self.obj_seed]
         blockers = [QSignalBlocker(w) for w in widgets]
         for s, v in zip(self.pos, sc.object.position):
             s.setValue(v)
@@ -210,6 +217,7 @@ class ScenePanel(_Panel):
         for s, v in zip(self.human_pos, sc.human.position):
             s.setValue(v)
         self.heading.setValue(math.degrees(sc.human.heading))
+        self.pace.setValue(sc.human.pace)
         del blockers
 
     # ------------------------------------------------------------------ widgets -> doc
@@ -230,6 +238,9 @@ class ScenePanel(_Panel):
     def _human_edited(self, *_: object) -> None:
         self.guard("Start human", lambda: self.doc.set_human(
             position=[s.value() for s in self.human_pos], heading=math.radians(self.heading.value())))
+
+    def _pace_edited(self, value: float) -> None:
+        self.guard("Walking pace", lambda: self.doc.set_human(pace=value, text="Walking pace"))
 
     def pin_values(self) -> list[float]:
         return [s.value() for s in self.pin_pos] + [math.radians(s.value()) for s in self.pin_rot]

@@ -1,4 +1,5 @@
-"""``toho data synth`` (procedural GRAB-layout corpus) and ``toho data check`` (load + quality)."""
+"""``toho data synth`` (procedural GRAB-layout corpus), ``toho data check`` (load + quality) and
+``toho data gait-bank`` (walking key poses for the chained approach)."""
 
 from __future__ import annotations
 
@@ -30,6 +31,15 @@ def add_parser(sub) -> None:
     chk.add_argument("--limit", type=count_arg(1, 10 ** 9), help="check only the first N sequences")
     chk.add_argument("--no-progress", action="store_true", help="no progress bar")
     chk.set_defaults(func=run_check)
+
+    bank = s.add_parser("gait-bank", help="mine walking key poses from a corpus for the chained approach")
+    bank.add_argument("dir", help="corpus folder (GRAB layout: the one the weights were trained on)")
+    bank.add_argument("--out", required=True, help="output file, e.g. WEIGHTS/gait_bank.npz")
+    bank.add_argument("--limit", type=count_arg(1, 10 ** 6), default=64,
+                      help="sequences kept (the first N that walk long enough; default 64)")
+    bank.add_argument("--smplx-dir", help="SMPL-X folder (the body the corpus was made with)")
+    bank.add_argument("--fixture-body", action="store_true", help=argparse.SUPPRESS)  # tests only
+    bank.set_defaults(func=run_gait_bank)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -47,6 +57,15 @@ def run_synth(args) -> int:
         print(f"{len(summary['failed'])} could not be made: "
               f"{[f['index'] for f in summary['failed']][:20]}", file=sys.stderr)
     return 0 if summary["written"] else 1
+
+
+def run_gait_bank(args) -> int:
+    from ..data.synth.writer import load_body_spec
+    from ..motion.gait_bank import build_gait_bank
+    bank = build_gait_bank(args.dir, load_body_spec(_body_spec(args)), limit=args.limit)
+    bank.save(args.out)
+    print(f"gait bank of {len(bank)} sequences written to {args.out}")
+    return 0
 
 
 def run_check(args) -> int:

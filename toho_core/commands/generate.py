@@ -32,6 +32,10 @@ def add_parser(sub) -> None:
                    default=0.75, help="table top height (m); 0: no table, the object is on the floor")
     p.add_argument("--start", type=COORD, nargs=3, metavar=("X", "Z", "HEADING"),
                    default=(0.0, -2.0, 0.0), help="start position on the floor and heading (rad)")
+    p.add_argument("--pace", type=number_arg(*limits.PACE_RANGE), default=1.0,
+                   help=f"walking speed x the walker's own ({limits.PACE_RANGE[0]:g}-{limits.PACE_RANGE[1]:g}): "
+                        "a faster pace takes longer and quicker steps; a timing curve only plays the same "
+                        "steps faster or slower")
     p.add_argument("--betas", type=BETA, nargs="+", help="up to 10 shape coefficients "
                    f"(each within +-{limits.BETA_ABS_MAX:g})")
     p.add_argument("--variants", type=count_arg(1, limits.MAX_VARIANTS), default=1)
@@ -83,9 +87,11 @@ def _mesh_progress():
 
 def scene_from_args(args):
     from ..shorthand import scene_from_shorthand
-    return scene_from_shorthand(args.task, args.object, args.object_seed, args.object_pose, args.final_pose,
-                                args.table_height, args.start, args.betas, getattr(args, "units", "m"),
-                                progress=_mesh_progress())
+    scene = scene_from_shorthand(args.task, args.object, args.object_seed, args.object_pose, args.final_pose,
+                                 args.table_height, args.start, args.betas, getattr(args, "units", "m"),
+                                 progress=_mesh_progress())
+    scene.human.pace = float(getattr(args, "pace", 1.0))
+    return scene
 
 
 def headline_text(h: dict) -> str:

@@ -3,7 +3,8 @@
 Steps (each skipped when its output is already there and ``--no-resume`` is not given):
 1. synthesize the procedural corpus into ``OUT/corpus`` (or use ``--data``: ours or GRAB);
 2. ``toho data check`` it (quality figures go into the card);
-3. train the sampler (+ the no-betas ablation), the goal net, the INR and the CNN baseline;
+3. train the sampler (+ the no-betas ablation), the goal net, the INR and the CNN baseline, and
+   mine the gait bank (walking key poses of the corpus, ``OUT/gait_bank.npz``);
 4. evaluate each on the held-out split (JSON beside the weights) and the whole pipeline;
 5. write ``OUT/model_card.json`` and ``OUT/MODEL_CARD.md``: data hash, configs, metrics, times.
 """
@@ -25,6 +26,7 @@ from .loop import TrainConfig
 
 DEFAULT_N = 500          # sequences in the synthesized corpus (as the bundled stage-1-2 weights)
 WEIGHT_FILES = ("sampler.pt", "sampler_nobetas.pt", "goalnet.pt", "inbetween.pt", "cnn_infill.pt")
+GAIT_BANK_FILE = "gait_bank.npz"   # the pipeline reads it beside the weights (pipeline.GAIT_BANK_FILE)
 
 
 @dataclasses.dataclass
@@ -35,7 +37,7 @@ class AllConfig:
     seed: int = 0
     sampler_steps: int = 2000
     goalnet_steps: int = 3000
-    inr_steps: int = 2000
+    inr_steps: int = 3000
     cnn_steps: int = 1500
     batch_size: int | None = None
     tiny_models: bool = False   # small networks (tests and smoke runs)
@@ -142,6 +144,11 @@ def train_all(out: str | Path, cfg: AllConfig, *, data: str | None = None, worke
                                train_cnn=tc(icfg.train_cnn, cfg.cnn_steps))
     train_inbetween(corpus, out, icfg, body, resume=resume, progress=progress)
     times["inbetween_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    _log("mining the gait bank (walking key poses for the chained approach)")
+    from ..motion.gait_bank import build_gait_bank
+    build_gait_bank(corpus, body, limit=16 if small else 64).save(out / GAIT_BANK_FILE)
+    times["gait_bank_s"] = time.perf_counter() - t
 
     # 4. evaluation on the held-out split
     t = time.perf_counter()
