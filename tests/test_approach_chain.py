@@ -118,3 +118,19 @@ def test_a_faster_pace_walks_faster_with_longer_steps(pipe):
     bad["human"]["pace"] = 3.0
     with pytest.raises(InputError, match="pace"):
         Scene.from_dict(bad)
+
+
+def test_a_new_pace_keeps_the_variant_plan(pipe):
+    import copy
+
+    from toho_core.variant import plan_key
+    scene = make_scene("lift", "bottle", LAYOUTS[2])
+    v = pipe.sample_variants(scene, 1, 4)[0]
+    fast = copy.deepcopy(scene)
+    fast.human.pace = 1.3
+    assert plan_key(scene, v) == plan_key(fast, v)
+    v.plan = pipe.plan_variants(scene, [v])[0]
+    a = pipe.generate_variants(scene, [v])[0]
+    b = pipe.generate_variants(fast, [v])[0]         # the saved plan is accepted at the new pace
+    assert torch.equal(a.meta["grasp_pose"], b.meta["grasp_pose"])
+    assert b.approach.duration_s < a.approach.duration_s

@@ -1,7 +1,9 @@
 """Generated motions stay the same bits through refactors (issue #17).
 
-The reference ``tests/data/bit_identity_ref.npz`` was made by this file's ``__main__`` from the
-code before the #17 tidy: the default scene (``Scene()``, the studio's "new scene": mug on the
+The reference ``tests/data/bit_identity_ref.npz`` was made by this file's ``__main__``, first from
+the code before the #17 tidy, last on 2026-12-18 for issue #14 (a deliberate change of the motion:
+the chained approach, the table in the refinement, the new weights and gait bank): the default
+scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net
 latents, final object pose), the rendered takes (pose, root translation, object pose, hand contact)

@@ -3,10 +3,11 @@
 import pytest
 import torch
 
+from toho_core.body.skeleton import JOINT_INDEX as J
 from toho_core.geometry.rotations import rot6d_to_matrix
 from toho_core.metrics import heel_marker_idx
 from toho_core.motion.approach import query_chain
-from toho_core.motion.footplant import N_SAMPLES, apply_plan, leg_chain, plan_feet
+from toho_core.motion.footplant import N_SAMPLES, STEP_LEN, apply_plan, leg_chain, plan_feet
 from toho_core.motion.timing import TimingCurve
 from toho_core.pipeline import Pipeline, standing_pose
 from toho_core.scene import Scene
@@ -47,15 +48,21 @@ def test_a_gliding_root_gets_planted_feet(fixture_body):
     still = torch.zeros_like(err, dtype=torch.bool)
     still[1:] = (p0[1:] - p0[:-1]).norm(dim=-1) < 1e-5
     assert still.float().mean() > 0.4
-    assert float(err[still].max()) < 2e-3     # the IK reaches every planted ankle (a swinging one
-    assert float(err.max()) < 0.06            # may fall a little short of its arc)
+    # the IK reaches the planted ankles, except where the heel rises about the ball of the foot
+    # (heel-off: the ankle would dorsiflex past its 20 deg), which lifts the ankle a few cm
+    assert float((err[still] < 2e-3).float().mean()) > 0.5
+    # a swinging one may fall a little short of its arc; a heel-off lifts the ankle by at most the
+    # ball's lever (~0.13 m) x sin(0.8 rad), the largest heel rise the plan allows
+    assert float(err.max()) < 0.14
     mk = body.markers(betas.expand(n, -1), new_pose, new_tr)
     before = body.markers(betas.expand(n, -1), pose_n, tr)
     def heel_steps(m):                                    # (n-1, 2) horizontal heel motion per frame
         h = m[:, heel_marker_idx()]
         return (h[1:] - h[:-1])[..., [0, 2]].norm(dim=-1)
     assert float(heel_steps(before).min()) > 0.02         # the input glides (2 m in 90 frames)
-    assert float(heel_steps(mk)[still[1:]].max()) < 1e-3  # the output's standing heels are fixed
+    balls = body.joints(betas.expand(n, -1), new_pose, new_tr)[:, [J["left_foot"], J["right_foot"]]]
+    ball_steps = (balls[1:] - balls[:-1])[..., [0, 2]].norm(dim=-1)
+    assert float(ball_steps[still[1:]].max()) < 2e-3      # a standing foot's ball stays put
     # the feet really travel (a walk, not a freeze)
     heel = mk[:, heel_marker_idx()]
     assert float(heel[-1, :, 2].min() - heel[0, :, 2].max()) > 1.5
@@ -67,7 +74,8 @@ def test_generated_walks_do_not_skate_and_keep_the_keyframes(real):
         planted = inter.render()
         raw = inter.render(plant_feet=False)
         assert torch.isfinite(planted.pose).all()
-        assert inter.metrics(planted)["skating_ratio"] <= 0.1 < inter.metrics(raw)["skating_ratio"]
+        # the cleanup lowers the network's own skating (since #14 that is under 0.1 on some takes)
+        assert inter.metrics(planted)["skating_ratio"] <= min(0.1, inter.metrics(raw)["skating_ratio"])
         # the start pose and the keyframes are the networks' (feet planted where they stand)
         for f in (0, planted.n_frames - 1):
             assert torch.allclose(planted.pose[f], raw.pose[f], atol=1e-5), f
@@ -101,7 +109,22 @@ def test_a_long_walk_in_little_time_still_plans_ordered_steps(fixture_body):
     # in order: neither foot ever steps back along the path, and both arrive where the root does
     step_x = plan.ankle[1:, :, 0] - plan.ankle[:-1, :, 0]                  # (S-1, 2)
     assert float(step_x.min()) >= -1e-6
-    assert plan.steps >= 4 / 0.42                                          # 4 m in steps of <= 0.42 m
+    assert plan.steps >= 4 / STEP_LEN                                      # 4 m in steps of <= STEP_LEN
     assert (plan.ankle[-1, :, 0] - transl[-1, 0]).abs().max() < 0.15
     new_pose, new_tr = apply_plan(plan, tau, pose, transl)
     assert torch.isfinite(new_pose).all() and torch.isfinite(new_tr).all()
+
+
+def test_planting_never_bends_a_leg_past_its_range(real):
+    """Issue #14: foot planting is a cleanup; where a planted foot would dorsiflex the ankle past
+    its range the heel lifts instead, so the legs are never worse than the INR's own."""
+    from toho_core.quality import evaluate_take
+    pipe, inters = real
+    legs = {f"{s}_{j}" for s in ("left", "right") for j in ("hip", "knee", "ankle")}
+    for inter in inters:
+        worst = {}
+        for plant in (True, False):
+            r = evaluate_take(inter.render(with_contact=False, plant_feet=plant), pipe.body, None, inter.obj_sdf)
+            worst[plant] = {k: v["excess_deg"] for k, v in (r["anatomy"].get("worst") or {}).items() if k in legs}
+        for joint, excess in worst[True].items():
+            assert excess <= worst[False].get(joint, 0.0) + 2.0, (joint, worst)

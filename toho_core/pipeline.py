@@ -168,6 +168,10 @@ class Pipeline:
                                  f"`toho train all --out {wd}` or point --weights at a trained folder")
         body = body or BodyModel.load(smplx_dir)
         bank = GaitBank.load(wd / GAIT_BANK_FILE) if (wd / GAIT_BANK_FILE).is_file() else None
+        if bank is None:
+            warnings.warn(f"weights folder '{wd}' has no {GAIT_BANK_FILE}: each approach is one stretched "
+                          "INR window from a hand-made standing pose (the walk glides); build the bank with "
+                          f"`toho data gait-bank CORPUS --out {wd / GAIT_BANK_FILE}`", stacklevel=2)
         return cls(body, load_sampler(wd / "sampler.pt"), load_goalnet(wd / "goalnet.pt"),
                    load_inbetween(wd / "inbetween.pt"), wd, bank)
 

@@ -50,8 +50,11 @@ def _floats(t: Tensor | np.ndarray | list) -> list:
 
 
 def plan_key(scene: Any, variant: Variant) -> str:
-    """What a variant's plan depends on, hashed: the scene and the variant's seed/latent/pin."""
-    d = {"scene": scene.to_dict(), "variant": variant.spec_dict()}
+    """What a variant's plan depends on, hashed: the scene and the variant's seed/latent/pin. The
+    walking pace is not in it: it changes the walk (realised from the plan), not stages 1-2."""
+    sd = scene.to_dict()
+    sd["human"].pop("pace", None)
+    d = {"scene": sd, "variant": variant.spec_dict()}
     return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:20]
 
 
@@ -61,7 +64,8 @@ class VariantPlan:
 
     final_obj_pose (6,) x y z rx ry rz; goal_z (2, L) goal-net latents of the grasps at the
     object's initial and final poses; grasp_pose (2, 55, 6) and grasp_transl (2, 3) the refined
-    keyframes; durations (approach_s, manipulation_s)."""
+    keyframes; durations (approach_s, manipulation_s): the approach's at planning time (realising
+    re-plans the walk, so a new walking pace keeps the plan)."""
 
     key: str
     body: str

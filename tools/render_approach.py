@@ -72,6 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--step", type=int, default=6)
     ap.add_argument("--panels", type=int, default=12)
     ap.add_argument("--no-plant-feet", action="store_true")
+    ap.add_argument("--start", type=float, nargs=3, metavar=("X", "Z", "HEADING_DEG"),
+                    help="override the layout's start (e.g. 0 2.5 180: behind the table, facing it)")
     ap.add_argument("--weights", default=None)
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
@@ -80,6 +82,12 @@ def main(argv: list[str] | None = None) -> int:
     pipe = Pipeline.load(a.weights)
     lay = LAYOUTS[a.layout]
     scene = make_scene(a.task, a.object, lay)
+    name = lay.name
+    if a.start:
+        import math
+        scene.human.position = (a.start[0], a.start[1])
+        scene.human.heading = math.radians(a.start[2])
+        name = f"start ({a.start[0]:g}, {a.start[1]:g}) facing {a.start[2]:g} deg, {lay.table_h} m table"
     seed = a.layout if a.seed is None else a.seed
     inter = pipe.generate(scene, a.k, seed=seed)[a.variant]
     take = inter.render(plant_feet=not a.no_plant_feet)
@@ -91,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     feet = "own legs" if a.no_plant_feet else "planted feet"
-    title = f"{lay.name} | {a.task} {a.object} seed {seed} v{a.variant} | {feet}"
+    title = f"{name} | {a.task} {a.object} seed {seed} v{a.variant} | {feet}"
     size = (160 * len(frames), 430)
     render_take(pipe.body, take, frames, scene.table, out.with_name(out.name + "_side.png"), "side", title,
                 size=size)

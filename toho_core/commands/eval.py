@@ -29,5 +29,8 @@ def add_parser(sub) -> None:
         q.add_argument("--smplx-dir")
         q.add_argument("--seed", type=SEED, default=0)
         q.add_argument("--limit", type=count_arg(1, 10 ** 9), help="evaluate at most this many items")
+        if name == "quality":
+            q.add_argument("--no-plant-feet", dest="plant_feet", action="store_false",
+                           help="measure the network's own legs (no foot planting)")
         q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

@@ -424,7 +424,7 @@ def inbetween_losses(out: InbetweenOutput, batch: dict, frames: Tensor | None, b
         l_c = F.binary_cross_entropy_with_logits(out.contact_logits, contact_gt.to(out.contact_logits))
         total = total + cfg.w_contact * l_c
         logs["contact"] = l_c.item()
-    if cfg.frame_pairs and (cfg.w_vel > 0 or cfg.w_foot > 0):
+    if getattr(cfg, "frame_pairs", False) and (cfg.w_vel > 0 or cfg.w_foot > 0):  # the CNN baseline's has none
         # frames come as pairs (i, i+1): velocities of the predicted and the data's markers.
         # A regressed walk averages its phases into feet that glide; the data's feet stand still
         # while they are down, so their speed there is penalised directly (MDM's foot-contact loss)

@@ -28,6 +28,7 @@ from .floor_path import FloorPath
 from .gait_bank import GaitBank
 
 Tensor = torch.Tensor
+SHORT_FIRST = 0.35          # a walk of less than this x the first key's distance before the last key: one window
 MERGE_BELOW = 0.7           # a middle shorter than this many windows joins the first window
 SPEED_SLACK = 0.12          # the middle of the walk may go this much faster or slower to stay in step
 SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach (as before chaining)
@@ -98,27 +99,27 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
         start_transl[1] = float(bank.start_pelvis_y[i]) * r_i - float(j0[1])
     one_s = max(W, length / SHORT_WALK_SPEED + SHORT_EXTRA_S)
     one = ApproachChain(torch.stack([start_pose, grasp_pose]), torch.stack([start_transl, grasp_transl]),
-                        [one_s], {"windows": 1, "reason": "short"},
+                        [one_s], {"windows": 1, "reason": "short", "walker": i},
                         torch.tensor([[0.0, float(bank.stride[i]) * max(one_s - 1.2, 0.0)]]))
     d_first = float(bank.first_dist[i]) * r_i * pace
     speed = float(bank.speed[i]) * r_i * pace
     stride = float(bank.stride[i]) * float(np.sqrt(pace))
     r_all = height / bank.height.astype(float)
     d_last = bank.last_dist.astype(float) * r_all * pace                    # (S,)
-    if length < 0.6 * d_first + float(np.median(d_last)):
+    if length < SHORT_FIRST * d_first + float(np.median(d_last)):
         return one
     middle = length - d_first - d_last                                      # (S,) metres between keys
     keys: list[tuple[float, np.ndarray, float]] = []    # (distance along the path, pose, pelvis y)
     y_scale = r_i
     if np.median(middle) < 0.5 * speed * W:
         # two windows: start -> last key -> grasp; the first stretched a little to reach the key
-        ok = np.flatnonzero(length - d_last > 0.6 * d_first)
+        ok = np.flatnonzero(length - d_last > SHORT_FIRST * d_first)
         j = int(ok[rng.integers(len(ok))]) if len(ok) else int(np.argmin(d_last))
         first_s = float(np.clip(W * (length - d_last[j]) / d_first, 0.75 * W, 1.4 * W))
         keys.append((length - d_last[j], bank.last_pose[j], float(bank.last_pelvis_y[j]) * r_all[j]))
         durations = [first_s, W]
         phases = [float(bank.last_phase[j])]
-        info: dict = {"windows": 2, "walker": i, "last": j}
+        info: dict = {"windows": 2, "walker": i, "last": j, "speed_ms": round(speed, 3)}
     else:
         # first key, cruise keys in step, last key whose phase the walk reaches
         phi0 = float(bank.first_phase[i])

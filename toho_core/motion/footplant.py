@@ -23,17 +23,18 @@ import torch
 import torch.nn.functional as F
 
 from ..body.skeleton import JOINT_INDEX as J
-from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
+from ..geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
 from .timing import sample_at
 
 Tensor = torch.Tensor
 HIP, KNEE, ANKLE = ((J[f"left_{n}"], J[f"right_{n}"]) for n in ("hip", "knee", "ankle"))  # [left, right]
 N_SAMPLES = 257          # tau samples of the plan
-STEP_LEN = 0.42          # m of root travel per step, for a 1.7 m body
+STEP_LEN = 0.55          # m of root travel per step, for a 1.7 m body (the corpus walkers: 0.5-0.62)
 SWING_S = 0.36           # longest swing (s)
 MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in order
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
+DORSIFLEXION_DEG = 20.0  # AAOS ankle dorsiflexion range (the quality suite's limit)
 
 
 @dataclass
@@ -266,7 +267,9 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         # horizontal motion only once the foot is off the floor (a lifted step)
         sig = (_smoothstep((ph - 0.15) / 0.65) if lift > 0 else _smoothstep(ph))[:, None]
         pos = a_old + (a_new - a_old) * sig
-        arc_h = torch.sin(math.pi * ph).clamp_min(0) ** 0.4       # sin(pi) < 0 in float32
+        # the foot leaves and meets the floor at rest: a lift profile with a steep start (the
+        # old sin^0.4) kicks the knee at every toe-off and heel strike (the quality suite's pops)
+        arc_h = torch.sin(math.pi * _smoothstep(ph)).clamp_min(0) ** 0.7
         pos[:, 1] = a_old[1] + (a_new[1] - a_old[1]) * _smoothstep(ph) + lift * arc_h
         r6 = matrix_to_rot6d(r_old)[None] * (1 - sig) + matrix_to_rot6d(r_new)[None] * sig
         live = u > t_lift
@@ -292,6 +295,12 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
     # the IK is solved here, at the plan's samples; a render interpolates its result
     solved = _solve_legs(ankle, arot, drop, pose, rot, transl, joints)
     return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), mode)
+
+
+def _angle(a: Tensor, b: Tensor) -> Tensor:
+    """Angle (rad) between vectors a and b (..., 3)."""
+    c = (F.normalize(a, dim=-1) * F.normalize(b, dim=-1)).sum(-1)
+    return torch.arccos(c.clamp(-1.0, 1.0))
 
 
 def _frame(a: Tensor, b: Tensor) -> Tensor:
@@ -325,28 +334,58 @@ def _solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, rot: Ten
     hip = ch["hip"]                                                # (N, 2, 3)
     j = joints
     la, lb = _bone_lengths(joints)                                 # (2,) thigh, shin
-    d = ank - hip
-    dist = d.norm(dim=-1)
-    dist_c = torch.minimum(dist.clamp_min(1e-6), 0.999 * (la + lb))
-    dist_c = torch.maximum(dist_c, (la - lb).abs() * 1.001 + 1e-4)
-    ud = d / dist.clamp_min(1e-9)[..., None]
-    end = hip + ud * dist_c[..., None]
-    cos_a = (la ** 2 + dist_c ** 2 - lb ** 2) / (2 * la * dist_c)
-    ang = torch.arccos(cos_a.clamp(-1, 1))
-    # the knee points where the INR's knee pointed (exact at the keyframes, where the plan keeps
-    # the legs), and where the foot points when the INR's leg is straight
-    fwd = rot_a[..., :, 2]                                         # foot forward (rest +Z)
-    mid = 0.5 * (hip + ch["ankle"])
-    pole = (ch["knee"] - mid) / (la + lb)[..., None] + 0.02 * fwd
-    v2 = pole - (pole * ud).sum(-1, keepdim=True) * ud             # the pole across the leg
-    v = F.normalize(v2, dim=-1, eps=1e-12)
-    knee = hip + la[..., None] * (torch.cos(ang)[..., None] * ud + torch.sin(ang)[..., None] * v)
     rest_pole = torch.tensor([0.0, 0.0, 1.0])
-    # bone rotations: rest bone direction exactly onto the new one, rest pole as close as possible
     r_rest_a = _frame(j[list(KNEE)] - j[list(HIP)], rest_pole.expand(2, 3))
     r_rest_b = _frame(j[list(ANKLE)] - j[list(KNEE)], rest_pole.expand(2, 3))
-    g_hip = _frame(knee - hip, v2) @ r_rest_a.transpose(-1, -2)
-    g_knee = _frame(end - knee, v2) @ r_rest_b.transpose(-1, -2)
+
+    def solve(ank: Tensor, rot_a: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Knee, ankle (N, 2, 3) and the hip, knee world rotations (N, 2, 3, 3) reaching ank."""
+        d = ank - hip
+        dist = d.norm(dim=-1)
+        dist_c = torch.minimum(dist.clamp_min(1e-6), 0.999 * (la + lb))
+        dist_c = torch.maximum(dist_c, (la - lb).abs() * 1.001 + 1e-4)
+        ud = d / dist.clamp_min(1e-9)[..., None]
+        end = hip + ud * dist_c[..., None]
+        cos_a = (la ** 2 + dist_c ** 2 - lb ** 2) / (2 * la * dist_c)
+        ang = torch.arccos(cos_a.clamp(-1, 1))
+        # the knee points where the INR's knee pointed (exact at the keyframes, where the plan
+        # keeps the legs), and where the foot points when the INR's leg is straight
+        fwd = rot_a[..., :, 2]                                     # foot forward (rest +Z)
+        mid = 0.5 * (hip + ch["ankle"])
+        pole = (ch["knee"] - mid) / (la + lb)[..., None] + 0.02 * fwd
+        v2 = pole - (pole * ud).sum(-1, keepdim=True) * ud         # the pole across the leg
+        v = F.normalize(v2, dim=-1, eps=1e-12)
+        knee = hip + la[..., None] * (torch.cos(ang)[..., None] * ud + torch.sin(ang)[..., None] * v)
+        # bone rotations: rest bone direction exactly onto the new one, rest pole as close as possible
+        g_hip = _frame(knee - hip, v2) @ r_rest_a.transpose(-1, -2)
+        g_knee = _frame(end - knee, v2) @ r_rest_b.transpose(-1, -2)
+        return knee, end, g_hip, g_knee
+
+    knee, end, g_hip, g_knee = solve(ank, rot_a)
+    # a cleanup never bends a joint past its range: where the planted foot would dorsiflex the
+    # ankle past AAOS's 20 deg (or past what the INR's own leg does), the heel rises about the
+    # ball of the foot instead, as in a person's terminal stance (heel-off, Perry & Burnfield)
+    foot = torch.stack([j[J["left_foot"]] - j[ANKLE[0]], j[J["right_foot"]] - j[ANKLE[1]]])  # (2, 3) rest
+    neutral = _angle(j[list(KNEE)] - j[list(ANKLE)], foot)         # (2,) rest shin-foot angle
+    df_own = neutral - _angle(ch["knee"] - ch["ankle"], (ch["g_ankle"] @ foot[..., None])[..., 0])
+    allowed = torch.maximum(torch.full_like(df_own, math.radians(DORSIFLEXION_DEG)), df_own)
+    over = (neutral - _angle(knee - end, (rot_a @ foot[..., None])[..., 0]) - allowed).clamp(0, 0.8)
+    if bool((over > 0).any()):
+        ball = ank + (rot_a @ foot[..., None])[..., 0]
+        lateral = rot_a[..., :, 0]                                 # the foot's rest +X in the world
+        best = None
+        for sign in (1.0, -1.0):                                   # whichever way lifts the heel
+            r = axis_angle_to_matrix(lateral * (sign * over)[..., None]) @ rot_a
+            a2 = ball - (r @ foot[..., None])[..., 0]
+            df2 = neutral - _angle(knee - a2, (r @ foot[..., None])[..., 0])
+            if best is None:
+                best = (r, a2, df2)
+            else:
+                better = (df2 < best[2])[..., None]
+                best = (torch.where(better[..., None], r, best[0]), torch.where(better, a2, best[1]),
+                        torch.minimum(df2, best[2]))
+        rot_a, ank = best[0], best[1]
+        knee, end, g_hip, g_knee = solve(ank, rot_a)
     r0 = rot[:, 0]
     # where the INR's own leg already stands on the plan (the keyframes, most of a manipulation)
     # keep it as it is, blending to the IK over the first 2 mm of difference
