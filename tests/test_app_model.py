@@ -48,6 +48,7 @@ EDITS = {
     "table": lambda d: d.set_table(height=0.9, size=(1.0, 0.7)),
     "human_position": lambda d: d.set_human(position=(0.5, -1.5)),
     "human_heading": lambda d: d.set_human(heading=0.7),
+    "walking_pace": lambda d: d.set_human(pace=1.3, text="Walking pace"),
     "beta": lambda d: d.set_beta(3, 1.5),
     "add_variants": lambda d: d.add_variants([_spec(5), _spec(6)]),
     "pin_new": lambda d: d.pin_final_pose(None, (0.0, 1.2, -0.3, 0.0, 0.5, 0.0)),
@@ -408,3 +409,13 @@ def test_a_ghost_pose_belongs_to_the_scene_it_was_decoded_for(doc, fixture_body)
     (pose,) = pipe.decode_variants(doc.scene, [spec.latent])
     doc.set_decoded_pose(uid, pose)
     assert doc.final_pose(uid) == pytest.approx(pose) and pose != pytest.approx(spec.final_obj_pose)
+
+
+def test_a_walking_pace_out_of_range_is_refused_and_changes_nothing(doc):
+    from toho_core.errors import InputError
+    before = doc.scene.to_dict()
+    with pytest.raises(InputError, match="walking pace"):
+        doc.set_human(pace=2.5)
+    assert doc.scene.to_dict() == before
+    doc.set_human(pace=0.8)
+    assert doc.scene.human.pace == 0.8 and doc.scene.to_dict()["human"]["pace"] == 0.8
