@@ -110,6 +110,17 @@ def check_writable_folder(path: str | os.PathLike, probe: bool = True) -> Path:
     return parent
 
 
+def _plain_mode(path: Path) -> int:
+    """The mode a plain open() would give ``path`` (or the mode of the file it replaces): mkstemp
+    makes its temporary files owner-only (0600)."""
+    try:
+        return stat.S_IMODE(path.stat().st_mode)
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` so that readers see the old file or the whole new one, never half."""
     path = Path(path)
@@ -117,16 +128,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     _clean_now_and_then(parent)
     fd, tmp = _temp_file(path, parent)
     try:
-        # mkstemp makes the file owner-only (0600); give it the mode a plain open() would (or the
-        # mode of the file it replaces)
-        try:
-            mode = stat.S_IMODE(path.stat().st_mode)
-        except FileNotFoundError:
-            umask = os.umask(0)
-            os.umask(umask)
-            mode = 0o666 & ~umask
         if hasattr(os, "fchmod"):
-            os.fchmod(fd, mode)
+            os.fchmod(fd, _plain_mode(path))
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -166,13 +169,7 @@ def atomic_outputs(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
             temps.append(Path(name))
         yield list(temps)
         for tmp, path in zip(temps, targets):
-            try:
-                mode = stat.S_IMODE(path.stat().st_mode)
-            except FileNotFoundError:
-                umask = os.umask(0)
-                os.umask(umask)
-                mode = 0o666 & ~umask
-            os.chmod(tmp, mode)
+            os.chmod(tmp, _plain_mode(path))
             with open(tmp, "rb") as f:
                 os.fsync(f.fileno())
         for tmp, path in zip(temps, targets):
