@@ -23,9 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix, rotation_about_y
 from .floor_path import FloorPath
-from .gait_bank import GaitBank
+from .gait_bank import GaitBank, turn_root
 
 Tensor = torch.Tensor
 SHORT_FIRST = 0.35          # a walk of less than this x the first key's distance before the last key: one window
@@ -54,14 +53,6 @@ class ApproachChain:
         """(K+1,) the windows' boundaries in the approach's own tau (0 .. 1)."""
         c = np.concatenate([[0.0], np.cumsum(self.durations)])
         return torch.tensor(c / c[-1], dtype=torch.float64)
-
-
-def _place(pose: np.ndarray, yaw: float) -> Tensor:
-    """A canonical bank pose (55, 6) turned to walk along ``yaw``."""
-    out = torch.as_tensor(pose, dtype=torch.float32).clone()
-    r = rotation_about_y(torch.tensor(float(yaw), dtype=torch.float64))
-    out[0] = matrix_to_rot6d(r @ rot6d_to_matrix(out[0].double())).float()
-    return out
 
 
 def _circ(a: np.ndarray | float) -> np.ndarray:
@@ -94,7 +85,7 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
     r_i = height / float(bank.height[i])
     if start_pose is None:
         heading = float(path.yaw[0] - path.pivot)
-        start_pose = _place(bank.start_pose[i], heading)
+        start_pose = turn_root(bank.start_pose[i], heading)
         start_transl = start_transl.clone()
         start_transl[1] = float(bank.start_pelvis_y[i]) * r_i - float(j0[1])
     one_s = max(W, length / SHORT_WALK_SPEED + SHORT_EXTRA_S)
@@ -176,7 +167,7 @@ def _chain(path: FloorPath, start_pose: Tensor, start_transl: Tensor, grasp_pose
     poses, transl = [start_pose], [start_transl]
     for s, pose, pel_y in keys:
         p, yaw = path.at(s)
-        poses.append(_place(pose, float(yaw)))
+        poses.append(turn_root(pose, float(yaw)))
         transl.append(torch.tensor([p[0], pel_y, p[1]], dtype=torch.float32) - j0.float())
     poses.append(grasp_pose)
     transl.append(grasp_transl)

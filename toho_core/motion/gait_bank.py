@@ -104,13 +104,19 @@ def _walk_frame(rot: Array, vel: Array) -> Array:
     return yaw
 
 
-def _canonical(pose6: Array, yaw: float) -> Array:
-    """(55, 6) pose with its root turned by -yaw about +Y (float32)."""
-    out = pose6.astype(np.float32).copy()
-    r = rotation_about_y(torch.tensor(-float(yaw), dtype=torch.float64)).numpy()
-    root = r @ rot6d_to_matrix(torch.as_tensor(pose6[0], dtype=torch.float64)).numpy()
-    out[0] = matrix_to_rot6d(torch.as_tensor(root)).numpy().astype(np.float32)
+def turn_root(pose6: Array | torch.Tensor, yaw: float) -> torch.Tensor:
+    """(55, 6) pose with its root turned by ``yaw`` about +Y (computed in float64, float32 out):
+    the bank stores poses turned by minus their walking direction, the chain turns them back
+    onto its path."""
+    out = torch.as_tensor(pose6, dtype=torch.float32).clone()
+    r = rotation_about_y(torch.tensor(float(yaw), dtype=torch.float64))
+    out[0] = matrix_to_rot6d(r @ rot6d_to_matrix(out[0].double())).float()
     return out
+
+
+def _canonical(pose6: Array, yaw: float) -> Array:
+    """(55, 6) float32 pose with the root's yaw taken relative to ``yaw`` (the walking direction)."""
+    return turn_root(pose6, -yaw).numpy()
 
 
 def mine_sequence(seq, body) -> dict | None:
