@@ -31,6 +31,9 @@ from .errors import InputError
 
 Tensor = torch.Tensor
 PLAN_VERSION = 1
+KEYPOSE_VERSION = 1       # of ``VariantPlan.keypose`` (key-pose edits; a plan without edits has none)
+KEYPOSE_KINDS = ("hand_r", "hand_l", "foot_r", "foot_l", "pelvis", "look", "rotate")
+MAX_KEYPOSE_EDITS = 256
 STATUSES = ("candidate", "kept", "discarded")
 N_JOINTS = 55
 
@@ -47,6 +50,12 @@ def _short(x: float) -> float:
 def _floats(t: Tensor | np.ndarray | list) -> list:
     a = np.asarray(t.detach().cpu().numpy() if isinstance(t, torch.Tensor) else t, dtype=np.float32)
     return np.vectorize(_short, otypes=[float])(a).tolist() if a.size else a.tolist()
+
+
+def float32_values(t: Tensor | np.ndarray | list) -> list:
+    """Numbers as a plan file keeps them: each the shortest decimal of its float32 (so a value
+    computed now equals the value a reopened file reads)."""
+    return _floats(t)
 
 
 def plan_key(scene: Any, variant: Variant) -> str:
@@ -76,12 +85,16 @@ class VariantPlan:
     grasp_transl: Tensor
     durations: tuple[float, float]
     version: int = PLAN_VERSION
+    keypose: KeyPoseEdits | None = None   # the designer's key-pose edits (grasp_* hold the result)
 
     def to_dict(self) -> dict:
-        return {"version": self.version, "key": self.key, "body": self.body, "seed": int(self.seed),
-                "final_obj_pose": _floats(self.final_obj_pose), "goal_z": _floats(self.goal_z),
-                "grasp_pose": _floats(self.grasp_pose), "grasp_transl": _floats(self.grasp_transl),
-                "durations": [float(d) for d in self.durations]}
+        d = {"version": self.version, "key": self.key, "body": self.body, "seed": int(self.seed),
+             "final_obj_pose": _floats(self.final_obj_pose), "goal_z": _floats(self.goal_z),
+             "grasp_pose": _floats(self.grasp_pose), "grasp_transl": _floats(self.grasp_transl),
+             "durations": [float(d) for d in self.durations]}
+        if self.keypose is not None:   # absent without edits: such files are as before, byte for byte
+            d["keypose"] = self.keypose.to_dict()
+        return d
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "the variant") -> VariantPlan:
@@ -103,20 +116,7 @@ class VariantPlan:
             raise PlanError(f"{where}: plan.seed must be an integer in [0, 2^63), got {seed!r}")
 
         def arr(name: str, shape: tuple[int | None, ...]) -> np.ndarray:
-            try:
-                a = np.asarray(d.get(name), dtype=np.float64)
-            except (TypeError, ValueError):
-                raise PlanError(f"{where}: plan.{name} must be an array of numbers of shape "
-                                f"{_shape_text(shape)}") from None
-            if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-                raise PlanError(f"{where}: plan.{name} has shape {tuple(a.shape)}, expected "
-                                f"{_shape_text(shape)}")
-            if not np.isfinite(a).all():
-                raise PlanError(f"{where}: plan.{name} holds NaN or infinite values")
-            if np.abs(a).max(initial=0.0) > 1e4:
-                raise PlanError(f"{where}: plan.{name} holds values beyond 1e4 (expected metres, "
-                                "radians or 6D rotations)")
-            return a
+            return _plan_array(d, name, shape, where)
 
         f32 = lambda a: torch.as_tensor(a, dtype=torch.float32)
         final = arr("final_obj_pose", (6,))
@@ -127,8 +127,9 @@ class VariantPlan:
         if not (dur > 0).all() or float(dur.max()) > 600:
             raise PlanError(f"{where}: plan.durations must be two positive numbers of seconds "
                             f"(at most 600), got {dur.tolist()}")
+        kp = None if d.get("keypose") is None else KeyPoseEdits.from_dict(d["keypose"], where)
         return cls(d["key"], d["body"], seed, final.tolist(), goal_z, pose, transl,
-                   (float(dur[0]), float(dur[1])), v)
+                   (float(dur[0]), float(dur[1])), v, kp)
 
     def fits(self, scene: Any, variant: Variant) -> bool:
         """Was this plan made for ``scene`` and ``variant`` (the seed, latent or pin)?"""
@@ -144,6 +145,110 @@ class VariantPlan:
         if self.key != key:
             raise PlanError(f"{where}: plan.key does not match the scene and the variant (the plan "
                             "was made for another object, start, task or latent); regenerate it")
+
+
+@dataclass
+class KeyPoseEdits:
+    """Key-pose edits of a plan (``toho_core.motion.keypose``): the keyframes the refinement made
+    and the edits applied to them, in order. The plan's ``grasp_pose``/``grasp_transl``/
+    ``final_obj_pose`` hold the edited result (what ``Pipeline.realize`` reads, so a reopened file
+    realises the edited take without re-running the IK); these originals allow a reset and a
+    replay. An edit is a dict: ``{"key": 0|1, "kind": "hand_r"|"hand_l"|"foot_r"|"foot_l"|
+    "pelvis"|"look", "target": [x, y, z]}`` (world, metres) or ``{"key": 0|1, "kind": "rotate",
+    "joint": NAME, "angles_deg": [x, y, z]}`` (the joint's local rotation, XYZ Euler degrees)."""
+
+    original_pose: Tensor            # (2, 55, 6) the refined keyframes before any edit
+    original_transl: Tensor          # (2, 3)
+    original_final: list[float]      # (6,) the final object pose before any edit
+    edits: list[dict]
+    version: int = KEYPOSE_VERSION
+
+    def to_dict(self) -> dict:
+        return {"version": self.version, "original_pose": _floats(self.original_pose),
+                "original_transl": _floats(self.original_transl),
+                "original_final": _floats(self.original_final),
+                "edits": [keypose_edit_dict(e) for e in self.edits]}
+
+    @classmethod
+    def from_dict(cls, d: Any, where: str) -> KeyPoseEdits:
+        """Read and check ``plan.keypose``; PlanError names ``where`` and the field that is wrong."""
+        if not isinstance(d, dict):
+            raise PlanError(f"{where}: plan.keypose must be a JSON object, got {type(d).__name__}")
+        v = d.get("version")
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            raise PlanError(f"{where}: plan.keypose.version must be a positive integer, got {v!r}")
+        if v > KEYPOSE_VERSION:
+            raise PlanError(f"{where}: plan.keypose.version {v} was written by a newer TOHO Studio "
+                            f"(this build reads up to {KEYPOSE_VERSION}); update to open it")
+        edits = d.get("edits")
+        if not isinstance(edits, list) or len(edits) > MAX_KEYPOSE_EDITS:
+            raise PlanError(f"{where}: plan.keypose.edits must be a list of at most "
+                            f"{MAX_KEYPOSE_EDITS} edits")
+        out = [check_keypose_edit(e, f"{where}: plan.keypose.edits[{i}]") for i, e in enumerate(edits)]
+
+        def sub(name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+            return _plan_array(d, name, shape, where, "keypose.")
+        pose = torch.as_tensor(sub("original_pose", (2, N_JOINTS, 6)), dtype=torch.float32)
+        transl = torch.as_tensor(sub("original_transl", (2, 3)), dtype=torch.float32)
+        final = sub("original_final", (6,)).tolist()
+        return cls(pose, transl, final, out, v)
+
+
+def _plan_array(d: dict, name: str, shape: tuple[int | None, ...], where: str,
+                prefix: str = "") -> np.ndarray:
+    """``d[name]`` as a float64 array of ``shape`` (None: any length), finite and within 1e4."""
+    what = f"{where}: plan.{prefix}{name}"
+    try:
+        a = np.asarray(d.get(name), dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PlanError(f"{what} must be an array of numbers of shape {_shape_text(shape)}") from None
+    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
+        raise PlanError(f"{what} has shape {tuple(a.shape)}, expected {_shape_text(shape)}")
+    if not np.isfinite(a).all():
+        raise PlanError(f"{what} holds NaN or infinite values")
+    if np.abs(a).max(initial=0.0) > 1e4:
+        raise PlanError(f"{what} holds values beyond 1e4 (expected metres, radians or 6D rotations)")
+    return a
+
+
+def keypose_edit_dict(e: dict) -> dict:
+    """An edit as saved: float32-exact short decimals (a reopen replays the same numbers)."""
+    out: dict[str, Any] = {"key": int(e["key"]), "kind": str(e["kind"])}
+    if e["kind"] == "rotate":
+        out["joint"] = str(e["joint"])
+        out["angles_deg"] = _floats(e["angles_deg"])
+    else:
+        out["target"] = _floats(e["target"])
+    return out
+
+
+def check_keypose_edit(e: Any, where: str) -> dict:
+    """One key-pose edit checked for its fields (the joint's name is checked when it is applied)."""
+    if not isinstance(e, dict):
+        raise PlanError(f"{where} must be a JSON object")
+    key, kind = e.get("key"), e.get("kind")
+    if key not in (0, 1) or isinstance(key, bool):
+        raise PlanError(f"{where}.key must be 0 (grasp at the initial object pose) or 1 (at the "
+                        f"final one), got {key!r}")
+    if kind not in KEYPOSE_KINDS:
+        raise PlanError(f"{where}.kind must be one of {', '.join(KEYPOSE_KINDS)}, got {kind!r}")
+    field_, known = ("angles_deg", {"key", "kind", "joint", "angles_deg"}) if kind == "rotate" \
+        else ("target", {"key", "kind", "target"})
+    extra = sorted(set(e) - known)
+    if extra:
+        raise PlanError(f"{where} has unexpected fields: {', '.join(extra)}")
+    vals = e.get(field_)
+    if not isinstance(vals, list) or len(vals) != 3 or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+            and abs(x) <= 1e4 for x in vals):
+        raise PlanError(f"{where}.{field_} must be 3 finite numbers (at most 1e4), got {vals!r}")
+    out: dict[str, Any] = {"key": int(key), "kind": kind, field_: [float(x) for x in vals]}
+    if kind == "rotate":
+        joint = e.get("joint")
+        if not isinstance(joint, str) or not joint:
+            raise PlanError(f"{where}.joint must be a joint name, got {joint!r}")
+        out["joint"] = joint
+    return out
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
