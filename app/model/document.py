@@ -335,6 +335,57 @@ class DocumentModel:
                     v.status = "kept"
         self._push_variants(vs, uid, f"Choose {name} as the take")
 
+    # ------------------------------------------------------------------ key poses (toho_core.motion.keypose)
+    def key_pose_editor(self) -> Any:
+        """The IK on the display body at the scene's betas (None before the body is loaded)."""
+        if self.body is None:
+            return None
+        from toho_core.motion.keypose import KeyPoseEditor
+        k = (id(self.body), tuple(self.scene.human.betas))
+        if getattr(self, "_kp_editor", (None, None))[0] != k:
+            self._kp_editor = (k, KeyPoseEditor(self.body, self.scene.human.betas))
+        return self._kp_editor[1]
+
+    def editable_plan(self, uid: str | None) -> Any:
+        """The variant's plan if its key poses can be edited now (it was made for this scene and
+        body), else None."""
+        v = self.variant(uid)
+        if v is None or v.plan is None or not v.plan.fits(self.scene, v):
+            return None
+        if self.body_id and v.plan.body != self.body_id:
+            return None
+        return v.plan
+
+    def key_pose_handles(self, uid: str | None, key: int) -> dict | None:
+        """Handle name -> (3,) world position on the variant's keyframe ``key`` (or None)."""
+        plan, ed = self.editable_plan(uid), self.key_pose_editor()
+        return None if plan is None or ed is None else ed.handles(plan, int(key))
+
+    def edit_key_pose(self, uid: str, edit: dict, token: int | None = None, base: Any = None) -> None:
+        """Apply a key-pose edit (``toho_core.motion.keypose``) to the variant's plan: one undoable
+        step (a drag's moves, pushed with one ``token`` and the plan the drag began on as
+        ``base``, merge into one). The variant's motion then needs a realise of the edited plan
+        (the studio queues it; the shown take stays until it arrives). KeyPoseError / InputError,
+        and nothing changes, when the edit cannot be made."""
+        from toho_core.motion.keypose import KeyPoseError
+        plan = self.editable_plan(uid) if base is None else base
+        ed = self.key_pose_editor()
+        if plan is None or ed is None:
+            raise KeyPoseError("this variant has no motion made for the current scene yet: "
+                               "generate it before editing its key poses")
+        new = ed.apply(plan, edit, self.scene)
+        from toho_core.motion.keypose import HANDLE_NAMES, KEY_NAMES
+        what = HANDLE_NAMES.get(edit.get("kind", ""), f"rotate {edit.get('joint', '')}")
+        self._edit_variant(uid, f"Key pose: {what} ({KEY_NAMES[int(edit['key'])]})", token, plan=new)
+
+    def reset_key_poses(self, uid: str) -> None:
+        """Undo every key-pose edit of the variant at once (one undoable step)."""
+        from toho_core.motion.keypose import reset
+        v = self.variant(uid)
+        if v is None or v.plan is None or v.plan.keypose is None:
+            return
+        self._edit_variant(uid, f"Reset key poses of {v.name}", plan=reset(v.plan))
+
     def clear_variants(self) -> None:
         self._push_variants([], None, "Clear variants")
 

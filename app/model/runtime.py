@@ -95,9 +95,23 @@ class RuntimeModel:
 
     # ---------------------------------------------------------------- motions
     def motion_key(self, v: Variant) -> str:
-        """What a variant's motion depends on: the scene and its spec (and the body)."""
-        return json.dumps({"scene": self.scene_model.scene.to_dict(), "spec": v.spec_dict(),
-                           "body": self.body_id}, sort_keys=True)
+        """What a variant's motion depends on: the scene and its spec (and the body), and its
+        key-pose edits when it has any (a variant without edits keeps the key it always had)."""
+        d: dict[str, Any] = {"scene": self.scene_model.scene.to_dict(), "spec": v.spec_dict(),
+                             "body": self.body_id}
+        if v.plan is not None and v.plan.keypose is not None:
+            d["keypose"] = v.plan.keypose.to_dict()["edits"]
+        return json.dumps(d, sort_keys=True)
+
+    @staticmethod
+    def _only_key_poses_differ(a: str | None, b: str) -> bool:
+        """Whether motion keys ``a`` and ``b`` differ in the key-pose edits only."""
+        if a is None or ('"keypose"' not in a and '"keypose"' not in b):
+            return False
+        da, db = json.loads(a), json.loads(b)
+        da.pop("keypose", None)
+        db.pop("keypose", None)
+        return bool(da == db)
 
     def refresh(self) -> None:
         """Attach cached motions that fit again; outdate the ones that no longer do."""
@@ -113,6 +127,13 @@ class RuntimeModel:
                 continue
             if rt.state in ("queued", "generating") and rt.extra.get("job_key") == want:
                 continue
+            if rt.interaction is not None and rt.state == "ready" and self._only_key_poses_differ(rt.key, want):
+                # a key-pose edit: the take on show stays (a preview) until the edited plan's
+                # realised motion arrives (``store_motion``); ``needs_generation`` asks for it
+                if rt.extra.get("keypose_pending") != want:
+                    rt.extra["keypose_pending"] = want
+                    self.events.state.emit(v.uid)
+                continue
             had = rt.interaction is not None
             rt.interaction, rt.take, rt.take_key, rt.metrics, rt.key = None, None, None, None, None
             rt.state = "outdated" if had or before in ("outdated", "ready") else \
@@ -124,6 +145,7 @@ class RuntimeModel:
 
     def attach(self, uid: str, key: str, interaction: Any) -> None:
         rt = self.rt(uid)
+        rt.extra.pop("keypose_pending", None)
         rt.interaction, rt.key, rt.state, rt.progress, rt.error = interaction, key, "ready", 1.0, ""
         rt.extra.pop("plan_error", None)
         v = self.variant_list.variant(uid)
@@ -140,6 +162,8 @@ class RuntimeModel:
         v = self.variant_list.variant(uid)
         if v is None:
             return None
+        if v.plan is not None and v.plan.keypose is not None and v.plan.fits(self.scene_model.scene, v):
+            return [float(x) for x in v.plan.final_obj_pose]   # where the edited grasp carries it
         if v.pinned or v.latent is None:
             return v.final_obj_pose
         rt = self.rt(uid)
@@ -163,8 +187,14 @@ class RuntimeModel:
         saved plan could not be read waits for the user: regenerating it would replace the take
         that was approved)."""
         return [v.uid for v in self.variant_list.visible()
-                if self.rt(v.uid).state in ("empty", "outdated", "failed")
+                if (self.rt(v.uid).state in ("empty", "outdated", "failed") or self.key_pose_pending(v.uid))
                 and "plan_error" not in self.rt(v.uid).extra]
+
+    def key_pose_pending(self, uid: str) -> bool:
+        """The variant shows its previous take while its edited key poses are realised."""
+        v = self.variant_list.variant(uid)
+        rt = self.runtime.get(uid)
+        return v is not None and rt is not None and rt.extra.get("keypose_pending") == self.motion_key(v)
 
     def job_variant(self, v: Variant) -> Variant:
         """What to hand the pipeline for ``v`` (``toho_core.regenerate.job_variant``, the rule
@@ -194,8 +224,12 @@ class RuntimeModel:
         if v is None or self.motion_key(v) != key:
             return
         rt = self.rt(uid)
-        rt.state, rt.progress, rt.stage, rt.error = state, float(progress), stage, error
         rt.extra["job_key"] = key
+        if rt.extra.get("keypose_pending") == key and state in ("queued", "generating", "empty"):
+            rt.progress, rt.stage = float(progress), stage   # the preview take stays on show
+            self.events.state.emit(uid)
+            return
+        rt.state, rt.progress, rt.stage, rt.error = state, float(progress), stage, error
         self.events.state.emit(uid)
 
     def store_motion(self, uid: str, key: str, interaction: Any) -> None:
