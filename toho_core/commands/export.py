@@ -1,5 +1,5 @@
 """``toho export SCENE_OR_MOTION --format glb|gltf|fbx|bvh|npz --out FILE [--frames N] [--fps F]
-[--variant NAME|all] [--weights DIR] [--root-motion]``.
+[--variant NAME|all] [--weights DIR] [--root-motion] [--rig FILE.fbx|.glb [--rig-map MAP.json]]``.
 
 Input types are dispatched by :func:`toho_core.export.load_takes`: a motion .npz (resampled) or a
 studio scene .toho.json (its variants rebuilt from their plans and rendered). Output is written atomically.
@@ -56,6 +56,11 @@ def add_parser(sub) -> None:
                    help="glb/gltf/fbx: add a 'root' bone on the floor under the pelvis carrying its "
                    "horizontal travel and heading, as game engines want (default: in place, the "
                    "pelvis at the top)")
+    p.add_argument("--rig", help="glb/gltf/fbx: retarget onto the skeleton of this .fbx/.glb/.gltf "
+                   "(Mixamo, Unreal mannequin and CMU-style names are detected; the mapping is saved "
+                   "beside the rig as RIG.toho-map.json for you to edit)")
+    p.add_argument("--rig-map", help="with --rig: a mapping file (JSON) of our joints onto the rig's "
+                   "bones, instead of the saved or detected one")
     p.add_argument("--bvh-unit", choices=("m", "cm"), default="m", help="BVH length unit")
     p.add_argument("--gender", choices=("neutral", "male", "female"), default="neutral",
                    help="npz: gender written into the file")
@@ -81,7 +86,16 @@ def run_export(args) -> int:
     if args.root_motion and fmt not in ("glb", "gltf", "fbx"):
         raise InputError(f"--root-motion adds a root bone to a skinned glb, gltf or fbx file; a .{fmt} "
                          "keeps the SMPL-X root (the pelvis)")
+    if (args.rig or args.rig_map) and fmt not in ("glb", "gltf", "fbx"):
+        raise InputError(f"--rig retargets a skeleton in a glb, gltf or fbx file; a .{fmt} keeps "
+                         "our 55-joint skeleton")
+    if args.rig_map and not args.rig:
+        raise InputError("--rig-map needs --rig FILE (the rig the mapping is for)")
     check_output_path(args.out)  # before a scene's (slow) regeneration
+    rig = None
+    if args.rig:   # read and check the rig first: a bad rig or mapping fails before any work
+        from ..export.retarget import load_rig
+        rig = load_rig(args.rig, args.rig_map, save=True)
     body = _body(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)  # each one, as a line below
@@ -94,6 +108,8 @@ def run_export(args) -> int:
         opts["bake_shape"] = not args.no_bake_shape
     if args.root_motion:
         opts["root_motion"] = True
+    if rig is not None:
+        opts["rig"] = rig
     if fmt == "bvh":
         opts["unit"] = args.bvh_unit
     if fmt == "npz":
@@ -102,9 +118,15 @@ def run_export(args) -> int:
     info = {"format": fmt, "files": [str(p) for p in paths],
             "takes": [{"name": t.name, "frames": t.n_frames, "fps": t.fps} for t in takes],
             "body": body.name, "warnings": [str(w.message) for w in caught]}
+    if rig is not None:
+        info["rig"] = rig.describe()
     if args.json:
         print(json.dumps(info, indent=2))
     else:
         for p in paths:
             print(f"wrote {p}")
+        if rig is not None:
+            d = info["rig"]
+            print(f"rig: {d['bones']} bones, {d['preset_title']} ({d['mapping_source']}), "
+                  f"{d['mapped_joints']} joints mapped; mapping: {d['mapping']}")
     return 0

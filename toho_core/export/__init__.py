@@ -28,10 +28,11 @@ def _register() -> None:
     from .fbx import scene as fbx_scene
     _ENCODERS.update({
         "glb": (lambda takes, body, **o: gltf.encode(takes, body, binary=True, **o),
-                frozenset({"bake_shape", "root_motion"}), True),
+                frozenset({"bake_shape", "root_motion", "rig", "rig_map"}), True),
         "gltf": (lambda takes, body, **o: gltf.encode(takes, body, binary=False, **o),
-                 frozenset({"bake_shape", "root_motion"}), True),
-        "fbx": (fbx_scene.encode, frozenset({"bake_shape", "compress", "root_motion"}), True),
+                 frozenset({"bake_shape", "root_motion", "rig", "rig_map"}), True),
+        "fbx": (fbx_scene.encode, frozenset({"bake_shape", "compress", "root_motion", "rig", "rig_map"}),
+                True),
         "bvh": (bvh.encode, frozenset({"bake_shape", "unit"}), False),
         "npz": (amass.encode, frozenset({"gender", "up"}), False),
     })
@@ -113,6 +114,8 @@ def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: s
     ``root_motion``; bvh ``bake_shape``, ``unit`` ('m' | 'cm'); npz ``gender``, ``up`` ('y' | 'z').
     ``root_motion=True`` adds a ``root`` bone on the floor under the pelvis carrying its horizontal
     travel and heading (:mod:`.root_motion`); the default (False) is the in-place layout.
+    ``rig`` (glb/gltf/fbx): a rig file (.fbx/.glb/.gltf) or a loaded ``retarget.TargetRig``: the
+    takes are retargeted onto its skeleton (:mod:`.retarget`; ``rig_map``: a mapping file).
     progress: optional ``callback(fraction in [0, 1], stage)`` (the studio's export job uses it).
     Raises InputError (nothing written) for an empty or invalid take (0 frames, NaN), a bad path,
     an unknown format or option.
@@ -132,6 +135,12 @@ def export_take(takes: Take | Iterable[Take], path: str | os.PathLike, format: s
     for t in items:
         validate_take(t)
     target = check_output_path(path)
+    if options.get("rig") is not None:
+        from .retarget import TargetRig, load_rig
+        rig, rig_map = options["rig"], options.pop("rig_map", None)
+        options["rig"] = rig if isinstance(rig, TargetRig) else load_rig(rig, rig_map)
+    elif options.pop("rig_map", None) is not None:
+        raise InputError("a rig mapping (rig_map) needs a rig (rig=FILE)")
     if multiple == "one" and not multi_ok and len(items) > 1:
         raise InputError(f"a .{fmt} file holds one take; use multiple='files' or 'auto'")
     per_file = multiple == "files" or (multiple == "auto" and not multi_ok)

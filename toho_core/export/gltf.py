@@ -32,13 +32,20 @@ import base64
 import json
 import struct
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pygltflib as gl
+import torch
 
+from ..errors import InputError
+from ..geometry.rotations import matrix_to_quaternion
 from ..motion.take import Take
-from .common import Tracks, one_file_takes, unique_names
+from .common import Tracks, continuous_quaternions, one_file_takes, unique_names
 from .root_motion import ROOT_BONE, split_root_motion
+
+if TYPE_CHECKING:
+    from .retarget import BoundRig, SkeletonAnimation, TargetRig
 
 BODY_COLOR = (0.80, 0.58, 0.47, 1.0)    # linear RGBA, a light skin tone
 OBJECT_COLOR = (0.12, 0.40, 0.85, 1.0)  # a distinct blue
@@ -101,20 +108,20 @@ def _unit_f32(v: np.ndarray) -> np.ndarray:
 
 def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
                    anim_names: Sequence[str] | None = None,
-                   root_motion: bool = False) -> tuple[gl.GLTF2, bytes]:
+                   root_motion: bool = False,
+                   skeleton: TargetRig | None = None) -> tuple[gl.GLTF2, bytes]:
     """The glTF document and its binary buffer for ``takes`` sharing one body and one object
-    (``root_motion``: with a floor root bone above the pelvis, see the module doc)."""
+    (``root_motion``: with a floor root bone above the pelvis, see the module doc; ``skeleton``:
+    retargeted onto that rig, see :func:`_add_target_skeleton`)."""
     takes = list(takes)
     rig, names, tracks = one_file_takes(takes, body, bake_shape, anim_names, "glTF")
+    if skeleton is not None:
+        if root_motion:
+            raise InputError("root motion is not available on a retargeted rig yet: export "
+                             "without --root-motion (the rig's hips carry the travel)")
+        return _retargeted_document(takes, body, names, tracks, skeleton)
 
-    doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="TOHO Studio glTF exporter"))
-    doc.asset.extras = {"toho": {"up": "+Y", "units": "m", "body_faces": "+Z",
-                                 "shape": "baked" if bake_shape else "template (betas 0)",
-                                 "takes": names}}
-    doc.scene = 0
-    doc.scenes = [gl.Scene(name="TOHO", nodes=[])]
-    doc.materials = [_material("skin", BODY_COLOR, 0.0, 0.65), _material("object", OBJECT_COLOR, 0.1, 0.4)]
-    b = _Builder(doc)
+    doc, b = _new_document(names, "baked" if bake_shape else "template (betas 0)")
     node_names = set(rig.joint_names) | ({ROOT_BONE} if root_motion else set())
     body_name, obj_name = unique_names(["body", takes[0].obj_name or "object"], node_names)
 
@@ -158,19 +165,7 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
     doc.nodes.append(gl.Node(name=body_name, mesh=0, skin=0))
     doc.scenes[0].nodes.append(len(doc.nodes) - 1)
 
-    # --- object mesh node, placed at the first take's frame 0
-    tr0 = tracks[0]
-    ov = tr0.obj_vertices.astype(np.float32)
-    oattrs = gl.Attributes(POSITION=b.add(ov, _FLOAT, gl.VEC3, gl.ARRAY_BUFFER, minmax=True),
-                           NORMAL=b.add(_unit_f32(tr0.obj_normals), _FLOAT, gl.VEC3, gl.ARRAY_BUFFER))
-    oind = b.add(tr0.obj_faces.reshape(-1), _U16 if len(ov) < 65535 else _U32, gl.SCALAR,
-                 gl.ELEMENT_ARRAY_BUFFER)
-    doc.meshes.append(gl.Mesh(name=obj_name, primitives=[gl.Primitive(
-        attributes=oattrs, indices=oind, material=1, mode=gl.TRIANGLES)]))
-    obj_node = len(doc.nodes)
-    doc.nodes.append(gl.Node(name=obj_name, mesh=1, translation=[float(x) for x in tr0.obj_pos[0]],
-                             rotation=[float(x) for x in _unit_f32(tr0.obj_quat[0])]))
-    doc.scenes[0].nodes.append(obj_node)
+    obj_node = _add_object(doc, b, tracks[0], obj_name)
 
     # --- one animation per take
     for tr in tracks:
@@ -181,8 +176,76 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
     return doc, blob
 
 
+def _add_object(doc: gl.GLTF2, b: _Builder, tr0: Tracks, obj_name: str) -> int:
+    """The object's mesh node, placed at the first take's frame 0 (material 1); its node index."""
+    ov = tr0.obj_vertices.astype(np.float32)
+    oattrs = gl.Attributes(POSITION=b.add(ov, _FLOAT, gl.VEC3, gl.ARRAY_BUFFER, minmax=True),
+                           NORMAL=b.add(_unit_f32(tr0.obj_normals), _FLOAT, gl.VEC3, gl.ARRAY_BUFFER))
+    oind = b.add(tr0.obj_faces.reshape(-1), _U16 if len(ov) < 65535 else _U32, gl.SCALAR,
+                 gl.ELEMENT_ARRAY_BUFFER)
+    doc.meshes.append(gl.Mesh(name=obj_name, primitives=[gl.Primitive(
+        attributes=oattrs, indices=oind, material=1, mode=gl.TRIANGLES)]))
+    obj_node = len(doc.nodes)
+    doc.nodes.append(gl.Node(name=obj_name, mesh=len(doc.meshes) - 1, translation=[float(x) for x in tr0.obj_pos[0]],
+                             rotation=[float(x) for x in _unit_f32(tr0.obj_quat[0])]))
+    doc.scenes[0].nodes.append(obj_node)
+    return obj_node
+
+
+def _new_document(names: Sequence[str], shape: str) -> tuple[gl.GLTF2, _Builder]:
+    doc = gl.GLTF2(asset=gl.Asset(version="2.0", generator="TOHO Studio glTF exporter"))
+    doc.asset.extras = {"toho": {"up": "+Y", "units": "m", "body_faces": "+Z", "shape": shape,
+                                 "takes": list(names)}}
+    doc.scene = 0
+    doc.scenes = [gl.Scene(name="TOHO", nodes=[])]
+    doc.materials = [_material("skin", BODY_COLOR, 0.0, 0.65), _material("object", OBJECT_COLOR, 0.1, 0.4)]
+    return doc, _Builder(doc)
+
+
+def _retargeted_document(takes: list[Take], body, names: list[str], tracks: list[Tracks],
+                         skeleton: TargetRig) -> tuple[gl.GLTF2, bytes]:
+    """The takes on a user's rig: its bones (no mesh: the character's mesh is the user's), the
+    object as in every file, one animation per take."""
+    bound = skeleton.bind(body, takes[0].betas)
+    doc, b = _new_document(names, f"retargeted onto {skeleton.path.name}")
+    doc.asset.extras["toho"]["rig"] = {"file": skeleton.path.name, "preset": skeleton.mapping.preset,
+                                       "scale": round(bound.align.scale, 6)}
+    j0 = _add_target_skeleton(doc, b, bound)
+    (obj_name,) = unique_names([takes[0].obj_name or "object"], set(bound.rest.names))
+    obj_node = _add_object(doc, b, tracks[0], obj_name)
+    for take, tr in zip(takes, tracks):
+        _add_animation(doc, b, tr, j0, obj_node, anim_on=bound.animate(take, tr.name))
+    blob = b.blob()
+    doc.buffers = [gl.Buffer(byteLength=len(blob))]
+    return doc, blob
+
+
+def _add_target_skeleton(doc: gl.GLTF2, b: _Builder, bound: BoundRig) -> int:
+    """The rig's bones at rest (its names, tree, local rest transforms in our frame) and a skin
+    listing them (importers make an armature from a skin); the first bone's node index."""
+    rest = bound.rest
+    rot, pos = bound.rest_rot, bound.rest_pos
+    quat = matrix_to_quaternion(torch.as_tensor(rot)).numpy()
+    j0 = len(doc.nodes)
+    for k, name in enumerate(rest.names):
+        doc.nodes.append(gl.Node(name=name, translation=[float(x) for x in pos[k]],
+                                 rotation=[float(x) for x in _unit_f32(quat[k])]))
+    for k, p in enumerate(rest.parents):
+        if p >= 0:
+            doc.nodes[j0 + p].children.append(j0 + k)
+        else:
+            doc.scenes[0].nodes.append(j0 + k)
+    ibm = np.linalg.inv(rest.rest_world)
+    ibm_acc = b.add(np.transpose(ibm, (0, 2, 1)).reshape(-1, 16), _FLOAT, gl.MAT4)
+    tops = [j0 + k for k, p in enumerate(rest.parents) if p < 0]
+    doc.skins.append(gl.Skin(name="rig", joints=list(range(j0, j0 + rest.n_bones)),
+                             inverseBindMatrices=ibm_acc, skeleton=tops[0] if len(tops) == 1 else None))
+    return j0
+
+
 def _add_animation(doc: gl.GLTF2, b: _Builder, tr: Tracks, j0: int, obj_node: int,
-                   root_node: int | None = None) -> None:
+                   root_node: int | None = None, anim_on: SkeletonAnimation | None = None) -> None:
+    """One take's channels: the joints (ours from ``tr``, or a rig's from ``anim_on``), the object."""
     times = tr.times.astype(np.float32)  # (T,) seconds; one frame gives a constant pose
     t_acc = b.add(times, _FLOAT, gl.SCALAR, minmax=True)
     anim = gl.Animation(name=tr.name, samplers=[], channels=[])
@@ -194,7 +257,11 @@ def _add_animation(doc: gl.GLTF2, b: _Builder, tr: Tracks, j0: int, obj_node: in
                                                  target=gl.AnimationChannelTarget(node=node, path=path)))
 
     quat = tr.quat
-    if root_node is None:
+    if anim_on is not None:   # a retargeted rig: its hips' translation, every bone's rotation
+        for k in anim_on.keyed_translation:
+            channel(j0 + k, "translation", anim_on.pos[:, k], gl.VEC3)
+        quat = continuous_quaternions(matrix_to_quaternion(torch.as_tensor(anim_on.rot)).numpy())
+    elif root_node is None:
         channel(j0, "translation", tr.root_pos, gl.VEC3)
     else:  # the floor root carries the travel and heading; the pelvis keys the rest under it
         rm = split_root_motion(tr.root_pos, tr.rot[:, 0])
@@ -215,9 +282,11 @@ def _json_bytes(doc: gl.GLTF2) -> bytes:
 
 
 def encode(takes: Sequence[Take], body, binary: bool = True, bake_shape: bool = True,
-           anim_names: Sequence[str] | None = None, root_motion: bool = False) -> bytes:
-    """The bytes of a .glb (``binary``) or a self-contained .gltf (buffer as a data URI)."""
-    doc, blob = build_document(takes, body, bake_shape, anim_names, root_motion)
+           anim_names: Sequence[str] | None = None, root_motion: bool = False,
+           rig: TargetRig | None = None) -> bytes:
+    """The bytes of a .glb (``binary``) or a self-contained .gltf (buffer as a data URI);
+    ``rig``: the takes retargeted onto that skeleton (:mod:`.retarget`)."""
+    doc, blob = build_document(takes, body, bake_shape, anim_names, root_motion, skeleton=rig)
     if not binary:
         doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
         return _json_bytes(doc)

@@ -24,14 +24,19 @@ Conventions (chosen so Blender, Unity, Unreal and Maya import at the right size,
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ...errors import InputError
 from ...motion.take import Take
 from ..common import Rig, Tracks, euler_filter, one_file_takes, unique_names
 from ..root_motion import ROOT_BONE, split_root_motion
 from .binary import C, D, I, L, Node, Prop, R, S, arr
+
+if TYPE_CHECKING:
+    from ..retarget import BoundRig, SkeletonAnimation, TargetRig
 
 KTIME_PER_SECOND = 46186158000
 UNIT_SCALE_FACTOR = 100.0  # centimetres per file unit: our data is in metres
@@ -279,12 +284,19 @@ class SceneBuilder:
 
 
 def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
-                stack_names: Sequence[str] | None = None, root_motion: bool = False) -> list[Node]:
+                stack_names: Sequence[str] | None = None, root_motion: bool = False,
+                skeleton: TargetRig | None = None) -> list[Node]:
     """All top-level FBX nodes for ``takes`` (sharing one body and object: same betas and mesh;
-    ``root_motion``: with a floor root bone above the pelvis, see the module doc)."""
+    ``root_motion``: with a floor root bone above the pelvis, see the module doc; ``skeleton``:
+    retargeted onto that rig, :func:`_retargeted_scene`)."""
     takes = list(takes)
     rig, names, tracks = one_file_takes(takes, body, bake_shape, stack_names, "FBX")
     sb = SceneBuilder(takes[0].fps)
+    if skeleton is not None:
+        if root_motion:
+            raise InputError("root motion is not available on a retargeted rig yet: export "
+                             "without --root-motion (the rig's hips carry the travel)")
+        return _retargeted_scene(sb, takes, body, tracks, skeleton)
     taken = set(rig.joint_names) | ({ROOT_BONE} if root_motion else set())
     body_name, obj_name = unique_names(["body", takes[0].obj_name or "object"], taken)
 
@@ -308,15 +320,45 @@ def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
     sb.material("skin", BODY_COLOR, mesh_id)
     _skin(sb, rig, geo, mesh_id, joint_ids, body_name, root_id)
 
-    # object
-    tr0 = tracks[0]
-    obj_id = sb.model(obj_name, "Mesh", tr0.obj_pos[0], euler_xyz_deg(tr0.obj_rot[:1])[0])
-    sb.geometry(obj_name, tr0.obj_vertices, tr0.obj_faces, tr0.obj_normals, obj_id)
-    sb.material("object", OBJECT_COLOR, obj_id)
-
+    obj_id = _object(sb, tracks[0], obj_name)
     for tr in tracks:
         _animate(sb, tr, joint_ids, obj_id, root_id)
     return sb.sections()
+
+
+def _object(sb: SceneBuilder, tr0: Tracks, obj_name: str) -> int:
+    """The object's mesh model at the first take's frame 0, with its material."""
+    obj_id = sb.model(obj_name, "Mesh", tr0.obj_pos[0], euler_xyz_deg(tr0.obj_rot[:1])[0])
+    sb.geometry(obj_name, tr0.obj_vertices, tr0.obj_faces, tr0.obj_normals, obj_id)
+    sb.material("object", OBJECT_COLOR, obj_id)
+    return obj_id
+
+
+def _retargeted_scene(sb: SceneBuilder, takes: list[Take], body, tracks: list[Tracks],
+                      skeleton: TargetRig) -> list[Node]:
+    """The takes on a user's rig: its bones as LimbNodes at their rest (local rotations the rig's
+    own, lengths in metres, the top bones carrying the rig's placement in our frame), no mesh
+    (the character's mesh is the user's), the object as in every file, one stack per take."""
+    bound = skeleton.bind(body, takes[0].betas)
+    ids = _target_bones(sb, bound)
+    (obj_name,) = unique_names([takes[0].obj_name or "object"], set(bound.rest.names))
+    obj_id = _object(sb, tracks[0], obj_name)
+    for take, tr in zip(takes, tracks):
+        _animate(sb, tr, ids, obj_id, anim_on=bound.animate(take, tr.name))
+    return sb.sections()
+
+
+def _target_bones(sb: SceneBuilder, bound: BoundRig) -> list[int]:
+    rest = bound.rest
+    eul = euler_xyz_deg(bound.rest_rot[None])[0]                 # (B, 3)
+    ids: list[int] = []
+    for k, name in enumerate(rest.names):
+        p = rest.parents[k]
+        mid = sb.model(name, "LimbNode", bound.rest_pos[k], eul[k], 0 if p < 0 else ids[p])
+        sb.limb_attribute(name, mid, max(float(np.linalg.norm(bound.rest_pos[k])) if p >= 0 else 0.1,
+                                         0.01))
+        ids.append(mid)
+    return ids
 
 
 def _skin(sb: SceneBuilder, rig: Rig, geo: int, mesh_id: int, joint_ids: list[int], name: str,
@@ -373,11 +415,16 @@ def _skin(sb: SceneBuilder, rig: Rig, geo: int, mesh_id: int, joint_ids: list[in
 
 
 def _animate(sb: SceneBuilder, tr: Tracks, joint_ids: list[int], obj_id: int,
-             root_id: int | None = None) -> None:
+             root_id: int | None = None, anim_on: SkeletonAnimation | None = None) -> None:
+    """One stack: the joints (ours from ``tr``, or a rig's from ``anim_on``) and the object."""
     layer = sb.stack(tr.name, float(tr.times[-1]))
     tk = ktime(tr.times)
     rot = tr.rot
-    if root_id is None:
+    if anim_on is not None:    # a retargeted rig: its hips' translation, every bone's rotation
+        for k in anim_on.keyed_translation:
+            sb.curve_node(layer, joint_ids[k], "Lcl Translation", "T", tk, anim_on.pos[:, k])
+        rot = anim_on.rot
+    elif root_id is None:
         sb.curve_node(layer, joint_ids[0], "Lcl Translation", "T", tk, tr.root_pos)
     else:  # the floor root carries the travel and heading; the pelvis keys the rest under it
         rm = split_root_motion(tr.root_pos, tr.rot[:, 0])
@@ -396,8 +443,10 @@ def _animate(sb: SceneBuilder, tr: Tracks, joint_ids: list[int], obj_id: int,
 
 
 def encode(takes: Sequence[Take], body, bake_shape: bool = True, compress: bool = True,
-           stack_names: Sequence[str] | None = None, root_motion: bool = False) -> bytes:
-    """The bytes of a binary FBX 7.4 file for ``takes`` (``root_motion``: see the module doc)."""
+           stack_names: Sequence[str] | None = None, root_motion: bool = False,
+           rig: TargetRig | None = None) -> bytes:
+    """The bytes of a binary FBX 7.4 file for ``takes`` (``root_motion``: see the module doc;
+    ``rig``: retargeted onto that skeleton, :mod:`..retarget`)."""
     from .binary import encode as encode_nodes
-    return encode_nodes(build_scene(takes, body, bake_shape, stack_names, root_motion),
+    return encode_nodes(build_scene(takes, body, bake_shape, stack_names, root_motion, skeleton=rig),
                         compress=compress)
