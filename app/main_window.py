@@ -37,7 +37,7 @@ from .qt.autosave import Autosaver
 from .qt.document import Document
 from .views.dialogs import ask, choose, describe, error_box
 from .views.export_dialog import ExportDialog
-from .views.panels import BodyPanel, ScenePanel, TaskPicker
+from .views.panels import BodyPanel, KeyPosePanel, ScenePanel, TaskPicker
 from .views.render import DisplayOptions
 from .views.side_by_side import SideBySide
 from .views.timeline import Timeline
@@ -149,6 +149,7 @@ class MainWindow(QMainWindow):
         self.body_panel = BodyPanel(doc)
         self.variants_panel = VariantsPanel(doc)
         self.timing_panel = TimingPanel(doc)
+        self.keypose_panel = KeyPosePanel(doc)
         left = QWidget()
         ll = QVBoxLayout(left)
         ll.setContentsMargins(0, 0, 0, 0)
@@ -159,6 +160,7 @@ class MainWindow(QMainWindow):
         self.tabs.addTab(self.task_picker, "Task")
         self.tabs.addTab(sc, "Scene")
         self.tabs.addTab(self.body_panel, "Body")
+        self.tabs.addTab(self.keypose_panel, "Key poses")
         ll.addWidget(self.tabs)
         self.setup_dock = self._dock("Set-up", left, Qt.DockWidgetArea.LeftDockWidgetArea, "setupDock")
         self.variants_dock = self._dock("Variants", self.variants_panel, Qt.DockWidgetArea.RightDockWidgetArea,
@@ -330,7 +332,7 @@ class MainWindow(QMainWindow):
     def _connect(self) -> None:
         doc = self.doc
         for p in (self.scene_panel, self.task_picker, self.body_panel, self.variants_panel, self.timeline,
-                  self.timing_panel):
+                  self.timing_panel, self.keypose_panel):
             p.errorOccurred.connect(lambda title, e: self.report_error(title, e))
         self.scene_panel.importRequested.connect(self.import_dialog)
         self.variants_panel.sampleRequested.connect(self.sample)
@@ -352,6 +354,35 @@ class MainWindow(QMainWindow):
         doc.framesChanged.connect(lambda: self.a_plant.setChecked(doc.plant_feet))
         self.autosaver.failed.connect(self._autosave_failed)
         self._body_loaded.connect(self._set_display_body)
+        self.keypose_panel.keyChanged.connect(self.edit_key_pose_of)
+        self.keypose_panel.keyPoseEdited.connect(self.realise_key_poses)
+        self.viewport.keyPoseEdited.connect(self.realise_key_poses)
+        self.viewport.keyPoseRefused.connect(lambda m: self.statusBar().showMessage(f"Key pose: {m}", 5000))
+        doc.undoIndexChanged.connect(lambda *_: QTimer.singleShot(1, self._realise_pending_key_poses))
+
+    # ------------------------------------------------------------------ key poses
+    def edit_key_pose_of(self, key: int | None) -> None:
+        """Show the IK handles of grasp keyframe ``key`` (0, 1; None: off), the playhead on it."""
+        if self.keypose_panel.current_key() != key:
+            self.keypose_panel.set_key(key)   # comes back here once
+            return
+        self.doc.pause()
+        self.viewport.set_key_pose_editing(key)
+        take = self.viewport.current_take()
+        if key is not None and take is not None:
+            self.doc.set_frame(int(take.meta.get("grasp_frame", 0)) if key == 0 else take.n_frames - 1)
+
+    def realise_key_poses(self, uid: str) -> None:
+        """The variant's key poses changed: rebuild its motion from the edited plan (hypernetwork
+        and planners only, off the UI thread; the shown take stays until it arrives)."""
+        if self.doc.runtime_model.key_pose_pending(uid):
+            self.generator.generate([uid])
+
+    def _realise_pending_key_poses(self) -> None:
+        """After an undo/redo: edited plans whose motion is not in the cache any more."""
+        for v in self.doc.visible_variants():
+            if self.doc.runtime_model.key_pose_pending(v.uid):
+                self.generator.generate([v.uid])
 
     # ------------------------------------------------------------------ pipeline
     def start_pipeline(self) -> None:

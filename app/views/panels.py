@@ -352,3 +352,118 @@ class BodyPanel(_Panel):
             with QSignalBlocker(s):
                 s.setValue(int(round(b * self.SCALE)))
             lab.setText(f"{b:+.2f}")
+
+
+class KeyPosePanel(_Panel):
+    """Key-pose editing of the current variant (``toho_core.motion.keypose``): which grasp
+    keyframe shows its IK handles in the viewport, and a joint's local rotation as three angle
+    boxes (XYZ Euler degrees; a small panel instead of a 3D rotation gizmo). Every change is an
+    undoable edit of the variant's plan; the studio then realises the edited plan."""
+
+    keyChanged = Signal(object)     # 0 | 1 | None: the keyframe whose handles the viewport shows
+    keyPoseEdited = Signal(str)     # uid
+
+    KEYS = (("Off", None), ("Grasp at the initial object pose", 0), ("Grasp at the final object pose", 1))
+
+    def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
+        super().__init__(doc, parent)
+        from toho_core.motion.keypose import EDITABLE_JOINTS
+        lay = QVBoxLayout(self)
+        g = QGroupBox("Edit key poses")
+        f = _form(g)
+        self.key = QComboBox()
+        self.key.setObjectName("keyPoseKey")
+        for text, k in self.KEYS:
+            self.key.addItem(text, k)
+        self.key.setToolTip("Show IK handles on a grasp keyframe: drag the hands, feet, pelvis or the "
+                            "head's look-at point (purple) in the viewport")
+        f.addRow("Keyframe", self.key)
+        self.joint = QComboBox()
+        self.joint.setObjectName("keyPoseJoint")
+        for name in EDITABLE_JOINTS:
+            self.joint.addItem(name.replace("_", " "), name)
+        f.addRow("Joint", self.joint)
+        self.angles = [_spin(-180, 180, 2.0, 1, " °") for _ in range(3)]
+        for a, axis in zip(self.angles, "XYZ"):
+            a.setToolTip(f"the joint's local rotation, Euler angle about {axis} (X, then Y, then Z)")
+        f.addRow("Rotation X Y Z", _row(*self.angles))
+        self.reset_btn = QPushButton("Reset key poses")
+        self.reset_btn.setToolTip("Back to the keyframes the goal net and the refinement made (undoable)")
+        f.addRow(self.reset_btn)
+        self.note = QLabel()
+        self.note.setWordWrap(True)
+        self.note.setStyleSheet("color: #505060;")
+        f.addRow(self.note)
+        lay.addWidget(g)
+        lay.addStretch(1)
+        self._token: int | None = None
+        self._base = None   # the plan the current angle edit began on (its steps merge)
+        self.key.currentIndexChanged.connect(self._key_changed)
+        self.joint.currentIndexChanged.connect(lambda *_: self.refresh())
+        for a in self.angles:
+            a.valueChanged.connect(self._angles_edited)
+        self.reset_btn.clicked.connect(self._reset)
+        for sig in (doc.variantsChanged, doc.currentVariantChanged, doc.bodyChanged, doc.sceneChanged):
+            sig.connect(lambda *_: self.refresh())
+        self.refresh()
+
+    def current_key(self) -> int | None:
+        return self.key.currentData()
+
+    def set_key(self, key: int | None) -> None:
+        self.key.setCurrentIndex(self.key.findData(key))
+
+    def _key_changed(self, *_: object) -> None:
+        self._token = None
+        self.keyChanged.emit(self.current_key())
+        self.refresh()
+
+    def refresh(self) -> None:
+        doc, key = self.doc, self.current_key()
+        uid = doc.current_uid
+        plan, ed = doc.editable_plan(uid), doc.key_pose_editor()
+        ok = key is not None and plan is not None and ed is not None
+        for w in self.angles + [self.joint]:
+            w.setEnabled(ok)
+        v = doc.variant(uid)
+        self.reset_btn.setEnabled(v is not None and v.plan is not None and v.plan.keypose is not None)
+        if key is None:
+            self.note.setText("Pick a keyframe to edit its pose.")
+        elif plan is None:
+            self.note.setText("Generate the variant first: its key poses come from its plan.")
+        else:
+            n = len(plan.keypose.edits) if plan.keypose is not None else 0
+            self.note.setText("Drag a handle in the viewport. The right hand holds the object: "
+                              + ("it is locked to the object's placement here." if key == 0 else
+                                 "dragging it carries the object.") + (f" {n} edit(s)." if n else ""))
+        if ok:
+            vals = ed.local_angles(plan, key, self.joint.currentData())
+            for a, x in zip(self.angles, vals):
+                with QSignalBlocker(a):
+                    a.setValue(float(x))
+        self._token = self._base = None   # the next change is a new undo step
+
+    def _angles_edited(self, *_: object) -> None:
+        doc, key, uid = self.doc, self.current_key(), self.doc.current_uid
+        if key is None or uid is None:
+            return
+        if self._token is None:
+            self._token, self._base = doc.begin_drag(), doc.editable_plan(uid)
+        tok, base = self._token, self._base
+        edit = {"key": key, "kind": "rotate", "joint": self.joint.currentData(),
+                "angles_deg": [a.value() for a in self.angles]}
+        try:
+            doc.edit_key_pose(uid, edit, tok, base)
+        except InputError as e:
+            self.errorOccurred.emit("Key pose", e)
+            self.refresh()
+            return
+        # refresh() (on the doc's signal) dropped them: the joint's steps stay one undo step
+        self._token, self._base = tok, base
+        self.keyPoseEdited.emit(uid)
+
+    def _reset(self) -> None:
+        uid = self.doc.current_uid
+        if uid is not None:
+            self.doc.reset_key_poses(uid)
+            self.keyPoseEdited.emit(uid)

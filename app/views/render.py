@@ -35,6 +35,11 @@ HANDLE_COLOUR = "#ffcc33"
 START_COLOUR = "#33aa66"
 BACKGROUND = ("#fdfdff", "#c9d3e0")
 RIGHT_WRIST = 21
+# key-pose IK handles (toho_core.motion.keypose): colour and radius per handle
+IK_COLOURS = {"hand_r": "#e6550d", "hand_l": "#3182bd", "foot_r": "#31a354", "foot_l": "#31a354",
+              "pelvis": "#ffcc33", "look": "#9e4cd6"}
+IK_RADIUS_M = 0.035
+KEYFRAME_COLOUR = "#6b4c9a"
 
 
 @dataclass
@@ -140,6 +145,10 @@ class SceneRenderer:
         self._decorations = True
         self._table_key: Any = None
         self._text = None
+        self._ghost_labels: Any = None
+        self._ghost_label_key: Any = None
+        self.ghost_label_texts: list[str] = []
+        self.ik_handles: dict[str, Any] = {}
         self._build_static()
 
     # ------------------------------------------------------------------ plumbing
@@ -322,16 +331,21 @@ class SceneRenderer:
         self._decorations = on
         for a in self.ghosts.values():
             a.SetVisibility(on and self.options.ghosts)
+        if self._ghost_labels is not None:
+            self._ghost_labels.SetVisibility(on and self.options.ghosts)
         for name in ("yaw_ring", "start_disc", "heading_arrow"):
             a = self.actors.get(name)
             if a is not None:
                 a.SetVisibility(on and self._handles_on)
 
     # ------------------------------------------------------------------ ghosts
-    def set_ghosts(self, ghosts: list[tuple[str, np.ndarray, str, bool]]) -> None:
-        """(uid, 4x4 final pose, colour, current) per variant; drawn translucent."""
+    def set_ghosts(self, ghosts: list[tuple[str, np.ndarray, str, bool]],
+                   labels: list[str] | None = None) -> None:
+        """(uid, 4x4 final pose, colour, current) per variant; drawn translucent, each with its
+        label above it (``labels``, e.g. "final object pose, Variant 3") when given."""
         if self.object_mesh is None:
             return
+        self._set_ghost_labels(ghosts if self.options.ghosts else [], labels)
         want = {g[0] for g in ghosts} if self.options.ghosts else set()
         for uid in list(self.ghosts):
             if uid not in want:
@@ -353,6 +367,66 @@ class SceneRenderer:
             a.prop.color = colour
             a.prop.opacity = 0.55 if current else 0.3
             a.SetVisibility(self._decorations)
+
+    def _set_ghost_labels(self, ghosts: list[tuple[str, np.ndarray, str, bool]],
+                          labels: list[str] | None) -> None:
+        """One text label over each ghost (rebuilt only when a label or a ghost moves)."""
+        if not labels or self.object_mesh is None:
+            pts, texts = np.zeros((0, 3)), []
+        else:
+            top = float(np.asarray(self.object_mesh.vertices)[:, 1].max())
+            pts = np.array([m[:3, 3] + m[:3, :3] @ np.array([0.0, top, 0.0]) + [0, 0.04, 0]
+                            for _, m, _, _ in ghosts]) if ghosts else np.zeros((0, 3))
+            texts = list(labels[:len(ghosts)])
+        key = (tuple(texts), np.round(pts, 4).tobytes())
+        if key == self._ghost_label_key:
+            return
+        self._ghost_label_key = key
+        self.ghost_label_texts = texts
+        if self._ghost_labels is not None:
+            self.renderer.RemoveActor(self._ghost_labels)
+            self._ghost_labels = None
+        if not texts:
+            return
+        self._activate()
+        self._ghost_labels = self.plotter.add_point_labels(
+            pts, texts, name=f"ghost-labels-{id(self)}", font_size=11, point_size=1,
+            show_points=False, shape_opacity=0.6, shape_color="white", text_color="#303040",
+            always_visible=True, render=False, reset_camera=False)
+        self._ghost_labels.SetVisibility(self._decorations)
+
+    # ------------------------------------------------------------------ key-pose handles
+    def set_ik_handles(self, handles: dict[str, np.ndarray] | None, joints: np.ndarray | None = None,
+                       active: str | None = None) -> None:
+        """Spheres at the IK handles of the keyframe being edited (``handles``: name -> (3,)
+        world position; None hides them), its skeleton (``joints`` (55, 3)) as purple lines and a
+        line from the head to the look-at handle; ``active`` is drawn larger (being dragged)."""
+        on = handles is not None and self.interactive_handles
+        if on and not self.ik_handles:
+            for name, colour in IK_COLOURS.items():
+                a = self._add(f"ik:{name}", pv.Sphere(radius=IK_RADIUS_M, theta_resolution=16,
+                                                     phi_resolution=12),
+                              color=colour, pickable=True, ambient=0.35)
+                self.ik_handles[name] = a
+        for name, a in self.ik_handles.items():
+            if not on or name not in handles:
+                a.SetVisibility(False)
+                continue
+            m = np.eye(4) * (1.4 if name == active else 1.0)
+            m[3, 3] = 1.0
+            m[:3, 3] = handles[name]
+            a.user_matrix = m
+            a.SetVisibility(True)
+        self._remove("ik_skeleton")
+        self._remove("ik_look_line")
+        if on and joints is not None and self.parents is not None:
+            nj = min(len(self.parents), len(joints))
+            lines = np.hstack([[2, self.parents[j], j] for j in range(1, nj)])
+            self._add("ik_skeleton", pv.PolyData(np.asarray(joints[:nj], np.float32), lines=lines),
+                      color=KEYFRAME_COLOUR, line_width=2, lighting=False)
+            if "look" in handles:
+                self._add("ik_look_line", pv.Line(joints[15], handles["look"]),
+                          color=IK_COLOURS["look"], line_width=1, lighting=False)
 
     # ------------------------------------------------------------------ body
     def set_body(self, body: Any) -> None:
@@ -431,17 +505,19 @@ class SceneRenderer:
             self.set_contact(False)
         for a in self.ghosts.values():
             a.SetVisibility(self.options.ghosts)
+        if self._ghost_labels is not None:
+            self._ghost_labels.SetVisibility(self.options.ghosts)
 
     # ------------------------------------------------------------------ picking helpers
     def actor_role(self, actor: Any) -> str | None:
-        """'object' | 'yaw_ring' | 'start' | 'heading' | 'ghost:<uid>' | 'body' | None."""
+        """'object' | 'yaw_ring' | 'start' | 'heading' | 'ghost:<uid>' | 'ik:<handle>' | 'body' | None."""
         for name, a in self.actors.items():
             if a is actor:
                 if name == "start_disc":
                     return "start"
                 if name == "heading_arrow":
                     return "heading"
-                if name in ("object", "yaw_ring", "body") or name.startswith("ghost:"):
+                if name in ("object", "yaw_ring", "body") or name.startswith(("ghost:", "ik:")):
                     return name
         return None
 

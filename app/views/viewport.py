@@ -27,6 +27,7 @@ from ..qt.document import Document
 from ..workers import FrameBaker
 from .render import DisplayOptions, SceneRenderer, _matrix, display_point, pose6_matrix, ray_plane_y, world_ray
 
+RIGHT_WRIST = 21
 RENDER_BREATH_MS = 10   # a render queued right behind another waits this long
 DEFAULT_VIEW = (np.array([-2.6, 1.9, 1.7]), np.array([0.0, 0.75, -0.9]))  # camera position, focal point
 
@@ -67,6 +68,8 @@ class Viewport(QWidget):
     frameRendered = Signal(float)   # perf_counter() after the render
     dragStarted = Signal(str)       # role
     dragFinished = Signal(str)
+    keyPoseEdited = Signal(str)     # uid: its plan's key poses changed (realise it)
+    keyPoseRefused = Signal(str)    # why a handle stopped (out of reach, past a joint's range)
 
     def __init__(self, doc: Document, parent: QWidget | None = None, interactive: bool = True,
                  variant_uid: str | None = None, options: DisplayOptions | None = None,
@@ -102,6 +105,9 @@ class Viewport(QWidget):
         self._pending = False
         self._rendering = False
         self._drag: dict | None = None
+        self.keypose_key: int | None = None   # the grasp keyframe whose IK handles are shown
+        self.follow_hand: float | None = None  # a camera distance: the camera follows the right hand
+        self._ik_shown: dict[str, np.ndarray] = {}
         self.render_count = 0
         self.last_render_s = 0.0
         self._last_render_end = 0.0
@@ -290,6 +296,19 @@ class Viewport(QWidget):
             verts, joints = src.frame(f)
             r.show_body(verts, joints, contact=src.contact(f), normals=src.normals(f))
             r.set_object_matrix(src.object_matrix(f))
+        else:
+            joints = self._start_body()[1]
+        if self.follow_hand is not None and joints is not None:
+            self._aim_at(np.asarray(joints[RIGHT_WRIST], dtype=np.float64), self.follow_hand)
+
+    def _aim_at(self, point: np.ndarray, dist: float) -> None:
+        """Keep the view direction, look at ``point`` from ``dist`` metres (the hand close-up)."""
+        cam = self.plotter.renderer.GetActiveCamera()
+        d = np.array(cam.GetPosition()) - np.array(cam.GetFocalPoint())
+        d /= max(np.linalg.norm(d), 1e-9)
+        cam.SetFocalPoint(*point)
+        cam.SetPosition(*(point + d * dist))
+        self._clip_dirty = True
 
     def _update_static(self, src: FrameSource | None) -> None:
         doc, r = self.doc, self.renderer
@@ -324,7 +343,41 @@ class Viewport(QWidget):
         else:
             fp = doc.final_pose(v.uid) if v is not None else None
             ghosts = [(v.uid, pose6_matrix(fp), v.colour, True)] if fp is not None and src is None else []
-        r.set_ghosts(ghosts)
+        if self.interactive:
+            labels = [self._ghost_label(w) for w in doc.visible_variants() if doc.final_pose(w.uid) is not None]
+        else:
+            labels = [self._ghost_label(v)] if ghosts else []
+        r.set_ghosts(ghosts, labels)
+        self._update_ik_handles()
+
+    def _ghost_label(self, v: Any) -> str:
+        plan = v.plan
+        edited = plan is not None and plan.keypose is not None
+        return f"final object pose, {v.name}" + (" (edited grasp)" if edited else "")
+
+    def _update_ik_handles(self) -> None:
+        """The IK handles of the edited keyframe (none when editing is off or not possible)."""
+        handles = joints = None
+        key = self.keypose_key
+        if key is not None and self.interactive and not self.doc.playing:
+            uid = self.uid()
+            handles = self.doc.key_pose_handles(uid, key)
+            plan, ed = self.doc.editable_plan(uid), self.doc.key_pose_editor()
+            if handles is not None and plan is not None and ed is not None:
+                joints = ed.joints(plan, key)
+        self._ik_shown = handles or {}
+        active = self._drag["role"][3:] if self._drag and self._drag["role"].startswith("ik:") else None
+        self.renderer.set_ik_handles(handles, joints, active)
+
+    def set_key_pose_editing(self, key: int | None) -> None:
+        """Show the IK handles of grasp keyframe ``key`` (0 initial, 1 final; None: hide them)."""
+        self.keypose_key = None if key is None else int(key)
+        self._static_dirty = True
+        self.schedule()
+
+    def ik_handle_positions(self) -> dict[str, np.ndarray]:
+        """Handle name -> world position of the IK handles on show (tests, tools)."""
+        return dict(self._ik_shown)
 
     def apply_options(self) -> None:
         self.renderer.apply_options()
@@ -345,6 +398,8 @@ class Viewport(QWidget):
         """Left press at VTK display (x, y): start a drag if a handle is under it."""
         if not self.interactive:
             return False
+        if self._begin_ik_drag(x, y):
+            return True
         self.picker.Pick(x, y, 0, self.plotter.renderer)
         actor = self.picker.GetActor()
         role = self.renderer.actor_role(actor) if actor is not None else None
@@ -387,9 +442,63 @@ class Viewport(QWidget):
         self.dragStarted.emit(role)
         return True
 
+    IK_PICK_PX = 14
+
+    def _begin_ik_drag(self, x: float, y: float) -> bool:
+        """A press within ``IK_PICK_PX`` of an IK handle's centre (on screen: a handle inside the
+        body is still picked) starts dragging it."""
+        if not self._ik_shown or self.keypose_key is None:
+            return False
+        ren = self.plotter.renderer
+        best, best_d = None, self.IK_PICK_PX * self.plotter.devicePixelRatioF()
+        for name, p in self._ik_shown.items():
+            px, py = display_point(ren, p)
+            dd = math.hypot(px - x, py - y)
+            if dd <= best_d:
+                best, best_d = name, dd
+        uid = self.uid()
+        base = self.doc.editable_plan(uid)
+        if best is None or base is None:
+            return False
+        cam = ren.GetActiveCamera()
+        normal = np.array(cam.GetFocalPoint()) - np.array(cam.GetPosition())
+        normal /= max(np.linalg.norm(normal), 1e-12)
+        p0 = np.asarray(self._ik_shown[best], dtype=np.float64)
+        hit = self._view_plane_hit(x, y, p0, normal)
+        self._drag = {"role": f"ik:{best}", "token": self.doc.begin_drag(), "moved": False, "uid": uid,
+                      "key": self.keypose_key, "base": base, "p0": p0, "normal": normal,
+                      "offset": p0 - (hit if hit is not None else p0)}
+        self.dragStarted.emit(f"ik:{best}")
+        return True
+
+    def _view_plane_hit(self, x: float, y: float, point: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
+        o, d = world_ray(self.plotter.renderer, x, y)
+        den = float(d @ normal)
+        if abs(den) < 1e-9:
+            return None
+        return o + d * float((point - o) @ normal) / den
+
+    def _ik_drag_to(self, d: dict, x: float, y: float) -> None:
+        from toho_core.errors import InputError
+        hit = self._view_plane_hit(x, y, d["p0"], d["normal"])
+        if hit is None:
+            return
+        target = hit + d["offset"]
+        edit = {"key": d["key"], "kind": d["role"][3:], "target": [float(v) for v in target]}
+        try:
+            self.doc.edit_key_pose(d["uid"], edit, d["token"], d["base"])
+        except InputError as e:   # out of reach, past a joint's range: the last allowed pose stays
+            self.keyPoseRefused.emit(str(e))
+            return
+        d["moved"] = True
+        self.keyPoseEdited.emit(d["uid"])
+
     def drag_to(self, x: int, y: int) -> None:
         d = self._drag
         if d is None:
+            return
+        if d["role"].startswith("ik:"):
+            self._ik_drag_to(d, x, y)
             return
         p = self._floor_hit(x, y, d["plane"])
         if p is None:
@@ -420,6 +529,9 @@ class Viewport(QWidget):
     def end_drag(self) -> None:
         d, self._drag = self._drag, None
         if d is not None:
+            if d["role"].startswith("ik:"):
+                self._static_dirty = True   # the handle back to its normal size
+                self.schedule()
             self.dragFinished.emit(d["role"])
 
     # ------------------------------------------------------------------ test / tool helpers

@@ -148,6 +148,7 @@ def solve_limb(kf: Keyframe, limb: Limb, target: Array, end_rot: Array | None = 
     forearm). KeyPoseError when the target is out of the limb's reach."""
     g, p = kf.fk()
     end_rot = g[limb.end].copy() if end_rot is None else end_rot
+    end_local0 = kf.rot[limb.end].copy()
     a, b, c = p[limb.root], p[limb.hinge], p[limb.end]
     l1, l2 = np.linalg.norm(b - a), np.linalg.norm(c - b)
     d = float(np.linalg.norm(target - a))
@@ -177,6 +178,17 @@ def solve_limb(kf: Keyframe, limb: Limb, target: Array, end_rot: Array | None = 
     swing = _rot_between(p[limb.end] - a, target - a)
     kf.set_global(limb.root, swing @ g[limb.root], g)
     if keep_world:
+        # the swivel (the limb turned about the root-target line) that keeps the end joint's
+        # local rotation nearest the one it had: the hand or foot holds its world orientation
+        # with the least wrist or ankle turn (no forearm twisted past its range)
+        g, _ = kf.fk()
+        axis = (target - a) / np.linalg.norm(target - a)
+        psi = np.radians(np.arange(-90.0, 90.1, 2.5))
+        rs = np_axis_angle_to_matrix(psi[:, None] * axis)                      # (S, 3, 3)
+        local = np.einsum("sji,jk->sik", rs @ g[limb.hinge], end_rot)          # (S, 3, 3)
+        cos = (np.einsum("sij,ij->s", local, end_local0) - 1) / 2
+        best = int(np.argmax(cos - 1e-6 * np.abs(psi)))                        # ties: the least turn
+        kf.set_global(limb.root, rs[best] @ g[limb.root], g)
         g, _ = kf.fk()
         kf.set_global(limb.end, end_rot, g)
 
