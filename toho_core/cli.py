@@ -16,7 +16,7 @@ import sys
 
 from .errors import TohoError
 
-COMMAND_MODULES = ("body", "data", "train", "eval", "generate", "export", "batch", "catalog")
+COMMAND_MODULES = ("body", "data", "train", "eval", "generate", "export", "batch", "catalog", "chain")
 PLUGIN_GROUP = "toho.commands"
 # plugin commands this distribution declares: what to install when one cannot be loaded
 PLUGIN_HINTS = {"render": "toho render (preview videos) draws with the studio's renderer: "

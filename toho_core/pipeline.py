@@ -34,7 +34,9 @@ import trimesh
 
 from . import limits
 from .body import BodyModel
+from .body.pose_library import standing_aa
 from .body.skeleton import JOINT_INDEX as J
+from .body.skeleton import JOINT_NAMES
 from .data.grab import WINDOW_S
 from .errors import Cancelled, InputError
 from .geometry.rotations import (
@@ -98,14 +100,31 @@ def scene_frame(scene: Scene) -> SceneFrame:
 
 
 def standing_pose(heading: float) -> Tensor:
-    """(55, 6) a relaxed standing pose (arms hanging) facing ``heading`` about +Y."""
-    aa = torch.zeros(55, 3)
-    aa[0] = torch.tensor([0.0, heading, 0.0])
-    aa[J["left_shoulder"]] = torch.tensor([0.0, 0.0, -1.25])   # arm down (+X arm rotates about -Z)
-    aa[J["right_shoulder"]] = torch.tensor([0.0, 0.0, 1.25])
-    aa[J["left_elbow"]] = torch.tensor([0.0, -0.15, 0.0])      # slight elbow bend
-    aa[J["right_elbow"]] = torch.tensor([0.0, 0.15, 0.0])
-    return matrix_to_rot6d(axis_angle_to_matrix(aa))
+    """(55, 6) a relaxed standing pose (arms hanging) facing ``heading`` about +Y (the start-pose
+    library's "stand")."""
+    return matrix_to_rot6d(axis_angle_to_matrix(standing_aa(heading)))
+
+
+# a sampled grasp is valid when the refined hand touches the object (within metrics.HAND_CONTACT_M),
+# is at most GRASP_MAX_PEN_M inside it and both feet are on the floor; an invalid one is redrawn, up
+# to GRASP_TRIES times, then the variant takes the mean grasp (z = 0), which the goal net is trained
+# to put in contact
+GRASP_TRIES = 3
+GRASP_MAX_PEN_M = 0.01
+
+
+def _grasp_generator(seed: int, j: int, attempt: int) -> torch.Generator:
+    """The stream of a variant's grasp latent ``j`` (0: at the object's initial pose, 1: final) on
+    its ``attempt``-th draw. The first draw is the stream earlier versions used."""
+    from .models.blocks import latent_generator
+    if attempt == 0:
+        return latent_generator(int(seed) * 2 + j)
+    return latent_generator(int(np.random.SeedSequence([int(seed), j, attempt, 15]).generate_state(1, np.uint64)[0]))
+
+
+def _valid_grasps(ev) -> Tensor:
+    """(B,) bool of a GraspEval: in contact, not too deep, feet on the floor."""
+    return ev.contact & (ev.penetration <= GRASP_MAX_PEN_M) & ev.feet_ok
 
 
 class _ObjectCache:
@@ -201,19 +220,24 @@ class Pipeline:
 
     @single_threaded
     @torch.no_grad()
-    def sample_variants(self, scene: Scene, k: int, seed: int) -> list[Variant]:
+    def sample_variants(self, scene: Scene, k: int, seed: int, temperature: float | None = None
+                        ) -> list[Variant]:
         """k variants with seeds ``seed .. seed+k-1``: each one's sampler latent comes from its own
-        seed and decodes on its own, so variant ``s`` is the same whether drawn alone or with others."""
+        seed and decodes on its own, so variant ``s`` is the same whether drawn alone or with others.
+        ``temperature``: their grasp temperature (None: the default, ``limits.GRASP_TEMPERATURE``)."""
         self._check_scene(scene)
         k = limits.check_int(k, "the number of variants", 1, limits.MAX_VARIANTS)
         seed = limits.check_int(seed, "seed", 0, limits.SEED_RANGE[1] - (k - 1))
+        if temperature is not None:
+            temperature = limits.check_number(temperature, "the grasp temperature", *limits.TEMPERATURE_RANGE)
         if scene.object.pinned_final is not None:
-            return [Variant(seed + i, None, list(scene.object.pinned_final), True) for i in range(k)]
+            return [Variant(seed + i, None, list(scene.object.pinned_final), True, temperature=temperature)
+                    for i in range(k)]
         out = []
         for i in range(k):
             z = self.sampler.latents(1, seed + i)[0]
             latent = z.tolist()
-            out.append(Variant(seed + i, latent, self.decode_variant(scene, latent)))
+            out.append(Variant(seed + i, latent, self.decode_variant(scene, latent), temperature=temperature))
         return out
 
     def decode_variant(self, scene: Scene, latent: list[float]) -> list[float]:
@@ -320,44 +344,65 @@ class Pipeline:
         variant's two grasps alone; the refinement (per-element ops, per-item tiny bmm, grid
         samples) gives the same bits in any batch, so all grasps refine together (~4x faster for 6
         variants than one by one)."""
-        from .models.blocks import latent_generator
         from .models.goalnet import object_bps
-        from .optim.grasp import refine_grasps
+        from .optim.grasp import evaluate_grasps, refine_grasps
         stages, step = _stage_log(stages, step, "object")
         t = time.perf_counter()
         (_, _, gobj), frame, (task, betas, t0_s, r0_s, _, _) = self._scene_inputs(scene)
         finals = [self.final_pose_of(scene, v) for v in variants]
         _add_time(stages, "object_s", t)
 
-        # stage 2: per variant, grasps at the initial and final object poses (scene frame)
+        # stage 2: per variant, grasps at the initial and final object poses (scene frame), the goal
+        # net's latent drawn at the variant's temperature
         step(0.15, "grasp keyframes")
-        t = time.perf_counter()
+        n = len(variants)
         b2 = betas[None].expand(2, -1)
-        temp = self.goalnet.cfg.temperature
-        rows, obj_ts, obj_rs, zs = [], [], [], []
-        for v, final in zip(variants, finals):
+        temps = [limits.GRASP_TEMPERATURE if v.temperature is None else float(v.temperature) for v in variants]
+        conds = []
+        for final in finals:
             fp = torch.tensor(final, dtype=torch.float32)
             obj_t = torch.stack([t0_s, frame.to_scene(fp[:3])])                     # (2, 3)
             obj_r = torch.stack([r0_s, frame.rot.T @ axis_angle_to_matrix(fp[3:])])  # (2, 3, 3)
-            z = torch.stack([torch.randn(self.goalnet.cfg.latent, generator=latent_generator(v.seed * 2 + j))
-                             for j in range(2)]) * temp                            # (2, L)
-            raw, _ = self.goalnet.generate(b2, object_bps(gobj.bps_surface, obj_r), obj_t,
-                                           matrix_to_rot6d(obj_r), task[None].expand(2, -1), z=z)
-            rows.append(raw)
-            obj_ts.append(obj_t)
-            obj_rs.append(obj_r)
-            zs.append(z)
-        _add_time(stages, "goalnet_s", t)
-        step(0.3, "grasp refinement")
-        t = time.perf_counter()
-        n = len(variants)
-        bb = betas[None].expand(2 * n, -1)
-        ref = refine_grasps(self.body, bb, torch.cat([r.pose for r in rows]),
-                            torch.cat([r.transl for r in rows]), torch.cat([r.rhand_offsets for r in rows]),
-                            gobj, torch.cat(obj_rs), torch.cat(obj_ts),
-                            rhand99=getattr(self.goalnet, "rhand_ids", None), table=self._table_slab(scene, frame))
-        grasp_pose, grasp_transl = self._to_world(ref.pose.detach(), ref.transl.detach(), betas, frame)
-        _add_time(stages, "refine_s", t)
+            conds.append((obj_t, obj_r, object_bps(gobj.bps_surface, obj_r)))
+        table = self._table_slab(scene, frame)
+        rhand99 = getattr(self.goalnet, "rhand_ids", None)
+        zs: list[Tensor] = [torch.zeros(0)] * n
+        refined: list[tuple[Tensor, Tensor]] = [(torch.zeros(0), torch.zeros(0))] * n
+        todo = list(range(n))
+        for attempt in range(GRASP_TRIES + 1):
+            # a sample the refinement cannot make valid is redrawn (its own seeded stream), and
+            # after GRASP_TRIES draws the variant takes the mean grasp (z = 0)
+            t = time.perf_counter()
+            rows = []
+            for i in todo:
+                temp = 0.0 if attempt == GRASP_TRIES else temps[i]
+                zs[i] = torch.stack([torch.randn(self.goalnet.cfg.latent, generator=_grasp_generator(
+                    variants[i].seed, j, attempt)) for j in range(2)]) * temp       # (2, L)
+                raw, _ = self.goalnet.generate(b2, conds[i][2], conds[i][0], matrix_to_rot6d(conds[i][1]),
+                                               task[None].expand(2, -1), z=zs[i])
+                rows.append(raw)
+            _add_time(stages, "goalnet_s", t)
+            step(0.3, "grasp refinement")
+            t = time.perf_counter()
+            bb = betas[None].expand(2 * len(todo), -1)
+            obj_r = torch.cat([conds[i][1] for i in todo])
+            obj_t = torch.cat([conds[i][0] for i in todo])
+            ref = refine_grasps(self.body, bb, torch.cat([r.pose for r in rows]),
+                                torch.cat([r.transl for r in rows]), torch.cat([r.rhand_offsets for r in rows]),
+                                gobj, obj_r, obj_t, rhand99=rhand99, table=table)
+            pose, transl = ref.pose.detach(), ref.transl.detach()
+            ok = _valid_grasps(evaluate_grasps(self.body, bb, pose, transl, gobj, obj_r, obj_t, rhand99))
+            _add_time(stages, "refine_s", t)
+            again = []
+            for r, i in enumerate(todo):
+                refined[i] = (pose[2 * r:2 * r + 2], transl[2 * r:2 * r + 2])
+                if not bool(ok[2 * r:2 * r + 2].all()) and temps[i] > 0 and attempt < GRASP_TRIES:
+                    again.append(i)
+            if not again:
+                break
+            todo = again
+        grasp_pose, grasp_transl = self._to_world(torch.cat([p for p, _ in refined]),
+                                                  torch.cat([q for _, q in refined]), betas, frame)
         plans = []
         for i, v in enumerate(variants):
             gp, gt = grasp_pose[2 * i:2 * i + 2].clone(), grasp_transl[2 * i:2 * i + 2].clone()
@@ -388,8 +433,104 @@ class Pipeline:
         path = plan_path(start, scene.human.heading, goal, goal_yaw, box, prefer_side=side)
         height = float(self.body.height(betas[None])[0])
         start_pose = None if self.gait_bank is not None else standing_pose(scene.human.heading)
+        settle = None
+        if scene.human.start_pose is not None:   # a chosen start pose is the chain's first key
+            from .start_pose import start_key
+            settle = start_key(scene, self.body, betas)
+            if self.gait_bank is None:
+                start_pose, start_transl = settle  # type: ignore[misc]  # not None here
         return plan_chain(self.gait_bank, path, start_pose, start_transl,
-                          grasp_pose, grasp_transl, j0, height, WINDOW_S, rng, scene.human.pace)
+                          grasp_pose, grasp_transl, j0, height, WINDOW_S, rng, scene.human.pace, settle)
+
+    # ------------------------------------------------------------------ chained takes (chain.py)
+    @single_threaded
+    @torch.no_grad()
+    def put_down(self, scene: Scene, grasp_pose: Tensor, grasp_transl: Tensor, seed: int,
+                 name: str = "put down") -> Interaction:
+        """Put-down mode (#18): the object is in the hand at ``scene.object``'s pose, held by the
+        given first grasp keyframe (pose (55, 6), transl (3,): the previous take's last frame, kept
+        exactly: no re-grasp); the hand carries it to ``scene.object.pinned_final``. Only the final
+        grasp is made: the goal net at the pinned pose, its right fingers set to the carried grasp's
+        and refined to the carried hand-to-object offsets (so the hand holds the object the same
+        way), then one manipulation window. The approach is empty (grasp_frame 0)."""
+        from .models.blocks import latent_generator
+        from .models.goalnet import object_bps
+        from .optim.grasp import current_offsets, refine_grasps
+        self._check_scene(scene)
+        if scene.object.pinned_final is None:
+            raise InputError("a put-down take needs the spot to put the object down "
+                             "(scene.object.pinned_final)")
+        (obj_name, mesh, gobj), frame, (task, betas, t0_s, r0_s, t0_w, rot0_w) = self._scene_inputs(scene)
+        fp = torch.tensor(scene.object.pinned_final, dtype=torch.float32)
+        rot_f = axis_angle_to_matrix(fp[3:])
+        obj_t, obj_r = frame.to_scene(fp[:3])[None], (frame.rot.T @ rot_f)[None]
+        z = torch.randn(self.goalnet.cfg.latent, generator=latent_generator(int(seed) * 2 + 1))[None] \
+            * self.goalnet.cfg.temperature
+        raw, _ = self.goalnet.generate(betas[None], object_bps(gobj.bps_surface, obj_r), obj_t,
+                                       matrix_to_rot6d(obj_r), task[None], z=z)
+        # the carried grasp in the scene frame; its hand-to-object offsets, turned with the object
+        first_pose, first_transl = grasp_pose.float()[None].clone(), grasp_transl.float()[None]
+        j0 = self.body.rest_joints(betas[None])[:, 0]
+        first_pose[:, 0] = matrix_to_rot6d(frame.rot.T @ rot6d_to_matrix(first_pose[:, 0]))
+        first_transl_s = frame.to_scene(j0 + first_transl) - j0
+        ids = self.goalnet.rhand_ids
+        h = self.body.vertices_at(ids, betas[None], first_pose, first_transl_s)           # (1, 99, 3)
+        surf0 = gobj.surface @ r0_s.T + t0_s
+        off = current_offsets(h, surf0[None])                                               # (1, 99, 3)
+        off = off @ r0_s @ obj_r[0].T                                # object frame -> at the final pose
+        pose = raw.pose.clone()
+        fingers = [i for i, n in enumerate(JOINT_NAMES) if n.startswith("right_") and i > J["right_wrist"]]
+        pose[:, fingers] = first_pose[:, fingers]
+        ref = refine_grasps(self.body, betas[None], pose, raw.transl, off, gobj, obj_r, obj_t,
+                            rhand99=ids, table=self._table_slab(scene, frame))
+        end_pose, end_transl = self._to_world(ref.pose, ref.transl, betas, frame)
+        gp = torch.stack([grasp_pose.float(), end_pose[0]])
+        gt = torch.stack([grasp_transl.float(), end_transl[0]])
+        weights = self.inbetweener.encode(gp[:1], gp[1:], gt[1:] - gt[:1], gt[:1], torch.zeros(1, 2))
+        manipulation = Segment("manipulation", weights, WINDOW_S)
+        manipulation.foot_plan = self._foot_plans([manipulation], betas)[0]
+        approach = Segment("approach", weights, 0.0)
+        plan = VariantPlan(key="put-down", body=self.body.model_id(), seed=int(seed),
+                           final_obj_pose=[float(x) for x in fp], goal_z=z.clone(), grasp_pose=gp,
+                           grasp_transl=gt, durations=(0.0, WINDOW_S))
+        inter = Interaction(
+            name=name, task=scene.task, body=self.body, betas=betas, approach=approach,
+            manipulation=manipulation, inbetweener=self.inbetweener, obj_mesh=mesh, obj_sdf=gobj.sdf,
+            obj_rot0=rot0_w, obj_t0=t0_w, obj_name=obj_name, seed=int(seed),
+            final_obj_pose=[float(x) for x in fp], plan=plan,
+            meta={"grasp_pose": gp, "grasp_transl": gt, "mode": "put_down"})
+        inter.contact_hold = plan_contact_hold(inter)
+        return inter
+
+    @single_threaded
+    @torch.no_grad()
+    def walk_to(self, scene: Scene, end_pose: Tensor, end_transl: Tensor, seed: int) -> Segment:
+        """Walk-away mode (#18): no object interaction; the approach's chain of windows from the
+        scene's start (``human.start_pose``, e.g. the previous take's last frame) to ``end_pose``
+        (55, 6) standing at ``end_transl`` (3,), along a path around the table. One Segment with
+        its foot plan (rendered by chain.py; the object stays where it is)."""
+        self._check_walk(scene)
+        betas = torch.tensor(scene.human.betas, dtype=torch.float32)
+        chain = self.approach_chain(scene, int(seed), end_pose.float(), end_transl.float(), betas)
+        # the keys' fingers are the end pose's: the gait bank's last key is a corpus pose one
+        # window before a grasp (the fingers opening to reach), and nothing is reached here
+        fingers = [i for i, n in enumerate(JOINT_NAMES) if i > J["right_wrist"] and "eye" not in n
+                   and n != "jaw"]
+        chain.poses[1:-1, fingers] = end_pose.float()[fingers]
+        clock = chain.phase
+        weights = self.inbetweener.encode(chain.poses[:-1], chain.poses[1:],
+                                          chain.transl[1:] - chain.transl[:-1], chain.transl[:-1], clock)
+        k = len(chain.durations)
+        seg = Segment("walk", weights, chain.duration_s, None, chain.bounds() if k > 1 else None)
+        seg.foot_plan = self._foot_plans([seg], betas)[0]
+        return seg
+
+    def _check_walk(self, scene: Scene) -> None:
+        """Fields and the body's height (a walk has no object to reach)."""
+        scene.validate()
+        with torch.no_grad():
+            h = float(self.body.height(torch.tensor([scene.human.betas], dtype=torch.float32))[0])
+        limits.check_body_height(h, "scene.human.betas")
 
     @staticmethod
     def _table_slab(scene: Scene, frame: SceneFrame):
@@ -472,8 +613,10 @@ class Pipeline:
 
     # ------------------------------------------------------------------ both at once
     def generate(self, scene: Scene, k_variants: int = 1, seed: int = 0,
-                 progress: Progress | None = None, cancel: threading.Event | None = None
-                 ) -> list[Interaction]:
-        specs = self.sample_variants(scene, k_variants, seed)
+                 progress: Progress | None = None, cancel: threading.Event | None = None,
+                 temperature: float | None = None) -> list[Interaction]:
+        """k sampled variants of ``scene``, generated. ``temperature``: the goal net's latent scale
+        of each (None: ``limits.GRASP_TEMPERATURE``; 0: every variant takes the mean grasp)."""
+        specs = self.sample_variants(scene, k_variants, seed, temperature)
         return self.generate_variants(scene, specs, progress, cancel,
                                       [f"variant {i + 1}" for i in range(len(specs))])

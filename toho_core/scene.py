@@ -51,9 +51,59 @@ class HumanSpec:
     heading: float = 0.0                         # rad about +Y; 0 faces +Z
     gender: str = "neutral"
     pace: float = 1.0                            # walking speed x the gait bank walker's own (0.6-1.5)
+    # where the approach starts (start_pose.py): None = the gait bank walker's standing pose (or
+    # the hand-made stand without a bank); {"library": NAME}; {"file": PATH, "frame": N} (a take
+    # .npz, an AMASS-style .npz or a .bvh; negative frames count from the end); {"pose": (55, 6)
+    # rotations, "transl": (3,)} inline (a chained take's start: the previous take's last frame)
+    start_pose: dict | None = None
 
 
 GENDERS = ("neutral", "male", "female")
+START_POSE_LIBRARY = ("stand", "relaxed", "weight-left", "weight-right", "hands-on-hips", "arms-crossed")
+START_POSE_KINDS = ("library", "file", "pose")
+
+
+def _start_pose(v: Any, where: str) -> dict | None:
+    """A checked start-pose dict (see HumanSpec.start_pose), in its canonical form, or None."""
+    if v is None:
+        return None
+    if not isinstance(v, dict):
+        raise InputError(f"{where} must be null or a JSON object with one of "
+                         f"{', '.join(START_POSE_KINDS)}, got {type(v).__name__}")
+    kinds = [k for k in START_POSE_KINDS if k in v]
+    allowed = {"library": {"library"}, "file": {"file", "frame"}, "pose": {"pose", "transl"}}
+    if len(kinds) != 1:
+        raise InputError(f"{where} must have exactly one of {', '.join(START_POSE_KINDS)}, got "
+                         f"{', '.join(sorted(map(str, v))) or 'none'}")
+    kind = kinds[0]
+    extra = sorted(str(k) for k in v if k not in allowed[kind])
+    if extra:
+        raise InputError(f"{where} has unexpected fields: {', '.join(extra)} (a '{kind}' start pose "
+                         f"has {', '.join(sorted(allowed[kind]))})")
+    if kind == "library":
+        name = v["library"]
+        if name not in START_POSE_LIBRARY:
+            raise InputError(f"{where}.library: unknown pose {name!r}; expected one of "
+                             f"{', '.join(START_POSE_LIBRARY)}")
+        return {"library": name}
+    if kind == "file":
+        path = limits.check_text(v["file"], f"{where}.file", empty_ok=False)
+        frame = limits.check_int(v.get("frame", -1), f"{where}.frame", -limits.MAX_MOTION_FILE_FRAMES,
+                                 limits.MAX_MOTION_FILE_FRAMES - 1)
+        return {"file": path, "frame": frame}
+    pose = v["pose"]
+    if not isinstance(pose, (list, tuple)) or len(pose) != 55:
+        raise InputError(f"{where}.pose must be 55 rows of 6 numbers (6D joint rotations), got "
+                         f"{len(pose) if isinstance(pose, (list, tuple)) else type(pose).__name__}")
+    rows = []
+    for j, row in enumerate(pose):
+        r = limits.check_vector(row, f"{where}.pose[{j}]", 6, bound=2.0)
+        for a in (r[:3], r[3:]):
+            if not 0.5 <= math.hypot(*a) <= 1.5:
+                raise InputError(f"{where}.pose[{j}] is not a 6D rotation (two unit columns), got "
+                                 f"{list(r)}")
+        rows.append(r)
+    return {"pose": tuple(rows), "transl": limits.check_vector(v.get("transl"), f"{where}.transl", 3)}
 
 
 def _pose6(v: Any, name: str) -> tuple[float, ...]:
@@ -76,6 +126,13 @@ def _part(d: Any, cls: type, where: str) -> dict:
         raise InputError(f"{where} has unexpected fields: {', '.join(extra)} (expected "
                          f"{', '.join(sorted(names))})")
     return {**asdict(cls()), **d}
+
+
+def _start_pose_dict(sp: dict) -> dict:
+    """A start pose as plain JSON-ready lists (the inline pose's rows are tuples in memory)."""
+    if "pose" in sp:
+        return {"pose": [list(r) for r in sp["pose"]], "transl": list(sp["transl"])}
+    return dict(sp)
 
 
 @dataclass
@@ -128,8 +185,10 @@ class Scene:
                           "height": t.height},
                 "human": {"betas": tuple(h.betas), "position": tuple(h.position),
                           "heading": h.heading, "gender": h.gender,
-                          # the default is left out, so plan keys of older files still match
-                          **({"pace": h.pace} if h.pace != 1.0 else {})}}
+                          # the defaults are left out, so plan keys of older files still match
+                          **({"pace": h.pace} if h.pace != 1.0 else {}),
+                          **({"start_pose": _start_pose_dict(h.start_pose)}
+                             if h.start_pose is not None else {})}}
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "scene") -> Scene:
@@ -177,5 +236,6 @@ class Scene:
                           limits.check_vector(h["position"], f"{w}.position", 2),
                           limits.check_number(h["heading"], f"{w}.heading", -limits.MAX_ANGLE_RAD,
                                               limits.MAX_ANGLE_RAD, unit="rad"), h["gender"],
-                          limits.check_number(h["pace"], f"{w}.pace", *limits.PACE_RANGE))
+                          limits.check_number(h["pace"], f"{w}.pace", *limits.PACE_RANGE),
+                          _start_pose(h["start_pose"], f"{w}.start_pose"))
         return cls(task=task, object=obj, table=table, human=human)

@@ -147,7 +147,7 @@ def _reach(body, betas: Tensor, aa: Tensor, targets: dict[str, tuple[Tensor, Ten
                        + 0.3 * ((j[J[f"{s}_elbow"]] - targets[s][1]) ** 2).sum() for s in sides)
             loss = loss + 1e-3 * (el.clamp_max(0) ** 2).sum()
             opt.zero_grad()
-            loss.backward()  # type: ignore[union-attr]  # a tensor sum
+            loss.backward()
             opt.step()
             with torch.no_grad():
                 el.clamp_(0.0, 2.5)

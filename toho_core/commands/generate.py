@@ -9,6 +9,8 @@ from pathlib import Path
 
 from ..errors import InputError
 
+DEFAULT_START = (0.0, -2.0, 0.0)
+
 
 def add_parser(sub) -> None:
     from .. import limits
@@ -31,7 +33,14 @@ def add_parser(sub) -> None:
     p.add_argument("--table-height", type=number_arg(0.0, limits.MAX_TABLE_HEIGHT_M, "m"),
                    default=0.75, help="table top height (m); 0: no table, the object is on the floor")
     p.add_argument("--start", type=COORD, nargs=3, metavar=("X", "Z", "HEADING"),
-                   default=(0.0, -2.0, 0.0), help="start position on the floor and heading (rad)")
+                   default=None, help="start position on the floor and heading (rad); default 0 -2 0, "
+                   "or where a --start-pose file's frame stands")
+    p.add_argument("--start-pose", metavar="NAME|FILE[:FRAME]",
+                   help="the pose the approach starts from: a library pose (stand, relaxed, "
+                   "weight-left, weight-right, hands-on-hips, arms-crossed) placed at --start, or a "
+                   "frame of a take .npz, an AMASS-style .npz or a .bvh (default: the last frame; "
+                   "negative counts from the end), standing where that frame stands unless --start "
+                   "is given")
     p.add_argument("--pace", type=number_arg(*limits.PACE_RANGE), default=1.0,
                    help=f"walking speed x the walker's own ({limits.PACE_RANGE[0]:g}-{limits.PACE_RANGE[1]:g}): "
                         "a faster pace takes longer and quicker steps; a timing curve only plays the same "
@@ -39,6 +48,10 @@ def add_parser(sub) -> None:
     p.add_argument("--betas", type=BETA, nargs="+", help="up to 10 shape coefficients "
                    f"(each within +-{limits.BETA_ABS_MAX:g})")
     p.add_argument("--variants", type=count_arg(1, limits.MAX_VARIANTS), default=1)
+    p.add_argument("--grasp-temperature", type=number_arg(*limits.TEMPERATURE_RANGE), default=None,
+                   metavar="T", help="the goal net's latent scale: how much the variants' grasps differ "
+                   f"(default {limits.GRASP_TEMPERATURE:g}; 0: every variant takes the mean grasp; 1: the "
+                   "training prior); samples the refinement cannot bring into contact are redrawn")
     p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--frames", type=FRAMES, help="frames per variant (default: duration x fps; "
                    f"at most {limits.MAX_FRAMES})")
@@ -88,10 +101,26 @@ def _mesh_progress():
 def scene_from_args(args):
     from ..shorthand import scene_from_shorthand
     scene = scene_from_shorthand(args.task, args.object, args.object_seed, args.object_pose, args.final_pose,
-                                 args.table_height, args.start, args.betas, getattr(args, "units", "m"),
-                                 progress=_mesh_progress())
+                                 args.table_height, args.start or DEFAULT_START, args.betas,
+                                 getattr(args, "units", "m"), progress=_mesh_progress())
     scene.human.pace = float(getattr(args, "pace", 1.0))
+    if getattr(args, "start_pose", None):
+        from ..start_pose import parse_start_arg
+        scene.human.start_pose = parse_start_arg(args.start_pose)
     return scene
+
+
+def place_at_start_pose(scene, body, start_given: bool) -> None:
+    """A file's frame stands where it stands: ``human.position``/``heading`` from its root,
+    unless the user gave ``--start`` (library poses are placed at the start position)."""
+    sp = scene.human.start_pose
+    if sp is None or "library" in sp or start_given:
+        return
+    import torch
+
+    from ..start_pose import pose_root, source_pose
+    betas = torch.tensor(scene.human.betas, dtype=torch.float32)
+    scene.human.position, scene.human.heading = pose_root(source_pose(sp, body, betas), body, betas)
 
 
 def headline_text(h: dict) -> str:
@@ -128,7 +157,8 @@ def run(args) -> int:
         t = time.perf_counter()
         pipe = Pipeline.load(args.weights, args.smplx_dir)
         load_s = time.perf_counter() - t
-        inters = pipe.generate(scene, args.variants, args.seed)
+        place_at_start_pose(scene, pipe.body, args.start is not None)
+        inters = pipe.generate(scene, args.variants, args.seed, temperature=args.grasp_temperature)
     for msg in dict.fromkeys(str(w.message) for w in caught):  # each note once
         print(f"toho: note: {msg}", file=sys.stderr)
     takes, report = [], {"task": scene.task, "object": args.object, "seed": args.seed,

@@ -32,6 +32,10 @@ MERGE_BELOW = 0.7           # a middle shorter than this many windows joins the 
 SPEED_SLACK = 0.12          # the middle of the walk may go this much faster or slower to stay in step
 SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach (as before chaining)
 SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
+# a settle window (a chosen start pose into the walker's stand, in place) lasts this many trained
+# windows: the INR eases out of an unfamiliar pose over its first frames, and a longer window
+# slows that (acceleration ~ 1 / duration^2) below the quality suite's pop thresholds
+SETTLE_WINDOWS = 1.75
 
 
 @dataclass
@@ -63,7 +67,29 @@ def _circ(a: np.ndarray | float) -> np.ndarray:
 
 def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None, start_transl: Tensor,
                grasp_pose: Tensor, grasp_transl: Tensor, j0: Tensor, height: float,
-               window_s: float, rng: np.random.Generator, pace: float = 1.0) -> ApproachChain:
+               window_s: float, rng: np.random.Generator, pace: float = 1.0,
+               settle: tuple[Tensor, Tensor] | None = None) -> ApproachChain:
+    """:func:`_plan_chain`; with ``settle`` (a chosen start pose (55, 6) and root translation (3,),
+    issue #18) and a gait bank, the chain is planned from the walker's own standing pose and one
+    window in place is put before it: from the chosen pose into that stand. The INR learned to set
+    off only from the corpus's standing poses; from any other pose its first steps jerk (a 0.8-1.2
+    m/s pelvis start in one frame), so the person first settles, then walks."""
+    if settle is None or bank is None or len(bank) == 0:
+        return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
+                           window_s, rng, pace)
+    c = _plan_chain(bank, path, None, start_transl, grasp_pose, grasp_transl, j0, height, window_s,
+                    rng, pace)
+    phase = None if c.phase is None else torch.cat([torch.zeros(1, 2), c.phase])   # cycles 0: no clock
+    settle_s = SETTLE_WINDOWS * float(window_s)
+    info = {**c.info, "settle_s": round(settle_s, 3), "windows": len(c.durations) + 1}
+    return ApproachChain(torch.cat([settle[0][None].float(), c.poses]),
+                         torch.cat([settle[1][None].float(), c.transl]),
+                         [settle_s, *c.durations], info, phase)
+
+
+def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None, start_transl: Tensor,
+                grasp_pose: Tensor, grasp_transl: Tensor, j0: Tensor, height: float,
+                window_s: float, rng: np.random.Generator, pace: float = 1.0) -> ApproachChain:
     """The approach's windows from the start (pose (55, 6), transl (3,)) to the grasp keyframe
     along ``path``. j0: (3,) the body's rest pelvis; height: its standing height (m). start_pose
     None: the walker's own standing pose from the bank (at start_transl's floor position).
