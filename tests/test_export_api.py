@@ -278,7 +278,7 @@ def test_progress_callback(tmp_path, body, take):
 
 def test_format_options_list_what_export_take_accepts():
     from toho_core.export import FORMATS, format_options
-    assert format_options("fbx") == {"bake_shape", "compress", "root_motion"}
+    assert format_options("fbx") == {"bake_shape", "compress", "root_motion", "rig", "rig_map"}
     assert all(format_options(f) for f in FORMATS)
     with pytest.raises(InputError, match="unknown export format 'obj'"):
         format_options("obj")

@@ -328,3 +328,32 @@ def test_blender_reimports_the_retargeted_fbx_and_glb(tmp_path, body, take, rigs
             bones = {b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}
             want = {PREFIX[key] + n: (None if p is None else PREFIX[key] + p) for n, p, _ in TREES[key]()}
             assert bones == want
+
+
+# ------------------------------------------------------------------------------ studio dialog
+@pytest.mark.gui
+def test_export_dialog_target_rig_shows_the_preset_and_exports_onto_it(qapp, qtbot, tmp_path, body,
+                                                                       take, rigs):
+    from app.qt.document import Document
+    from app.views.export_dialog import ExportDialog
+    doc = Document()
+    doc.set_body(body)
+    dlg = ExportDialog(doc)
+    qtbot.addWidget(dlg)
+    dlg.takes = lambda: [take]
+    dlg.format.setCurrentIndex(dlg.format.findData("bvh"))
+    assert not dlg.rig_box.isEnabled()
+    dlg.format.setCurrentIndex(dlg.format.findData("glb"))
+    assert dlg.rig_box.isEnabled() and "rig" not in dlg.options()
+    dlg.rig_path.setText(str(rigs["unreal"]))
+    with qtbot.waitSignal(dlg.rig_detected, timeout=60_000):
+        dlg._detect_rig()
+    assert "68 bones, Unreal mannequin (detected)" in dlg.rig_info.text()
+    assert dlg.options()["rig"] == str(rigs["unreal"])
+    out = tmp_path / "dialog.glb"
+    dlg.path.setText(str(out))
+    with qtbot.waitSignal(dlg.job.finished, timeout=120_000):
+        dlg.start()
+    g, _ = _load(out)
+    assert {n.name for n in g.nodes} >= {"pelvis", "thigh_l", "ik_hand_gun"}
+    assert len(g.skins[0].joints) == 68

@@ -48,6 +48,7 @@ VIDEO_SIZES = ("960x540", "1280x720", "640x360", "480x270")
 
 
 class ExportDialog(QDialog):
+    rig_detected = Signal(str, str)     # rig path, what was found (from the detection thread)
     exported = Signal(str)
 
     def __init__(self, doc: Document, parent: QWidget | None = None, exporter: Callable | None = None) -> None:
@@ -113,6 +114,36 @@ class ExportDialog(QDialog):
         self.up = QComboBox()
         self.up.addItem("+Y up (ours)", "y")
         self.up.addItem("+Z up (AMASS)", "z")
+        # target rig (glb/gltf/fbx): retarget onto the user's skeleton; the preset is detected off
+        # the UI thread (an FBX is read in a child process) and shown under the chooser
+        self.rig_path = QLineEdit()
+        self.rig_path.setObjectName("exportRigPath")
+        self.rig_path.setPlaceholderText("none: our 55-joint skeleton with the body mesh")
+        self.rig_path.setToolTip("A .fbx/.glb/.gltf character: the take is retargeted onto its "
+                                 "skeleton (Mixamo, Unreal mannequin, CMU-style names are detected; "
+                                 "the mapping is saved beside it as RIG.toho-map.json to edit)")
+        rig_browse = QPushButton("Browse…")
+        rig_browse.clicked.connect(self._browse_rig)
+        self.rig_map = QLineEdit()
+        self.rig_map.setObjectName("exportRigMap")
+        self.rig_map.setPlaceholderText("optional: a mapping JSON (default: the one saved for the rig)")
+        self.rig_info = QLabel("")
+        self.rig_info.setObjectName("exportRigInfo")
+        self.rig_info.setWordWrap(True)
+        rig_box = QWidget()
+        rl = QVBoxLayout(rig_box)
+        rl.setContentsMargins(0, 0, 0, 0)
+        r1 = QHBoxLayout()
+        r1.addWidget(self.rig_path, 1)
+        r1.addWidget(rig_browse)
+        rl.addLayout(r1)
+        rl.addWidget(self.rig_map)
+        rl.addWidget(self.rig_info)
+        self.rig_box = rig_box
+        self.rig_path.editingFinished.connect(self._detect_rig)
+        self.rig_map.editingFinished.connect(self._detect_rig)
+        self.rig_detected.connect(self._rig_detected)
+        form.addRow("Target rig", rig_box)
         form.addRow("Options", self.bake_shape)
         form.addRow("", self.compress)
         form.addRow("", self.root_motion)
@@ -132,7 +163,7 @@ class ExportDialog(QDialog):
         self._opt_rows = {"bake_shape": self.bake_shape, "compress": self.compress,
                           "root_motion": self.root_motion, "unit": self.unit, "gender": self.gender,
                           "up": self.up, "camera": self.camera, "size": self.video_size,
-                          "multiple": self.multiple}
+                          "multiple": self.multiple, "rig": self.rig_box}
         self._form = form
         lay.addLayout(form)
         self.status = QLabel()
@@ -188,6 +219,39 @@ class ExportDialog(QDialog):
         if p:
             self.path.setText(p)
 
+    def _browse_rig(self) -> None:
+        p, _ = QFileDialog.getOpenFileName(self, "Target rig", self.rig_path.text(),
+                                           "Rigs (*.fbx *.glb *.gltf)")
+        if p:
+            self.rig_path.setText(p)
+            self._detect_rig()
+
+    def _detect_rig(self) -> None:
+        """Read the rig and its mapping on a thread; the answer comes back as ``rig_detected``."""
+        import threading
+        path, mapping = self.rig_path.text().strip(), self.rig_map.text().strip() or None
+        if not path:
+            self.rig_info.setText("")
+            return
+        self.rig_info.setText("reading the rig…")
+
+        def work() -> None:
+            from toho_core.errors import InputError
+            from toho_core.export.retarget import load_rig
+            try:
+                d = load_rig(path, mapping).describe()
+                text = (f"{d['bones']} bones, {d['preset_title']} "
+                        f"({'detected' if d['mapping_source'] == 'detected' else 'mapping ' + str(d['mapping'])}), "
+                        f"{d['mapped_joints']} of our joints mapped")
+            except InputError as e:
+                text = f"cannot use this rig: {e}"
+            self.rig_detected.emit(path, text)
+        threading.Thread(target=work, daemon=True).start()
+
+    def _rig_detected(self, path: str, text: str) -> None:
+        if path == self.rig_path.text().strip():
+            self.rig_info.setText(text)
+
     def takes(self) -> list[Any]:
         doc = self.doc
         i = self.which.checkedId()
@@ -219,6 +283,10 @@ class ExportDialog(QDialog):
         vals = {"bake_shape": self.bake_shape.isChecked(), "compress": self.compress.isChecked(),
                 "root_motion": self.root_motion.isChecked(), "unit": self.unit.currentData(),
                 "gender": self.gender.currentData(), "up": self.up.currentData()}
+        if self.rig_path.text().strip():
+            vals["rig"] = self.rig_path.text().strip()
+            if self.rig_map.text().strip():
+                vals["rig_map"] = self.rig_map.text().strip()
         opts = {k: v for k, v in vals.items() if k in self.allowed_options(fmt)}
         return {"body": self.doc.body, "multiple": self.multiple.currentData(), **opts}
 

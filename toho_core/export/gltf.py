@@ -23,6 +23,8 @@ Content of one file:
   under it. The root is appended as the skin's last joint (identity inverse bind matrix: it rests
   at the origin), so JOINTS_0 and the other joints' bind matrices are those of the in-place file.
   Without it the file is byte for byte the in-place export.
+- ``skeleton=`` a :class:`.retarget.TargetRig` (``export_take(..., rig=FILE)``): the takes retargeted
+  onto a user's rig: its bones and rest pose, a skin listing them, no body mesh, the object as above.
 Pose correctives (SMPL-X posedirs) have no glTF counterpart and are not exported.
 """
 

@@ -19,6 +19,8 @@ Conventions (chosen so Blender, Unity, Unreal and Maya import at the right size,
   unwrapped yaw in degrees); the pelvis keys its local track under it. The root gets an empty
   Cluster and a BindPose entry (identity) like every other bone. Without it the file is byte for
   byte the in-place export.
+- ``skeleton=`` a :class:`..retarget.TargetRig`: the takes on a user's rig (LimbNodes with its names
+  and rest pose, no mesh or skin); the object as above.
 """
 
 from __future__ import annotations

@@ -24,16 +24,24 @@ RESOLVE_ORDER: tuple[str, ...] = ("pelvis", "spine3", "spine2", "spine1") + tupl
     n for n in JOINT_NAMES if n not in ("pelvis", "spine1", "spine2", "spine3"))
 
 
+_LIMB_JOINTS = ("hip", "knee", "ankle", "foot", "collar", "shoulder", "elbow", "wrist")
+# Mixamo and the CMU skeleton name their limbs alike; {C} is Left/Right, {s} l/r
+_CAPITAL_LIMBS = "{C}UpLeg {C}Leg {C}Foot {C}ToeBase {C}Shoulder {C}Arm {C}ForeArm {C}Hand"
+_UNREAL_LIMBS = "thigh_{s} calf_{s} foot_{s} ball_{s} clavicle_{s} upperarm_{s} lowerarm_{s} hand_{s}"
+
+
+def _limbs(template: str, side: str, cap: str, s: str) -> dict[str, tuple[str, ...]]:
+    names = template.format(C=cap, s=s).split()
+    return {f"{side}_{j}": (n,) for j, n in zip(_LIMB_JOINTS, names)}
+
+
 def _mixamo() -> dict[str, tuple[str, ...]]:
     t: dict[str, tuple[str, ...]] = {
         "pelvis": ("Hips",), "spine1": ("Spine",), "spine2": ("Spine1",), "spine3": ("Spine2", "Spine1"),
         "neck": ("Neck",), "head": ("Head",)}
     for side, cap, _, _ in _SIDES:
-        t.update({f"{side}_hip": (f"{cap}UpLeg",), f"{side}_knee": (f"{cap}Leg",),
-                  f"{side}_ankle": (f"{cap}Foot",), f"{side}_foot": (f"{cap}ToeBase",),
-                  f"{side}_collar": (f"{cap}Shoulder",), f"{side}_shoulder": (f"{cap}Arm",),
-                  f"{side}_elbow": (f"{cap}ForeArm",), f"{side}_wrist": (f"{cap}Hand",),
-                  f"{side}_eye_smplhf": (f"{cap}Eye",)})
+        t.update(_limbs(_CAPITAL_LIMBS, side, cap, ""))
+        t[f"{side}_eye_smplhf"] = (f"{cap}Eye",)
         for f in _FINGERS:
             for i in (1, 2, 3):
                 t[f"{side}_{f}{i}"] = (f"{cap}Hand{f.capitalize()}{i}",)
@@ -45,10 +53,7 @@ def _unreal() -> dict[str, tuple[str, ...]]:
         "pelvis": ("pelvis",), "spine3": ("spine_05", "spine_03"), "spine2": ("spine_03", "spine_02"),
         "spine1": ("spine_01",), "neck": ("neck_01",), "head": ("head",)}
     for side, _, s, _ in _SIDES:
-        t.update({f"{side}_hip": (f"thigh_{s}",), f"{side}_knee": (f"calf_{s}",),
-                  f"{side}_ankle": (f"foot_{s}",), f"{side}_foot": (f"ball_{s}",),
-                  f"{side}_collar": (f"clavicle_{s}",), f"{side}_shoulder": (f"upperarm_{s}",),
-                  f"{side}_elbow": (f"lowerarm_{s}",), f"{side}_wrist": (f"hand_{s}",)})
+        t.update(_limbs(_UNREAL_LIMBS, side, "", s))
         for f in _FINGERS:
             for i in (1, 2, 3):
                 t[f"{side}_{f}{i}"] = (f"{f}_0{i}_{s}",)
@@ -61,11 +66,8 @@ def _cmu() -> dict[str, tuple[str, ...]]:
         "pelvis": ("Hips",), "spine1": ("LowerBack",), "spine2": ("Spine",), "spine3": ("Spine1",),
         "neck": ("Neck",), "head": ("Head",)}
     for side, cap, _, short in _SIDES:
-        t.update({f"{side}_hip": (f"{cap}UpLeg",), f"{side}_knee": (f"{cap}Leg",),
-                  f"{side}_ankle": (f"{cap}Foot",), f"{side}_foot": (f"{cap}ToeBase",),
-                  f"{side}_collar": (f"{cap}Shoulder",), f"{side}_shoulder": (f"{cap}Arm",),
-                  f"{side}_elbow": (f"{cap}ForeArm",), f"{side}_wrist": (f"{cap}Hand",),
-                  f"{side}_index1": (f"{cap}HandIndex1",), f"{side}_thumb1": (f"{short}Thumb",)})
+        t.update(_limbs(_CAPITAL_LIMBS, side, cap, ""))
+        t.update({f"{side}_index1": (f"{cap}HandIndex1",), f"{side}_thumb1": (f"{short}Thumb",)})
     return t
 
 

@@ -60,13 +60,11 @@ class SkeletonAnimation:
 def local_from_world(rot: np.ndarray, pos: np.ndarray, parents: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
     """World (T, B, 3, 3) rotations and (T, B, 3) positions -> local ones (parent's frame)."""
-    lr, lp = rot.copy(), pos.copy()
-    for b, p in enumerate(parents):
-        if p < 0:
-            continue
-        pt = np.swapaxes(rot[:, p], -1, -2)
-        lr[:, b] = pt @ rot[:, b]
-        lp[:, b] = np.einsum("tij,tj->ti", pt, pos[:, b] - pos[:, p])
+    top = parents < 0
+    par = np.where(top, 0, parents)
+    pt = np.swapaxes(rot[:, par], -1, -2)                      # every bone's parent, at once
+    lr = np.where(top[None, :, None, None], rot, pt @ rot)
+    lp = np.where(top[None, :, None], pos, np.einsum("tbij,tbj->tbi", pt, pos - pos[:, par]))
     return lr, lp
 
 
