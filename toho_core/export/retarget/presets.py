@@ -35,6 +35,11 @@ def _limbs(template: str, side: str, cap: str, s: str) -> dict[str, tuple[str, .
     return {f"{side}_{j}": (n,) for j, n in zip(_LIMB_JOINTS, names)}
 
 
+def _fingers(side: str, name) -> dict[str, tuple[str, ...]]:
+    """Our 15 finger joints of one hand -> ``name(finger, segment)``."""
+    return {f"{side}_{f}{i}": (name(f, i),) for f in _FINGERS for i in (1, 2, 3)}
+
+
 def _mixamo() -> dict[str, tuple[str, ...]]:
     t: dict[str, tuple[str, ...]] = {
         "pelvis": ("Hips",), "spine1": ("Spine",), "spine2": ("Spine1",), "spine3": ("Spine2", "Spine1"),
@@ -42,9 +47,7 @@ def _mixamo() -> dict[str, tuple[str, ...]]:
     for side, cap, _, _ in _SIDES:
         t.update(_limbs(_CAPITAL_LIMBS, side, cap, ""))
         t[f"{side}_eye_smplhf"] = (f"{cap}Eye",)
-        for f in _FINGERS:
-            for i in (1, 2, 3):
-                t[f"{side}_{f}{i}"] = (f"{cap}Hand{f.capitalize()}{i}",)
+        t.update(_fingers(side, lambda f, i, cap=cap: f"{cap}Hand{f.capitalize()}{i}"))
     return t
 
 
@@ -54,9 +57,7 @@ def _unreal() -> dict[str, tuple[str, ...]]:
         "spine1": ("spine_01",), "neck": ("neck_01",), "head": ("head",)}
     for side, _, s, _ in _SIDES:
         t.update(_limbs(_UNREAL_LIMBS, side, "", s))
-        for f in _FINGERS:
-            for i in (1, 2, 3):
-                t[f"{side}_{f}{i}"] = (f"{f}_0{i}_{s}",)
+        t.update(_fingers(side, lambda f, i, s=s: f"{f}_0{i}_{s}"))
     return t
 
 
