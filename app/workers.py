@@ -184,6 +184,8 @@ class Generator(QObject):
             except Exception as e:  # noqa: BLE001
                 self.variantFailed.emit("", user_message(e))
                 return
+            for v in specs:     # the grasp temperature is the variant's own (saved with it)
+                v.temperature = self.doc.grasp_temperature
             self.doc.sample_seed = s + int(k)
             uids = self.doc.add_variants(list(specs))
             if generate:  # next turn: the new cards and ghosts get drawn before the job is sent
@@ -200,6 +202,7 @@ class Generator(QObject):
             except Exception as e:  # noqa: BLE001
                 self.variantFailed.emit(uid, user_message(e))
                 return
+            spec.temperature = self.doc.grasp_temperature
             self.doc.reroll_variant(uid, spec)
             self.generate([uid])
         self.host.when_ready(go)

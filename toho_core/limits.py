@@ -185,3 +185,11 @@ def _short_repr(x: Any, n: int = 40) -> str:
 # walkers 0.8-1.15 m/s, so 0.6-1.5 keeps the chained windows' steps within what the INR has seen
 # scaled by at most +-50 %)
 PACE_RANGE = (0.6, 1.5)
+
+# the goal net's latent temperature (z ~ N(0, T^2)): 0 is the mean grasp (every variant grasps
+# alike), 1 the training prior (GOAL samples z ~ N(0, I)); past 2 the decoder sees latents it never
+# saw in training. GRASP_TEMPERATURE is the default: on the quality grid it gives a grasp APD of
+# ~8 cm between variants, and the rejection step (pipeline.plan_variants) replaces the ~1 in 8
+# samples the refinement cannot bring into contact (docs/benchmarks.md, "Variant diversity").
+TEMPERATURE_RANGE = (0.0, 2.0)
+GRASP_TEMPERATURE = 0.5

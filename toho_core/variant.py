@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from . import limits
 from .errors import InputError
 
 Tensor = torch.Tensor
@@ -60,9 +61,11 @@ def float32_values(t: Tensor | np.ndarray | list) -> list:
 
 def plan_key(scene: Any, variant: Variant) -> str:
     """What a variant's plan depends on, hashed: the scene and the variant's seed/latent/pin. The
-    walking pace is not in it: it changes the walk (realised from the plan), not stages 1-2."""
+    walking pace and the start pose are not in it: they change the walk (realised from the plan),
+    not stages 1-2."""
     sd = scene.to_dict()
     sd["human"].pop("pace", None)
+    sd["human"].pop("start_pose", None)
     d = {"scene": sd, "variant": variant.spec_dict()}
     return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:20]
 
@@ -99,15 +102,7 @@ class VariantPlan:
     @classmethod
     def from_dict(cls, d: Any, where: str = "the variant") -> VariantPlan:
         """Read and check a saved plan; PlanError names ``where`` and the field that is wrong."""
-        if not isinstance(d, dict):
-            raise PlanError(f"{where}: plan must be a JSON object, got {type(d).__name__}")
-        v = d.get("version")
-        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise PlanError(f"{where}: plan.version must be a positive integer, got {v!r}")
-        if v > PLAN_VERSION:
-            raise PlanError(f"{where}: plan.version {v} was written by a newer TOHO Studio (this "
-                            f"build reads up to {PLAN_VERSION}); update to open it, or regenerate "
-                            "the variant from its seed")
+        v = _versioned(d, "plan", PLAN_VERSION, where, ", or regenerate the variant from its seed")
         for k in ("key", "body"):
             if not isinstance(d.get(k), str) or not d[k]:
                 raise PlanError(f"{where}: plan.{k} must be a non-empty string, got {d.get(k)!r}")
@@ -172,14 +167,7 @@ class KeyPoseEdits:
     @classmethod
     def from_dict(cls, d: Any, where: str) -> KeyPoseEdits:
         """Read and check ``plan.keypose``; PlanError names ``where`` and the field that is wrong."""
-        if not isinstance(d, dict):
-            raise PlanError(f"{where}: plan.keypose must be a JSON object, got {type(d).__name__}")
-        v = d.get("version")
-        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise PlanError(f"{where}: plan.keypose.version must be a positive integer, got {v!r}")
-        if v > KEYPOSE_VERSION:
-            raise PlanError(f"{where}: plan.keypose.version {v} was written by a newer TOHO Studio "
-                            f"(this build reads up to {KEYPOSE_VERSION}); update to open it")
+        v = _versioned(d, "plan.keypose", KEYPOSE_VERSION, where)
         edits = d.get("edits")
         if not isinstance(edits, list) or len(edits) > MAX_KEYPOSE_EDITS:
             raise PlanError(f"{where}: plan.keypose.edits must be a list of at most "
@@ -192,6 +180,19 @@ class KeyPoseEdits:
         transl = torch.as_tensor(sub("original_transl", (2, 3)), dtype=torch.float32)
         final = sub("original_final", (6,)).tolist()
         return cls(pose, transl, final, out, v)
+
+
+def _versioned(d: Any, field_: str, newest: int, where: str, hint: str = "") -> int:
+    """``d``'s version, checked: ``d`` a JSON object, its version a positive integer this build reads."""
+    if not isinstance(d, dict):
+        raise PlanError(f"{where}: {field_} must be a JSON object, got {type(d).__name__}")
+    v = d.get("version")
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        raise PlanError(f"{where}: {field_}.version must be a positive integer, got {v!r}")
+    if v > newest:
+        raise PlanError(f"{where}: {field_}.version {v} was written by a newer TOHO Studio (this "
+                        f"build reads up to {newest}); update to open it{hint}")
+    return v
 
 
 def _plan_array(d: dict, name: str, shape: tuple[int | None, ...], where: str,
@@ -275,16 +276,19 @@ class Variant:
     colour: str = ""
     status: str = "candidate"                    # candidate | kept | discarded
     plan: VariantPlan | None = None
+    temperature: float | None = None            # the goal net's latent scale; None: limits.GRASP_TEMPERATURE
 
     @property
     def is_pinned(self) -> bool:
         return self.pinned or self.latent is None
 
     def spec_dict(self) -> dict:
-        """What the motion depends on (besides the scene): seed, latent, and a pinned pose."""
+        """What the motion depends on (besides the scene): seed, latent, a pinned pose and the grasp
+        temperature (left out when it is the default, so plan keys of older files still match)."""
         pinned = self.is_pinned
         return {"seed": int(self.seed), "latent": self.latent, "pinned": bool(pinned),
-                "final_obj_pose": self.final_obj_pose if pinned else None}
+                "final_obj_pose": self.final_obj_pose if pinned else None,
+                **({} if self.temperature is None else {"temperature": float(self.temperature)})}
 
     def without_plan(self) -> Variant:
         out = copy.copy(self)
@@ -295,6 +299,7 @@ class Variant:
         return {"uid": self.uid, "name": self.name, "colour": self.colour, "seed": int(self.seed),
                 "latent": self.latent, "final_obj_pose": self.final_obj_pose,
                 "pinned": bool(self.pinned), "status": self.status,
+                **({} if self.temperature is None else {"temperature": float(self.temperature)}),
                 "plan": None if self.plan is None else self.plan.to_dict()}
 
     @classmethod
@@ -303,7 +308,8 @@ class Variant:
         the variant loads without its plan and ``plan_errors[uid]`` says what was wrong."""
         if not isinstance(d, dict):
             raise InputError("a variant entry must be a JSON object")
-        known = {"uid", "name", "colour", "seed", "latent", "final_obj_pose", "pinned", "status", "plan"}
+        known = {"uid", "name", "colour", "seed", "latent", "final_obj_pose", "pinned", "status", "plan",
+                 "temperature"}
         extra = sorted(set(d) - known)
         if extra:
             raise InputError(f"a variant entry has unexpected fields: {', '.join(extra)}")
@@ -323,6 +329,9 @@ class Variant:
         status = d.get("status", "candidate")
         if status not in STATUSES:
             raise InputError(f"{where}: status '{status}' is not one of {STATUSES}")
+        temperature = d.get("temperature")
+        if temperature is not None:
+            temperature = limits.check_number(temperature, f"{where}: temperature", *limits.TEMPERATURE_RANGE)
         plan = None
         if d.get("plan") is not None:
             try:
@@ -331,7 +340,8 @@ class Variant:
                 if plan_errors is None:
                     raise
                 plan_errors[uid] = str(e)
-        return cls(seed, latent, final, bool(d.get("pinned", False)), uid, name, colour, status, plan)
+        return cls(seed, latent, final, bool(d.get("pinned", False)), uid, name, colour, status, plan,
+                   temperature)
 
 
 def _vector(x: Any, where: str, name: str, n: int | None) -> list[float] | None:

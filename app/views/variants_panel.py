@@ -10,6 +10,7 @@ from PySide6.QtCore import QSignalBlocker, Qt, QTimer, Signal
 from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import (
     QCheckBox,
+    QDoubleSpinBox,
     QFrame,
     QHBoxLayout,
     QLabel,
@@ -22,6 +23,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from toho_core import limits
 from toho_core.errors import InputError
 
 from ..qt.document import Document
@@ -215,6 +217,9 @@ class VariantsPanel(QWidget):
     cancelRequested = Signal()
     rerollRequested = Signal(str)
 
+    def _set_temperature(self, value: float) -> None:
+        self.doc.grasp_temperature = None if value == limits.GRASP_TEMPERATURE else float(value)
+
     def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.doc = doc
@@ -232,6 +237,18 @@ class VariantsPanel(QWidget):
         self.sample_btn.clicked.connect(lambda: self.sampleRequested.emit(self.k.value()))
         top.addWidget(self.sample_btn)
         top.addWidget(self.k)
+        self.temperature = QDoubleSpinBox()
+        self.temperature.setObjectName("graspTemperature")
+        self.temperature.setRange(*limits.TEMPERATURE_RANGE)
+        self.temperature.setSingleStep(0.1)
+        self.temperature.setDecimals(2)
+        self.temperature.setPrefix("variety ")
+        self.temperature.setValue(limits.GRASP_TEMPERATURE)
+        self.temperature.setToolTip("Grasp variety of the next sampled variants: the goal net's latent "
+                                    "temperature (0: every variant takes the same, mean grasp; 1: the "
+                                    "training prior). Each variant keeps the value it was sampled with.")
+        self.temperature.valueChanged.connect(self._set_temperature)
+        top.addWidget(self.temperature)
         self.generate_btn = QPushButton("Generate")
         self.generate_btn.setToolTip("Generate the variants whose motion is missing or outdated")
         self.generate_btn.clicked.connect(self.generateRequested)
