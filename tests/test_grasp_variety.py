@@ -98,3 +98,19 @@ def test_invalid_samples_are_redrawn_then_fall_back_to_the_mean(pipe, monkeypatc
 def test_out_of_range_temperature_is_refused(pipe):
     with pytest.raises(InputError, match="temperature"):
         pipe.sample_variants(Scene(), 1, 0, temperature=3.0)
+
+
+def test_the_studio_keeps_each_variants_temperature(tmp_path, fixture_body):
+    import os
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    from app.model import DocumentModel, files
+    doc = DocumentModel()
+    doc.set_body(fixture_body)
+    hot, plain = Variant(1, [0.0] * 16, [0.0, 1.0, 0.0, 0.0, 0.0, 0.0], temperature=1.2), Variant(2, [0.1] * 16)
+    uids = doc.add_variants([hot, plain])
+    doc.reroll_variant(uids[1], Variant(9, [0.2] * 16, temperature=0.0))
+    p = files.save_document(doc, tmp_path / "t.toho.json")
+    doc2 = DocumentModel()
+    doc2.set_body(fixture_body)
+    files.open_document(doc2, p)
+    assert [doc2.variant(u).temperature for u in uids] == [1.2, 0.0]

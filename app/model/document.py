@@ -65,6 +65,7 @@ class DocumentModel:
         self.events = DocumentEvents()
         self.path: str | None = None
         self.sample_seed = 0          # base seed of the next "Sample k"
+        self.grasp_temperature: float | None = None  # of the next sampled variants (None: the default)
         self.revision = 0             # bumps on every state change (autosave watches it)
         self.saved_fingerprints: dict[str, dict] = {}
         self.undo_stack.events.index.connect(self._bump)
@@ -252,7 +253,8 @@ class DocumentModel:
             final = None if spec.final_obj_pose is None else [float(x) for x in spec.final_obj_pose]
             v = Variant(uid=uuid.uuid4().hex[:10], name=vl.next_name(vs), colour=vl.next_colour(vs),
                         seed=int(spec.seed), latent=None if spec.latent is None else list(spec.latent),
-                        final_obj_pose=final, pinned=bool(spec.pinned), plan=spec.plan)
+                        final_obj_pose=final, pinned=bool(spec.pinned), plan=spec.plan,
+                        temperature=spec.temperature)
             vs.append(v)
             uids.append(v.uid)
             if final is not None and not v.pinned:
@@ -303,7 +305,7 @@ class DocumentModel:
         self._edit_variant(uid, f"Re-roll {self._name(uid)}", seed=int(spec.seed),
                            latent=None if spec.latent is None else list(spec.latent),
                            final_obj_pose=None if spec.final_obj_pose is None else list(spec.final_obj_pose),
-                           pinned=False, plan=None)
+                           pinned=False, plan=None, temperature=spec.temperature)
 
     def pin_final_pose(self, uid: str | None, pose: Any, token: int | None = None) -> str:
         """Pin a final object pose by hand: on ``uid``, or on a new pinned variant. Returns the uid."""
