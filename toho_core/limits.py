@@ -188,8 +188,9 @@ PACE_RANGE = (0.6, 1.5)
 
 # the goal net's latent temperature (z ~ N(0, T^2)): 0 is the mean grasp (every variant grasps
 # alike), 1 the training prior (GOAL samples z ~ N(0, I)); past 2 the decoder sees latents it never
-# saw in training. GRASP_TEMPERATURE is the default: on the quality grid it gives a grasp APD of
-# ~8 cm between variants, and the rejection step (pipeline.plan_variants) replaces the ~1 in 8
-# samples the refinement cannot bring into contact (docs/benchmarks.md, "Variant diversity").
+# saw in training. GRASP_TEMPERATURE is the default: on 11 scenes of the quality grid (4 variants
+# each) it gives a median grasp APD of 6 cm between variants (0.1 cm at T = 0); without redraws 6 of
+# those 44 takes lost the object, and the redraw step (pipeline.plan_variants) replaces the ~1 in 15
+# grasps the refinement cannot bring into contact (docs/benchmarks.md, "Grasp variety").
 TEMPERATURE_RANGE = (0.0, 2.0)
 GRASP_TEMPERATURE = 0.5
