@@ -452,8 +452,8 @@ class Pipeline:
         exactly: no re-grasp); the hand carries it to ``scene.object.pinned_final``. Only the final
         grasp is made: the goal net at the pinned pose, its right fingers set to the carried grasp's
         and refined to the carried hand-to-object offsets (so the hand holds the object the same
-        way), then one manipulation window. The approach is empty (grasp_frame 0)."""
-        from .models.blocks import latent_generator
+        way), then one manipulation window. The approach is empty (grasp_frame 0). ``seed`` names
+        the take (the goal net's latent is its mean: nothing is drawn)."""
         from .models.goalnet import object_bps
         from .optim.grasp import current_offsets, refine_grasps
         self._check_scene(scene)
@@ -464,8 +464,8 @@ class Pipeline:
         fp = torch.tensor(scene.object.pinned_final, dtype=torch.float32)
         rot_f = axis_angle_to_matrix(fp[3:])
         obj_t, obj_r = frame.to_scene(fp[:3])[None], (frame.rot.T @ rot_f)[None]
-        z = torch.randn(self.goalnet.cfg.latent, generator=latent_generator(int(seed) * 2 + 1))[None] \
-            * self.goalnet.cfg.temperature
+        # the mean grasp (z = 0): its fingers and offsets are replaced by the carried grasp's anyway
+        z = torch.zeros(1, self.goalnet.cfg.latent)
         raw, _ = self.goalnet.generate(betas[None], object_bps(gobj.bps_surface, obj_r), obj_t,
                                        matrix_to_rot6d(obj_r), task[None], z=z)
         # the carried grasp in the scene frame; its hand-to-object offsets, turned with the object

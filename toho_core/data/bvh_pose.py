@@ -8,8 +8,9 @@
   compared without case, prefixes (``mixamorig:``, ``Bip01``) and punctuation. The body's main
   joints must all be found (:data:`REQUIRED`); fingers, toes, collars and extra spine joints are
   optional (a missing one keeps the rest rotation: its parent's rotation carries on).
-- axes: the rig's own up (head above pelvis) and left (left hip minus right hip) in its rest pose
-  turned onto ours (+Y up, +X left, +Z forward), so Z-up and -Z-facing files come in upright.
+- axes: the rig's own up (head above pelvis) and left (left hip minus right hip) in its rest pose,
+  each snapped to the nearest coordinate axis, turned onto ours (+Y up, +X left, +Z forward), so
+  Z-up and -Z-facing files come in upright.
 - rest pose: a joint's world rotation is the file's times the turn taking our rest bone onto the
   file's rest bone (joint to its mapped child), so a T-pose file maps exactly and an A-pose or CMU
   rest maps by bone directions.
@@ -160,7 +161,7 @@ def read_bvh(path: str | os.PathLike) -> BvhMotion:
             raise InputError(f"{p}: unexpected {tok[i]!r} in the hierarchy")
     if not names or stack:
         raise InputError(f"{p}: the hierarchy has no joints or is not closed")
-    rest = tok[i + 1:]
+    rest = tok[i:]
     if len(rest) < 5 or rest[0].upper() != "MOTION" or rest[1].lower() != "frames:" \
             or rest[3].lower() != "frame" or rest[4].lower() != "time:":
         raise InputError(f"{p}: no MOTION block (MOTION / Frames: N / Frame Time: dt)")
@@ -259,6 +260,14 @@ def _world(m: BvhMotion, local: Array, root: Array) -> tuple[Array, Array, Array
     return g, rest, posed
 
 
+def _axis(v: Array) -> Array:
+    """The signed coordinate axis nearest to ``v``."""
+    out = np.zeros(3)
+    k = int(np.argmax(np.abs(v)))
+    out[k] = np.sign(v[k])
+    return out
+
+
 def _turn(a: Array, b: Array) -> Array:
     """The smallest rotation taking direction ``a`` onto ``b`` (both (3,))."""
     a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
@@ -289,7 +298,12 @@ def bvh_pose(m: BvhMotion, frame: int, rest_joints: Array) -> tuple[Array, Array
     if np.linalg.norm(up) < 1e-9 or np.linalg.norm(left) < 1e-9:
         raise InputError(f"{m.path}: its rest pose has the head on the pelvis or the hips on one "
                          "spot: cannot tell up from left")
-    u, lft = up / np.linalg.norm(up), left / np.linalg.norm(left)
+    # snapped to the nearest axes: rigs are Y- or Z-up facing along an axis, and a rest pose's head
+    # is not exactly above its pelvis (ours leans 2-3 deg), which must not tilt the whole motion
+    u, lft = _axis(up), _axis(left)
+    if abs(float(u @ lft)) > 0.5:
+        raise InputError(f"{m.path}: its rest pose's up (pelvis to head) and left (right hip to "
+                         "left hip) are the same axis: cannot tell how it stands")
     frame_in = np.stack([lft, u, np.cross(lft, u)], 1)           # columns: file's left, up, forward
     c = frame_in.T                                               # file -> ours (+X left, +Y up, +Z fwd)
     leg_file = np.linalg.norm(rest[jm["left_knee"]] - rest[jm["left_hip"]]) \
