@@ -244,7 +244,7 @@ def test_bad_pose_files_are_clear_errors(tmp_path, pipe, drink):
     betas = torch.zeros(10)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"this is not a zip archive")
-    with pytest.raises(InputError, match="junk.npz"):
+    with pytest.raises(InputError, match=r"junk\.npz"):
         source_pose({"file": str(junk), "frame": -1}, pipe.body, betas)
     (npz,) = export_take(drink, tmp_path / "d.npz", body=pipe.body)
     with pytest.raises(InputError, match="frame 40 is out of range: it has 40 frames"):
