@@ -166,4 +166,54 @@ def unreal_rig(path: Path) -> Path:
 
 
 def bone_counts() -> dict[str, int]:
-    return {"mixamo": len(_mixamo_offsets()), "unreal": len(_unreal_offsets())}
+    return {"mixamo": len(_mixamo_offsets()), "unreal": len(_unreal_offsets()), "cmu": len(_cmu_offsets())}
+
+
+def _cmu_offsets() -> list[tuple[str, str | None, tuple[float, float, float]]]:
+    """The 31-joint CMU motion-capture skeleton (its BVH conversions' names), T-pose, metres,
+    Y up, facing +Z, ~1.75 m: zero-length hip joints, a two-bone neck, one finger and a thumb."""
+    b: list = [("Hips", None, (0, 0.95, 0)), ("LowerBack", "Hips", (0, 0.02, -0.01)),
+               ("Spine", "LowerBack", (0, 0.13, 0)), ("Spine1", "Spine", (0, 0.13, 0)),
+               ("Neck", "Spine1", (0, 0.15, 0)), ("Neck1", "Neck", (0, 0.06, 0.01)),
+               ("Head", "Neck1", (0, 0.07, 0.02))]
+    for side, short, sx in (("Left", "L", 1.0), ("Right", "R", -1.0)):
+        b += [(f"{short}HipJoint", "Hips", (0, 0, 0)),
+              (f"{side}UpLeg", f"{short}HipJoint", (sx * 0.1, -0.07, 0.01)),
+              (f"{side}Leg", f"{side}UpLeg", (0, -0.43, 0)), (f"{side}Foot", f"{side}Leg", (0, -0.41, -0.02)),
+              (f"{side}ToeBase", f"{side}Foot", (0, -0.05, 0.13)),
+              (f"{side}Shoulder", "Spine1", (sx * 0.04, 0.1, 0)),
+              (f"{side}Arm", f"{side}Shoulder", (sx * 0.15, 0, 0)),
+              (f"{side}ForeArm", f"{side}Arm", (sx * 0.28, 0, 0)),
+              (f"{side}Hand", f"{side}ForeArm", (sx * 0.25, 0, 0)),
+              (f"{side}FingerBase", f"{side}Hand", (sx * 0.03, 0, 0)),
+              (f"{side}HandIndex1", f"{side}FingerBase", (sx * 0.07, 0, 0.02)),
+              (f"{short}Thumb", f"{side}Hand", (sx * 0.03, -0.01, 0.03))]
+    return b
+
+
+def cmu_rig(path: Path) -> Path:
+    """A CMU-style rig as a BVH file in centimetres (HIERARCHY and one frame of rest)."""
+    bones = _cmu_offsets()
+    kids: dict = {}
+    for n, p, _ in bones:
+        kids.setdefault(p, []).append(n)
+    off = {n: np.asarray(o) * 100 for n, _, o in bones}
+    lines = ["HIERARCHY"]
+
+    def visit(n: str, depth: int) -> None:
+        ind = "  " * depth
+        lines.append(f"{ind}{'ROOT' if depth == 0 else 'JOINT'} {n}")
+        lines.append(f"{ind}{{")
+        lines.append(f"{ind}  OFFSET {' '.join(f'{x:.4f}' for x in off[n])}")
+        lines.append(f"{ind}  CHANNELS {'6 Xposition Yposition Zposition' if depth == 0 else '3'} "
+                     "Zrotation Xrotation Yrotation")
+        for k in kids.get(n, []):
+            visit(k, depth + 1)
+        if n not in kids:
+            lines.extend([f"{ind}  End Site", f"{ind}  {{", f"{ind}    OFFSET 0 3 0", f"{ind}  }}"])
+        lines.append(f"{ind}}}")
+    visit("Hips", 0)
+    channels = 6 + 3 * (len(bones) - 1)
+    lines += ["MOTION", "Frames: 1", "Frame Time: 0.0333333", " ".join(["0"] * channels)]
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -12,13 +12,22 @@ import json
 import numpy as np
 import pytest
 import torch
-from rig_builders import _mixamo_offsets, _unreal_offsets, bone_counts, mixamo_rig, rest_world, unreal_rig
+from rig_builders import (  # the rigs, and their own trees to compare with
+    _cmu_offsets,
+    _mixamo_offsets,
+    _unreal_offsets,
+    bone_counts,
+    cmu_rig,
+    mixamo_rig,
+    rest_world,
+    unreal_rig,
+)
 from scipy.spatial import cKDTree
 from test_export_fbx import _probe
 from test_export_gltf import _errors, _gltf_pose, _load, gltf_validator  # noqa: F401
 
 from toho_core.body import BodyModel
-from toho_core.body.skeleton import JOINT_INDEX, RIGHT_HAND_JOINTS
+from toho_core.body.skeleton import JOINT_INDEX, JOINT_NAMES, RIGHT_HAND_JOINTS
 from toho_core.cli import main
 from toho_core.errors import InputError
 from toho_core.export import export_take
@@ -33,8 +42,8 @@ pytestmark = pytest.mark.skipif(
     not all((asset("weights") / f).is_file() for f in ("sampler.pt", "goalnet.pt", "inbetween.pt")),
     reason="no trained weights in assets/weights")
 
-TREES = {"mixamo": _mixamo_offsets, "unreal": _unreal_offsets}
-PREFIX = {"mixamo": "mixamorig:", "unreal": ""}
+TREES = {"mixamo": _mixamo_offsets, "unreal": _unreal_offsets, "cmu": _cmu_offsets}
+PREFIX = {"mixamo": "mixamorig:", "unreal": "", "cmu": ""}
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +69,8 @@ def take(body):
 @pytest.fixture(scope="module")
 def rigs(tmp_path_factory):
     d = tmp_path_factory.mktemp("rigs")
-    return {"mixamo": mixamo_rig(d / "hero.fbx"), "unreal": unreal_rig(d / "manny.glb")}
+    return {"mixamo": mixamo_rig(d / "hero.fbx"), "unreal": unreal_rig(d / "manny.glb"),
+            "cmu": cmu_rig(d / "subject.bvh")}
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +83,9 @@ def source(body, take):
     heels = out.markers[:, heel_marker_idx()].double()
     return {"joints": joints, "skate": float(foot_skating_ratio(heels, [0, 1], fps=take.fps)),
             "hand": hand_object_distance(take, joints[:, list(RIGHT_HAND_JOINTS)])}
+
+
+HAND = tuple(JOINT_NAMES[j] for j in RIGHT_HAND_JOINTS)   # the right wrist and its 15 finger joints
 
 
 def hand_object_distance(take, pts: np.ndarray) -> np.ndarray:
@@ -114,7 +127,7 @@ def test_presets_are_detected_and_the_mapping_saved_beside_the_rig(rigs, tmp_pat
         rig = load_rig(path, save=True)
         assert rig.mapping.preset == key and rig.mapping_source == "detected"
         assert rig.skeleton.n_bones == bone_counts()[key]
-        assert rig.mapping.bones["pelvis"] == PREFIX[key] + ("Hips" if key == "mixamo" else "pelvis")
+        assert rig.mapping.bones["pelvis"] == PREFIX[key] + ("pelvis" if key == "unreal" else "Hips")
         saved = read_mapping(beside(path))
         assert saved.bones == rig.mapping.bones
         again = load_rig(path)                     # the saved (editable) mapping is used next time
@@ -147,7 +160,8 @@ def test_rest_alignment_puts_an_a_pose_rig_in_our_t_pose(body, rigs, take):
 
 
 # ------------------------------------------------------------------------------ the transfer
-@pytest.mark.parametrize("key,ext", [("mixamo", "fbx"), ("mixamo", "glb"), ("unreal", "glb"), ("unreal", "fbx")])
+@pytest.mark.parametrize("key,ext", [("mixamo", "fbx"), ("mixamo", "glb"), ("unreal", "glb"), ("unreal", "fbx"),
+                                     ("cmu", "glb")])
 def test_retargeted_take_reimports_keeps_feet_and_the_hand_on_the_object(tmp_path, body, take, rigs,
                                                                           source, key, ext):
     rig = load_rig(rigs[key])
@@ -168,13 +182,12 @@ def test_retargeted_take_reimports_keeps_feet_and_the_hand_on_the_object(tmp_pat
     assert skate <= source["skate"] + 0.01, (skate, source["skate"])
     assert np.stack(heels, 1)[..., 1].min() > -0.02                         # not through the floor
     # the right hand on the object: the rig's wrist and finger bones vs the object's track
-    hand = [rig.mapping.bones[n] for n in ("right_wrist", "right_index1", "right_index2", "right_index3",
-            "right_middle1", "right_middle2", "right_middle3", "right_ring1", "right_ring2", "right_ring3",
-            "right_pinky1", "right_pinky2", "right_pinky3", "right_thumb1", "right_thumb2", "right_thumb3")]
-    d_rig = hand_object_distance(take, world[:, [idx[b] for b in hand]][..., :3, 3])
+    mapped = [n for n in HAND if n in rig.mapping.bones]      # a CMU rig: wrist, index1, thumb1
+    d_rig = hand_object_distance(take, world[:, [idx[rig.mapping.bones[n]] for n in mapped]][..., :3, 3])
+    d_src = hand_object_distance(take, source["joints"][:, [JOINT_INDEX[n] for n in mapped]])
     hold = source["hand"] < 0.03
     assert hold.sum() > 30
-    gap = np.abs(d_rig[hold] - source["hand"][hold])
+    gap = np.abs(d_rig[hold] - d_src[hold])
     assert gap.max() < 0.01, gap.max()
     wrist = world[:, idx[rig.mapping.bones["right_wrist"]], :3, 3]
     # on our wrist (to a fraction of a millimetre where our arm is at full stretch and the rig's,

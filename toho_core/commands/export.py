@@ -56,7 +56,7 @@ def add_parser(sub) -> None:
                    help="glb/gltf/fbx: add a 'root' bone on the floor under the pelvis carrying its "
                    "horizontal travel and heading, as game engines want (default: in place, the "
                    "pelvis at the top)")
-    p.add_argument("--rig", help="glb/gltf/fbx: retarget onto the skeleton of this .fbx/.glb/.gltf "
+    p.add_argument("--rig", help="glb/gltf/fbx: retarget onto the skeleton of this .fbx/.glb/.gltf/.bvh "
                    "(Mixamo, Unreal mannequin and CMU-style names are detected; the mapping is saved "
                    "beside the rig as RIG.toho-map.json for you to edit)")
     p.add_argument("--rig-map", help="with --rig: a mapping file (JSON) of our joints onto the rig's "

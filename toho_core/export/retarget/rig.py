@@ -1,6 +1,7 @@
 """A user's rig as the exporters take it: its skeleton and the mapping of our joints onto it.
 
-:func:`load_rig` reads the skeleton (.fbx through ufbx, .glb/.gltf through pygltflib), then takes
+:func:`load_rig` reads the skeleton (.fbx through ufbx, .glb/.gltf through pygltflib, a .bvh's
+HIERARCHY), then takes
 the mapping from ``mapping_path`` if given, else the one saved for that rig (beside it or in the
 config folder, :mod:`.mapping`), else detects a preset; a detected mapping is saved for the user
 to edit when ``save=True`` (after it has been checked, so a rig that cannot be mapped leaves no
@@ -16,12 +17,13 @@ from pathlib import Path
 from ...errors import InputError
 from . import presets
 from .mapping import RigMapping, detect_mapping, read_mapping, save_mapping, saved_mapping_path
+from .read_bvh import read_bvh_skeleton
 from .read_fbx import read_fbx_skeleton
 from .read_gltf import read_gltf_skeleton
 from .skeleton import TargetSkeleton
 from .transfer import BoundRig
 
-RIG_SUFFIXES = (".fbx", ".glb", ".gltf")
+RIG_SUFFIXES = (".fbx", ".glb", ".gltf", ".bvh")
 
 
 @dataclass
@@ -55,7 +57,7 @@ def read_skeleton(path: str | os.PathLike) -> TargetSkeleton:
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in RIG_SUFFIXES:
-        raise InputError(f"cannot read a rig from '{p.name}': give an .fbx, .glb or .gltf file")
+        raise InputError(f"cannot read a rig from '{p.name}': give an .fbx, .glb, .gltf or .bvh file")
     if not p.is_file():
         raise InputError(f"the rig file {p} does not exist")
     try:
@@ -65,6 +67,8 @@ def read_skeleton(path: str | os.PathLike) -> TargetSkeleton:
         raise InputError(f"cannot read the rig file {p}: {e.strerror or e}") from e
     if not head:
         raise InputError(f"the rig file {p} is empty")
+    if suffix == ".bvh":
+        return read_bvh_skeleton(p)
     return read_fbx_skeleton(p) if suffix == ".fbx" else read_gltf_skeleton(p)
 
 
