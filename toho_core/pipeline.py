@@ -46,7 +46,7 @@ from .geometry.rotations import (
     rot6d_to_matrix,
     rotation_about_y,
 )
-from .motion.approach import ApproachChain, plan_chain, query_chain
+from .motion.approach import ApproachChain, mark_settle, plan_chain, query_chain
 from .motion.contact_hold import plan_contact_hold
 from .motion.floor_path import Box, plan_path
 from .motion.gait_bank import GaitBank
@@ -521,7 +521,8 @@ class Pipeline:
         weights = self.inbetweener.encode(chain.poses[:-1], chain.poses[1:],
                                           chain.transl[1:] - chain.transl[:-1], chain.transl[:-1], clock)
         k = len(chain.durations)
-        seg = Segment("walk", weights, chain.duration_s, None, chain.bounds() if k > 1 else None)
+        seg = Segment("walk", mark_settle(weights, chain), chain.duration_s, None,
+                      chain.bounds() if k > 1 else None)
         seg.foot_plan = self._foot_plans([seg], betas)[0]
         return seg
 
@@ -572,7 +573,8 @@ class Pipeline:
         weights = self.inbetweener.encode(th1, thT, t_T - t_1, t_1, clock)
         durations = [chain.duration_s, float(plan.durations[1])]
         bounds = chain.bounds() if k > 1 else None
-        approach = Segment("approach", weights.select(list(range(k))), durations[0], None, bounds)
+        approach = Segment("approach", mark_settle(weights.select(list(range(k))), chain), durations[0], None,
+                           bounds)
         manipulation = Segment("manipulation", weights.select([k]), durations[1])
         approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas)
         _add_time(stages, "inbetween_s", t)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 from .floor_path import FloorPath
 from .gait_bank import GaitBank, turn_root
 
@@ -32,10 +33,10 @@ MERGE_BELOW = 0.7           # a middle shorter than this many windows joins the 
 SPEED_SLACK = 0.12          # the middle of the walk may go this much faster or slower to stay in step
 SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach (as before chaining)
 SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
-# a settle window (a chosen start pose into the walker's stand, in place) lasts this many trained
-# windows: the INR eases out of an unfamiliar pose over its first frames, and a longer window
-# slows that (acceleration ~ 1 / duration^2) below the quality suite's pop thresholds
-SETTLE_WINDOWS = 1.75
+# the settle (a chosen start pose into the walker's stand, in place): its length grows with the
+# largest joint turn between the two poses, SETTLE_S[0] + SETTLE_S_PER_RAD x angle, within SETTLE_S
+SETTLE_S = (0.8, 2.0)
+SETTLE_S_PER_RAD = 0.6
 
 
 @dataclass
@@ -70,17 +71,21 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
                window_s: float, rng: np.random.Generator, pace: float = 1.0,
                settle: tuple[Tensor, Tensor] | None = None) -> ApproachChain:
     """:func:`_plan_chain`; with ``settle`` (a chosen start pose (55, 6) and root translation (3,),
-    issue #18) and a gait bank, the chain is planned from the walker's own standing pose and one
-    window in place is put before it: from the chosen pose into that stand. The INR learned to set
-    off only from the corpus's standing poses; from any other pose its first steps jerk (a 0.8-1.2
-    m/s pelvis start in one frame), so the person first settles, then walks."""
+    issue #18) and a gait bank, the chain is planned from the walker's own standing pose and a
+    settle is put before it: window 0 goes in place from the chosen pose into that stand, each
+    joint turning along its shortest arc on an ease-in-out (:func:`settle_query`, not the INR).
+    The INR learned to set off only from the corpus's standing poses: from any other pose its first
+    steps jerk (a 0.8-1.2 m/s pelvis start in one frame), and an INR window in place between two
+    standing poses lunges and swings its arms; the settle is what a person does, then walks."""
     if settle is None or bank is None or len(bank) == 0:
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
     c = _plan_chain(bank, path, None, start_transl, grasp_pose, grasp_transl, j0, height, window_s,
                     rng, pace)
     phase = None if c.phase is None else torch.cat([torch.zeros(1, 2), c.phase])   # cycles 0: no clock
-    settle_s = SETTLE_WINDOWS * float(window_s)
+    r = rot6d_to_matrix(settle[0].double()).transpose(-1, -2) @ rot6d_to_matrix(c.poses[0].double())
+    turn = float(torch.arccos(((r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)).max())
+    settle_s = float(np.clip(SETTLE_S[0] + SETTLE_S_PER_RAD * turn, *SETTLE_S))
     info = {**c.info, "settle_s": round(settle_s, 3), "windows": len(c.durations) + 1}
     return ApproachChain(torch.cat([settle[0][None].float(), c.poses]),
                          torch.cat([settle[1][None].float(), c.transl]),
@@ -204,12 +209,39 @@ def _chain(path: FloorPath, start_pose: Tensor, start_transl: Tensor, grasp_pose
     return ApproachChain(torch.stack(poses), torch.stack(transl), [float(d) for d in durations], info, clock)
 
 
+SETTLE_KEY = "settle_windows"    # InrWeights.meta: windows that are settles (no INR; settle_query)
+
+
+def mark_settle(weights, chain: ApproachChain):
+    """``weights`` (the chain's K windows) with its settle window marked, if the chain has one."""
+    if "settle_s" in chain.info:
+        weights.meta[SETTLE_KEY] = (0,)
+    return weights
+
+
+def settle_query(theta_1: Tensor, theta_T: Tensor, t_1: Tensor, dt: Tensor, tau: Tensor
+                 ) -> tuple[Tensor, Tensor]:
+    """A settle window at its taus (N,): every joint along its shortest arc (quaternion slerp) and
+    the root on a line, both on smoothstep (at rest at both ends) -> (N, 55, 6), (N, 3)."""
+    from ..geometry.rotations import matrix_to_quaternion, quaternion_to_matrix, slerp_quaternion
+    s = (tau * tau * (3 - 2 * tau)).to(torch.float64)                           # (N,)
+    q0 = matrix_to_quaternion(rot6d_to_matrix(theta_1.double()))                # (55, 4)
+    q1 = matrix_to_quaternion(rot6d_to_matrix(theta_T.double()))
+    q = slerp_quaternion(q0[None].expand(len(s), -1, -1), q1[None].expand(len(s), -1, -1),
+                         s[:, None].expand(-1, q0.shape[0]))
+    pose = matrix_to_rot6d(quaternion_to_matrix(q))
+    transl = t_1.double()[None] + s[:, None] * dt.double()[None]
+    return pose.to(tau.dtype), transl.to(tau.dtype)
+
+
 def query_chain(inbetweener, weights, bounds: Tensor | None, tau: Tensor) -> tuple[Tensor, Tensor]:
     """A chained segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3): each tau goes to
-    its window (weights batch K, bounds (K+1,)), at the window's own tau. Without bounds, one window."""
+    its window (weights batch K, bounds (K+1,)), at the window's own tau. Without bounds, one window.
+    A window marked as a settle (``weights.meta``, :func:`mark_settle`) is :func:`settle_query`."""
     if bounds is None:
         out = inbetweener.query(weights, tau)
         return out.pose[0], out.transl[0]
+    settles = getattr(weights, "meta", {}).get(SETTLE_KEY, ())
     k = len(bounds) - 1
     b = bounds.to(tau.dtype)
     idx = torch.bucketize(tau, b[1:-1].contiguous(), right=True).clamp(0, k - 1)   # (N,) window of each tau
@@ -219,6 +251,10 @@ def query_chain(inbetweener, weights, bounds: Tensor | None, tau: Tensor) -> tup
         m = idx == w
         if bool(m.any()):
             local = ((tau[m] - b[w]) / (b[w + 1] - b[w])).clamp(0, 1)
+            if w in settles:
+                pose[m], transl[m] = settle_query(weights.theta_1[w], weights.theta_T[w], weights.t_1[w],
+                                                  weights.dt[w], local)
+                continue
             out = inbetweener.query(weights.select([w]), local)
             pose[m], transl[m] = out.pose[0].to(tau.dtype), out.transl[0].to(tau.dtype)
     return pose, transl
