@@ -329,20 +329,30 @@ def test_bad_rigs_and_mappings_are_refused_and_nothing_is_written(tmp_path, body
 
 
 # ------------------------------------------------------------------------------ Blender (optional)
-def test_blender_reimports_the_retargeted_fbx_and_glb(tmp_path, body, take, rigs):
+def test_blender_reimports_the_retargeted_fbx_and_glb(tmp_path, body, take, rigs, source):
+    """Blender's own importers (bpy 4.2 was used): one armature with the rig's bones and tree, and
+    its right wrist on ours at a frame where the hand holds the object (Blender is Z up)."""
     bpy = pytest.importorskip("bpy")
-    for key in ("mixamo", "unreal"):
+    frame = int(take.meta["grasp_frame"]) + 10
+    x, y, z = source["joints"][frame, JOINT_INDEX["right_wrist"]]
+    for key in ("mixamo", "unreal", "cmu"):
+        rig = load_rig(rigs[key])
         for ext in ("fbx", "glb"):
-            (path,) = export_take(take, tmp_path / f"{key}.{ext}", body=body, rig=rigs[key])
+            (path,) = export_take(take, tmp_path / f"{key}.{ext}", body=body, rig=rig)
             bpy.ops.wm.read_factory_settings(use_empty=True)
             if ext == "fbx":
                 bpy.ops.import_scene.fbx(filepath=str(path))
+                bpy.context.scene.frame_set(frame + 1)         # FBX keys land on frames 1..T
             else:
                 bpy.ops.import_scene.gltf(filepath=str(path))
+                f = frame / take.fps * bpy.context.scene.render.fps  # glTF keys seconds at 24 fps
+                bpy.context.scene.frame_set(int(f), subframe=f - int(f))
             (arm,) = [o for o in bpy.data.objects if o.type == "ARMATURE"]
             bones = {b.name: (b.parent.name if b.parent else None) for b in arm.data.bones}
             want = {PREFIX[key] + n: (None if p is None else PREFIX[key] + p) for n, p, _ in TREES[key]()}
             assert bones == want
+            w = arm.matrix_world @ arm.pose.bones[rig.mapping.bones["right_wrist"]].head
+            assert np.linalg.norm(np.array(w) - [x, -z, y]) < 0.002
 
 
 # ------------------------------------------------------------------------------ studio dialog
