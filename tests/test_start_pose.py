@@ -276,3 +276,75 @@ def test_generate_cli_bad_start_pose_writes_nothing(tmp_path, capsys):
     assert main(["generate", "--task", "drink", "--start-pose", "moonwalk", "--out", str(out)]) != 0
     assert "not a library pose" in capsys.readouterr().err
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ the studio's document model
+def test_studio_start_pose_is_an_undoable_saved_edit(tmp_path, pipe, drink):
+    """The human panel's chooser goes through the document: undo/redo, the start ghost shows the
+    chosen pose, a file's frame moves the start to where it stands, a bad file changes nothing,
+    save and reopen keep it."""
+    from app.model import DocumentModel, files
+    doc = DocumentModel()
+    doc.set_body(pipe.body)
+    ghost0 = doc.start_pose()
+    doc.set_start_pose({"library": "arms-crossed"})
+    assert doc.scene.human.start_pose == {"library": "arms-crossed"}
+    pose, transl = doc.start_pose()
+    key = start_key(doc.scene, pipe.body, torch.zeros(10))
+    assert np.allclose(pose, key[0].numpy()) and np.allclose(transl, key[1].numpy())
+    assert not np.allclose(pose, ghost0[0])
+    doc.undo_stack.undo()
+    assert doc.scene.human.start_pose is None and np.allclose(doc.start_pose()[0], ghost0[0])
+    doc.undo_stack.redo()
+    assert doc.scene.human.start_pose == {"library": "arms-crossed"}
+    (npz,) = export_take(drink, tmp_path / "d.npz", body=pipe.body)
+    doc.set_start_pose({"file": str(npz), "frame": -1})
+    j0 = pipe.body.rest_joints(torch.zeros(1, 10))[0, 0]
+    pel = j0 + drink.transl[-1].float()
+    assert doc.scene.human.position == pytest.approx((float(pel[0]), float(pel[2])), abs=1e-5)
+    before = doc.scene.to_dict()
+    junk = tmp_path / "junk.bvh"
+    junk.write_text("not a bvh")
+    with pytest.raises(InputError, match="not a BVH file"):
+        doc.set_start_pose({"file": str(junk), "frame": 0})
+    with pytest.raises(InputError, match="unknown pose"):
+        doc.set_start_pose({"library": "headstand"})
+    assert doc.scene.to_dict() == before
+    p = files.save_document(doc, tmp_path / "s.toho.json")
+    doc2 = DocumentModel()
+    doc2.set_body(pipe.body)
+    files.open_document(doc2, p)
+    assert doc2.scene.human.start_pose == {"file": str(npz), "frame": -1}
+    assert np.allclose(doc2.start_pose()[0], doc.start_pose()[0])
+
+
+@pytest.mark.gui
+def test_human_panel_start_pose_chooser(qtbot, tmp_path, pipe, drink):
+    """The Scene tab's Start pose box: a library pose, then a file's frame (the dialog's choice),
+    each one undo step; the box follows undo."""
+    from app.qt.document import Document
+    from app.views.panels import ScenePanel
+    doc = Document()
+    doc.set_body(pipe.body)
+    panel = ScenePanel(doc)
+    qtbot.addWidget(panel)
+    box = panel.start_pose
+    assert box.currentData() is None and not panel.start_frame.isEnabled()
+    box.setCurrentIndex(box.findData("weight-left"))
+    box.activated.emit(box.currentIndex())
+    assert doc.scene.human.start_pose == {"library": "weight-left"}
+    (npz,) = export_take(drink, tmp_path / "d.npz", body=pipe.body)
+    panel.choose_start_file(str(npz), -1)
+    assert doc.scene.human.start_pose == {"file": str(npz), "frame": -1}
+    assert box.currentData() == "file" and panel.start_frame.isEnabled()
+    assert panel.start_file.text() == "d.npz"
+    panel.start_frame.setValue(5)
+    assert doc.scene.human.start_pose == {"file": str(npz), "frame": 5}
+    doc.undo_stack.undo()
+    doc.undo_stack.undo()
+    assert box.currentData() == "weight-left" and not panel.start_frame.isEnabled()
+    errors = []
+    panel.errorOccurred.connect(lambda title, e: errors.append(str(e)))
+    panel.choose_start_file(str(npz), 99)
+    assert errors and "out of range" in errors[0]
+    assert doc.scene.human.start_pose == {"library": "weight-left"}

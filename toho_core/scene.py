@@ -128,6 +128,11 @@ def _part(d: Any, cls: type, where: str) -> dict:
     return {**asdict(cls()), **d}
 
 
+def check_start_pose(v: Any, where: str = "start pose") -> dict | None:
+    """A start-pose value checked and in its canonical form (the studio's chooser uses it)."""
+    return _start_pose(v, where)
+
+
 def _start_pose_dict(sp: dict) -> dict:
     """A start pose as plain JSON-ready lists (the inline pose's rows are tuples in memory)."""
     if "pose" in sp:

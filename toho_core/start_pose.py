@@ -32,7 +32,7 @@ from .body.pose_library import library_pose
 from .errors import InputError
 from .geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 from .motion.gait_bank import turn_root
-from .scene import START_POSE_LIBRARY, Scene, _start_pose
+from .scene import START_POSE_LIBRARY, Scene, check_start_pose
 
 Tensor = torch.Tensor
 FILE_SUFFIXES = (".npz", ".bvh")
@@ -62,7 +62,7 @@ def parse_start_arg(text: str) -> dict:
     if Path(path).suffix.lower() not in FILE_SUFFIXES:
         raise InputError(f"--start-pose {text!r}: not a library pose ({', '.join(START_POSE_LIBRARY)}) "
                          f"nor a motion file ({', '.join(FILE_SUFFIXES)}) [:FRAME]")
-    return _start_pose({"file": path, "frame": frame}, "--start-pose")  # type: ignore[return-value]
+    return check_start_pose({"file": path, "frame": frame}, "--start-pose")  # type: ignore[return-value]
 
 
 def _frame_index(frame: int, n: int, path: str) -> int:
@@ -81,23 +81,40 @@ def _grounded(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
     return out
 
 
+_FILE_CACHE: dict[tuple, SourcePose] = {}
+
+
 def _from_file(spec: dict, body, betas: Tensor) -> SourcePose:
+    """A file's frame, read once per file version, frame, body and shape (the studio's start
+    ghost asks on every redraw)."""
     path = Path(spec["file"])
-    suffix = path.suffix.lower()
     if not path.is_file():
         raise InputError(f"start pose file '{path}' does not exist")
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, int(spec["frame"]), body.model_id(),
+           tuple(float(b) for b in betas))
+    if key not in _FILE_CACHE:
+        if len(_FILE_CACHE) > 16:
+            _FILE_CACHE.clear()
+        _FILE_CACHE[key] = _read_file(path, int(spec["frame"]), body, betas)
+    sp = _FILE_CACHE[key]
+    return SourcePose(sp.pose.clone(), sp.transl.clone(), sp.label)
+
+
+def _read_file(path: Path, frame: int, body, betas: Tensor) -> SourcePose:
+    suffix = path.suffix.lower()
     j0 = body.rest_joints(betas[None])[0, 0]
     if suffix == ".npz":
         from .export import load_amass_npz
         take = load_amass_npz(path, body)
-        f = _frame_index(int(spec["frame"]), take.n_frames, str(path))
+        f = _frame_index(frame, take.n_frames, str(path))
         pose = take.pose[f].float()
         # the file's pelvis (its own betas) carried over to the scene's body
         pelvis = body.rest_joints(take.betas[None].float())[0, 0] + take.transl[f].float()
     elif suffix == ".bvh":
         from .data.bvh_pose import bvh_pose, read_bvh
         m = read_bvh(path)
-        f = _frame_index(int(spec["frame"]), m.n_frames, str(path))
+        f = _frame_index(frame, m.n_frames, str(path))
         rest = body.rest_joints(betas[None])[0].double().numpy()
         rot, pel = bvh_pose(m, f, rest)
         pose = matrix_to_rot6d(torch.as_tensor(rot)).float()

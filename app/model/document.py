@@ -230,6 +230,23 @@ class DocumentModel:
                   token: int | None = None, text: str = "Edit start pose", pace: float | None = None) -> None:
         self._push("human", self.scene_model.human_with(position, heading, betas, pace), text, token)
 
+    def set_start_pose(self, spec: dict | None, text: str = "Start pose") -> None:
+        """The pose the approach starts from (#18; ``Scene.human.start_pose``): None (the walker's
+        stand), ``{"library": NAME}`` or ``{"file": PATH, "frame": N}``. A file's frame is read now
+        (InputError, nothing changes, when it cannot be) and, with a body, the start position and
+        heading move to where that frame stands: one undo step."""
+        position = heading = None
+        if spec is not None:
+            from toho_core.scene import check_start_pose
+            spec = check_start_pose(spec)
+            if spec is not None and "file" in spec and self.body is not None:
+                import torch
+
+                from toho_core.start_pose import pose_root, source_pose
+                betas = torch.tensor(self.scene.human.betas, dtype=torch.float32)
+                position, heading = pose_root(source_pose(spec, self.body, betas), self.body, betas)
+        self._push("human", self.scene_model.human_with(position, heading, start_pose=spec), text)
+
     def set_beta(self, i: int, value: float, token: int | None = None) -> None:
         b = list(self.scene.human.betas)
         b[i] = float(value)
@@ -560,6 +577,15 @@ class DocumentModel:
 
         from toho_core.pipeline import standing_pose
         h = self.scene.human
+        if h.start_pose is not None and self.body is not None:   # the chosen start pose (#18)
+            from toho_core.errors import InputError
+            from toho_core.start_pose import start_key
+            try:
+                key = start_key(self.scene, self.body, torch.tensor(h.betas, dtype=torch.float32))
+            except InputError:
+                key = None   # a file gone since it was chosen: the generation says so
+            if key is not None:
+                return key[0].numpy().astype(np.float32), key[1].numpy().astype(np.float32)
         pose = standing_pose(float(h.heading)).numpy().astype(np.float32)
         transl = np.array([h.position[0], 0.0, h.position[1]], np.float32)
         if self.body is not None:

@@ -23,6 +23,7 @@ from . import assets
 from .events import Event, EventGroup
 
 SCENE_KEYS = ("task", "object", "table", "human", "scene")
+KEEP = object()   # human_with: leave the start pose as it is
 
 
 def check_finite(vals: Any, what: str) -> None:
@@ -138,8 +139,10 @@ class SceneModel:
         return t
 
     def human_with(self, position: Any = None, heading: float | None = None, betas: Any = None,
-                   pace: float | None = None) -> dict:
+                   pace: float | None = None, start_pose: Any = KEEP) -> dict:
         h = asdict(self.scene.human)
+        if start_pose is not KEEP:   # None: the default start (the walker's stand)
+            h["start_pose"] = copy.deepcopy(start_pose)
         if pace is not None:
             h["pace"] = limits.check_number(pace, "walking pace", *limits.PACE_RANGE)
         if position is not None:

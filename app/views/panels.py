@@ -161,6 +161,28 @@ class ScenePanel(_Panel):
                              "the timing curve only plays the same steps faster or slower.")
         self.pace.valueChanged.connect(self._pace_edited)
         f.addRow("Walking pace", self.pace)
+        # the pose the approach starts from (#18): the walker's stand, a library pose or a frame of
+        # a motion file (a take .npz, AMASS-style .npz, BVH); the start ghost shows it
+        self.start_pose = QComboBox()
+        self.start_pose.setObjectName("startPose")
+        self.start_pose.addItem("Walker's stand (default)", None)
+        from toho_core.body.pose_library import DESCRIPTIONS
+        for name, text in DESCRIPTIONS.items():
+            self.start_pose.addItem(name, name)
+            self.start_pose.setItemData(self.start_pose.count() - 1, text, Qt.ItemDataRole.ToolTipRole)
+        self.start_pose.addItem("From a motion file…", "file")
+        self.start_pose.setToolTip("The pose the person starts in: they settle from it into a stand, "
+                                   "then walk. A file's frame also sets where they start.")
+        self.start_pose.activated.connect(self._start_pose_picked)
+        self.start_frame = QSpinBox()
+        self.start_frame.setObjectName("startPoseFrame")
+        self.start_frame.setRange(-100000, 99999)
+        self.start_frame.setToolTip("Frame of the motion file (negative: from the end; -1 the last)")
+        self.start_frame.valueChanged.connect(self._start_frame_edited)
+        self.start_file = QLabel("")
+        self.start_file.setStyleSheet("color: #666;")
+        f.addRow("Start pose", self.start_pose)
+        f.addRow(_row(self.start_file, self.start_frame))
         hint = QLabel("Drag the green disc / arrow in the viewport to move / turn.")
         hint.setWordWrap(True)
         hint.setStyleSheet("color: #666;")
@@ -218,6 +240,22 @@ class ScenePanel(_Panel):
             s.setValue(v)
         self.heading.setValue(math.degrees(sc.human.heading))
         self.pace.setValue(sc.human.pace)
+        self._refresh_start_pose(sc.human.start_pose)
+        del blockers
+
+    def _refresh_start_pose(self, sp: dict | None) -> None:
+        blockers = [QSignalBlocker(self.start_pose), QSignalBlocker(self.start_frame)]
+        is_file = sp is not None and "file" in sp
+        key = None if sp is None else sp.get("library", "file")
+        i = self.start_pose.findData(key)
+        self.start_pose.setCurrentIndex(max(i, 0))
+        if sp is not None and "pose" in sp:   # an inline pose (a chained take's start)
+            self.start_file.setText("a pose of its own")
+        else:
+            self.start_file.setText(sp["file"].replace("\\", "/").rsplit("/", 1)[-1] if is_file else "")
+        self.start_file.setToolTip(sp["file"] if is_file else "")
+        self.start_frame.setEnabled(is_file)
+        self.start_frame.setValue(int(sp["frame"]) if is_file else -1)
         del blockers
 
     # ------------------------------------------------------------------ widgets -> doc
@@ -238,6 +276,29 @@ class ScenePanel(_Panel):
     def _human_edited(self, *_: object) -> None:
         self.guard("Start human", lambda: self.doc.set_human(
             position=[s.value() for s in self.human_pos], heading=math.radians(self.heading.value())))
+
+    def _start_pose_picked(self, index: int) -> None:
+        key = self.start_pose.itemData(index)
+        if key == "file":
+            from PySide6.QtWidgets import QFileDialog
+            path, _ = QFileDialog.getOpenFileName(self, "Start from a frame of a motion file", "",
+                                                  "Motion files (*.npz *.bvh)")
+            if not path:
+                self.refresh()
+                return
+            self.choose_start_file(path, self.start_frame.value())
+            return
+        spec = None if key is None else {"library": key}
+        self.guard("Start pose", lambda: self.doc.set_start_pose(spec))
+
+    def choose_start_file(self, path: str, frame: int = -1) -> None:
+        """Start from frame ``frame`` of the motion file ``path`` (the file dialog's choice)."""
+        self.guard("Start pose", lambda: self.doc.set_start_pose({"file": path, "frame": frame}))
+
+    def _start_frame_edited(self, frame: int) -> None:
+        sp = self.doc.scene.human.start_pose
+        if sp is not None and "file" in sp:
+            self.choose_start_file(sp["file"], frame)
 
     def _pace_edited(self, value: float) -> None:
         self.guard("Walking pace", lambda: self.doc.set_human(pace=value, text="Walking pace"))
