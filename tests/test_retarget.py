@@ -82,7 +82,15 @@ def source(body, take):
     joints = out.joints.double().numpy()
     heels = out.markers[:, heel_marker_idx()].double()
     return {"joints": joints, "skate": float(foot_skating_ratio(heels, [0, 1], fps=take.fps)),
+            "drift": planted_drift(heels.numpy()),
             "hand": hand_object_distance(take, joints[:, list(RIGHT_HAND_JOINTS)])}
+
+
+def planted_drift(heels: np.ndarray) -> float:
+    """Mean horizontal step (m per frame) of heels (T, 2, 3) while below the skating height."""
+    from toho_core.metrics import SKATE_HEIGHT_M
+    step = np.linalg.norm(np.diff(heels[..., [0, 2]], axis=0), axis=-1)
+    return float(step[heels[1:, :, 1] < SKATE_HEIGHT_M].mean())
 
 
 HAND = tuple(JOINT_NAMES[j] for j in RIGHT_HAND_JOINTS)   # the right wrist and its 15 finger joints
@@ -180,6 +188,9 @@ def test_retargeted_take_reimports_keeps_feet_and_the_hand_on_the_object(tmp_pat
         heels.append(w[:, :3, 3] + np.einsum("tij,j->ti", w[:, :3, :3], off))
     skate = float(foot_skating_ratio(np.stack(heels, 1), [0, 1], fps=take.fps))
     assert skate <= source["skate"] + 0.01, (skate, source["skate"])
+    # finer than the ratio: a planted heel (below 5 cm) drifts no more per frame than ours, scaled
+    drift = planted_drift(np.stack(heels, 1))
+    assert drift <= bound.align.scale * source["drift"] + 1e-4, (drift, source["drift"])
     assert np.stack(heels, 1)[..., 1].min() > -0.02                         # not through the floor
     # the right hand on the object: the rig's wrist and finger bones vs the object's track
     mapped = [n for n in HAND if n in rig.mapping.bones]      # a CMU rig: wrist, index1, thumb1
@@ -199,18 +210,26 @@ def test_retargeted_take_reimports_keeps_feet_and_the_hand_on_the_object(tmp_pat
     np.testing.assert_allclose(hips[g, [0, 2]], source["joints"][g, 0, [0, 2]], atol=1e-4)
 
 
-def test_without_ik_the_hand_misses_the_object(body, take, rigs, source):
-    """The IK is what keeps the hand: the rotation transfer alone leaves the wrist centimetres off."""
+def test_without_ik_the_hand_misses_the_object_and_planted_feet_slide(body, take, rigs, source):
+    """The IK is what keeps the hand and the feet: the rotation transfer alone leaves the wrist
+    centimetres off and the planted heels drifting (the Mixamo-style rig's legs are proportioned
+    unlike ours)."""
     bound = load_rig(rigs["mixamo"]).bind(body, take.betas)
     from toho_core.export.retarget.skeleton import world_from_local
     hold = source["hand"] < 0.03
-    off = {}
+    off, drift = {}, {}
     for ik in (False, True):
         anim = bound.animate(take, ik=ik)
-        _, wp = world_from_local(anim.rot, anim.pos, bound.rest.parents)
+        wr, wp = world_from_local(anim.rot, anim.pos, bound.rest.parents)
         wrist = wp[:, bound.bone["right_wrist"]]
         off[ik] = np.linalg.norm(wrist - source["joints"][:, JOINT_INDEX["right_wrist"]], axis=-1)[hold].max()
+        heels = []
+        for side, o in bound.heel_offsets().items():
+            b = bound.bone[f"{side}_ankle"]
+            heels.append(wp[:, b] + np.einsum("tij,j->ti", wr[:, b], o))
+        drift[ik] = planted_drift(np.stack(heels, 1))
     assert off[False] > 0.03 and off[True] < 2e-3, off
+    assert drift[False] > 2 * drift[True], drift
 
 
 def test_retargeted_glb_validates(tmp_path, body, take, rigs, gltf_validator):  # noqa: F811
