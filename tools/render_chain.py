@@ -1,10 +1,10 @@
 """Filmstrips of a chained take (issue #18): ``toho chain``'s joined animation, side view and top view.
 
-    python tools/render_chain.py SPEC.json --out docs/chain/drink_put_walk [--panels 14]
-
 Writes ``OUT_side1.png`` and ``OUT_side2.png`` (panels spread over the whole chain, each labelled
-with its take; the frames either side of each join are always among them) and ``OUT_top.png`` (the body every 10 frames from above, the table, the
-object). ``toho_core`` never imports pyvista.
+with its take; the frames either side of each join are always among them) and ``OUT_top.png``
+(the body every 12 frames from above, the table, the object). ``toho_core`` never imports pyvista.
+
+    python tools/render_chain.py chain.json --out docs/start_pose/chain --panels 12
 """
 
 from __future__ import annotations
