@@ -150,12 +150,14 @@ def test_placed_is_exact_where_the_pose_already_stands(pipe, drink):
 
 
 # ------------------------------------------------------------------ files
-def test_take_npz_frame_as_start(tmp_path, pipe, drink):
-    (path,) = export_take(drink, tmp_path / "drink.npz", body=pipe.body)
+@pytest.mark.parametrize("up", ["y", "z"])
+def test_take_npz_frame_as_start(tmp_path, pipe, drink, up):
+    """Our take file and an AMASS-world (Z-up) copy: the same frame, on the same floor spot."""
+    (path,) = export_take(drink, tmp_path / "drink.npz", body=pipe.body, up=up)
     betas = torch.zeros(10)
     for frame in (-1, 10):
         sp = source_pose({"file": str(path), "frame": frame}, pipe.body, betas)
-        assert float(_angle_deg(sp.pose, drink.pose[frame]).max()) < 1e-3
+        assert float(_angle_deg(sp.pose, drink.pose[frame]).max()) < 2e-3
         # the same floor spot, set on the floor (its lowest vertex at y = 0)
         assert torch.allclose(sp.transl[[0, 2]], drink.transl[frame, [0, 2]].float(), atol=1e-5)
         v = pipe.body(betas[None], sp.pose[None], sp.transl[None]).vertices[0]

@@ -65,13 +65,6 @@ def parse_start_arg(text: str) -> dict:
     return check_start_pose({"file": path, "frame": frame}, "--start-pose")  # type: ignore[return-value]
 
 
-def _frame_index(frame: int, n: int, path: str) -> int:
-    if not -n <= frame < n:
-        raise InputError(f"{path}: frame {frame} is out of range: it has {n} frames (0..{n - 1}, or "
-                         f"-{n}..-1 from the end)")
-    return frame % n
-
-
 def _grounded(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
     """transl moved up or down so the pose's lowest vertex touches y = 0."""
     with torch.no_grad():
@@ -105,16 +98,15 @@ def _read_file(path: Path, frame: int, body, betas: Tensor) -> SourcePose:
     suffix = path.suffix.lower()
     j0 = body.rest_joints(betas[None])[0, 0]
     if suffix == ".npz":
-        from .export import load_amass_npz
-        take = load_amass_npz(path, body)
-        f = _frame_index(frame, take.n_frames, str(path))
-        pose = take.pose[f].float()
-        # the file's pelvis (its own betas) carried over to the scene's body
-        pelvis = body.rest_joints(take.betas[None].float())[0, 0] + take.transl[f].float()
+        from .data.motion_frame import npz_frame
+        rot, pel, f = npz_frame(path, frame, body)    # the file's pelvis (its own betas) carried over
+        pose = matrix_to_rot6d(torch.as_tensor(rot)).float()
+        pelvis = torch.as_tensor(pel, dtype=torch.float32)
     elif suffix == ".bvh":
         from .data.bvh_pose import bvh_pose, read_bvh
+        from .data.motion_frame import frame_index
         m = read_bvh(path)
-        f = _frame_index(frame, m.n_frames, str(path))
+        f = frame_index(frame, m.n_frames, path)
         rest = body.rest_joints(betas[None])[0].double().numpy()
         rot, pel = bvh_pose(m, f, rest)
         pose = matrix_to_rot6d(torch.as_tensor(rot)).float()
