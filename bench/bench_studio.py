@@ -10,6 +10,15 @@
    drops frames when drawing is slower), and the unthrottled draw rate. Target >= 30 fps.
 3. Responsiveness: a 10 ms QTimer probe on the UI thread while ``--k`` variants generate on the
    worker; the largest gap between probe ticks. Target: never > 100 ms.
+4. Key-pose drag latency (issue #18 item 1): the right-hand IK handle of the final grasp dragged
+   10 cm (up, then back down, ``--keypose-drags`` times; each drag a new edit) through the
+   viewport's drag path (press on the handle, one move, release): the time from the move to the
+   viewport's first frame of the re-realised motion (IK on the UI thread, the edited plan realised
+   in the generation process: hypernetwork, foot plans, contact hold; the motion sent back,
+   attached, skinned and drawn). Median over the drags, each from rest (the previous take's
+   analysis done). Target: median < 100 ms. Also the keyframe preview: the move to the redraw
+   of the edited keyframe's handles and skeleton (the IK alone, before the motion follows).
+   ``--only keypose`` runs this part alone (after generating one variant).
 
 Uses the bundled trained weights when present, else untrained networks of the same size (the
 compute per drag and per generation is the same). The machine's load average is recorded: these
@@ -61,6 +70,73 @@ def run_loop(seconds: float, signal=None, cond=None) -> bool:
     return done[0]
 
 
+def keypose_drags(w, n: int) -> dict:
+    """Part 4: ``n`` 10 cm drags of the current variant's right-hand IK handle (final grasp)."""
+    import numpy as np
+
+    from app.views.render import display_point
+    doc, vp = w.doc, w.viewport
+    doc.set_frames(n_frames=120, fps=30)
+    doc.apply_preset("uniform")
+    w.keypose_panel.set_key(1)
+    run_loop(0.5)
+    uid = doc.current_uid
+    p = vp.ik_handle_positions()["hand_r"]
+    cam = vp.plotter.renderer.GetActiveCamera()
+    d = np.array([0.8, 0.35, 0.9]) / np.linalg.norm([0.8, 0.35, 0.9])
+    cam.SetFocalPoint(*p)
+    cam.SetPosition(*(p + 1.4 * d))
+    cam.SetViewUp(0, 1, 0)
+    vp.plotter.renderer.ResetCameraClippingRange()
+    vp.render_now()
+    up = np.array([0.0, 1.0, 0.0]) - d[1] * d
+    up /= np.linalg.norm(up)
+    ren = vp.plotter.renderer
+    rendered: list[float] = []
+    attached: list[float] = []
+    conn_r = vp.frameRendered.connect(rendered.append)
+    conn_t = doc.takeChanged.connect(lambda u: attached.append(time.perf_counter()) if u == uid else None)
+    lat, ik, preview, refused = [], [], [], []
+    conn_x = vp.keyPoseRefused.connect(refused.append)
+    for i in range(n):
+        p = vp.ik_handle_positions()["hand_r"]
+        target = p + (0.1 if i % 2 == 0 else -0.1) * up
+        a, b = display_point(ren, p), display_point(ren, target)
+        before = doc.rt(uid).interaction
+        vp.begin_drag(*a)
+        rendered.clear()
+        t = time.perf_counter()
+        vp.drag_to(*b)
+        ik.append((time.perf_counter() - t) * 1000)
+        if rendered:   # a live drag draws the edited keyframe's handles and skeleton at once
+            preview.append((rendered[0] - t) * 1000)
+        vp.end_drag()
+        done = run_loop(30, doc.takeChanged, lambda before=before: doc.rt(uid).interaction is not before
+                        and not doc.runtime_model.key_pose_pending(uid))
+        if not done:
+            rt = doc.rt(uid)
+            print("drag not realised:", rt.state, rt.error, doc.runtime_model.key_pose_pending(uid),
+                  doc.undo_stack.count(), file=sys.stderr)
+            continue
+        t_att = attached[-1] if attached else time.perf_counter()
+        run_loop(5, vp.frameRendered, lambda t_att=t_att: any(r > t_att for r in rendered))
+        after = [r for r in rendered if r > t_att]
+        if after:
+            lat.append((after[0] - t) * 1000)
+        # the next drag from rest: the new take's contact and figures (the analysis worker) done
+        run_loop(30, doc.analysisChanged, lambda: not doc.analysis_pending(uid))
+        run_loop(0.2)
+    vp.frameRendered.disconnect(conn_r)
+    doc.takeChanged.disconnect(conn_t)
+    vp.keyPoseRefused.disconnect(conn_x)
+    return {"drags": n, "timed": len(lat), "refused": refused[:3], "drag_cm": 10,
+            "median_ms": round(statistics.median(lat), 1) if lat else None,
+            "p95_ms": round(pct(lat, 95), 1) if lat else None, "max_ms": round(max(lat), 1) if lat else None,
+            "keyframe_preview_median_ms": round(statistics.median(preview), 1) if preview else None,
+            "ik_edit_and_draw_on_ui_thread_median_ms": round(statistics.median(ik), 1),
+            "all_ms": [round(x, 1) for x in lat]}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", help="write the results here")
@@ -68,6 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--k", type=int, default=4, help="variants generated during the probe")
     ap.add_argument("--play-s", type=float, default=4.0, help="seconds of playback to time")
     ap.add_argument("--size", default="1280x800")
+    ap.add_argument("--keypose-drags", type=int, default=12, help="right-hand handle drags of 10 cm")
+    ap.add_argument("--only", choices=("all", "keypose"), default="all",
+                    help="keypose: generate one variant and time the key-pose drags only")
     args = ap.parse_args(argv)
     os.environ.setdefault("XDG_CONFIG_HOME", tempfile.mkdtemp(prefix="toho-bench-config-"))
     if os.environ.get("QT_QPA_PLATFORM") == "offscreen":
@@ -103,6 +182,19 @@ def main(argv: list[str] | None = None) -> int:
                  if vp.plotter.render_window.ReportCapabilities() else "",
                  "cpus": os.cpu_count(), "torch_threads": torch.get_num_threads(),
                  "python": platform.python_version(), "load_avg_start": os.getloadavg()}
+
+    if args.only == "keypose":
+        w.open_demo(generate=False)
+        w.sample(1)
+        run_loop(600, w.generator.allDone, lambda: bool(doc.variants) and not w.generator.busy
+                 and all(doc.rt(v.uid).state == "ready" for v in doc.variants))
+        res["keypose_drag"] = keypose_drags(w, args.keypose_drags)
+        print("keypose", res["keypose_drag"], flush=True)
+        res["load_avg_end"] = os.getloadavg()
+        res["targets"] = {"keypose_drag_median_ms": 100}
+        w.shutdown()
+        emit(res, args.json)
+        return 0
 
     # ---------------------------------------------------------------- 3. UI stalls during generation
     gaps: list[float] = []
@@ -218,8 +310,11 @@ def main(argv: list[str] | None = None) -> int:
     res["playback_120"] = play(30.0, args.play_s)
     res["playback_120_unthrottled"] = play(240.0, args.play_s / 2)
     print("playback", res["playback_120"], res["playback_120_unthrottled"], flush=True)
+    res["keypose_drag"] = keypose_drags(w, args.keypose_drags)
+    print("keypose", res["keypose_drag"], flush=True)
     res["load_avg_end"] = os.getloadavg()
-    res["targets"] = {"drag_median_ms": 33, "playback_fps": 30, "ui_gap_ms": 100}
+    res["targets"] = {"drag_median_ms": 33, "playback_fps": 30, "ui_gap_ms": 100,
+                      "keypose_drag_median_ms": 100}
     w.shutdown()
     emit(res, args.json)
     return 0

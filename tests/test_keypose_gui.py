@@ -111,7 +111,7 @@ def test_drag_the_right_hand_undo_save_reopen_export(win, qtbot, tmp_path):
     torch.testing.assert_close(rot6d_to_matrix(back.pose.double()), rot6d_to_matrix(new_take.pose.double()),
                                atol=1e-4, rtol=0)
     torch.testing.assert_close(back.obj_transl.double(), new_take.obj_transl.double(), atol=1e-4, rtol=0)
-    from toho_core.cli import main                      # and `toho export` of the saved scene
+    from toho_core.cli import main  # and `toho export` of the saved scene
     cli_out = tmp_path / "cli.npz"
     assert main(["export", str(path), "--variant", doc.variant(uid).name, "--out", str(cli_out)]) == 0
     cli = load_amass_npz(cli_out, body=doc.body)
@@ -158,7 +158,7 @@ def test_focus_modes_and_ghost_labels(win, qtbot):
     assert side.grid.getItemPosition(side.grid.indexOf(side.cards[other]))[0] == 0
     side.set_focus("hand")
     doc.set_frame(doc.n_frames - 1)
-    for uid, card in side.cards.items():
+    for card in side.cards.values():
         card.viewport.render_now()
         cam = card.viewport.plotter.renderer.GetActiveCamera()
         assert cam is not side.camera                         # each close-up has its own camera

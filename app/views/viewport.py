@@ -468,6 +468,7 @@ class Viewport(QWidget):
         self._drag = {"role": f"ik:{best}", "token": self.doc.begin_drag(), "moved": False, "uid": uid,
                       "key": self.keypose_key, "base": base, "p0": p0, "normal": normal,
                       "offset": p0 - (hit if hit is not None else p0)}
+        self.doc.begin_live()   # a continuous edit: each move draws at once, the analysis waits
         self.dragStarted.emit(f"ik:{best}")
         return True
 
@@ -531,7 +532,7 @@ class Viewport(QWidget):
         if d is not None:
             if d["role"].startswith("ik:"):
                 self._static_dirty = True   # the handle back to its normal size
-                self.schedule()
+                self.doc.end_live()
             self.dragFinished.emit(d["role"])
 
     # ------------------------------------------------------------------ test / tool helpers

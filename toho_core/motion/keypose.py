@@ -227,7 +227,7 @@ class KeyPoseEditor:
         b = torch.as_tensor(betas, dtype=torch.float32).reshape(1, -1)
         with torch.no_grad():
             self.rest = body.rest_joints(b)[0].double().numpy()       # (55, 3)
-        self.rest32 = self.rest.astype(np.float32)
+        self._was: tuple[bytes, dict[str, float]] | None = None   # excess of the last base keyframe
 
     def keyframe(self, plan: VariantPlan, key: int) -> Keyframe:
         rot = rot6d_to_matrix(plan.grasp_pose[key].double()).numpy()
@@ -327,7 +327,10 @@ class KeyPoseEditor:
         """KeyPoseError if the edit takes a joint past its range (beyond the suite's tolerance)
         where it was within it (or further where it was already past it)."""
         rest = self.rest
-        was = _excess(rot6d_to_matrix(before6.double()).numpy(), rest)
+        key = before6.numpy().tobytes()
+        if self._was is None or self._was[0] != key:   # a drag's moves all start from one keyframe
+            self._was = (key, _excess(rot6d_to_matrix(before6.double()).numpy(), rest))
+        was = self._was[1]
         now = _excess(kf.rot, rest)
         for joint, ex in now.items():
             if ex > TOLERANCE_DEG and ex > was.get(joint, 0.0) + 0.5:
