@@ -216,19 +216,24 @@ def parse_json(text: str, where: str) -> Any:
     return obj
 
 
-def read_json(path: str | os.PathLike) -> Any:
-    """A JSON file of at most MAX_JSON_BYTES, parsed by :func:`parse_json` (InputError otherwise)."""
+def read_text(path: str | os.PathLike, max_bytes: int, kind: str = "text") -> str:
+    """A UTF-8 text file of at most ``max_bytes`` (InputError naming the file otherwise: missing,
+    not a file, too big, unreadable, not UTF-8). ``kind`` names the files in the message."""
     p = Path(path)
     try:
         size = p.stat().st_size
         if not p.is_file():
             raise InputError(f"'{p}' is not a file")
-        if size > MAX_JSON_BYTES:
-            raise InputError(f"'{p.name}' is {size / 2 ** 20:.0f} MB; JSON files are read up to "
-                             f"{MAX_JSON_BYTES // 2 ** 20} MB")
-        text = p.read_text(encoding="utf-8")
+        if size > max_bytes:
+            raise InputError(f"'{p.name}' is {size / 2 ** 20:.0f} MB; {kind} files are read up to "
+                             f"{max_bytes // 2 ** 20} MB")
+        return p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"'{p}' does not exist; pick another file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(f"could not read '{p}': {e}") from e
-    return parse_json(text, f"'{p.name}'")
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    """A JSON file of at most MAX_JSON_BYTES, parsed by :func:`parse_json` (InputError otherwise)."""
+    return parse_json(read_text(path, MAX_JSON_BYTES, "JSON"), f"'{Path(path).name}'")

@@ -85,16 +85,9 @@ class BvhMotion:
 
 def read_bvh(path: str | os.PathLike) -> BvhMotion:
     """Parse ``path``; InputError (naming the file and the line) for anything not BVH."""
+    from ..io_utils import read_text
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"no such BVH file: {p}")
-    if p.stat().st_size > MAX_BVH_BYTES:
-        raise InputError(f"{p}: {p.stat().st_size} bytes; BVH files are read up to {MAX_BVH_BYTES} bytes")
-    try:
-        text = p.read_text(encoding="utf-8", errors="strict")
-    except (UnicodeDecodeError, OSError) as e:
-        raise InputError(f"{p}: cannot be read as a text BVH file ({e})") from e
-    tok = text.split()
+    tok = read_text(p, MAX_BVH_BYTES, "BVH").split()
     if not tok or tok[0].upper() != "HIERARCHY":
         raise InputError(f"{p}: not a BVH file (it must start with HIERARCHY)")
     names: list[str] = []
