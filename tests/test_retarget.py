@@ -401,3 +401,40 @@ def test_export_dialog_target_rig_shows_the_preset_and_exports_onto_it(qapp, qtb
     g, _ = _load(out)
     assert {n.name for n in g.nodes} >= {"pelvis", "thigh_l", "ik_hand_gun"}
     assert len(g.skins[0].joints) == 68
+
+
+# ------------------------------------------------------------------------------ root motion
+@pytest.mark.parametrize("ext", ["glb", "fbx"])
+def test_root_motion_keys_the_rigs_root_bone_and_keeps_every_world_bone(tmp_path, body, take, rigs, ext):
+    """The mannequin's ``root`` carries the hips' floor travel and heading; re-imported, every bone's
+    world position is the in-place retarget's (within 1 mm). A rig whose hips are its top bone
+    (the Mixamo-style one) is refused by name, nothing written."""
+    rig = load_rig(rigs["unreal"])
+    (flat,) = export_take(take, tmp_path / f"flat.{ext}", body=body, rig=rig)
+    (rooted,) = export_take(take, tmp_path / f"rooted.{ext}", body=body, rig=rig, root_motion=True)
+    names = list(rig.skeleton.names)
+    frames = take.n_frames
+    w0 = _world_from_file(flat, names, frames, take.fps)
+    w1 = _world_from_file(rooted, names, frames, take.fps)
+    i = {n: k for k, n in enumerate(names)}
+    par = rig.skeleton.parents
+
+    def under_hips(k: int) -> bool:
+        while k >= 0 and names[k] != "pelvis":
+            k = int(par[k])
+        return k >= 0
+    body_bones = [k for k in range(len(names)) if under_hips(k)]           # not root and its IK bones
+    assert len(body_bones) == len(names) - 8                               # root, 7 IK bones
+    np.testing.assert_allclose(w1[:, body_bones, :3, 3], w0[:, body_bones, :3, 3], atol=1e-3)
+    root, hips = w1[:, i["root"]], w1[:, i["pelvis"]]
+    np.testing.assert_allclose(root[:, 1, 3], 0.0, atol=1e-6)                  # on the floor
+    np.testing.assert_allclose(root[:, [0, 2], 3], hips[:, [0, 2], 3], atol=1e-4)   # under the hips
+    rest = rig.bind(body, take.betas).rest.rest_world[i["root"]]
+    turn = root[:, :3, :3] @ rest[:3, :3].T                                  # its turn from rest
+    np.testing.assert_allclose(turn[:, :, 1], np.tile([0.0, 1.0, 0.0], (frames, 1)), atol=1e-5)  # yaw only
+    assert np.linalg.norm(np.diff(root[:, [0, 2], 3], axis=0), axis=1).sum() > 1.0    # it travels
+    np.testing.assert_allclose(w0[:, i["root"]], np.tile(rest, (frames, 1, 1)), atol=1e-5)  # in place: at rest
+    out = tmp_path / f"mixamo_rooted.{ext}"
+    with pytest.raises(InputError, match=r"no bone above its hips \('mixamorig:Hips'\)"):
+        export_take(take, out, body=body, rig=rigs["mixamo"], root_motion=True)
+    assert not out.exists()

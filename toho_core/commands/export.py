@@ -55,7 +55,7 @@ def add_parser(sub) -> None:
     p.add_argument("--root-motion", action="store_true",
                    help="glb/gltf/fbx: add a 'root' bone on the floor under the pelvis carrying its "
                    "horizontal travel and heading, as game engines want (default: in place, the "
-                   "pelvis at the top)")
+                   "pelvis at the top); with --rig: key the rig's own bone above its hips")
     p.add_argument("--rig", help="glb/gltf/fbx: retarget onto the skeleton of this .fbx/.glb/.gltf/.bvh "
                    "(Mixamo, Unreal mannequin and CMU-style names are detected; the mapping is saved "
                    "beside the rig as RIG.toho-map.json for you to edit)")

@@ -40,7 +40,6 @@ import numpy as np
 import pygltflib as gl
 import torch
 
-from ..errors import InputError
 from ..geometry.rotations import matrix_to_quaternion
 from ..motion.take import Take
 from .common import Tracks, continuous_quaternions, one_file_takes, unique_names
@@ -118,10 +117,7 @@ def build_document(takes: Sequence[Take], body, bake_shape: bool = True,
     takes = list(takes)
     rig, names, tracks = one_file_takes(takes, body, bake_shape, anim_names, "glTF")
     if skeleton is not None:
-        if root_motion:
-            raise InputError("root motion is not available on a retargeted rig yet: export "
-                             "without --root-motion (the rig's hips carry the travel)")
-        return _retargeted_document(takes, body, names, tracks, skeleton)
+        return _retargeted_document(takes, body, names, tracks, skeleton, root_motion)
 
     doc, b = _new_document(names, "baked" if bake_shape else "template (betas 0)")
     node_names = set(rig.joint_names) | ({ROOT_BONE} if root_motion else set())
@@ -205,10 +201,12 @@ def _new_document(names: Sequence[str], shape: str) -> tuple[gl.GLTF2, _Builder]
 
 
 def _retargeted_document(takes: list[Take], body, names: list[str], tracks: list[Tracks],
-                         skeleton: TargetRig) -> tuple[gl.GLTF2, bytes]:
+                         skeleton: TargetRig, root_motion: bool = False) -> tuple[gl.GLTF2, bytes]:
     """The takes on a user's rig: its bones (no mesh: the character's mesh is the user's), the
-    object as in every file, one animation per take."""
+    object as in every file, one animation per take (``root_motion``: the rig's root bone keyed)."""
     bound = skeleton.bind(body, takes[0].betas)
+    if root_motion:
+        bound.root_bone()           # refuse before any work when the rig has no root bone
     doc, b = _new_document(names, f"retargeted onto {skeleton.path.name}")
     doc.asset.extras["toho"]["rig"] = {"file": skeleton.path.name, "preset": skeleton.mapping.preset,
                                        "scale": round(bound.align.scale, 6)}
@@ -216,7 +214,8 @@ def _retargeted_document(takes: list[Take], body, names: list[str], tracks: list
     (obj_name,) = unique_names([takes[0].obj_name or "object"], set(bound.rest.names))
     obj_node = _add_object(doc, b, tracks[0], obj_name)
     for take, tr in zip(takes, tracks):
-        _add_animation(doc, b, tr, j0, obj_node, anim_on=bound.animate(take, tr.name))
+        _add_animation(doc, b, tr, j0, obj_node, anim_on=bound.animate(take, tr.name,
+                                                                       root_motion=root_motion))
     blob = b.blob()
     doc.buffers = [gl.Buffer(byteLength=len(blob))]
     return doc, blob

@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ...errors import InputError
 from ...motion.take import Take
 from ..common import Rig, Tracks, euler_filter, one_file_takes, unique_names
 from ..root_motion import ROOT_BONE, split_root_motion
@@ -295,10 +294,7 @@ def build_scene(takes: Sequence[Take], body, bake_shape: bool = True,
     rig, names, tracks = one_file_takes(takes, body, bake_shape, stack_names, "FBX")
     sb = SceneBuilder(takes[0].fps)
     if skeleton is not None:
-        if root_motion:
-            raise InputError("root motion is not available on a retargeted rig yet: export "
-                             "without --root-motion (the rig's hips carry the travel)")
-        return _retargeted_scene(sb, takes, body, tracks, skeleton)
+        return _retargeted_scene(sb, takes, body, tracks, skeleton, root_motion)
     taken = set(rig.joint_names) | ({ROOT_BONE} if root_motion else set())
     body_name, obj_name = unique_names(["body", takes[0].obj_name or "object"], taken)
 
@@ -337,16 +333,18 @@ def _object(sb: SceneBuilder, tr0: Tracks, obj_name: str) -> int:
 
 
 def _retargeted_scene(sb: SceneBuilder, takes: list[Take], body, tracks: list[Tracks],
-                      skeleton: TargetRig) -> list[Node]:
+                      skeleton: TargetRig, root_motion: bool = False) -> list[Node]:
     """The takes on a user's rig: its bones as LimbNodes at their rest (local rotations the rig's
     own, lengths in metres, the top bones carrying the rig's placement in our frame), no mesh
     (the character's mesh is the user's), the object as in every file, one stack per take."""
     bound = skeleton.bind(body, takes[0].betas)
+    if root_motion:
+        bound.root_bone()           # refuse before any work when the rig has no root bone
     ids = _target_bones(sb, bound)
     (obj_name,) = unique_names([takes[0].obj_name or "object"], set(bound.rest.names))
     obj_id = _object(sb, tracks[0], obj_name)
     for take, tr in zip(takes, tracks):
-        _animate(sb, tr, ids, obj_id, anim_on=bound.animate(take, tr.name))
+        _animate(sb, tr, ids, obj_id, anim_on=bound.animate(take, tr.name, root_motion=root_motion))
     return sb.sections()
 
 

@@ -33,6 +33,7 @@ from ...errors import InputError
 from ...metrics import foot_contact_labels, foot_marker_idx, heel_marker_idx
 from ...motion.take import Take
 from ..common import build_rig, build_tracks
+from ..root_motion import heading, yaw_matrices
 from .align import Alignment, facing, leg_length, rest_offsets
 from .ik import contact_runs, contact_weights, solve_chain
 from .mapping import RigMapping
@@ -94,9 +95,11 @@ class BoundRig:
         self.info: RetargetInfo | None = None
 
     # -------------------------------------------------------------------------------- pieces
-    def _fk(self, desired: np.ndarray, hips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _fk(self, desired: np.ndarray, hips: np.ndarray,
+            top: tuple[int, np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World rotations/positions (T, B, ...) from the mapped bones' world rotations
-        ``desired`` (T, B, 3, 3; ignored for unmapped bones) and the hips' world position (T, 3)."""
+        ``desired`` (T, B, 3, 3; ignored for unmapped bones) and the hips' world position (T, 3);
+        ``top``: (bone, rotations (T, 3, 3), positions (T, 3)) keying an unmapped top bone."""
         t, nb = desired.shape[:2]
         wr = np.empty((t, nb, 3, 3))
         wp = np.empty((t, nb, 3))
@@ -108,9 +111,22 @@ class BoundRig:
             else:
                 wr[:, b] = desired[:, b] if self.align.joint_of[b] >= 0 else wr[:, p] @ self.rest_rot[b]
                 wp[:, b] = wp[:, p] + np.einsum("tij,j->ti", wr[:, p], self.rest_pos[b])
+            if top is not None and b == top[0]:
+                wr[:, b], wp[:, b] = top[1], top[2]
             if b == hip_b:
                 wp[:, b] = hips
         return wr, wp
+
+    def root_bone(self) -> int:
+        """The top bone above the hips that root motion keys (InputError when the hips are the top)."""
+        b = self.bone["pelvis"]
+        while self.rest.parents[b] >= 0:
+            b = int(self.rest.parents[b])
+        if b == self.bone["pelvis"]:
+            raise InputError(f"the rig '{self.rest.source}' has no bone above its hips "
+                             f"('{self.rest.names[b]}') to carry root motion; export it in place "
+                             "(without --root-motion) or add a root bone to the rig")
+        return b
 
     def heel_offsets(self) -> dict[str, np.ndarray]:
         """Per foot, our heel marker as a point in the rig's ankle bone frame (scaled): where the
@@ -126,8 +142,12 @@ class BoundRig:
         return out
 
     # -------------------------------------------------------------------------------- animate
-    def animate(self, take: Take, name: str | None = None, ik: bool = True) -> SkeletonAnimation:
-        """The take on the rig (module doc); ``ik=False``: the rotation transfer alone."""
+    def animate(self, take: Take, name: str | None = None, ik: bool = True,
+                root_motion: bool = False) -> SkeletonAnimation:
+        """The take on the rig (module doc); ``ik=False``: the rotation transfer alone;
+        ``root_motion``: the rig's top bone above the hips (Unreal's ``root``) is keyed on the floor
+        under the hips, turned by our pelvis's heading (:mod:`..root_motion`), the hips under it."""
+        root = self.root_bone() if root_motion else None
         src = build_rig(self.body, take.betas)
         tr = build_tracks(take, src, name)
         g, p = Skeleton(src.rest_joints, np.asarray(PARENTS)).fk(tr.rot, tr.transl)     # (T, 55, 3, 3), (T, 55, 3)
@@ -153,9 +173,15 @@ class BoundRig:
             wr = self._hand(p, hand_d, wr, wp, info)
             desired = np.where((self.align.joint_of >= 0)[None, :, None, None], wr, desired)
             wr, wp = self._fk(desired, hips)
+        if root is not None:
+            floor_pos = hips.copy()
+            floor_pos[:, 1] = 0.0
+            turn = yaw_matrices(heading(g[:, 0])) @ self.rest.rest_world[root, :3, :3]
+            desired = np.where((self.align.joint_of >= 0)[None, :, None, None], wr, desired)
+            wr, wp = self._fk(desired, hips, (root, turn, floor_pos))
         self.info = info
         lr, lp = local_from_world(wr, wp, self.rest.parents)
-        keyed = [self.bone["pelvis"]]
+        keyed = [self.bone["pelvis"]] + ([] if root is None else [root])
         for b in range(nb):
             if b not in keyed:
                 lp[:, b] = self.rest_pos[b]
