@@ -577,6 +577,7 @@ class Pipeline:
                            bounds)
         manipulation = Segment("manipulation", weights.select([k]), durations[1])
         approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas)
+        approach.arm_lift, manipulation.arm_lift = self._arm_lifts([approach, manipulation], betas, scene)
         _add_time(stages, "inbetween_s", t)
         inter = Interaction(
             name=name or variant.name or f"variant {variant.seed}", task=scene.task, body=self.body,
@@ -601,6 +602,27 @@ class Pipeline:
         for seg in segments:
             pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, torch.linspace(0, 1, N_SAMPLES))
             out.append(plan_feet(pose, transl, joints, seg.duration_s, scale))
+        return out
+
+    def _arm_lifts(self, segments: list[Segment], betas: Tensor, scene: Scene) -> list:
+        """The hands' lift over the table top of each segment (clearance.py), from its INR sampled
+        densely with its feet planted (None where no hand goes into the top, or no table). The
+        hands that reach over the table: the right one, and in the offhand task's manipulation the
+        left one too (it takes the object)."""
+        from .motion.clearance import TableTop, plan_lift
+        from .motion.footplant import N_SAMPLES, apply_plan
+        top = TableTop.from_scene(scene)
+        if top is None:
+            return [None] * len(segments)
+        joints = self.body.rest_joints(betas[None])[0]
+        tau = torch.linspace(0, 1, N_SAMPLES)
+        out = []
+        for seg in segments:
+            pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
+            if seg.foot_plan is not None:
+                pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
+            sides = (0, 1) if scene.task == "offhand" and seg.name == "manipulation" else (0,)
+            out.append(plan_lift(pose, transl, joints, top, seg.duration_s, sides))
         return out
 
     def _to_world(self, pose: Tensor, transl: Tensor, betas: Tensor, frame: SceneFrame

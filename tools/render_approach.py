@@ -72,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--step", type=int, default=6)
     ap.add_argument("--panels", type=int, default=12)
     ap.add_argument("--no-plant-feet", action="store_true")
+    ap.add_argument("--no-clear-table", action="store_true", help="the INR's own arms (no lift over the top)")
+    ap.add_argument("--reach", type=float, default=None, metavar="S",
+                    help="only the last S seconds before the grasp (the reach), every --step frames")
     ap.add_argument("--start", type=float, nargs=3, metavar=("X", "Z", "HEADING_DEG"),
                     help="override the layout's start (e.g. 0 2.5 180: behind the table, facing it)")
     ap.add_argument("--weights", default=None)
@@ -90,15 +93,16 @@ def main(argv: list[str] | None = None) -> int:
         name = f"start ({a.start[0]:g}, {a.start[1]:g}) facing {a.start[2]:g} deg, {lay.table_h} m table"
     seed = a.layout if a.seed is None else a.seed
     inter = pipe.generate(scene, a.k, seed=seed)[a.variant]
-    take = inter.render(plant_feet=not a.no_plant_feet)
+    take = inter.render(plant_feet=not a.no_plant_feet, clear_table=not a.no_clear_table)
     g = int(take.meta["grasp_frame"])
-    step = max(a.step, int(np.ceil(g / a.panels)))
-    frames = list(range(0, g + 1, step))[: a.panels]
+    first = 0 if a.reach is None else max(0, g - int(round(a.reach * take.fps)))
+    step = max(a.step, int(np.ceil((g - first) / a.panels)))
+    frames = list(range(first, g + 1, step))[: a.panels]
     if frames[-1] != g:
         frames.append(g)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    feet = "own legs" if a.no_plant_feet else "planted feet"
+    feet = ("own legs" if a.no_plant_feet else "planted feet") + (", own arms" if a.no_clear_table else "")
     title = f"{name} | {a.task} {a.object} seed {seed} v{a.variant} | {feet}"
     size = (160 * len(frames), 430)
     render_take(pipe.body, take, frames, scene.table, out.with_name(out.name + "_side.png"), "side", title,

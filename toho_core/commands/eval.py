@@ -32,5 +32,7 @@ def add_parser(sub) -> None:
         if name == "quality":
             q.add_argument("--no-plant-feet", dest="plant_feet", action="store_false",
                            help="measure the network's own legs (no foot planting)")
+            q.add_argument("--no-clear-table", dest="clear_table", action="store_false",
+                           help="measure the network's own arms (hands not lifted over the table top)")
         q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

@@ -67,6 +67,9 @@ def add_parser(sub) -> None:
     p.add_argument("--no-plant-feet", dest="plant_feet", action="store_false",
                    help="the network's own legs: no foot planting (feet may slide; the report's skating "
                         "and quality figures then measure the network alone)")
+    p.add_argument("--no-clear-table", dest="clear_table", action="store_false",
+                   help="the network's own arms: hands not lifted over the table top where they would go "
+                        "into it (motion/clearance.py)")
     p.set_defaults(func=run)
 
 
@@ -162,10 +165,12 @@ def run(args) -> int:
     for msg in dict.fromkeys(str(w.message) for w in caught):  # each note once
         print(f"toho: note: {msg}", file=sys.stderr)
     takes, report = [], {"task": scene.task, "object": args.object, "seed": args.seed,
-                         "plant_feet": args.plant_feet, "load_s": round(load_s, 3), "variants": []}
+                         "plant_feet": args.plant_feet, "clear_table": args.clear_table,
+                         "load_s": round(load_s, 3), "variants": []}
     for inter in inters:
         t = time.perf_counter()
-        take = inter.render(args.frames, timing, args.fps, plant_feet=args.plant_feet)
+        take = inter.render(args.frames, timing, args.fps, plant_feet=args.plant_feet,
+                            clear_table=args.clear_table)
         render_s = time.perf_counter() - t
         m = inter.metrics(take)
         takes.append(take)

@@ -21,6 +21,7 @@ from ..geometry.sdf import ObjectSDF
 from ..metrics import HAND_CONTACT_M  # a frame is in contact when a right-hand vertex is this near
 from ..optim.skinning import PartialSkinner
 from .approach import query_chain
+from .clearance import ArmLift, apply_lift
 from .footplant import FootPlan, apply_plan
 from .object_motion import object_motion
 from .take import Take
@@ -38,6 +39,7 @@ class Segment:
     duration_s: float
     foot_plan: FootPlan | None = None   # planted feet over the segment (footplant.py)
     bounds: Tensor | None = None        # (K+1,) tau boundaries of K chained windows (approach.py)
+    arm_lift: ArmLift | None = None     # hands kept over the table top (clearance.py)
 
 
 @dataclass
@@ -79,6 +81,7 @@ class Interaction:
         rest = self.body.shaped_vertices(b, torch.cat([self.body.rhand_ids, six_ids[5:]]))[0]
         hand_r = float((rest[:-1] - rest[-1]).norm(dim=-1).max())
         self._reach = 1.25 * hand_r + float((v - self._obj_centre).norm(dim=-1).max())
+        self._rest_joints = self.body.rest_joints(b)[0]                  # (55, 3) for the arms' IK
 
     # ------------------------------------------------------------------ timing
     @property
@@ -97,11 +100,13 @@ class Interaction:
     @torch.no_grad()
     def render(self, n_frames: int | None = None, timing: TimingCurve | None = None,
                fps: float = 30.0, with_contact: bool = True, plant_feet: bool = True,
-               hold_contact: bool = True) -> Take:
+               hold_contact: bool = True, clear_table: bool = True) -> Take:
         """Bake the motion at ``n_frames`` output frames spaced by ``timing`` (default uniform).
 
-        ``plant_feet=False`` gives the INR's own legs (no foot planting); ``hold_contact=False``
-        the plain fingertip fit of the object (no contact hold): the paper's pipeline as it is."""
+        The three clean-ups, each off for the paper's pipeline as it is: ``plant_feet=False`` gives
+        the INR's own legs (no foot planting), ``hold_contact=False`` the plain fingertip fit of the
+        object (no contact hold), ``clear_table=False`` the INR's own arms (hands not lifted over
+        the table top, clearance.py)."""
         limits.check_fps(fps)
         if n_frames is None:
             n_frames = self.default_frames(fps)
@@ -112,10 +117,11 @@ class Interaction:
         pose = torch.empty(n_frames, 55, 6, dtype=tau.dtype)
         transl = torch.empty(n_frames, 3, dtype=tau.dtype)
         if g:
-            pose[:g], transl[:g] = self._segment(self.approach, (tau[:g] / a).clamp(0, 1), plant_feet)
+            pose[:g], transl[:g] = self._segment(self.approach, (tau[:g] / a).clamp(0, 1), plant_feet,
+                                                 clear_table)
         # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
         tau_man = torch.cat([tau.new_zeros(1), ((tau[g:] - a) / (1 - a)).clamp(0, 1)])
-        man_pose, man_transl, rot_m, t_m = self.manipulation_at(tau_man, plant_feet)
+        man_pose, man_transl, rot_m, t_m = self.manipulation_at(tau_man, plant_feet, clear_table)
         pose[g:], transl[g:] = man_pose[1:], man_transl[1:]
         obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
         obj_t = self.obj_t0.expand(n_frames, 3).clone()
@@ -134,19 +140,22 @@ class Interaction:
                     meta={"task": self.task, "grasp_frame": g, "seed": self.seed,
                           "manipulation": manipulation})
 
-    def _segment(self, seg: Segment, tau: Tensor, plant_feet: bool) -> tuple[Tensor, Tensor]:
+    def _segment(self, seg: Segment, tau: Tensor, plant_feet: bool, clear_table: bool = True
+                 ) -> tuple[Tensor, Tensor]:
         """One segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3)."""
         pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
         if plant_feet and seg.foot_plan is not None:
             pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
+        if clear_table and seg.arm_lift is not None:
+            pose = apply_lift(seg.arm_lift, tau, pose, transl, self._rest_joints.to(pose.dtype))
         return pose, transl
 
-    def manipulation_at(self, tau: Tensor, plant_feet: bool = True
+    def manipulation_at(self, tau: Tensor, plant_feet: bool = True, clear_table: bool = True
                         ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """The manipulation at its own taus (N,), tau[0] = 0 (the grasp frame: the reference of the
         object fit) -> pose (N, 55, 6), transl (N, 3) and the object following the five fingertips
         and the palm, rot (N, 3, 3), position (N, 3) (stage 4, without the contact hold)."""
-        pose, transl = self._segment(self.manipulation, tau, plant_feet)
+        pose, transl = self._segment(self.manipulation, tau, plant_feet, clear_table)
         verts = self._six_skin.vertices_6d(pose, transl)                  # (N, 6, 3)
         rot, t = object_motion(verts[:, :5], verts[:, 5], self.obj_rot0, self.obj_t0,
                                self.use_object_rotation)

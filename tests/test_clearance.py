@@ -1,0 +1,99 @@
+"""Hands over the table top (motion/clearance.py): a wrist that comes up through the top is lifted
+over it, smoothly, with its arm's bones and the wrist's bend kept, and the segment's
+ends untouched; in generated takes the hands go into the top in fewer frames, the grasp unchanged."""
+
+import pytest
+import torch
+
+from toho_core.body.skeleton import JOINT_INDEX as J
+from toho_core.evaluation.quality import LAYOUTS, make_scene
+from toho_core.geometry.rotations import rot6d_to_matrix
+from toho_core.motion.clearance import ARMS, MARGIN_M, TableTop, _chain, _hand_points, apply_lift, plan_lift
+from toho_core.motion.footplant import N_SAMPLES
+from toho_core.pipeline import Pipeline, standing_pose
+from toho_core.quality.kinematics import take_kinematics
+from toho_core.quality.scene_contact import Table
+
+
+def _walking_in(body):
+    """A standing body gliding 0.6 m forward (+Z) over 2 s, and a table whose near edge its right
+    hand meets half-way, 2 cm under the top surface (the edge of a tall table on a reach)."""
+    betas = torch.zeros(1, 10)
+    joints = body.rest_joints(betas)[0]
+    tau = torch.linspace(0, 1, N_SAMPLES)
+    pose = standing_pose(0.0).expand(N_SAMPLES, 55, 6).clone()
+    transl = torch.stack([torch.zeros_like(tau), torch.zeros_like(tau), 0.6 * tau - 0.3], -1)
+    mid = transl[N_SAMPLES // 2:N_SAMPLES // 2 + 1]
+    wrist = _chain(rot6d_to_matrix(pose[:1]), mid, joints, J["right_wrist"])[1][0]
+    top = TableTop((float(wrist[0]), float(wrist[2]) + 0.4), (0.3, 0.4), float(wrist[1]) + 0.02, 0.04)
+    return joints, tau, pose, transl, top
+
+
+def test_a_hand_coming_up_through_the_top_is_lifted_over_it(fixture_body):
+    joints, tau, pose, transl, top = _walking_in(fixture_body)
+    plan = plan_lift(pose, transl, joints, top, duration_s=2.0)
+    assert plan is not None
+    assert float(plan.lift[0].abs().max()) == 0 and float(plan.lift[-1].abs().max()) == 0   # the ends stay
+    assert float(plan.lift[:, 1].max()) == 0          # the left hand is nowhere near the table
+    out = apply_lift(plan, tau, pose, transl, joints)
+    rot0, rot1 = rot6d_to_matrix(pose), rot6d_to_matrix(out)
+    def in_top(rot):            # (S,) bool: a wrist or finger end inside the top, over it
+        p = _hand_points(rot, transl, joints, 0)
+        over = ((p[..., 0] - top.centre[0]).abs() <= top.half[0]) & ((p[..., 2] - top.centre[1]).abs() <= top.half[1])
+        return (over & (p[..., 1] < top.height) & (p[..., 1] > top.height - top.thickness)).any(-1)
+
+    before, after = in_top(rot0), in_top(rot1)
+    assert int(before.sum()) > 20
+    inner = slice(N_SAMPLES // 5, 4 * N_SAMPLES // 5)   # away from the fade at the ends
+    assert not bool(after[inner].any()), "the hand still goes into the top"
+    p1 = _hand_points(rot1, transl, joints, 0)[inner]
+    over = top.over(p1).all(-1)
+    assert float(p1[over][..., 1].min()) >= top.height      # over the top, the whole hand is above it
+    # bones kept, the wrist's own bend kept (the hand rides with the forearm), only the shoulder
+    # and elbow changed
+    _, sh, el, wr = ARMS[0]
+    assert torch.allclose(rot1[:, wr], rot0[:, wr], atol=1e-5)
+    for a, b in ((sh, el), (el, wr)):
+        l1 = (_chain(rot1, transl, joints, a)[1] - _chain(rot1, transl, joints, b)[1]).norm(dim=-1)
+        assert torch.allclose(l1, (joints[a] - joints[b]).norm().expand_as(l1), atol=1e-4)
+    changed = (out - pose).abs().amax((0, 2)) > 1e-6
+    assert set(torch.nonzero(changed)[:, 0].tolist()) <= {sh, el, wr}
+    assert {sh, el} <= set(torch.nonzero(changed)[:, 0].tolist())
+    # smooth: the wrist's lift changes by at most a few mm between neighbouring samples (no pop)
+    w0 = _chain(rot0, transl, joints, wr)[1]
+    w1 = _chain(rot1, transl, joints, wr)[1]
+    assert float((w1 - w0)[:, 1].diff().abs().max()) < 0.01
+    assert MARGIN_M > 0
+
+
+def test_no_table_or_no_contact_plans_nothing(fixture_body):
+    joints, _, pose, transl, top = _walking_in(fixture_body)
+    far = TableTop((top.centre[0] + 3.0, top.centre[1]), top.half, top.height, top.thickness)
+    assert plan_lift(pose, transl, joints, far, 2.0) is None
+
+
+@pytest.fixture(scope="module")
+def tall_table_take():
+    pipe = Pipeline.load()
+    scene = make_scene("pass", "wineglass", LAYOUTS[2])      # 1.0 m table, walked up to from behind
+    return pipe, scene, pipe.generate(scene, 1, seed=3)[0]
+
+
+def test_generated_hands_stay_out_of_a_tall_table(tall_table_take):
+    pipe, scene, inter = tall_table_take
+    assert inter.approach.arm_lift is not None
+    table = Table.from_scene(scene)
+    frames = {}
+    takes = {}
+    for on in (False, True):
+        takes[on] = inter.render(with_contact=False, clear_table=on)
+        k = take_kinematics(takes[on], pipe.body)
+        frames[on] = int((table.penetration(k.surface)["top_depth"] > 0.005).sum())
+    assert frames[True] < frames[False] / 3, frames
+    g = int(takes[True].meta["grasp_frame"])
+    for i in (0, -1):           # the start and the end are the network's own
+        assert torch.equal(takes[True].pose[i], takes[False].pose[i])
+    # the grasp keyframe lies between frames g - 1 and g, where the lift has faded to ~0
+    wrists = [pipe.body.joints(t.betas.reshape(1, -1).float().expand(2, -1), t.pose[g - 1:g + 1].float(),
+                               t.transl[g - 1:g + 1].float())[:, J["right_wrist"]] for t in (takes[True], takes[False])]
+    assert float((wrists[0] - wrists[1]).norm(dim=-1).max()) < 0.005

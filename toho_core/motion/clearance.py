@@ -1,0 +1,218 @@
+"""Hands over the table top, not through it: a clean-up of the arms (not the paper's method).
+
+The INR in-betweens a walking pose and a grasp of an object on the table. On a tall table the
+hand's path from the hip to the object passes through the top's near edge from below, and during
+the task a hand can dip into the top: the quality suite found a wrist inside the top in most takes
+at 0.9-1.0 m tables (docs/benchmarks.md, "Hands over the table"). A person lifts the hand over
+the edge first. This pass does that, as a planted-feet-like clean-up reported beside the method's
+own figures (``Interaction.render(clear_table=False)`` shows the network's own arms):
+
+1. ``plan_lift`` (once per segment, at generation): over the segment's dense samples, how far each
+   wrist must rise so that, once any point of the hand is in the top (or just under it), every
+   point of it over the footprint is ``MARGIN_M`` above the surface (fingers hanging under the
+   wrist come up with it; a hand wholly under the top is under the table, and is left alone). The
+   need is widened into a smooth envelope, held for ``HOLD_S`` around every sample that needs it
+   (the fingers lead the wrist into the top) and eased out over ``EASE_S`` (a raised cosine), and
+   faded to zero at both ends of the segment, so the start pose, the grasp and the final keyframe
+   are exact and the motion gains no pop.
+2. ``apply_lift`` (every render, a re-time included): a two-bone IK of shoulder and elbow puts the
+   wrist that far higher, keeping the elbow's swivel plane; the hand rides with the forearm (the
+   wrist's own bend is kept, ``HAND_FOLLOW``: keeping the hand's world orientation instead bent
+   wrists past their range in 2 of 14 probe scenes), and an object the right hand holds follows
+   the fingertips as always (stage 4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from ..body.skeleton import JOINT_INDEX as J
+from ..body.skeleton import PARENTS
+from ..geometry.rotations import (
+    matrix_to_quaternion,
+    matrix_to_rot6d,
+    quaternion_to_matrix,
+    rot6d_to_matrix,
+    slerp_quaternion,
+)
+from .timing import sample_at
+
+Tensor = torch.Tensor
+
+MARGIN_M = 0.005      # the hand's skin stays this far above the top surface (the quality suite's
+                      # penetration tolerance: a grasp of an object on the table may come that near)
+TIP_M = 0.008         # a finger's skin reaches this far beyond its last joint (a fingertip pad)
+WRIST_M = 0.02        # and the wrist's this far below the joint
+HAND_FOLLOW = 1.0     # how much of the forearm's new turn the hand takes (0: it keeps its world
+                      # orientation, and the wrist bends by all of it; 1: it rides with the forearm)
+EDGE_M = 0.03         # the footprint grown by this much: a hand brushing the edge is over it
+BELOW_M = 0.06        # points deeper under the top's underside are under the table, not in it
+HOLD_S = 0.2          # a needed lift is held this long before and after it is needed (s): the
+                      # fingers lead the wrist into the top by 10-20 cm on a reach
+EASE_S = 0.3          # and then eases out over this long (s)
+ARMS = tuple(tuple(J[f"{side}_{n}"] for n in ("collar", "shoulder", "elbow", "wrist"))
+             for side in ("right", "left"))
+_FINGER_ENDS = tuple(tuple(J[f"{side}_{f}3"] for f in ("thumb", "index", "middle", "ring", "pinky"))
+                     for side in ("right", "left"))
+
+
+@dataclass(frozen=True)
+class TableTop:
+    """The top the hands keep above (world, +Y up): centre x z, half extents along x z, surface
+    height and thickness (``scene.TableSpec``'s)."""
+
+    centre: tuple[float, float]
+    half: tuple[float, float]
+    height: float
+    thickness: float
+
+    @classmethod
+    def from_scene(cls, scene) -> TableTop | None:
+        t = scene.table
+        if not t.enabled:
+            return None
+        return cls((float(t.centre[0]), float(t.centre[1])), (t.size[0] / 2, t.size[1] / 2),
+                   float(t.height), float(t.TOP_M))
+
+    def over(self, p: Tensor) -> Tensor:
+        """(..., 3) points -> (...,) bool: over the footprint grown by EDGE_M."""
+        dx = (p[..., 0] - self.centre[0]).abs() - self.half[0]
+        dz = (p[..., 2] - self.centre[1]).abs() - self.half[1]
+        return (dx <= EDGE_M) & (dz <= EDGE_M)
+
+    def need(self, hand: Tensor) -> Tensor:
+        """(..., P, 3) the lowest skin points of a hand -> (...,) how far the hand must rise (>= 0).
+
+        A hand that has a point in the top (or just under it, ``BELOW_M``) must rise until every
+        one of its points over the footprint is ``MARGIN_M`` above the surface: fingers that hang
+        under the wrist come up with it. A hand wholly under the top is under the table: 0."""
+        over = self.over(hand)
+        y = hand[..., 1]
+        touching = (over & (y > self.height - self.thickness - BELOW_M) & (y < self.height + MARGIN_M)).any(-1)
+        rise = torch.where(over, self.height + MARGIN_M - y, y.new_zeros(())).amax(-1).clamp_min(0)
+        return torch.where(touching, rise, y.new_zeros(()))
+
+
+@dataclass
+class ArmLift:
+    """How far to raise the right and left wrist at S uniform taus of a segment: lift (S, 2) m."""
+
+    lift: Tensor
+
+
+def _chain(rot: Tensor, transl: Tensor, joints: Tensor, upto: int) -> tuple[Tensor, Tensor]:
+    """Global rotation (N, 3, 3) and world position (N, 3) of joint ``upto`` (forward kinematics
+    along its path from the pelvis). rot (N, 55, 3, 3) local, transl (N, 3), joints (55, 3) rest."""
+    path = [upto]
+    while PARENTS[path[-1]] >= 0:
+        path.append(PARENTS[path[-1]])
+    path.reverse()
+    g = rot[:, 0]
+    pos = transl + joints[0]
+    for parent, j in zip(path[:-1], path[1:]):
+        pos = pos + (g @ (joints[j] - joints[parent])[:, None])[..., 0]
+        g = g @ rot[:, j]
+    return g, pos
+
+
+def _hand_points(rot: Tensor, transl: Tensor, joints: Tensor, side: int) -> Tensor:
+    """(N, 6, 3) world wrist and five finger ends of one hand (their last joints)."""
+    pts = [_chain(rot, transl, joints, ARMS[side][3])[1]]
+    pts += [_chain(rot, transl, joints, f)[1] for f in _FINGER_ENDS[side]]
+    return torch.stack(pts, 1)
+
+
+def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, duration_s: float,
+              sides: tuple[int, ...] = (0, 1)) -> ArmLift | None:
+    """pose (S, 55, 6), transl (S, 3) at S uniform taus of a segment lasting ``duration_s`` ->
+    the wrists' lift envelope, or None when no hand goes into the top. ``sides``: the hands that
+    reach over the table (0 right, 1 left); a hand hanging by the body that meets the top's edge
+    is not lifted onto the table (that would be another defect), it is left as the network made it."""
+    rot = rot6d_to_matrix(pose)
+    s = pose.shape[0]
+    t = torch.linspace(0, duration_s, s, dtype=pose.dtype)
+    half = max(EASE_S, 1e-6)
+    dt = ((t[:, None] - t[None]).abs() - HOLD_S).clamp_min(0) / half
+    bump = 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))                    # (S, S)
+    ends = torch.minimum(t, duration_s - t) / half                              # 0 at both ends
+    fade = torch.where(ends >= 1, torch.ones_like(ends), 0.5 * (1 - torch.cos(math.pi * ends.clamp(0, 1))))
+    radius = pose.new_tensor([WRIST_M] + [TIP_M] * 5)                           # (6,)
+    lifts = []
+    for side in (0, 1):
+        if side not in sides:
+            lifts.append(pose.new_zeros(s))
+            continue
+        pts = _hand_points(rot, transl, joints, side)                           # (S, 6, 3)
+        low = pts.clone()
+        low[..., 1] -= radius                                  # each point's lowest skin
+        need = top.need(low)                                                    # (S,)
+        lifts.append((bump * need[None]).amax(-1) * fade)
+    lift = torch.stack(lifts, -1)
+    return ArmLift(lift) if bool((lift > 0).any()) else None
+
+
+def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints: Tensor) -> Tensor:
+    """Frames at ``tau`` (N,) with their wrists raised by the plan: pose (N, 55, 6) -> new pose
+    (shoulders, elbows and wrists changed where the lift is above zero)."""
+    lift = sample_at(plan.lift.to(pose.dtype), tau)                             # (N, 2)
+    if not bool((lift > 0).any()):
+        return pose
+    pose = pose.clone()
+    rot = rot6d_to_matrix(pose)
+    for side, (_, sh, el, wr) in enumerate(ARMS):
+        on = lift[:, side] > 0
+        if not bool(on.any()):
+            continue
+        r, tr = rot[on], transl[on]
+        g_c, p_s = _chain(r, tr, joints, sh)
+        g_c = g_c @ r[:, sh].transpose(-1, -2)                 # the collar's global rotation
+        g_s = g_c @ r[:, sh]
+        p_e = p_s + (g_s @ (joints[el] - joints[sh])[:, None])[..., 0]
+        g_e = g_s @ r[:, el]
+        p_w = p_e + (g_e @ (joints[wr] - joints[el])[:, None])[..., 0]
+        g_w = g_e @ r[:, wr]
+        target = p_w.clone()
+        target[:, 1] += lift[on, side]
+        g_s2, g_e2 = _two_bone(p_s, p_e, p_w, target, g_s, g_e)
+        keep_world = matrix_to_quaternion(g_e2.transpose(-1, -2) @ g_w)
+        hand = quaternion_to_matrix(slerp_quaternion(keep_world, matrix_to_quaternion(r[:, wr]),
+                                                     keep_world.new_full(keep_world.shape[:1], HAND_FOLLOW)))
+        local = torch.stack([g_c.transpose(-1, -2) @ g_s2, g_s2.transpose(-1, -2) @ g_e2, hand], 1)
+        rows = on.nonzero()[:, 0]
+        pose[rows[:, None], torch.tensor([sh, el, wr])] = matrix_to_rot6d(local)
+    return pose
+
+
+def _rotation_between(a: Tensor, b: Tensor) -> Tensor:
+    """(N, 3, 3) the smallest rotation taking direction a (N, 3) to b (N, 3) (Rodrigues)."""
+    a, b = F.normalize(a, dim=-1), F.normalize(b, dim=-1)
+    v = torch.linalg.cross(a, b)
+    c = (a * b).sum(-1).clamp(min=-1 + 1e-6)
+    k = torch.zeros(a.shape[0], 3, 3, dtype=a.dtype)
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    k = k - k.transpose(-1, -2)
+    eye = torch.eye(3, dtype=a.dtype).expand_as(k)
+    return eye + k + (k @ k) / (1 + c)[:, None, None]
+
+
+def _two_bone(s: Tensor, e: Tensor, w: Tensor, target: Tensor, g_s: Tensor, g_e: Tensor
+              ) -> tuple[Tensor, Tensor]:
+    """Shoulder/elbow global rotations putting the wrist at ``target`` with the bone lengths kept
+    and the elbow in the plane it had (its swivel). s, e, w, target (N, 3); g_s, g_e (N, 3, 3)."""
+    a = (e - s).norm(dim=-1)
+    b = (w - e).norm(dim=-1)
+    to = target - s
+    d = to.norm(dim=-1).clamp(min=(a - b).abs() + 1e-4, max=a + b - 1e-4)
+    u = F.normalize(to, dim=-1)
+    side = (e - s) - ((e - s) * u).sum(-1, keepdim=True) * u            # the elbow's swivel direction
+    v = F.normalize(side, dim=-1, eps=1e-9)
+    cos_a = ((a * a + d * d - b * b) / (2 * a * d)).clamp(-1, 1)
+    e2 = s + a[:, None] * (cos_a[:, None] * u + (1 - cos_a ** 2).clamp_min(0).sqrt()[:, None] * v)
+    w2 = s + d[:, None] * u
+    r1 = _rotation_between(e - s, e2 - s)
+    r2 = _rotation_between((r1 @ (w - e)[..., None])[..., 0], w2 - e2)
+    return r1 @ g_s, r2 @ r1 @ g_e
