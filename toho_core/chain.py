@@ -97,6 +97,9 @@ class ChainSpec:
             if t.kind == "put_down" and not holding:
                 raise InputError(f"{where}.takes[{i}]: a put_down needs the object in the hand: the "
                                  "previous take must be a task take")
+            if t.kind == "task" and holding:
+                raise InputError(f"{where}.takes[{i}]: a task take reaches for the object where it "
+                                 "stands, but the hand still holds it: put it down first (a put_down take)")
             if t.kind == "walk" and holding:
                 raise InputError(f"{where}.takes[{i}]: a walk needs empty hands: put the object down "
                                  "first (a put_down take)")
