@@ -36,9 +36,10 @@ START_COLOUR = "#33aa66"
 BACKGROUND = ("#fdfdff", "#c9d3e0")
 RIGHT_WRIST = 21
 # key-pose IK handles (toho_core.motion.keypose): colour and radius per handle
-IK_COLOURS = {"hand_r": "#e6550d", "hand_l": "#3182bd", "foot_r": "#31a354", "foot_l": "#31a354",
+IK_COLOURS = {"hand_r": "#ff1f5a", "hand_l": "#00a0e0", "foot_r": "#7cc242", "foot_l": "#7cc242",
               "pelvis": "#ffcc33", "look": "#9e4cd6"}
-IK_RADIUS_M = 0.035
+IK_RADIUS_M = 0.04
+IK_BODY_OPACITY = 0.5   # the body while its key pose is edited: the handles and skeleton show through
 KEYFRAME_COLOUR = "#6b4c9a"
 
 
@@ -375,8 +376,9 @@ class SceneRenderer:
             pts, texts = np.zeros((0, 3)), []
         else:
             top = float(np.asarray(self.object_mesh.vertices)[:, 1].max())
-            pts = np.array([m[:3, 3] + m[:3, :3] @ np.array([0.0, top, 0.0]) + [0, 0.04, 0]
-                            for _, m, _, _ in ghosts]) if ghosts else np.zeros((0, 3))
+            # stacked 5 cm apart: the final poses of one task's variants lie close together
+            pts = np.array([m[:3, 3] + m[:3, :3] @ np.array([0.0, top, 0.0]) + [0, 0.04 + 0.05 * i, 0]
+                            for i, (_, m, _, _) in enumerate(ghosts)]) if ghosts else np.zeros((0, 3))
             texts = list(labels[:len(ghosts)])
         key = (tuple(texts), np.round(pts, 4).tobytes())
         if key == self._ghost_label_key:
@@ -417,13 +419,16 @@ class SceneRenderer:
             m[:3, 3] = handles[name]
             a.user_matrix = m
             a.SetVisibility(True)
+        body = self.actors.get("body")
+        if body is not None:
+            body.prop.opacity = IK_BODY_OPACITY if on else 1.0
         self._remove("ik_skeleton")
         self._remove("ik_look_line")
         if on and joints is not None and self.parents is not None:
             nj = min(len(self.parents), len(joints))
             lines = np.hstack([[2, self.parents[j], j] for j in range(1, nj)])
             self._add("ik_skeleton", pv.PolyData(np.asarray(joints[:nj], np.float32), lines=lines),
-                      color=KEYFRAME_COLOUR, line_width=2, lighting=False)
+                      color=KEYFRAME_COLOUR, line_width=3, lighting=False)
             if "look" in handles:
                 self._add("ik_look_line", pv.Line(joints[15], handles["look"]),
                           color=IK_COLOURS["look"], line_width=1, lighting=False)
