@@ -182,7 +182,8 @@ class ScenePanel(_Panel):
         self.start_file = QLabel("")
         self.start_file.setStyleSheet("color: #666;")
         f.addRow("Start pose", self.start_pose)
-        f.addRow(_row(self.start_file, self.start_frame))
+        self._start_form, self._start_file_row = f, _row(self.start_file, self.start_frame)
+        f.addRow("File, frame", self._start_file_row)
         hint = QLabel("Drag the green disc / arrow in the viewport to move / turn.")
         hint.setWordWrap(True)
         hint.setStyleSheet("color: #666;")
@@ -255,6 +256,7 @@ class ScenePanel(_Panel):
             self.start_file.setText(sp["file"].replace("\\", "/").rsplit("/", 1)[-1] if is_file else "")
         self.start_file.setToolTip(sp["file"] if is_file else "")
         self.start_frame.setEnabled(is_file)
+        self._start_form.setRowVisible(self._start_file_row, is_file or (sp is not None and "pose" in sp))
         self.start_frame.setValue(int(sp["frame"]) if is_file else -1)
         del blockers
 
