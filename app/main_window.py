@@ -370,12 +370,16 @@ class MainWindow(QMainWindow):
         self.viewport.set_key_pose_editing(key)
         take = self.viewport.current_take()
         if key is not None and take is not None:
-            self.doc.set_frame(int(take.meta.get("grasp_frame", 0)) if key == 0 else take.n_frames - 1)
+            frame = {-1: 0, 0: int(take.meta.get("grasp_frame", 0))}.get(key, take.n_frames - 1)
+            self.doc.set_frame(frame)
 
     def realise_key_poses(self, uid: str) -> None:
         """The variant's key poses changed: rebuild its motion from the edited plan (hypernetwork
-        and planners only, off the UI thread; the shown take stays until it arrives)."""
-        if self.doc.runtime_model.key_pose_pending(uid):
+        and planners only, off the UI thread; the shown take stays until it arrives). ``uid`` ""
+        (the start pose changed): every variant's motion, from its plan."""
+        if not uid:
+            self.generator.generate()
+        elif self.doc.runtime_model.key_pose_pending(uid):
             self.generator.generate([uid])
 
     def _realise_pending_key_poses(self) -> None:

@@ -167,3 +167,25 @@ def test_focus_modes_and_ghost_labels(win, qtbot):
         assert np.linalg.norm(np.array(cam.GetPosition()) - wrist) == pytest.approx(0.55, abs=1e-3)
     side.set_focus("grid")
     assert all(c.viewport.plotter.renderer.GetActiveCamera() is side.camera for c in side.cards.values())
+
+
+def test_start_pose_handles(win, qtbot):
+    from toho_core.body.pose_library import POSE_NAMES
+    w, doc, vp = win, win.doc, win.viewport
+    doc.set_start_pose({"library": POSE_NAMES[0]})
+    with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):
+        w.generator.generate()
+    w.keypose_panel.set_key(-1)                          # the start pose
+    assert doc.frame == 0
+    qtbot.waitUntil(lambda: len(vp.ik_handle_positions()) == 6, timeout=5000)
+    p0 = vp.ik_handle_positions()["hand_l"]
+    up = _aim(vp, p0)[0]
+    with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):   # every variant realised again
+        _drag_handle(qtbot, vp, "hand_l", 0.05 * up)
+    assert "pose" in doc.scene.human.start_pose
+    assert np.linalg.norm(doc.start_pose_handles()["hand_l"] - (p0 + 0.05 * up)) < 0.01
+    assert all(doc.rt(v.uid).state == "ready" for v in doc.variants)
+    take = doc.take(doc.current_uid)
+    from toho_core.geometry.rotations import rot6d_to_matrix
+    sk = doc.start_pose_key()
+    torch.testing.assert_close(rot6d_to_matrix(take.pose[0]), rot6d_to_matrix(sk[0]), atol=0.05, rtol=0)

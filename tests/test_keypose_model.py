@@ -106,3 +106,27 @@ def test_save_and_reopen_realise_the_edit(doc, pipe, tmp_path):
     assert _same_take(other.take(uid), take)                   # the same bits on this machine
     other.reset_key_poses(uid)
     assert other.variant(uid).plan.keypose is None
+
+
+def test_start_pose_handles_edit_the_chosen_start_pose(doc):
+    from toho_core.body.pose_library import POSE_NAMES
+    uid = doc.current_uid
+    with pytest.raises(KeyPoseError, match="choose a start pose first"):
+        doc.edit_start_pose({"key": 0, "kind": "hand_l", "target": [0.0, 1.0, 0.0]})
+    doc.set_start_pose({"library": POSE_NAMES[0]})
+    chosen = doc.scene.human.start_pose
+    h0 = doc.start_pose_handles()
+    n = doc.undo_stack.count()
+    token, base = doc.begin_drag(), doc.start_pose_base()
+    for s in (0.03, 0.06):
+        doc.edit_start_pose({"key": 0, "kind": "hand_l", "target": (h0["hand_l"] + [0, s, 0.02]).tolist()},
+                            token, base)
+    assert doc.undo_stack.count() == n + 1
+    h1 = doc.start_pose_handles()
+    assert np.linalg.norm(h1["hand_l"] - (h0["hand_l"] + [0, 0.06, 0.02])) < 0.01
+    for k in ("foot_l", "foot_r", "pelvis"):
+        assert np.linalg.norm(h1[k] - h0[k]) < 1e-3, k
+    assert "pose" in doc.scene.human.start_pose                  # now an inline start pose
+    assert doc.editable_plan(uid) is not None                    # the plan still fits: only realised
+    doc.undo_stack.undo()
+    assert doc.scene.human.start_pose == chosen

@@ -397,6 +397,56 @@ class DocumentModel:
         what = HANDLE_NAMES.get(edit.get("kind", ""), f"rotate {edit.get('joint', '')}")
         self._edit_variant(uid, f"Key pose: {what} ({KEY_NAMES[int(edit['key'])]})", token, plan=new)
 
+    def start_pose_key(self, human: Any = None) -> Any:
+        """(pose (55, 6), transl (3,)) tensors of the chosen start pose where the approach starts
+        (``toho_core.start_pose.start_key``; ``human`` a ``scene.human`` dict, default the scene's),
+        or None: the default start (the walker's stand) or no body yet."""
+        import torch
+
+        from toho_core.start_pose import placed, source_pose
+        h = human or {"start_pose": self.scene.human.start_pose, "position": self.scene.human.position,
+                      "heading": self.scene.human.heading}
+        if h["start_pose"] is None or self.body is None:
+            return None
+        betas = torch.tensor(self.scene.human.betas, dtype=torch.float32)
+        j0 = self.body.rest_joints(betas[None])[0, 0]
+        return placed(source_pose(h["start_pose"], self.body, betas), tuple(h["position"]), float(h["heading"]), j0)
+
+    def start_pose_handles(self) -> dict | None:
+        """Handle name -> (3,) world position on the chosen start pose (None: none chosen)."""
+        key, ed = self.start_pose_key(), self.key_pose_editor()
+        return None if key is None or ed is None else ed.pose_handles(*key)
+
+    def start_pose_base(self) -> dict:
+        """What a start-pose drag begins on (its moves apply to this, and merge into one step)."""
+        h = self.scene.human
+        return {"start_pose": copy.deepcopy(h.start_pose), "position": tuple(h.position), "heading": h.heading}
+
+    def edit_start_pose(self, edit: dict, token: int | None = None, base: dict | None = None) -> None:
+        """Apply a key-pose edit to the chosen start pose (no object in the hands: both are free,
+        the feet stay planted); the result becomes an inline start pose, one undoable step (a
+        drag's moves with one ``token`` and ``base``, ``start_pose_base``, merge). A pelvis move
+        also moves the start position; every other edit keeps the variants' plans (the start pose
+        is not part of a plan's key), so the motions are only realised again. KeyPoseError when
+        no start pose is chosen or the edit cannot be made; nothing changes then."""
+        from toho_core.motion.keypose import HANDLE_NAMES, KeyPoseError
+        from toho_core.start_pose import SourcePose, inline_spec, pose_root
+        base = base or self.start_pose_base()
+        key, ed = self.start_pose_key(base), self.key_pose_editor()
+        if key is None or ed is None:
+            raise KeyPoseError("choose a start pose first (Scene tab, Start pose): the walker's "
+                               "default stand is picked by the walk planner and has no handles")
+        pose, transl = ed.apply_to_pose(key[0], key[1], edit)
+        position, heading = base["position"], base["heading"]
+        if edit.get("kind") == "pelvis" or edit.get("joint") == "pelvis":
+            import torch
+            position, heading = pose_root(SourcePose(pose, transl, "edited"), self.body,
+                                          torch.tensor(self.scene.human.betas, dtype=torch.float32))
+        what = HANDLE_NAMES.get(edit.get("kind", ""), f"rotate {edit.get('joint', '')}")
+        self._push("human", self.scene_model.human_with(position, heading, None, None,
+                                                        start_pose=inline_spec(pose, transl)),
+                   f"Start pose: {what}", token)
+
     def reset_key_poses(self, uid: str) -> None:
         """Undo every key-pose edit of the variant at once (one undoable step)."""
         from toho_core.motion.keypose import reset

@@ -426,7 +426,8 @@ class KeyPosePanel(_Panel):
     keyChanged = Signal(object)     # 0 | 1 | None: the keyframe whose handles the viewport shows
     keyPoseEdited = Signal(str)     # uid
 
-    KEYS = (("Off", None), ("Grasp at the initial object pose", 0), ("Grasp at the final object pose", 1))
+    KEYS = (("Off", None), ("Start pose", -1), ("Grasp at the initial object pose", 0),
+            ("Grasp at the final object pose", 1))
 
     def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
         super().__init__(doc, parent)
@@ -484,6 +485,9 @@ class KeyPosePanel(_Panel):
     def refresh(self) -> None:
         doc, key = self.doc, self.current_key()
         uid = doc.current_uid
+        if key == -1:
+            self._refresh_start()
+            return
         plan, ed = doc.editable_plan(uid), doc.key_pose_editor()
         ok = key is not None and plan is not None and ed is not None
         for w in self.angles + [self.joint]:
@@ -506,8 +510,32 @@ class KeyPosePanel(_Panel):
                     a.setValue(float(x))
         self._token = self._base = None   # the next change is a new undo step
 
+    def _refresh_start(self) -> None:
+        """The start pose: its handles need a chosen start pose (not the walker's default)."""
+        doc = self.doc
+        sk, ed = doc.start_pose_key(), doc.key_pose_editor()
+        ok = sk is not None and ed is not None
+        for w in self.angles + [self.joint]:
+            w.setEnabled(ok)
+        self.reset_btn.setEnabled(False)
+        self.note.setText("Drag a handle on the start pose; both hands are free, the feet stay planted. "
+                          "The edited pose is saved in the scene (undo restores the one chosen)."
+                          if ok else "Choose a start pose first (Scene tab, Start pose).")
+        if ok:
+            from toho_core.body.skeleton import JOINT_INDEX
+            from toho_core.geometry.rotations import rot6d_to_matrix
+            from toho_core.motion.keypose import euler_xyz_deg
+            r = rot6d_to_matrix(sk[0][JOINT_INDEX[self.joint.currentData()]].double()).numpy()
+            for a, x in zip(self.angles, euler_xyz_deg(r)):
+                with QSignalBlocker(a):
+                    a.setValue(float(x))
+        self._token = self._base = None
+
     def _angles_edited(self, *_: object) -> None:
         doc, key, uid = self.doc, self.current_key(), self.doc.current_uid
+        if key == -1:
+            self._start_angles_edited()
+            return
         if key is None or uid is None:
             return
         if self._token is None:
@@ -524,6 +552,22 @@ class KeyPosePanel(_Panel):
         # refresh() (on the doc's signal) dropped them: the joint's steps stay one undo step
         self._token, self._base = tok, base
         self.keyPoseEdited.emit(uid)
+
+    def _start_angles_edited(self) -> None:
+        doc = self.doc
+        if self._token is None:
+            self._token, self._base = doc.begin_drag(), doc.start_pose_base()
+        tok, base = self._token, self._base
+        edit = {"key": 0, "kind": "rotate", "joint": self.joint.currentData(),
+                "angles_deg": [a.value() for a in self.angles]}
+        try:
+            doc.edit_start_pose(edit, tok, base)
+        except InputError as e:
+            self.errorOccurred.emit("Start pose", e)
+            self.refresh()
+            return
+        self._token, self._base = tok, base
+        self.keyPoseEdited.emit("")
 
     def _reset(self) -> None:
         uid = self.doc.current_uid

@@ -28,6 +28,7 @@ from ..workers import FrameBaker
 from .render import DisplayOptions, SceneRenderer, _matrix, display_point, pose6_matrix, ray_plane_y, world_ray
 
 RIGHT_WRIST = 21
+START_KEY = -1          # ``set_key_pose_editing``: the chosen start pose's handles
 RENDER_BREATH_MS = 10   # a render queued right behind another waits this long
 DEFAULT_VIEW = (np.array([-2.6, 1.9, 1.7]), np.array([0.0, 0.75, -0.9]))  # camera position, focal point
 
@@ -68,7 +69,7 @@ class Viewport(QWidget):
     frameRendered = Signal(float)   # perf_counter() after the render
     dragStarted = Signal(str)       # role
     dragFinished = Signal(str)
-    keyPoseEdited = Signal(str)     # uid: its plan's key poses changed (realise it)
+    keyPoseEdited = Signal(str)     # uid: its plan's key poses changed (realise it); "": the start pose
     keyPoseRefused = Signal(str)    # why a handle stopped (out of reach, past a joint's range)
 
     def __init__(self, doc: Document, parent: QWidget | None = None, interactive: bool = True,
@@ -359,7 +360,12 @@ class Viewport(QWidget):
         """The IK handles of the edited keyframe (none when editing is off or not possible)."""
         handles = joints = None
         key = self.keypose_key
-        if key is not None and self.interactive and not self.doc.playing:
+        if key == START_KEY and self.interactive and not self.doc.playing:
+            sk, ed = self.doc.start_pose_key(), self.doc.key_pose_editor()
+            if sk is not None and ed is not None:
+                handles = ed.pose_handles(*sk)
+                joints = self._start_body()[1]
+        elif key is not None and self.interactive and not self.doc.playing:
             uid = self.uid()
             handles = self.doc.key_pose_handles(uid, key)
             plan, ed = self.doc.editable_plan(uid), self.doc.key_pose_editor()
@@ -370,7 +376,8 @@ class Viewport(QWidget):
         self.renderer.set_ik_handles(handles, joints, active)
 
     def set_key_pose_editing(self, key: int | None) -> None:
-        """Show the IK handles of grasp keyframe ``key`` (0 initial, 1 final; None: hide them)."""
+        """Show the IK handles of grasp keyframe ``key`` (0 initial, 1 final, ``START_KEY`` the
+        chosen start pose; None: hide them)."""
         self.keypose_key = None if key is None else int(key)
         self._static_dirty = True
         self.schedule()
@@ -457,7 +464,7 @@ class Viewport(QWidget):
             if dd <= best_d:
                 best, best_d = name, dd
         uid = self.uid()
-        base = self.doc.editable_plan(uid)
+        base = self.doc.start_pose_base() if self.keypose_key == START_KEY else self.doc.editable_plan(uid)
         if best is None or base is None:
             return False
         cam = ren.GetActiveCamera()
@@ -487,6 +494,12 @@ class Viewport(QWidget):
         target = hit + d["offset"]
         edit = {"key": d["key"], "kind": d["role"][3:], "target": [float(v) for v in target]}
         try:
+            if d["key"] == START_KEY:
+                edit["key"] = 0
+                self.doc.edit_start_pose(edit, d["token"], d["base"])
+                d["moved"] = True
+                self.keyPoseEdited.emit("")   # the start of every variant's motion
+                return
             self.doc.edit_key_pose(d["uid"], edit, d["token"], d["base"])
         except InputError as e:   # out of reach, past a joint's range: the last allowed pose stays
             self.keyPoseRefused.emit(str(e))

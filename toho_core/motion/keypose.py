@@ -240,7 +240,11 @@ class KeyPoseEditor:
     def handles(self, plan: VariantPlan, key: int) -> dict[str, Array]:
         """Handle name -> (3,) world position on keyframe ``key``: wrists, ankles, pelvis and the
         head's look-at point (``LOOK_DISTANCE_M`` along the head's forward axis)."""
-        g, p = self.keyframe(plan, key).fk()
+        return self._handles_of(self.keyframe(plan, key))
+
+    @staticmethod
+    def _handles_of(kf: Keyframe) -> dict[str, Array]:
+        g, p = kf.fk()
         out = {name: p[j].copy() for name, j in HANDLE_JOINTS.items()}
         out["look"] = p[J["head"]] + g[J["head"]] @ np.array([0.0, 0.0, LOOK_DISTANCE_M])
         return out
@@ -256,28 +260,13 @@ class KeyPoseEditor:
         # the numbers as a file keeps them (float32): a replay from a reopened file is exact
         edit = keypose_edit_dict(check_keypose_edit(edit, "key-pose edit"))
         key, kind = edit["key"], edit["kind"]
+        if kind == "hand_r" and key == 0:
+            raise KeyPoseError("the right hand holds the object at its placement in the scene "
+                               "on this keyframe (grasp at the initial object pose): move the "
+                               "object in the scene to move this grasp, or edit the final grasp")
         kf = self.keyframe(plan, key)
         g0, p0 = kf.fk()
-        pins = self._pins(kind, edit.get("joint"), key)
-        if kind == "rotate":
-            j = _joint(edit["joint"])
-            kf.rot[j] = matrix_from_euler_xyz_deg(edit["angles_deg"])
-            kf.touched.add(j)
-        elif kind == "pelvis":
-            kf.transl = kf.transl + (np.asarray(edit["target"]) - p0[J["pelvis"]])
-        elif kind == "look":
-            look_at(kf, np.asarray(edit["target"]))
-        else:
-            if kind == "hand_r" and key == 0:
-                raise KeyPoseError("the right hand holds the object at its placement in the scene "
-                                   "on this keyframe (grasp at the initial object pose): move the "
-                                   "object in the scene to move this grasp, or edit the final grasp")
-            # the right hand carries the object and the feet stand flat: they keep their world
-            # orientation; the free left hand turns with its forearm
-            solve_limb(kf, LIMBS[kind], np.asarray(edit["target"], float), keep_world=kind != "hand_l")
-        for limb_name in pins:   # what must stay where it was
-            limb = LIMBS[limb_name]
-            solve_limb(kf, limb, p0[limb.end], g0[limb.end])
+        self._solve(kf, edit, self._pins(kind, edit.get("joint"), key))
         g1, p1 = kf.fk()
         self._check_anatomy(plan.grasp_pose[key], kf)
         out = copy.deepcopy(plan)
@@ -301,6 +290,45 @@ class KeyPoseEditor:
         out.keypose = KeyPoseEdits(kp.original_pose.clone(), kp.original_transl.clone(),
                                    list(kp.original_final), list(kp.edits) + [edit], kp.version)
         return out
+
+    def _solve(self, kf: Keyframe, edit: dict, pins: list[str]) -> None:
+        """Apply one checked edit to ``kf``, then hold the ``pins`` limbs where they were."""
+        kind = edit["kind"]
+        g0, p0 = kf.fk()
+        if kind == "rotate":
+            j = _joint(edit["joint"])
+            kf.rot[j] = matrix_from_euler_xyz_deg(edit["angles_deg"])
+            kf.touched.add(j)
+        elif kind == "pelvis":
+            kf.transl = kf.transl + (np.asarray(edit["target"]) - p0[J["pelvis"]])
+        elif kind == "look":
+            look_at(kf, np.asarray(edit["target"]))
+        else:
+            # the right hand carries the object and the feet stand flat: they keep their world
+            # orientation; the free left hand turns with its forearm
+            solve_limb(kf, LIMBS[kind], np.asarray(edit["target"], float), keep_world=kind != "hand_l")
+        for limb_name in pins:   # what must stay where it was
+            limb = LIMBS[limb_name]
+            solve_limb(kf, limb, p0[limb.end], g0[limb.end])
+
+    def apply_to_pose(self, pose: torch.Tensor, transl: torch.Tensor, edit: dict
+                      ) -> tuple[torch.Tensor, torch.Tensor]:
+        """A pose that holds no object (the start pose: pose (55, 6), transl (3,), world) with
+        ``edit`` applied (its ``key`` is ignored): the feet stay planted, both hands are free.
+        KeyPoseError (nothing changed) when it cannot be made."""
+        edit = keypose_edit_dict(check_keypose_edit({**edit, "key": 1}, "start-pose edit"))
+        kf = Keyframe(rot6d_to_matrix(pose.double()).numpy(), transl.double().numpy(), self.rest)
+        self._solve(kf, edit, [p for p in self._pins(edit["kind"], edit.get("joint"), 1) if p != "hand_r"])
+        self._check_anatomy(pose, kf)
+        out = pose.clone()
+        for j in sorted(kf.touched):
+            out[j] = matrix_to_rot6d(torch.as_tensor(kf.rot[j], dtype=torch.float64)).to(pose.dtype)
+        return out, torch.as_tensor(kf.transl, dtype=transl.dtype)
+
+    def pose_handles(self, pose: torch.Tensor, transl: torch.Tensor) -> dict[str, Array]:
+        """:meth:`handles` of a pose (55, 6) / (3,) that is not a plan's keyframe (the start pose)."""
+        kf = Keyframe(rot6d_to_matrix(pose.double()).numpy(), transl.double().numpy(), self.rest)
+        return self._handles_of(kf)
 
     @staticmethod
     def _pins(kind: str, joint: str | None, key: int) -> list[str]:
