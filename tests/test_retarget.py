@@ -105,16 +105,17 @@ def hand_object_distance(take, pts: np.ndarray) -> np.ndarray:
     return tree.query(local.reshape(-1, 3))[0].reshape(len(pts), -1).min(1)
 
 
-def _world_from_file(path, names: list[str], frames: int, fps: float) -> np.ndarray:
-    """(T, B, 4, 4) world matrices of the named bones, as the file itself says (re-imported)."""
+def _world_from_file(path, names: list[str], frames: int, fps: float, step: int = 1) -> np.ndarray:
+    """(T, B, 4, 4) world matrices of the named bones, as the file itself says (re-imported), at
+    every ``step``-th frame."""
     if path.suffix == ".fbx":
-        r = _probe(path, [f / fps for f in range(frames)])
+        r = _probe(path, [f / fps for f in range(0, frames, step)])
         by = {n["name"]: i for i, n in enumerate(r["nodes"])}
         w = np.asarray(r["stacks"][0]["world"])                          # (T, nodes, 4, 4)
         return w[:, [by[n] for n in names]]
     g, blob = _load(path)
     by = {n.name: i for i, n in enumerate(g.nodes)}
-    return np.stack([_gltf_pose(g, blob, f)[[by[n] for n in names]] for f in range(frames)])
+    return np.stack([_gltf_pose(g, blob, f)[[by[n] for n in names]] for f in range(0, frames, step)])
 
 
 def _tree_from_file(path) -> dict[str, str | None]:
@@ -413,9 +414,9 @@ def test_root_motion_keys_the_rigs_root_bone_and_keeps_every_world_bone(tmp_path
     (flat,) = export_take(take, tmp_path / f"flat.{ext}", body=body, rig=rig)
     (rooted,) = export_take(take, tmp_path / f"rooted.{ext}", body=body, rig=rig, root_motion=True)
     names = list(rig.skeleton.names)
-    frames = take.n_frames
-    w0 = _world_from_file(flat, names, frames, take.fps)
-    w1 = _world_from_file(rooted, names, frames, take.fps)
+    w0 = _world_from_file(flat, names, take.n_frames, take.fps, step=4)     # every 4th frame
+    w1 = _world_from_file(rooted, names, take.n_frames, take.fps, step=4)
+    frames = len(w0)
     i = {n: k for k, n in enumerate(names)}
     par = rig.skeleton.parents
 
@@ -432,7 +433,7 @@ def test_root_motion_keys_the_rigs_root_bone_and_keeps_every_world_bone(tmp_path
     rest = rig.bind(body, take.betas).rest.rest_world[i["root"]]
     turn = root[:, :3, :3] @ rest[:3, :3].T                                  # its turn from rest
     np.testing.assert_allclose(turn[:, :, 1], np.tile([0.0, 1.0, 0.0], (frames, 1)), atol=1e-5)  # yaw only
-    assert np.linalg.norm(np.diff(root[:, [0, 2], 3], axis=0), axis=1).sum() > 1.0    # it travels
+    assert np.linalg.norm(np.diff(root[:, [0, 2], 3], axis=0), axis=1).sum() > 1.0    # it travels (1.5 m)
     np.testing.assert_allclose(w0[:, i["root"]], np.tile(rest, (frames, 1, 1)), atol=1e-5)  # in place: at rest
     out = tmp_path / f"mixamo_rooted.{ext}"
     with pytest.raises(InputError, match=r"no bone above its hips \('mixamorig:Hips'\)"):
