@@ -4,7 +4,8 @@ The reference ``tests/data/bit_identity_ref.npz`` was made by this file's ``__ma
 the code before the #17 tidy, on 2026-12-18 for issue #14 (a deliberate change of the motion:
 the chained approach, the table in the refinement, the new weights and gait bank), and last the same
 day for issue #15 (deliberate: the goal net's latent sampled at ``limits.GRASP_TEMPERATURE`` = 0.5
-instead of 0, with redraws of grasps the refinement cannot make valid): the default
+instead of 0, with redraws of grasps the refinement cannot make valid; then planted feet that
+pivot about the heel instead of twisting the ankle, footplant.PIVOT_DEG): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -128,3 +128,35 @@ def test_planting_never_bends_a_leg_past_its_range(real):
             worst[plant] = {k: v["excess_deg"] for k, v in (r["anatomy"].get("worst") or {}).items() if k in legs}
         for joint, excess in worst[True].items():
             assert excess <= worst[False].get(joint, 0.0) + 2.0, (joint, worst)
+
+
+def test_a_turn_on_the_spot_pivots_the_planted_feet_about_their_heels(fixture_body, monkeypatch):
+    """A body turning 180 deg on the spot: a planted foot turns with the leg once it is PIVOT_DEG
+    off the INR's own foot (no ankle twisted past its range), about its heel (which stays put)."""
+    import math
+
+    from toho_core.geometry.rotations import matrix_to_rot6d, rotation_about_y
+    from toho_core.metrics import heel_marker_idx
+    from toho_core.motion import footplant as fp
+
+    body = fixture_body
+    betas, joints, tau, pose = _standing(body, 0.0)
+    yaw = math.pi * (3 * tau ** 2 - 2 * tau ** 3)
+    pose[:, 0] = matrix_to_rot6d(rotation_about_y(yaw) @ rot6d_to_matrix(pose[:, 0]))
+    transl = torch.zeros(N_SAMPLES, 3)
+    transl[:, 1] = -float(body.floor_offset(betas)[0])
+    heels = body.shaped_vertices(betas, body.marker_ids[heel_marker_idx()])[0]
+    own = leg_chain(rot6d_to_matrix(pose), transl, joints)["g_ankle"]
+
+    def worst_turn(plan) -> float:
+        d = fp._yaw(rot6d_to_matrix(plan.ankle_rot)) - fp._yaw(own)
+        return float(torch.rad2deg((torch.remainder(d + math.pi, 2 * math.pi) - math.pi).abs()).max())
+
+    plan = plan_feet(pose, transl, joints, duration_s=2.0, heels=heels)
+    assert worst_turn(plan) <= fp.PIVOT_DEG + 0.5
+    heel = plan.ankle + (rot6d_to_matrix(plan.ankle_rot) @ (heels - joints[[J["left_ankle"], J["right_ankle"]]])[None, :, :, None])[..., 0]
+    still = (plan.ankle[1:] - plan.ankle[:-1])[..., 1].abs() < 1e-6       # not lifting or landing
+    moved = (heel[1:] - heel[:-1])[..., [0, 2]].norm(dim=-1)
+    assert float(moved[still & (moved < 0.05)].max()) < 2e-3                # the heel stays put
+    monkeypatch.setattr(fp, "PIVOT_DEG", 1e9)                               # held at the footfall's yaw
+    assert worst_turn(plan_feet(pose, transl, joints, duration_s=2.0, heels=heels)) > 60

@@ -504,19 +504,27 @@ class Pipeline:
 
     @single_threaded
     @torch.no_grad()
-    def walk_to(self, scene: Scene, end_pose: Tensor, end_transl: Tensor, seed: int) -> Segment:
+    def walk_to(self, scene: Scene, end_pose: Tensor, end_transl: Tensor, seed: int,
+                arrive: tuple[Tensor, Tensor] | None = None) -> Segment:
         """Walk-away mode (#18): no object interaction; the approach's chain of windows from the
         scene's start (``human.start_pose``, e.g. the previous take's last frame) to ``end_pose``
-        (55, 6) standing at ``end_transl`` (3,), along a path around the table. One Segment with
-        its foot plan (rendered by chain.py; the object stays where it is)."""
+        (55, 6) standing at ``end_transl`` (3,), along a path around the table. With ``arrive``
+        (pose, transl), the INR walks into that pose and a settle (approach.py) takes up the end
+        pose in place: the INR only knows how to stop in a plain stand. One Segment with its foot
+        plan (rendered by chain.py; the object stays where it is)."""
+        from .motion.approach import append_settle
         self._check_walk(scene)
         betas = torch.tensor(scene.human.betas, dtype=torch.float32)
-        chain = self.approach_chain(scene, int(seed), end_pose.float(), end_transl.float(), betas)
+        stop_pose, stop_transl = (end_pose, end_transl) if arrive is None else arrive
+        chain = self.approach_chain(scene, int(seed), stop_pose.float(), stop_transl.float(), betas)
+        if arrive is not None:
+            chain = append_settle(chain, end_pose, end_transl)
         # the keys' fingers are the end pose's: the gait bank's last key is a corpus pose one
         # window before a grasp (the fingers opening to reach), and nothing is reached here
         fingers = [i for i, n in enumerate(JOINT_NAMES) if i > J["right_wrist"] and "eye" not in n
                    and n != "jaw"]
-        chain.poses[1:-1, fingers] = end_pose.float()[fingers]
+        last = len(chain.durations) - (0 if arrive is None else 1)
+        chain.poses[1:last, fingers] = stop_pose.float()[fingers]
         clock = chain.phase
         weights = self.inbetweener.encode(chain.poses[:-1], chain.poses[1:],
                                           chain.transl[1:] - chain.transl[:-1], chain.transl[:-1], clock)
@@ -595,13 +603,15 @@ class Pipeline:
 
     def _foot_plans(self, segments: list[Segment], betas: Tensor) -> list:
         """Planted feet of each segment (footplant.py), from its INR sampled densely."""
+        from .metrics import heel_marker_idx
         from .motion.footplant import N_SAMPLES, plan_feet
         joints = self.body.rest_joints(betas[None])[0]
         scale = float(self.body.height(betas[None])[0]) / 1.7
+        heels = self.body.shaped_vertices(betas[None], self.body.marker_ids[heel_marker_idx()])[0]   # (2, 3)
         out = []
         for seg in segments:
             pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, torch.linspace(0, 1, N_SAMPLES))
-            out.append(plan_feet(pose, transl, joints, seg.duration_s, scale))
+            out.append(plan_feet(pose, transl, joints, seg.duration_s, scale, heels))
         return out
 
     def _arm_lifts(self, segments: list[Segment], betas: Tensor, scene: Scene) -> list:

@@ -35,6 +35,10 @@ MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
 DORSIFLEXION_DEG = 20.0  # AAOS ankle dorsiflexion range (the quality suite's limit)
+PIVOT_DEG = 20.0         # a planted foot turns with the leg once its yaw is this far from the INR's
+                         # own foot's: a person turning on the spot pivots; a foot held at its
+                         # footfall yaw while the body turns twists the ankle past its 30 deg
+                         # toe-in/out range (the quality suite saw 85-150 deg on turns on the spot)
 
 
 @dataclass
@@ -170,10 +174,12 @@ def _own_steps(ch: dict, u: Tensor, xz: Tensor, scale: float, length: float
 
 
 def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
-              scale: float = 1.0) -> FootPlan:
+              scale: float = 1.0, heels: Tensor | None = None) -> FootPlan:
     """Plan the footsteps of an approach sampled at N_SAMPLES uniform taus.
 
-    pose (S, 55, 6), transl (S, 3) world; joints (55, 3) rest joints; scale = body height / 1.7.
+    pose (S, 55, 6), transl (S, 3) world; joints (55, 3) rest joints; scale = body height / 1.7;
+    heels (2, 3) the rest heel markers [left, right] (a pivoting foot turns about its heel; without
+    them, about the ankle).
     A root that hardly travels (a manipulation) gets no walk: each foot holds its place and
     settles into the end pose's (a step when that is more than 3 cm away).
     """
@@ -278,6 +284,8 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         swinging[:, f] |= live & (u < t_land)
         cur[f] = (a_new, r_new)
 
+    heel = None if heels is None else heels - joints[list(ANKLE)]           # (2, 3) in the foot's frame
+    arot, ankle = _pivot(arot, ankle, ch["g_ankle"], heel)
     # lower the pelvis where a planted foot is out of the leg's reach (smoothly, never above it)
     thigh, shin = _bone_lengths(joints)
     lmax = REACH * (thigh + shin)                                  # (2,)
@@ -295,6 +303,32 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
     # the IK is solved here, at the plan's samples; a render interpolates its result
     solved = _solve_legs(ankle, arot, drop, pose, rot, transl, joints)
     return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), mode)
+
+
+def _yaw(r: Tensor) -> Tensor:
+    """(..., 3, 3) foot rotations -> (...,) heading of the foot's forward axis (its rest +Z) about +Y."""
+    return torch.atan2(r[..., 0, 2], r[..., 2, 2])
+
+
+def _pivot(arot: Tensor, ankle: Tensor, own: Tensor, heel: Tensor | None) -> tuple[Tensor, Tensor]:
+    """Planned foot rotations (S, 2, 3, 3) turned about +Y so their heading stays within PIVOT_DEG
+    of the INR's own feet's ``own`` (S, 2, 3, 3), and the ankles (S, 2, 3) moved so the foot turns
+    about its heel (``heel`` (2, 3): the heel in the foot's frame; None: about the ankle). The
+    difference is unwrapped over the samples, so the turn is continuous (a foot may pivot through
+    180 deg on a turn on the spot), and the heel, which the skating measures watch, stays put."""
+    d = _yaw(arot) - _yaw(own)                                          # (S, 2)
+    d = torch.remainder(d + math.pi, 2 * math.pi) - math.pi
+    jump = torch.remainder(d.diff(dim=0) + math.pi, 2 * math.pi) - math.pi
+    d = torch.cat([d[:1], d[:1] + jump.cumsum(0)])                      # unwrapped
+    lim = math.radians(PIVOT_DEG)
+    turn = d.clamp(-lim, lim) - d                                       # (S, 2) about +Y
+    if not bool((turn.abs() > 0).any()):
+        return arot, ankle
+    new = rotation_about_y(turn) @ arot
+    if heel is None:
+        return new, ankle
+    h = heel[None, :, :, None]
+    return new, ankle + ((arot - new) @ h)[..., 0]                      # heel = ankle + R h, kept
 
 
 def _angle(a: Tensor, b: Tensor) -> Tensor:
