@@ -154,7 +154,8 @@ def test_a_turn_on_the_spot_pivots_the_planted_feet_about_their_heels(fixture_bo
 
     plan = plan_feet(pose, transl, joints, duration_s=2.0, heels=heels)
     assert worst_turn(plan) <= fp.PIVOT_DEG + 0.5
-    heel = plan.ankle + (rot6d_to_matrix(plan.ankle_rot) @ (heels - joints[[J["left_ankle"], J["right_ankle"]]])[None, :, :, None])[..., 0]
+    offset = (heels - joints[[J["left_ankle"], J["right_ankle"]]])[None, :, :, None]     # (1, 2, 3, 1)
+    heel = plan.ankle + (rot6d_to_matrix(plan.ankle_rot) @ offset)[..., 0]
     still = (plan.ankle[1:] - plan.ankle[:-1])[..., 1].abs() < 1e-6       # not lifting or landing
     moved = (heel[1:] - heel[:-1])[..., [0, 2]].norm(dim=-1)
     assert float(moved[still & (moved < 0.05)].max()) < 2e-3                # the heel stays put
