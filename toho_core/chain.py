@@ -20,8 +20,10 @@ object where the previous take left it. Kinds:
   (no re-grasp); the hand carries the object to ``at`` and the take ends there. Needs a previous
   take that ends holding the object.
 - ``walk``: Pipeline.walk_to: the approach's chain of windows from the current pose to a floor
-  target ``to`` (x, z), ending in a library pose (``end_pose``, default ``stand``) facing
-  ``heading``; no object interaction (the object stays where it is, so the hand must be empty).
+  target ``to`` (x, z), stopping in the relaxed stand facing ``heading``, then settling in place
+  into another library pose (``end_pose``, default ``stand``; the INR stops badly in most other
+  poses: arms-crossed 40 pops, against 6 with the settle); no object interaction (the object stays
+  where it is, so the hand must be empty).
 
 ``seed`` (default 0) seeds each take's random choices. The joined take drops each later take's
 first frame (it is the previous take's last), so the animation is continuous in position; the
@@ -49,6 +51,7 @@ _FIELDS = {"task": {"kind", "task", "seed", "final_pose"},
            "put_down": {"kind", "at", "seed"},
            "walk": {"kind", "to", "heading", "end_pose", "seed"}}
 MAX_TAKES = 32
+ARRIVE_POSE = "relaxed"     # the pose a walk's INR windows stop in (a settle then takes up end_pose)
 
 
 @dataclass
@@ -210,7 +213,11 @@ def run_chain(pipe, spec: ChainSpec, progress=None) -> ChainResult:
             j0 = body.rest_joints(betas[None])[0, 0]
             assert t.to is not None
             end_pose, end_transl = placed(sp, t.to, t.heading, j0)
-            seg = pipe.walk_to(scene, end_pose, end_transl, t.seed)
+            # the INR stops in the relaxed stand, a settle takes up another end pose (it starts at
+            # rest, so it is left out when there is nothing to take up)
+            stop = None if t.end_pose == ARRIVE_POSE else \
+                placed(source_pose({"library": ARRIVE_POSE}, body, betas), t.to, t.heading, j0)
+            seg = pipe.walk_to(scene, end_pose, end_transl, t.seed, arrive=stop)
             take = _render_walk(pipe, seg, scene, prev, spec.fps, name, spec.plant_feet)
             info.append({"kind": "walk", "to": list(t.to), "windows": len(seg.bounds) - 1
                          if seg.bounds is not None else 1})

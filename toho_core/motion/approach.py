@@ -83,13 +83,33 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
     c = _plan_chain(bank, path, None, start_transl, grasp_pose, grasp_transl, j0, height, window_s,
                     rng, pace)
     phase = None if c.phase is None else torch.cat([torch.zeros(1, 2), c.phase])   # cycles 0: no clock
-    r = rot6d_to_matrix(settle[0].double()).transpose(-1, -2) @ rot6d_to_matrix(c.poses[0].double())
-    turn = float(torch.arccos(((r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)).max())
-    settle_s = float(np.clip(SETTLE_S[0] + SETTLE_S_PER_RAD * turn, *SETTLE_S))
-    info = {**c.info, "settle_s": round(settle_s, 3), "windows": len(c.durations) + 1}
+    settle_s = settle_duration(settle[0], c.poses[0])
+    info = {**c.info, "settle_s": round(settle_s, 3), "windows": len(c.durations) + 1,
+            "settle_windows": [0]}
     return ApproachChain(torch.cat([settle[0][None].float(), c.poses]),
                          torch.cat([settle[1][None].float(), c.transl]),
                          [settle_s, *c.durations], info, phase)
+
+
+def settle_duration(a: Tensor, b: Tensor) -> float:
+    """Seconds of a settle between poses ``a`` and ``b`` (55, 6): SETTLE_S[0] + SETTLE_S_PER_RAD x
+    the largest joint turn between them, within SETTLE_S."""
+    r = rot6d_to_matrix(a.double()).transpose(-1, -2) @ rot6d_to_matrix(b.double())
+    turn = float(torch.arccos(((r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)).max())
+    return float(np.clip(SETTLE_S[0] + SETTLE_S_PER_RAD * turn, *SETTLE_S))
+
+
+def append_settle(chain: ApproachChain, pose: Tensor, transl: Tensor) -> ApproachChain:
+    """``chain`` with a settle window after its last join, in place into ``pose`` (55, 6) at
+    ``transl`` (3,) (a walk that arrives in the walker's way, then takes up a chosen pose)."""
+    k = len(chain.durations)
+    settle_s = settle_duration(chain.poses[-1], pose)
+    info = {**chain.info, "windows": k + 1, "arrive_settle_s": round(settle_s, 3),
+            "settle_windows": [*chain.info.get("settle_windows", []), k]}
+    phase = None if chain.phase is None else torch.cat([chain.phase, torch.zeros(1, 2)])
+    return ApproachChain(torch.cat([chain.poses, pose[None].float()]),
+                         torch.cat([chain.transl, transl[None].float()]),
+                         [*chain.durations, settle_s], info, phase)
 
 
 def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None, start_transl: Tensor,
@@ -213,9 +233,9 @@ SETTLE_KEY = "settle_windows"    # InrWeights.meta: windows that are settles (no
 
 
 def mark_settle(weights, chain: ApproachChain):
-    """``weights`` (the chain's K windows) with its settle window marked, if the chain has one."""
-    if "settle_s" in chain.info:
-        weights.meta[SETTLE_KEY] = (0,)
+    """``weights`` (the chain's K windows) with its settle windows marked, if the chain has any."""
+    if chain.info.get("settle_windows"):
+        weights.meta[SETTLE_KEY] = tuple(chain.info["settle_windows"])
     return weights
 
 
