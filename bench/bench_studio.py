@@ -72,8 +72,6 @@ def run_loop(seconds: float, signal=None, cond=None) -> bool:
 
 def keypose_drags(w, n: int) -> dict:
     """Part 4: ``n`` 10 cm drags of the current variant's right-hand IK handle (final grasp)."""
-    import numpy as np
-
     from app.views.render import display_point
     doc, vp = w.doc, w.viewport
     doc.set_frames(n_frames=120, fps=30)
@@ -81,16 +79,7 @@ def keypose_drags(w, n: int) -> dict:
     w.keypose_panel.set_key(1)
     run_loop(0.5)
     uid = doc.current_uid
-    p = vp.ik_handle_positions()["hand_r"]
-    cam = vp.plotter.renderer.GetActiveCamera()
-    d = np.array([0.8, 0.35, 0.9]) / np.linalg.norm([0.8, 0.35, 0.9])
-    cam.SetFocalPoint(*p)
-    cam.SetPosition(*(p + 1.4 * d))
-    cam.SetViewUp(0, 1, 0)
-    vp.plotter.renderer.ResetCameraClippingRange()
-    vp.render_now()
-    up = np.array([0.0, 1.0, 0.0]) - d[1] * d
-    up /= np.linalg.norm(up)
+    up = vp.look_from(vp.ik_handle_positions()["hand_r"], (0.8, 0.35, 0.9), 1.4)
     ren = vp.plotter.renderer
     rendered: list[float] = []
     attached: list[float] = []

@@ -40,19 +40,11 @@ def _hand_object_m(inter, take, f: int) -> float:
 
 
 def _aim(vp, target, dist: float = 1.3) -> tuple[np.ndarray, np.ndarray]:
-    """Camera on ``target`` from the front-right; returns the screen's up and right directions
-    (world)."""
-    cam = vp.plotter.renderer.GetActiveCamera()
-    d = np.array([0.8, 0.35, 0.9])
-    d /= np.linalg.norm(d)
-    cam.SetFocalPoint(*target)
-    cam.SetPosition(*(np.asarray(target) + d * dist))
-    cam.SetViewUp(0, 1, 0)
-    vp.plotter.renderer.ResetCameraClippingRange()
-    vp.render_now()
-    up = np.array([0.0, 1.0, 0.0]) - d[1] * d
+    """Camera on ``target`` from the front-right; the screen's up and right directions (world)."""
+    d = np.array([0.8, 0.35, 0.9]) / np.linalg.norm([0.8, 0.35, 0.9])
+    up = vp.look_from(target, d, dist)
     right = np.cross(-d, [0, 1, 0])
-    return up / np.linalg.norm(up), right / np.linalg.norm(right)
+    return up, right / np.linalg.norm(right)
 
 
 def _drag_handle(qtbot, vp, name: str, delta: np.ndarray) -> None:

@@ -58,16 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     w.keypose_panel.set_key(1)
     run_loop(0.5)
     p = vp.ik_handle_positions()["hand_r"]
-    cam = vp.plotter.renderer.GetActiveCamera()
-    d = np.array([0.9, 0.3, 0.75]) / np.linalg.norm([0.9, 0.3, 0.75])
-    focus = p + np.array([0.0, -0.3, 0.0])
-    cam.SetFocalPoint(*focus)
-    cam.SetPosition(*(focus + 2.9 * d))
-    cam.SetViewUp(0, 1, 0)
-    vp.plotter.renderer.ResetCameraClippingRange()
-    vp.render_now()
-    up = np.array([0.0, 1.0, 0.0]) - d[1] * d
-    up /= np.linalg.norm(up)
+    up = vp.look_from(p + np.array([0.0, -0.3, 0.0]), (0.9, 0.3, 0.75), 2.9)
     ren = vp.plotter.renderer
     vp.begin_drag(*display_point(ren, p))
     vp.drag_to(*display_point(ren, p + 0.1 * up))

@@ -556,6 +556,19 @@ class Viewport(QWidget):
         h = self.plotter.render_window.GetSize()[1]
         return QPoint(int(round(x / dpr)), int(round((h - y) / dpr)))
 
+    def look_from(self, focus: Any, direction: Any, dist: float) -> np.ndarray:
+        """Look at ``focus`` from ``dist`` m along ``direction`` (world), render; returns the
+        screen's up direction in the world (3,) (tests, tools and the benchmark drag along it)."""
+        cam = self.plotter.renderer.GetActiveCamera()
+        d = np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
+        cam.SetFocalPoint(*focus)
+        cam.SetPosition(*(np.asarray(focus, dtype=np.float64) + dist * d))
+        cam.SetViewUp(0, 1, 0)
+        self.plotter.renderer.ResetCameraClippingRange()
+        self.render_now()
+        up = np.array([0.0, 1.0, 0.0]) - d[1] * d
+        return up / np.linalg.norm(up)
+
     def screenshot(self) -> np.ndarray:
         self.render_now()
         return self.plotter.screenshot(return_img=True)
