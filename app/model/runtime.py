@@ -13,6 +13,7 @@ from collections import OrderedDict
 from typing import Any
 
 from toho_core.regenerate import job_variant
+from toho_core.variant import keypose_edit_dict
 
 from .events import Event, EventGroup
 from .playback import PlaybackState
@@ -100,7 +101,7 @@ class RuntimeModel:
         d: dict[str, Any] = {"scene": self.scene_model.scene.to_dict(), "spec": v.spec_dict(),
                              "body": self.body_id}
         if v.plan is not None and v.plan.keypose is not None:
-            d["keypose"] = v.plan.keypose.to_dict()["edits"]
+            d["keypose"] = [keypose_edit_dict(e) for e in v.plan.keypose.edits]
         return json.dumps(d, sort_keys=True)
 
     @staticmethod
