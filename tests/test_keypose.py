@@ -1,4 +1,4 @@
-"""Key-pose editing in the core (``toho_core.motion.keypose``), without a window: IK targets are
+"""Key-pose editing in the core (``toho_core.keypose``), without a window: IK targets are
 reached, joints stay within the anatomy suite's ranges, bad targets are refused with a clear error
 and change nothing, the grasp stays on the object when the right hand moves, the edits are saved
 in the plan (old plans load as before) and a realise of the edited plan gives the edited take."""
@@ -14,7 +14,7 @@ import torch
 
 from toho_core.body.skeleton import JOINT_INDEX as J
 from toho_core.geometry.rotations import rot6d_to_matrix
-from toho_core.motion.keypose import KeyPoseEditor, KeyPoseError, _excess, reset
+from toho_core.keypose import KeyPoseEditor, KeyPoseError, _excess, reset
 from toho_core.paths import asset
 from toho_core.quality.anatomy import TOLERANCE_DEG
 from toho_core.scene import Scene

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from app.model import DocumentModel, files
-from toho_core.motion.keypose import KeyPoseError
+from toho_core.keypose import KeyPoseError
 from toho_core.paths import asset
 from toho_core.regenerate import regenerate
 

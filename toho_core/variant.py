@@ -144,7 +144,7 @@ class VariantPlan:
 
 @dataclass
 class KeyPoseEdits:
-    """Key-pose edits of a plan (``toho_core.motion.keypose``): the keyframes the refinement made
+    """Key-pose edits of a plan (``toho_core.keypose``): the keyframes the refinement made
     and the edits applied to them, in order. The plan's ``grasp_pose``/``grasp_transl``/
     ``final_obj_pose`` hold the edited result (what ``Pipeline.realize`` reads, so a reopened file
     realises the edited take without re-running the IK); these originals allow a reset and a

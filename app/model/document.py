@@ -354,12 +354,12 @@ class DocumentModel:
                     v.status = "kept"
         self._push_variants(vs, uid, f"Choose {name} as the take")
 
-    # ------------------------------------------------------------------ key poses (toho_core.motion.keypose)
+    # ------------------------------------------------------------------ key poses (toho_core.keypose)
     def key_pose_editor(self) -> Any:
         """The IK on the display body at the scene's betas (None before the body is loaded)."""
         if self.body is None:
             return None
-        from toho_core.motion.keypose import KeyPoseEditor
+        from toho_core.keypose import KeyPoseEditor
         k = (id(self.body), tuple(self.scene.human.betas))
         if getattr(self, "_kp_editor", (None, None))[0] != k:
             self._kp_editor = (k, KeyPoseEditor(self.body, self.scene.human.betas))
@@ -381,19 +381,19 @@ class DocumentModel:
         return None if plan is None or ed is None else ed.handles(plan, int(key))
 
     def edit_key_pose(self, uid: str, edit: dict, token: int | None = None, base: Any = None) -> None:
-        """Apply a key-pose edit (``toho_core.motion.keypose``) to the variant's plan: one undoable
+        """Apply a key-pose edit (``toho_core.keypose``) to the variant's plan: one undoable
         step (a drag's moves, pushed with one ``token`` and the plan the drag began on as
         ``base``, merge into one). The variant's motion then needs a realise of the edited plan
         (the studio queues it; the shown take stays until it arrives). KeyPoseError / InputError,
         and nothing changes, when the edit cannot be made."""
-        from toho_core.motion.keypose import KeyPoseError
+        from toho_core.keypose import KeyPoseError
         plan = self.editable_plan(uid) if base is None else base
         ed = self.key_pose_editor()
         if plan is None or ed is None:
             raise KeyPoseError("this variant has no motion made for the current scene yet: "
                                "generate it before editing its key poses")
         new = ed.apply(plan, edit, self.scene)
-        from toho_core.motion.keypose import HANDLE_NAMES, KEY_NAMES
+        from toho_core.keypose import HANDLE_NAMES, KEY_NAMES
         what = HANDLE_NAMES.get(edit.get("kind", ""), f"rotate {edit.get('joint', '')}")
         self._edit_variant(uid, f"Key pose: {what} ({KEY_NAMES[int(edit['key'])]})", token, plan=new)
 
@@ -429,7 +429,7 @@ class DocumentModel:
         also moves the start position; every other edit keeps the variants' plans (the start pose
         is not part of a plan's key), so the motions are only realised again. KeyPoseError when
         no start pose is chosen or the edit cannot be made; nothing changes then."""
-        from toho_core.motion.keypose import HANDLE_NAMES, KeyPoseError
+        from toho_core.keypose import HANDLE_NAMES, KeyPoseError
         from toho_core.start_pose import SourcePose, inline_spec, pose_root
         base = base or self.start_pose_base()
         key, ed = self.start_pose_key(base), self.key_pose_editor()
@@ -449,7 +449,7 @@ class DocumentModel:
 
     def reset_key_poses(self, uid: str) -> None:
         """Undo every key-pose edit of the variant at once (one undoable step)."""
-        from toho_core.motion.keypose import reset
+        from toho_core.keypose import reset
         v = self.variant(uid)
         if v is None or v.plan is None or v.plan.keypose is None:
             return

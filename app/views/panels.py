@@ -418,7 +418,7 @@ class BodyPanel(_Panel):
 
 
 class KeyPosePanel(_Panel):
-    """Key-pose editing of the current variant (``toho_core.motion.keypose``): which grasp
+    """Key-pose editing of the current variant (``toho_core.keypose``): which grasp
     keyframe shows its IK handles in the viewport, and a joint's local rotation as three angle
     boxes (XYZ Euler degrees; a small panel instead of a 3D rotation gizmo). Every change is an
     undoable edit of the variant's plan; the studio then realises the edited plan."""
@@ -431,7 +431,7 @@ class KeyPosePanel(_Panel):
 
     def __init__(self, doc: Document, parent: QWidget | None = None) -> None:
         super().__init__(doc, parent)
-        from toho_core.motion.keypose import EDITABLE_JOINTS
+        from toho_core.keypose import EDITABLE_JOINTS
         lay = QVBoxLayout(self)
         g = QGroupBox("Edit key poses")
         f = _form(g)
@@ -524,7 +524,7 @@ class KeyPosePanel(_Panel):
         if ok:
             from toho_core.body.skeleton import JOINT_INDEX
             from toho_core.geometry.rotations import rot6d_to_matrix
-            from toho_core.motion.keypose import euler_xyz_deg
+            from toho_core.keypose import euler_xyz_deg
             r = rot6d_to_matrix(sk[0][JOINT_INDEX[self.joint.currentData()]].double()).numpy()
             for a, x in zip(self.angles, euler_xyz_deg(r)):
                 with QSignalBlocker(a):

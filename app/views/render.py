@@ -35,7 +35,7 @@ HANDLE_COLOUR = "#ffcc33"
 START_COLOUR = "#33aa66"
 BACKGROUND = ("#fdfdff", "#c9d3e0")
 RIGHT_WRIST = 21
-# key-pose IK handles (toho_core.motion.keypose): colour and radius per handle
+# key-pose IK handles (toho_core.keypose): colour and radius per handle
 IK_COLOURS = {"hand_r": "#ff1f5a", "hand_l": "#00a0e0", "foot_r": "#7cc242", "foot_l": "#7cc242",
               "pelvis": "#ffcc33", "look": "#9e4cd6"}
 IK_RADIUS_M = 0.04

@@ -38,13 +38,13 @@ from typing import Any, cast
 import numpy as np
 import torch
 
-from .. import limits
-from ..body.skeleton import JOINT_INDEX as J
-from ..body.skeleton import JOINT_NAMES, NUM_BODY_JOINTS, PARENTS
-from ..errors import InputError
-from ..geometry.rotations import matrix_to_rot6d, np_axis_angle_to_matrix, np_matrix_to_axis_angle, rot6d_to_matrix
-from ..quality.anatomy import TOLERANCE_DEG, anatomy
-from ..variant import KeyPoseEdits, VariantPlan, check_keypose_edit, float32_values, keypose_edit_dict
+from . import limits
+from .body.skeleton import JOINT_INDEX as J
+from .body.skeleton import JOINT_NAMES, NUM_BODY_JOINTS, PARENTS
+from .errors import InputError
+from .geometry.rotations import matrix_to_rot6d, np_axis_angle_to_matrix, np_matrix_to_axis_angle, rot6d_to_matrix
+from .quality.anatomy import TOLERANCE_DEG, anatomy
+from .variant import KeyPoseEdits, VariantPlan, check_keypose_edit, float32_values, keypose_edit_dict
 
 Array = np.ndarray
 KEY_NAMES = ("grasp at the initial object pose", "grasp at the final object pose")
