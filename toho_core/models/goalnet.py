@@ -84,7 +84,7 @@ class GoalNet(nn.Module):
         self.cond_norm = Standardizer(COND_CONT, min_std=0.01)
         self.out_norm = Standardizer(OUT_DIM, min_std=0.005)
         with torch.no_grad():  # before fit_stats: identity joint rotations, head facing +Z
-            self.out_norm.mean[:N_JOINTS * 6] = torch.tensor([1.0, 0, 0, 0, 1, 0]).repeat(N_JOINTS)
+            self.out_norm.mean[:N_JOINTS * 6] = torch.tensor([1.0, 0, 0, 0, 1, 0] * N_JOINTS)
             self.out_norm.mean[-1] = 1.0
         self.encoder = ResMLP(ENC_CONT + nt, cfg.enc_hidden, cfg.enc_blocks)
         self.enc_out = nn.Linear(cfg.enc_hidden, 2 * cfg.latent)
