@@ -12,12 +12,15 @@
    worker; the largest gap between probe ticks. Target: never > 100 ms.
 4. Key-pose drag latency (issue #18 item 1): the right-hand IK handle of the final grasp dragged
    10 cm (up, then back down, ``--keypose-drags`` times; each drag a new edit) through the
-   viewport's drag path (press on the handle, one move, release): the time from the move to the
-   viewport's first frame of the re-realised motion (IK on the UI thread, the edited plan realised
-   in the generation process: hypernetwork, foot plans, contact hold; the motion sent back,
-   attached, skinned and drawn). Median over the drags, each from rest (the previous take's
-   analysis done). Target: median < 100 ms. Also the keyframe preview: the move to the redraw
-   of the edited keyframe's handles and skeleton (the IK alone, before the motion follows).
+   viewport's drag path (press on the handle, one move, release). Two times from the move:
+   ``motion``, to the viewport's first frame of the motion re-inbetweened to the edited keyframe
+   (IK on the UI thread, then the hypernetwork re-run for the manipulation on the UI thread,
+   ``Interaction.rekeyed``: the approach, foot plan and contact hold are the previous take's);
+   and ``median_ms`` (exact), to the first frame of the re-realised motion (the edited plan
+   realised in the generation process: hypernetwork, foot plans, arm lifts, contact hold; sent
+   back, attached, skinned and drawn), which replaces the first. Medians over the drags, each from
+   rest (the previous take's analysis done). Target: motion median < 100 ms. Also the keyframe
+   preview: the move to the redraw of the edited keyframe's handles and skeleton.
    ``--only keypose`` runs this part alone (after generating one variant).
 
 Uses the bundled trained weights when present, else untrained networks of the same size (the
@@ -85,7 +88,7 @@ def keypose_drags(w, n: int) -> dict:
     attached: list[float] = []
     conn_r = vp.frameRendered.connect(rendered.append)
     conn_t = doc.takeChanged.connect(lambda u: attached.append(time.perf_counter()) if u == uid else None)
-    lat, ik, preview, refused = [], [], [], []
+    lat, ik, preview, refused, motion = [], [], [], [], []
     conn_x = vp.keyPoseRefused.connect(refused.append)
     for i in range(n):
         p = vp.ik_handle_positions()["hand_r"]
@@ -94,12 +97,19 @@ def keypose_drags(w, n: int) -> dict:
         before = doc.rt(uid).interaction
         vp.begin_drag(*a)
         rendered.clear()
+        attached.clear()
         t = time.perf_counter()
         vp.drag_to(*b)
         ik.append((time.perf_counter() - t) * 1000)
         if rendered:   # a live drag draws the edited keyframe's handles and skeleton at once
             preview.append((rendered[0] - t) * 1000)
         vp.end_drag()
+        if attached:   # the hypernetwork's re-inbetweened motion (Interaction.rekeyed) on show
+            t_prev = attached[0]
+            run_loop(5, vp.frameRendered, lambda t_prev=t_prev: any(r > t_prev for r in rendered))
+            shown = [r for r in rendered if r > t_prev]
+            if shown:
+                motion.append((shown[0] - t) * 1000)
         done = run_loop(30, doc.takeChanged, lambda before=before: doc.rt(uid).interaction is not before
                         and not doc.runtime_model.key_pose_pending(uid))
         if not done:
@@ -119,6 +129,9 @@ def keypose_drags(w, n: int) -> dict:
     doc.takeChanged.disconnect(conn_t)
     vp.keyPoseRefused.disconnect(conn_x)
     return {"drags": n, "timed": len(lat), "refused": refused[:3], "drag_cm": 10,
+            "motion_median_ms": round(statistics.median(motion), 1) if motion else None,
+            "motion_p95_ms": round(pct(motion, 95), 1) if motion else None,
+            "motion_all_ms": [round(x, 1) for x in motion],
             "median_ms": round(statistics.median(lat), 1) if lat else None,
             "p95_ms": round(pct(lat, 95), 1) if lat else None, "max_ms": round(max(lat), 1) if lat else None,
             "keyframe_preview_median_ms": round(statistics.median(preview), 1) if preview else None,

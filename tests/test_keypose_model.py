@@ -1,5 +1,6 @@
 """Key-pose edits through the studio's document model, without a window: a drag is one undo step,
-the take on show stays until the edited plan is realised, undo brings the old take back bit for
+an edited final grasp shows at once as the hypernetwork's re-inbetweened preview until the edited
+plan is realised, undo brings the old take back bit for
 bit (from the motion cache), a refused edit changes nothing, and save/reopen realise the edit."""
 
 from __future__ import annotations
@@ -59,9 +60,14 @@ def test_a_handle_drag_is_one_undo_step_and_undo_restores_the_take(doc, pipe):
     assert doc.undo_stack.count() == 1
     assert len(doc.variant(uid).plan.keypose.edits) == 1    # the drag's last position, once
     assert np.linalg.norm(doc.key_pose_handles(uid, 1)["hand_r"] - (h0 + [0, 0, 0.1])) < 0.01
-    # the old take stays on show until the edited plan's motion arrives
+    # at once, a preview: the hypernetwork re-inbetweens the old motion to the edited final grasp
+    # (the approach is the old one's), until the edited plan's motion arrives
     rt = doc.rt(uid)
-    assert rt.state == "ready" and rt.interaction is old_inter and doc.needs_generation() == [uid]
+    assert rt.state == "ready" and doc.needs_generation() == [uid]
+    preview = rt.interaction
+    assert preview is not old_inter and preview.meta.get("preview") and preview.approach is old_inter.approach
+    moved = (doc.take(uid).obj_transl[-1] - old_take.obj_transl[-1]).numpy()
+    np.testing.assert_allclose(moved, [0, 0, 0.1], atol=0.015)   # the object goes with the hand already
     new_inter = _realise(doc, pipe, uid)
     assert doc.rt(uid).interaction is new_inter and doc.needs_generation() == []
     new_take = doc.take(uid)

@@ -119,7 +119,7 @@ class RuntimeModel:
         for v in self.variant_list.variants:
             rt = self.rt(v.uid)
             want = self.motion_key(v)
-            if rt.key == want and rt.interaction is not None:
+            if rt.key == want and rt.interaction is not None and not rt.extra.get("keypose_preview"):
                 continue
             hit = self.cache.get(want)
             before = rt.state
@@ -133,9 +133,11 @@ class RuntimeModel:
                 # realised motion arrives (``store_motion``); ``needs_generation`` asks for it
                 if rt.extra.get("keypose_pending") != want:
                     rt.extra["keypose_pending"] = want
+                    self._preview_key_poses(v, rt)
                     self.events.state.emit(v.uid)
                 continue
             had = rt.interaction is not None
+            rt.extra.pop("keypose_preview", None)
             rt.interaction, rt.take, rt.take_key, rt.metrics, rt.key = None, None, None, None, None
             rt.state = "outdated" if had or before in ("outdated", "ready") else \
                 ("empty" if before not in ("failed",) else "failed")
@@ -144,9 +146,23 @@ class RuntimeModel:
                 self.events.state.emit(v.uid)
                 self.events.take.emit(v.uid)
 
+    def _preview_key_poses(self, v: Variant, rt: Any) -> None:
+        """Show an edited final grasp at once: the motion on show re-inbetweened to it by the
+        hypernetwork alone (``Interaction.rekeyed``, ~10 ms), until the realised motion arrives.
+        Nothing when the first grasp changed (the approach must be re-planned) or the motion has
+        no preview (a test fake). The preview is never cached: undo attaches the cached original."""
+        quick = getattr(rt.interaction, "rekeyed", None)
+        preview = quick(v.plan) if quick is not None and v.plan is not None else None
+        if preview is None:
+            return
+        rt.interaction, rt.take, rt.take_key, rt.metrics = preview, None, None, None
+        rt.extra["keypose_preview"] = True
+        self.events.take.emit(v.uid)
+
     def attach(self, uid: str, key: str, interaction: Any) -> None:
         rt = self.rt(uid)
         rt.extra.pop("keypose_pending", None)
+        rt.extra.pop("keypose_preview", None)
         rt.interaction, rt.key, rt.state, rt.progress, rt.error = interaction, key, "ready", 1.0, ""
         rt.extra.pop("plan_error", None)
         v = self.variant_list.variant(uid)

@@ -8,6 +8,7 @@ render queries the INRs at the taus of a timing curve, then runs the closed-form
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -183,6 +184,29 @@ class Interaction:
             dmin = self.obj_sdf.query_posed(hand, obj_rot[near], obj_t[near]).min(-1).values
             contact[near], penetration[near] = dmin < HAND_CONTACT_M, (-dmin).clamp_min(0)
         return contact, penetration
+
+    # ------------------------------------------------------------------ key-pose previews
+    def rekeyed(self, plan: Any) -> Interaction | None:
+        """A quick preview of this motion re-inbetweened to an edited final grasp keyframe (a
+        key-pose drag, toho_core/keypose.py): the hypernetwork re-runs for the manipulation alone,
+        on ``plan``'s keyframes (grasp_pose (2, 55, 6), grasp_transl (2, 3)); the approach, the foot
+        plan, the arm lift and the contact hold are this motion's. ``Pipeline.realize`` of the
+        plan replaces it a moment later with the exact motion. None when the first grasp changed
+        too (the approach would need re-planning): then only the realise shows the edit."""
+        old = self.plan
+        gp, gt = getattr(plan, "grasp_pose", None), getattr(plan, "grasp_transl", None)
+        og, ot = getattr(old, "grasp_pose", None), getattr(old, "grasp_transl", None)
+        if gp is None or gt is None or og is None or ot is None:
+            return None
+        if not (torch.equal(og[0], gp[0]) and torch.equal(ot[0], gt[0])):
+            return None
+        gp, gt = gp.float(), gt.float()
+        w = self.inbetweener.encode(gp[:1], gp[1:], gt[1:] - gt[:1], gt[:1], gp.new_zeros(1, 2))
+        man = Segment(self.manipulation.name, w, self.manipulation.duration_s, self.manipulation.foot_plan,
+                      None, self.manipulation.arm_lift)
+        return dataclasses.replace(self, manipulation=man, plan=plan,
+                                   final_obj_pose=[float(x) for x in plan.final_obj_pose],
+                                   meta={**self.meta, "grasp_pose": gp, "grasp_transl": gt, "preview": True})
 
     # ------------------------------------------------------------------ figures
     def metrics(self, take: Take) -> dict:
