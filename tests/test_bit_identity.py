@@ -5,7 +5,8 @@ the code before the #17 tidy, on 2026-12-18 for issue #14 (a deliberate change o
 the chained approach, the table in the refinement, the new weights and gait bank), and last the same
 day for issue #15 (deliberate: the goal net's latent sampled at ``limits.GRASP_TEMPERATURE`` = 0.5
 instead of 0, with redraws of grasps the refinement cannot make valid; then planted feet that
-pivot about the heel instead of twisting the ankle, footplant.PIVOT_DEG): the default
+pivot about the heel instead of twisting the ankle, footplant.PIVOT_DEG, and legs solved with a
+soft reach near straight, footplant.SOFT_IK): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -49,8 +49,10 @@ def test_a_gliding_root_gets_planted_feet(fixture_body):
     still[1:] = (p0[1:] - p0[:-1]).norm(dim=-1) < 1e-5
     assert still.float().mean() > 0.4
     # the IK reaches the planted ankles, except where the heel rises about the ball of the foot
-    # (heel-off: the ankle would dorsiflex past its 20 deg), which lifts the ankle a few cm
-    assert float((err[still] < 2e-3).float().mean()) > 0.5
+    # (heel-off: the ankle would dorsiflex past its 20 deg), which lifts the ankle a few cm, and
+    # within the soft IK's shortfall where the leg is nearly straight (SOFT_IK: at most ~5 mm)
+    assert float((err[still] < 2e-3).float().mean()) > 0.4
+    assert float((err[still] < 6e-3).float().mean()) > 0.5
     # a swinging one may fall a little short of its arc; a heel-off lifts the ankle by at most the
     # ball's lever (~0.13 m) x sin(0.8 rad), the largest heel rise the plan allows
     assert float(err.max()) < 0.14
@@ -161,3 +163,19 @@ def test_a_turn_on_the_spot_pivots_the_planted_feet_about_their_heels(fixture_bo
     assert float(moved[still & (moved < 0.05)].max()) < 2e-3                # the heel stays put
     monkeypatch.setattr(fp, "PIVOT_DEG", 1e9)                               # held at the footfall's yaw
     assert worst_turn(plan_feet(pose, transl, joints, duration_s=2.0, heels=heels)) > 60
+
+
+def test_soft_reach_eases_a_leg_towards_straight_without_a_kink():
+    """The leg's solved reach: the distance itself below SOFT_IK of the leg, then eased (slope 1
+    where the easing starts, never past the straight leg, monotonic): the knee angle has no kink
+    to snap at, as the hard clamp had."""
+    from toho_core.motion import footplant as fp
+    full = torch.tensor([0.85, 0.86])
+    d = torch.linspace(0.5, 1.2, 7001)[:, None].expand(-1, 2)
+    r = fp._soft_reach(d, full)
+    assert torch.equal(r[d <= fp.SOFT_IK * full], d[d <= fp.SOFT_IK * full])
+    assert bool((r <= full).all()) and bool((r.diff(dim=0) >= 0).all())
+    slope = r.diff(dim=0) / d.diff(dim=0)
+    assert float(slope.diff(dim=0).abs().max()) < 0.05       # no kink anywhere (the clamp's jumps 1 -> 0)
+    hard = torch.minimum(d, full)
+    assert float((hard.diff(dim=0) / d.diff(dim=0)).diff(dim=0).abs().max()) > 0.5

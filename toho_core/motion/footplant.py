@@ -35,6 +35,7 @@ MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
 DORSIFLEXION_DEG = 20.0  # AAOS ankle dorsiflexion range (the quality suite's limit)
+SOFT_IK = 0.98           # a leg's reach is eased from this fraction of its length (soft IK)
 PIVOT_DEG = 20.0         # a planted foot turns with the leg once its yaw is this far from the INR's
                          # own foot's: a person turning on the spot pivots; a foot held at its
                          # footfall yaw while the body turns twists the ankle past its 30 deg
@@ -305,6 +306,17 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
     return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), mode)
 
 
+def _soft_reach(d: Tensor, full: Tensor) -> Tensor:
+    """Hip-to-ankle distance (N, 2) the leg is solved for: ``d`` up to SOFT_IK of the straight leg
+    ``full`` (2,), then eased towards ``full`` (an exponential with slope 1 where it starts): a
+    hard clamp makes the knee's angle, and so the knee, snap as the leg nears straight (the
+    quality suite's knee pops on planted steps); the foot then falls short by a few millimetres."""
+    start = SOFT_IK * full
+    span = full - start
+    eased = start + span * (1 - torch.exp(-(d - start).clamp_min(0) / span))
+    return torch.where(d > start, eased, d)
+
+
 def _yaw(r: Tensor) -> Tensor:
     """(..., 3, 3) foot rotations -> (...,) heading of the foot's forward axis (its rest +Z) about +Y."""
     return torch.atan2(r[..., 0, 2], r[..., 2, 2])
@@ -376,7 +388,7 @@ def _solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, rot: Ten
         """Knee, ankle (N, 2, 3) and the hip, knee world rotations (N, 2, 3, 3) reaching ank."""
         d = ank - hip
         dist = d.norm(dim=-1)
-        dist_c = torch.minimum(dist.clamp_min(1e-6), 0.999 * (la + lb))
+        dist_c = _soft_reach(dist.clamp_min(1e-6), 0.999 * (la + lb))
         dist_c = torch.maximum(dist_c, (la - lb).abs() * 1.001 + 1e-4)
         ud = d / dist.clamp_min(1e-9)[..., None]
         end = hip + ud * dist_c[..., None]
