@@ -101,8 +101,6 @@ def test_out_of_range_temperature_is_refused(pipe):
 
 
 def test_the_studio_keeps_each_variants_temperature(tmp_path, fixture_body):
-    import os
-    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     from app.model import DocumentModel, files
     doc = DocumentModel()
     doc.set_body(fixture_body)
