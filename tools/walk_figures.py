@@ -13,7 +13,7 @@ import json
 import statistics
 import sys
 
-TARGETS = "step time 0.45-0.7 s and length 0.5-0.8 m (x h/1.7) in >= 95 % of steps; swing foot <= 6 m/s; " \
+TARGETS = "step time 0.45-0.7 s and length 0.5-0.8 m (x h/1.7) in >= 95 % of (walking) steps; swing foot <= 6 m/s; " \
           "pelvis acceleration over the first 0.5 s <= 3 m/s^2; facing within 20 deg while walking; " \
           "wrist <= 2.5 m/s and arm <= 25 deg while walking; no body point in the table during the approach"
 
@@ -27,10 +27,14 @@ def take_figures(row: dict) -> dict:
     h = 1.7
     st, sl = g.get("step_time_s", []), g.get("step_length_m", [])
     ok_steps = [(0.45 <= t <= 0.7) and (0.5 * h / 1.7 <= x <= 0.8 * h / 1.7) for t, x in zip(st, sl)]
+    # walking steps: the pelvis still moving as the step lands (the quality suite's step_walking;
+    # absent in files made before it: then every step counts)
+    walking = g.get("step_walking", [True] * len(st))
     init = g.get("initiation", {})
     return {
         "table_frames_in_approach": sum(1 for f in in_table if f < gf),
         "steps": len(st), "steps_ok": sum(ok_steps),
+        "walking_steps": sum(walking), "walking_steps_ok": sum(o for o, w in zip(ok_steps, walking) if w),
         "swing_foot_ms": g.get("swing_foot_peak_ms", 0.0),
         "init_acc_ms2": init.get("pelvis_mean_acc_ms2", 0.0), "init_peak_acc_ms2": init.get("pelvis_peak_acc_ms2", 0.0),
         "init_speed_ms": init.get("pelvis_speed_max_ms", 0.0),
@@ -56,6 +60,9 @@ def summarise(path: str) -> dict:
         "file": path, "date": d.get("date"), "takes": n, "plant_feet": d.get("plant_feet", True),
         "share_no_table_in_approach": share(lambda r: r["table_frames_in_approach"] == 0),
         "steps_in_range": round(sum(r["steps_ok"] for r in rows) / max(steps, 1), 3), "steps": steps,
+        "walking_steps_in_range": round(sum(r["walking_steps_ok"] for r in rows)
+                                        / max(sum(r["walking_steps"] for r in rows), 1), 3),
+        "walking_steps": sum(r["walking_steps"] for r in rows),
         "share_swing_foot_le_6": share(lambda r: r["swing_foot_ms"] <= 6.0),
         "share_init_acc_le_3": share(lambda r: r["init_acc_ms2"] <= 3.0),
         "share_facing_le_20": share(lambda r: r["facing_deg"] <= 20.0),

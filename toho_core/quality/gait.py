@@ -140,10 +140,11 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
 
     # steps: consecutive strikes of alternating feet
     heel = {"left": m[:, idx.heels[0]], "right": m[:, idx.heels[1]]}
-    times, lengths, widths = [], [], []
+    times, lengths, widths, steady = [], [], [], []
     for (f0, s0), (f1, s1) in zip(strikes, strikes[1:]):
         if s0 == s1:
             continue
+        steady.append(bool(speed[min(f1, g - 1)] >= WALKING_MS))
         d = v_pel[min(f1, g - 1)]
         d = d / max(np.linalg.norm(d), 1e-9)
         sep = (heel[s1][f1] - heel[s0][f1])[[0, 2]]
@@ -155,6 +156,10 @@ def gait(k: TakeKinematics, norms: GaitNorms = GaitNorms()) -> dict:
     out["step_time_s"] = [round(t, 3) for t in times]
     out["step_length_m"] = [round(x, 3) for x in lengths]
     out["step_width_m"] = [round(x, 3) for x in widths]
+    # gait labs measure steps in steady walking, initiation and termination left out (GAITRite,
+    # Perry & Burnfield): a step is "walking" when the pelvis still moves at >= WALKING_MS as it
+    # lands; the closing step that brings the feet together (length ~0) is not
+    out["step_walking"] = steady
     for key, vals in (("step_time_cv", times), ("step_length_cv", lengths)):
         ok = len(vals) > 1 and np.mean(vals) > 0
         out[key] = round(float(np.std(vals) / np.mean(vals)), 3) if ok else None
