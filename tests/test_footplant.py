@@ -7,7 +7,7 @@ from toho_core.body.skeleton import JOINT_INDEX as J
 from toho_core.geometry.rotations import rot6d_to_matrix
 from toho_core.metrics import heel_marker_idx
 from toho_core.motion.approach import query_chain
-from toho_core.motion.footplant import N_SAMPLES, STEP_LEN, apply_plan, leg_chain, plan_feet
+from toho_core.motion.footplant import N_SAMPLES, STEP_LEN_RANGE, apply_plan, leg_chain, plan_feet
 from toho_core.motion.timing import TimingCurve
 from toho_core.pipeline import Pipeline, standing_pose
 from toho_core.scene import Scene
@@ -111,7 +111,7 @@ def test_a_long_walk_in_little_time_still_plans_ordered_steps(fixture_body):
     # in order: neither foot ever steps back along the path, and both arrive where the root does
     step_x = plan.ankle[1:, :, 0] - plan.ankle[:-1, :, 0]                  # (S-1, 2)
     assert float(step_x.min()) >= -1e-6
-    assert plan.steps >= 4 / STEP_LEN                                      # 4 m in steps of <= STEP_LEN
+    assert plan.steps >= 4 / STEP_LEN_RANGE[1]                             # 4 m in steps of <= 0.8 m
     assert (plan.ankle[-1, :, 0] - transl[-1, 0]).abs().max() < 0.15
     new_pose, new_tr = apply_plan(plan, tau, pose, transl)
     assert torch.isfinite(new_pose).all() and torch.isfinite(new_tr).all()

@@ -29,7 +29,11 @@ from .timing import sample_at
 Tensor = torch.Tensor
 HIP, KNEE, ANKLE = ((J[f"left_{n}"], J[f"right_{n}"]) for n in ("hip", "knee", "ankle"))  # [left, right]
 N_SAMPLES = 257          # tau samples of the plan
-STEP_LEN = 0.55          # m of root travel per step, for a 1.7 m body (the corpus walkers: 0.5-0.62)
+# m of root travel per procedural step, for a 1.7 m body at 1.3 m/s: 0.425 x height (Perry &
+# Burnfield), growing with the square root of the speed (Grieve & Gear 1966; the corpus's walkers,
+# data/synth/gait.walking_steps), kept inside 0.45-0.8 m
+STEP_LEN = 0.425 * 1.7
+STEP_LEN_RANGE = (0.45, 0.8)
 SWING_S = 0.36           # longest swing (s)
 MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in order
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
@@ -231,7 +235,11 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         steps = own
         mode = "own"
     else:
-        n = max(1, math.ceil(length / (STEP_LEN * scale)))
+        sp = seg / max(duration_s / (s_n - 1), 1e-9)              # (S-1,) root speed m/s
+        v = float(sp[sp > 0.3].mean()) if bool((sp > 0.3).any()) else length / duration_s
+        step = STEP_LEN * math.sqrt(v / (1.3 * math.sqrt(scale)))
+        step = min(max(step, STEP_LEN_RANGE[0]), STEP_LEN_RANGE[1]) * scale
+        n = max(1, math.ceil(length / step))
         ln = length / n
         width = 0.5 * float((start_a[0] - start_a[1])[[0, 2]].norm())
         stance_y = float(start_a[:, 1].mean())
