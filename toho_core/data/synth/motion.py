@@ -31,6 +31,7 @@ from .tasks import BodyFrame, ObjectTrack, task_keys
 
 Array = np.ndarray
 UP = np.array([0.0, 1.0, 0.0])
+TURN_SHARE = 1 / 3     # corpus walkers that start facing away from the way to go
 
 
 def object_sdf(mesh, seed: int) -> ObjectSDF:
@@ -241,10 +242,13 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
 
     times = np.arange(0, 40.0, 1.0 / fps)
     t0 = rng.uniform(0.2, 0.5)
-    pace = rng.uniform(0.8, 1.08)                      # 1.04-1.40 m/s for a 1.7 m body
+    pace = rng.uniform(0.75, 1.05)                     # 0.98-1.37 m/s for a 1.7 m body
     step_len, step_time = walking_steps(rig.scale, pace)
+    # a third of the walkers start facing elsewhere (up to 180 deg off the way to go) and turn on
+    # the spot first: the generated scenes start at any heading
+    turn = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.7, np.pi)) if rng.random() < TURN_SHARE else 0.0
     gait = plan_walk(path, stand_yaw, times, t0, 0.9 * rig.half_width, rig.ankle_h, step_len,
-                     step_time, rng, first_foot=int(rng.integers(2)), ball=rig.ball)
+                     step_time, rng, first_foot=int(rng.integers(2)), ball=rig.ball, turn=turn)
 
     # 4. timeline of the hand
     t_r0 = gait.t_last_lift - rng.uniform(0.0, 0.25)
