@@ -100,6 +100,35 @@ def test_gait_bank_round_trip_and_bad_files(tmp_path, pipe):
         GaitBank.load(tmp_path / "other.npz")
 
 
+def test_a_start_facing_away_walks_with_a_walker_who_turned_on_the_spot(pipe):
+    """The first window comes from a corpus walker whose start turned about as much as the path's
+    pivot; a bank mined before walkers turned (no 'turn' field) loads with zeros."""
+    import dataclasses
+
+    from toho_core.motion.approach import TURN_MATCH_RAD, _walker
+    n = len(pipe.gait_bank)
+    turns = np.linspace(-np.pi, np.pi, n, endpoint=False).astype(np.float32)
+    bank = dataclasses.replace(pipe.gait_bank, turn=turns)
+    rng = np.random.default_rng(0)
+    for pivot in (0.0, 2.5, -1.2, 3.1):
+        picks = {_walker(bank, pivot, rng) for _ in range(40)}
+        off = [abs((float(turns[i]) - pivot + np.pi) % (2 * np.pi) - np.pi) for i in picks]
+        assert max(off) <= TURN_MATCH_RAD + 1e-6 and len(picks) > 1
+    one = dataclasses.replace(pipe.gait_bank, turn=np.zeros(n, np.float32) + np.float32(0.1))
+    assert _walker(one, 3.0, rng) in range(n)                  # none near: the nearest (all tie)
+    legacy = {k: getattr(pipe.gait_bank, k) for k in GaitBank.__dataclass_fields__ if k != "turn"}
+    assert np.array_equal(GaitBank(**legacy).turn, np.zeros(n, np.float32))
+
+
+def test_a_gait_bank_file_without_turns_loads(tmp_path, pipe):
+    from toho_core.motion.gait_bank import FORMAT
+    legacy = {k: getattr(pipe.gait_bank, k) for k in GaitBank.__dataclass_fields__ if k != "turn"}
+    np.savez(tmp_path / "old.npz", format=np.array(FORMAT), **legacy)
+    old = GaitBank.load(tmp_path / "old.npz")
+    assert np.array_equal(old.turn, np.zeros(len(old), np.float32))
+    assert np.array_equal(old.first_pose, pipe.gait_bank.first_pose)
+
+
 def test_a_faster_pace_walks_faster_with_longer_steps(pipe):
     """pace re-plans the walk (longer, quicker steps); the windows keep their trained length."""
     import copy

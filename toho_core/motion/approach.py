@@ -37,6 +37,7 @@ SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
 # largest joint turn between the two poses, SETTLE_S[0] + SETTLE_S_PER_RAD x angle, within SETTLE_S
 SETTLE_S = (0.8, 2.0)
 SETTLE_S_PER_RAD = 0.6
+TURN_MATCH_RAD = 0.5        # a walker's turn on the spot within this of the path's is a match
 
 
 @dataclass
@@ -112,6 +113,14 @@ def append_settle(chain: ApproachChain, pose: Tensor, transl: Tensor) -> Approac
                          [*chain.durations, settle_s], info, phase)
 
 
+def _walker(bank: GaitBank, pivot: float, rng: np.random.Generator) -> int:
+    """A corpus walker whose start turns on the spot about as much as this path's does (within
+    TURN_MATCH_RAD, else the nearest): its first window turns and steps off as this one must."""
+    off = np.abs((np.asarray(bank.turn, float) - pivot + np.pi) % (2 * np.pi) - np.pi)   # (S,) rad
+    near = np.flatnonzero(off <= max(TURN_MATCH_RAD, float(off.min()) + 1e-6))
+    return int(near[rng.integers(len(near))])
+
+
 def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None, start_transl: Tensor,
                 grasp_pose: Tensor, grasp_transl: Tensor, j0: Tensor, height: float,
                 window_s: float, rng: np.random.Generator, pace: float = 1.0) -> ApproachChain:
@@ -132,7 +141,7 @@ def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | Non
                              {"windows": 1, "reason": "no gait bank"})
     # the walker: one corpus person (style, speed, cadence), scaled to this body's height; the
     # chain starts from that person's standing pose (facing the start heading, at the start)
-    i = int(rng.integers(len(bank)))
+    i = _walker(bank, float(path.pivot), rng)
     r_i = height / float(bank.height[i])
     if start_pose is None:
         heading = float(path.yaw[0] - path.pivot)

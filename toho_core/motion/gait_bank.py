@@ -47,7 +47,9 @@ class GaitBank:
     walking, stride (S,) strides per second; start_pose (S, 55, 6) its standing first frame (root
     yaw relative to its facing), start_pelvis_y (S,) m; first_pose (S, 55, 6), first_dist (S,) m, first_phase
     (S,), first_pelvis_y (S,) m; last_* the same one window before the grasp (dist: still to walk);
-    cruise_pose (S, C, 55, 6), cruise_phase (S, C), cruise_pelvis_y (S, C), cruise_n (S,) valid."""
+    cruise_pose (S, C, 55, 6), cruise_phase (S, C), cruise_pelvis_y (S, C), cruise_n (S,) valid;
+    turn (S,) rad the turn on the spot before the walk (+ = left: facing as the pelvis starts to move
+    minus facing at the start; ~0 for walkers that step straight off; zeros in banks mined before it)."""
 
     height: Array
     speed: Array
@@ -66,6 +68,11 @@ class GaitBank:
     cruise_phase: Array
     cruise_pelvis_y: Array
     cruise_n: Array
+    turn: Array | None = None
+
+    def __post_init__(self) -> None:
+        if self.turn is None:
+            self.turn = np.zeros(len(self.height), np.float32)
 
     def __len__(self) -> int:
         return int(self.height.shape[0])
@@ -89,10 +96,11 @@ class GaitBank:
             fmt = str(z["format"]) if "format" in z.files else "?"
             if fmt != FORMAT:
                 raise InputError(f"gait bank '{path}' has format '{fmt}', expected '{FORMAT}'")
-            missing = [k for k in cls.__dataclass_fields__ if k not in z.files]
+            optional = ("turn",)
+            missing = [k for k in cls.__dataclass_fields__ if k not in z.files and k not in optional]
             if missing:
                 raise InputError(f"gait bank '{path}' lacks {', '.join(missing)}")
-            return cls(**{k: np.asarray(z[k]) for k in cls.__dataclass_fields__})
+            return cls(**{k: np.asarray(z[k]) for k in cls.__dataclass_fields__ if k in z.files})
 
 
 # ---------------------------------------------------------------------- mining the corpus
@@ -153,6 +161,9 @@ def mine_sequence(seq, body) -> dict | None:
     keep = cruise[::2][:MAX_CRUISE]
     pel_y = j[:, J["pelvis"], 1]             # pelvis height above the floor (y = 0)
     face0 = float(np.arctan2(rot[0, 0, 2], rot[0, 2, 2]))
+    moving = np.flatnonzero(speed[:g] > 0.3)
+    m0 = int(moving[0]) if len(moving) else 0
+    turn = float((np.arctan2(rot[m0, 0, 2], rot[m0, 2, 2]) - face0 + np.pi) % (2 * np.pi) - np.pi)
     return {"height": height, "speed": float(np.median(speed[cruise])), "stride": abs(stride),
             "start_pose": _canonical(seq.pose[0], face0), "start_pelvis_y": float(pel_y[0]),
             "first_pose": _canonical(seq.pose[i_first], yaw[i_first]), "first_dist": float(arc[i_first]),
@@ -160,7 +171,8 @@ def mine_sequence(seq, body) -> dict | None:
             "last_pose": _canonical(seq.pose[i_last], yaw[i_last]), "last_dist": float(arc[g] - arc[i_last]),
             "last_phase": float(ph[i_last]), "last_pelvis_y": float(pel_y[i_last]),
             "cruise_pose": np.stack([_canonical(seq.pose[i], yaw[i]) for i in keep]),
-            "cruise_phase": ph[keep].astype(np.float32), "cruise_pelvis_y": pel_y[keep].astype(np.float32)}
+            "cruise_phase": ph[keep].astype(np.float32), "cruise_pelvis_y": pel_y[keep].astype(np.float32),
+            "turn": turn}
 
 
 def build_gait_bank(folder: str | os.PathLike, body, limit: int | None = None,
@@ -194,4 +206,4 @@ def build_gait_bank(folder: str | os.PathLike, body, limit: int | None = None,
                     col("first_pose"), col("first_dist"),
                     col("first_phase"), col("first_pelvis_y"), col("last_pose"), col("last_dist"),
                     col("last_phase"), col("last_pelvis_y"), cruise_pose, cruise_phase, cruise_y,
-                    np.array([len(r["cruise_phase"]) for r in rows], np.int32))
+                    np.array([len(r["cruise_phase"]) for r in rows], np.int32), col("turn"))
