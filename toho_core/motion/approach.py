@@ -31,7 +31,8 @@ Tensor = torch.Tensor
 SHORT_FIRST = 0.35          # a walk of less than this x the first key's distance before the last key: one window
 MERGE_BELOW = 0.7           # a middle shorter than this many windows joins the first window
 SPEED_SLACK = 0.12          # the middle of the walk may go this much faster or slower to stay in step
-SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach (as before chaining)
+SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach for a walker who cruises at CRUISE_REF_MS
+CRUISE_REF_MS = 1.07        # the bundled gait bank's median cruise speed (m/s)
 SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
 # the settle (a chosen start pose into the walker's stand, in place): its length grows with the
 # largest joint turn between the two poses, SETTLE_S[0] + SETTLE_S_PER_RAD x angle, within SETTLE_S
@@ -148,7 +149,10 @@ def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | Non
         start_pose = turn_root(bank.start_pose[i], heading)
         start_transl = start_transl.clone()
         start_transl[1] = float(bank.start_pelvis_y[i]) * r_i - float(j0[1])
-    one_s = max(W, length / SHORT_WALK_SPEED + SHORT_EXTRA_S)
+    # a short walk is one window, as long as this walker takes for it (walkers differ in speed, so
+    # variants of a scene do too; people walk a short way slower than they cruise)
+    walker_speed = float(bank.speed[i]) * r_i * pace * SHORT_WALK_SPEED / CRUISE_REF_MS
+    one_s = max(W, length / walker_speed + SHORT_EXTRA_S)
     one = ApproachChain(torch.stack([start_pose, grasp_pose]), torch.stack([start_transl, grasp_transl]),
                         [one_s], {"windows": 1, "reason": "short", "walker": i},
                         torch.tensor([[0.0, float(bank.stride[i]) * max(one_s - 1.2, 0.0)]]))

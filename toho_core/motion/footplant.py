@@ -34,7 +34,10 @@ N_SAMPLES = 257          # tau samples of the plan
 # data/synth/gait.walking_steps), kept inside 0.45-0.8 m
 STEP_LEN = 0.425 * 1.7
 STEP_LEN_RANGE = (0.45, 0.8)
-SWING_S = 0.36           # longest swing (s)
+SWING_S = 0.5            # longest swing (s)
+# a swing is 40 % of the stride, 0.8 of a step (Perry & Burnfield): a shorter one whips the foot
+# through its 2-step-length arc (the quality suite's fast swing feet and knee pops)
+SWING_OF_STEP = 0.8
 MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in order
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
@@ -254,7 +257,7 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         first, prev_land = 1, 0.0
         for k, t_land in enumerate(lands, start=1):
             f = first if k % 2 else 1 - first
-            t_sw = min(SWING_S, 0.65 * (t_land - prev_land))
+            t_sw = min(SWING_S, SWING_OF_STEP * (t_land - prev_land))
             if k < n:
                 p, yaw = at_arc(k * ln)
                 side = 1.0 if f == 0 else -1.0                    # left foot on the body's left
@@ -266,7 +269,7 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
             prev_land = t_land
         t_close = max(min(prev_land + 0.5, duration_s - 0.05), prev_land + MIN_STEP_S)
         f = 1 - steps[-1][0]                                      # the trailing foot closes up
-        steps.append((f, t_close, min(SWING_S, 0.65 * (t_close - prev_land)), end_a[f].clone(),
+        steps.append((f, t_close, min(SWING_S, SWING_OF_STEP * (t_close - prev_land)), end_a[f].clone(),
                       end_r[f].clone(), lift_h))
 
     ankle = torch.empty(s_n, 2, 3)
@@ -280,7 +283,7 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         a_old, r_old = cur[f]
         ph = ((u - t_lift) / max(t_sw, 1e-6)).clamp(0, 1)         # (S,)
         # horizontal motion only once the foot is off the floor (a lifted step)
-        sig = (_smoothstep((ph - 0.15) / 0.65) if lift > 0 else _smoothstep(ph))[:, None]
+        sig = (_smoothstep((ph - 0.1) / 0.8) if lift > 0 else _smoothstep(ph))[:, None]
         pos = a_old + (a_new - a_old) * sig
         # the foot leaves and meets the floor at rest: a lift profile with a steep start (the
         # old sin^0.4) kicks the knee at every toe-off and heel strike (the quality suite's pops)
