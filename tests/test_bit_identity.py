@@ -6,9 +6,10 @@ the chained approach, the table in the refinement, the new weights and gait bank
 day for issue #15 (deliberate: the goal net's latent sampled at ``limits.GRASP_TEMPERATURE`` = 0.5
 instead of 0, with redraws of grasps the refinement cannot make valid; then planted feet that
 pivot about the heel instead of twisting the ankle, footplant.PIVOT_DEG, and legs solved with a
-soft reach near straight, footplant.SOFT_IK), and last for issue #14 item 1 (deliberate: weights
-and gait bank retrained on the corpus whose walkers walk at 1-1.4 m/s with initiation, termination
-and turns on the spot; walkers matched to the path's pivot; planted swings of 0.8 of a step): the default
+soft reach near straight, footplant.SOFT_IK), and last for issue #14 (deliberate: planted swings
+of 0.8 of a step that move forward once the foot is up, steps scaled with the root's speed, full
+lifts on the INR's own footfalls, heel-off re-solved until the ankle is in range, short approaches
+as long as their walker takes): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -31,8 +31,7 @@ Tensor = torch.Tensor
 SHORT_FIRST = 0.35          # a walk of less than this x the first key's distance before the last key: one window
 MERGE_BELOW = 0.7           # a middle shorter than this many windows joins the first window
 SPEED_SLACK = 0.12          # the middle of the walk may go this much faster or slower to stay in step
-SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach for a walker who cruises at CRUISE_REF_MS
-CRUISE_REF_MS = 1.07        # the bundled gait bank's median cruise speed (m/s)
+SHORT_WALK_SPEED = 1.1      # m/s: sizes a one-window approach for a walker at the bank's median speed
 SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
 # the settle (a chosen start pose into the walker's stand, in place): its length grows with the
 # largest joint turn between the two poses, SETTLE_S[0] + SETTLE_S_PER_RAD x angle, within SETTLE_S
@@ -151,7 +150,7 @@ def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | Non
         start_transl[1] = float(bank.start_pelvis_y[i]) * r_i - float(j0[1])
     # a short walk is one window, as long as this walker takes for it (walkers differ in speed, so
     # variants of a scene do too; people walk a short way slower than they cruise)
-    walker_speed = float(bank.speed[i]) * r_i * pace * SHORT_WALK_SPEED / CRUISE_REF_MS
+    walker_speed = float(bank.speed[i]) * r_i * pace * SHORT_WALK_SPEED / float(np.median(bank.speed))
     one_s = max(W, length / walker_speed + SHORT_EXTRA_S)
     one = ApproachChain(torch.stack([start_pose, grasp_pose]), torch.stack([start_transl, grasp_transl]),
                         [one_s], {"windows": 1, "reason": "short", "walker": i},

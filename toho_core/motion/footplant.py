@@ -42,6 +42,7 @@ MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
 DORSIFLEXION_DEG = 20.0  # AAOS ankle dorsiflexion range (the quality suite's limit)
+HEEL_OFF_PASSES = 3      # heel-off re-solves of the leg IK (each lifted heel moves the knee)
 SOFT_IK = 0.98           # a leg's reach is eased from this fraction of its length (soft IK)
 PIVOT_DEG = 20.0         # a planted foot turns with the leg once its yaw is this far from the INR's
                          # own foot's: a person turning on the spot pivots; a foot held at its
@@ -175,7 +176,7 @@ def _own_steps(ch: dict, u: Tensor, xz: Tensor, scale: float, length: float
         t_land = float(u[i])
         t_sw = max(float(u[i] - u[last_end[f]]), 2 * dt)
         lift = float((a[last_end[f]:i + 1, f, 1] - a[k, f, 1]).amax().clamp_min(0.0))
-        steps.append((f, t_land, t_sw, a[k, f].clone(), ch["g_ankle"][k, f].clone(), max(lift, 0.5 * LIFT * scale)))
+        steps.append((f, t_land, t_sw, a[k, f].clone(), ch["g_ankle"][k, f].clone(), max(lift, LIFT * scale)))
         last_end[f] = j
     steps.sort(key=lambda st: st[1])
     return steps
@@ -283,7 +284,7 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         a_old, r_old = cur[f]
         ph = ((u - t_lift) / max(t_sw, 1e-6)).clamp(0, 1)         # (S,)
         # horizontal motion only once the foot is off the floor (a lifted step)
-        sig = (_smoothstep((ph - 0.1) / 0.8) if lift > 0 else _smoothstep(ph))[:, None]
+        sig = (_smoothstep((ph - 0.2) / 0.65) if lift > 0 else _smoothstep(ph))[:, None]
         pos = a_old + (a_new - a_old) * sig
         # the foot leaves and meets the floor at rest: a lift profile with a steep start (the
         # old sin^0.4) kicks the knee at every toe-off and heel strike (the quality suite's pops)
@@ -426,8 +427,10 @@ def _solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, rot: Ten
     neutral = _angle(j[list(KNEE)] - j[list(ANKLE)], foot)         # (2,) rest shin-foot angle
     df_own = neutral - _angle(ch["knee"] - ch["ankle"], (ch["g_ankle"] @ foot[..., None])[..., 0])
     allowed = torch.maximum(torch.full_like(df_own, math.radians(DORSIFLEXION_DEG)), df_own)
-    over = (neutral - _angle(knee - end, (rot_a @ foot[..., None])[..., 0]) - allowed).clamp(0, 0.8)
-    if bool((over > 0).any()):
+    for _ in range(HEEL_OFF_PASSES):   # a lifted heel moves the knee: check again
+        over = (neutral - _angle(knee - end, (rot_a @ foot[..., None])[..., 0]) - allowed).clamp(0, 0.8)
+        if not bool((over > 0).any()):
+            break
         ball = ank + (rot_a @ foot[..., None])[..., 0]
         lateral = rot_a[..., :, 0]                                 # the foot's rest +X in the world
         best = None
