@@ -120,6 +120,40 @@ def test_a_start_facing_away_walks_with_a_walker_who_turned_on_the_spot(pipe):
     assert np.array_equal(GaitBank(**legacy).turn, np.zeros(n, np.float32))
 
 
+def test_a_start_facing_away_turns_on_the_spot_before_the_walk(pipe, far):
+    """The bundled bank has no walker who turned before stepping off: a start with its back to the
+    table settles in place onto the path's heading (window 0, no translation), and the walk's first
+    window starts facing the way it walks; a bank with such a walker walks off without the settle."""
+    import dataclasses
+
+    from toho_core.geometry.rotations import rot6d_to_matrix
+    from toho_core.motion.approach import plan_chain
+    _, inters = far
+    it = inters[0]
+    info = it.meta["approach"]
+    assert info["settle_windows"] == [0] and info["settle_s"] > 1.0, info
+    b = it.approach.bounds.numpy()
+    tau = torch.linspace(float(b[0]), float(b[1]), 9, dtype=torch.float64).float()
+    pose, transl = it._segment(it.approach, tau, plant_feet=False)
+    assert float((transl[:, [0, 2]] - transl[0, [0, 2]]).norm(dim=-1).max()) < 0.02   # in place
+    yaw = lambda p: float(torch.atan2(rot6d_to_matrix(p[0])[0, 2], rot6d_to_matrix(p[0])[2, 2]))
+    turned = abs((yaw(pose[-1]) - yaw(pose[0]) + np.pi) % (2 * np.pi) - np.pi)
+    assert turned > np.deg2rad(120), np.rad2deg(turned)                   # the back-to-it start turns
+    # with a walker who turned as much, the chain keeps the turn for the INR's first window
+    from toho_core.motion.floor_path import FloorPath
+    z = np.linspace(0.0, 3.0, 301)
+    path = FloorPath(np.stack([np.zeros_like(z), z], -1), np.zeros_like(z), z, pivot=3.0)
+    turner = dataclasses.replace(pipe.gait_bank, turn=np.full(len(pipe.gait_bank), 3.0, np.float32))
+    j0 = pipe.body.rest_joints(torch.zeros(1, 10))[0, 0]
+    grasp, at = pipe.gait_bank.last_pose[0], torch.tensor([0.0, 0.0, 3.0])
+    grasp = torch.as_tensor(grasp)
+    rng = np.random.default_rng(0)
+    plain = plan_chain(pipe.gait_bank, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S, rng)
+    matched = plan_chain(turner, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S, rng)
+    assert plain.info.get("settle_windows") == [0]
+    assert "settle_windows" not in matched.info
+
+
 def test_a_gait_bank_file_without_turns_loads(tmp_path, pipe):
     from toho_core.motion.gait_bank import FORMAT
     legacy = {k: getattr(pipe.gait_bank, k) for k in GaitBank.__dataclass_fields__ if k != "turn"}

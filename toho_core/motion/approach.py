@@ -18,6 +18,7 @@ choice is drawn from the variant's seed: two variants walk with different people
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +39,9 @@ SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
 SETTLE_S = (0.8, 2.0)
 SETTLE_S_PER_RAD = 0.6
 TURN_MATCH_RAD = 0.5        # a walker's turn on the spot within this of the path's is a match
+# a start facing more than this off the path, with no corpus walker that turned so, settles onto the
+# path's heading in place before the walk (a turn on the spot; the INR never learned one)
+PIVOT_SETTLE_RAD = np.deg2rad(45.0)
 
 
 @dataclass
@@ -77,12 +81,28 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
     joint turning along its shortest arc on an ease-in-out (:func:`settle_query`, not the INR).
     The INR learned to set off only from the corpus's standing poses: from any other pose its first
     steps jerk (a 0.8-1.2 m/s pelvis start in one frame), and an INR window in place between two
-    standing poses lunges and swings its arms; the settle is what a person does, then walks."""
-    if settle is None or bank is None or len(bank) == 0:
+    standing poses lunges and swings its arms; the settle is what a person does, then walks.
+    A start facing more than PIVOT_SETTLE_RAD off the path, where no walker of the bank turned as
+    much before stepping off, gets the same settle: in place onto the path's heading, then the
+    walk (from the walker's stand when no pose was chosen)."""
+    if bank is None or len(bank) == 0:
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
+    pivot = float(path.pivot)
+    unmatched = abs(pivot) > PIVOT_SETTLE_RAD and \
+        float(np.abs((np.asarray(bank.turn, float) - pivot + np.pi) % (2 * np.pi) - np.pi).min()) > TURN_MATCH_RAD
+    if settle is None and not unmatched:
+        return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
+                           window_s, rng, pace)
+    if unmatched:
+        # no corpus walker turned like this before stepping off (the INR's first window would
+        # twist and lunge through the turn): the walk starts facing the path, and a settle in place
+        # turns the body onto it first (from the chosen pose, or from the walker's stand facing away)
+        path = dataclasses.replace(path, pivot=0.0)
     c = _plan_chain(bank, path, None, start_transl, grasp_pose, grasp_transl, j0, height, window_s,
                     rng, pace)
+    if settle is None:
+        settle = (turn_root(c.poses[0], -pivot), c.transl[0].clone())
     phase = None if c.phase is None else torch.cat([torch.zeros(1, 2), c.phase])   # cycles 0: no clock
     settle_s = settle_duration(settle[0], c.poses[0])
     info = {**c.info, "settle_s": round(settle_s, 3), "windows": len(c.durations) + 1,
