@@ -89,8 +89,7 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
     pivot = float(path.pivot)
-    unmatched = abs(pivot) > PIVOT_SETTLE_RAD and \
-        float(np.abs((np.asarray(bank.turn, float) - pivot + np.pi) % (2 * np.pi) - np.pi).min()) > TURN_MATCH_RAD
+    unmatched = abs(pivot) > PIVOT_SETTLE_RAD and float(_turn_off(bank, pivot).min()) > TURN_MATCH_RAD
     if settle is None and not unmatched:
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
@@ -133,10 +132,15 @@ def append_settle(chain: ApproachChain, pose: Tensor, transl: Tensor) -> Approac
                          [*chain.durations, settle_s], info, phase)
 
 
+def _turn_off(bank: GaitBank, pivot: float) -> np.ndarray:
+    """(S,) rad how far each walker's turn on the spot is from ``pivot`` (wrapped to [0, pi])."""
+    return np.abs((np.asarray(bank.turn, float) - pivot + np.pi) % (2 * np.pi) - np.pi)
+
+
 def _walker(bank: GaitBank, pivot: float, rng: np.random.Generator) -> int:
     """A corpus walker whose start turns on the spot about as much as this path's does (within
     TURN_MATCH_RAD, else the nearest): its first window turns and steps off as this one must."""
-    off = np.abs((np.asarray(bank.turn, float) - pivot + np.pi) % (2 * np.pi) - np.pi)   # (S,) rad
+    off = _turn_off(bank, pivot)
     near = np.flatnonzero(off <= max(TURN_MATCH_RAD, float(off.min()) + 1e-6))
     return int(near[rng.integers(len(near))])
 
