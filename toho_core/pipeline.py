@@ -455,6 +455,7 @@ class Pipeline:
         way), then one manipulation window. The approach is empty (grasp_frame 0). ``seed`` names
         the take (the goal net's latent is its mean: nothing is drawn)."""
         from .models.goalnet import object_bps
+        from .optim.carry import place_carried_hand
         from .optim.grasp import current_offsets, refine_grasps
         self._check_scene(scene)
         if scene.object.pinned_final is None:
@@ -483,7 +484,11 @@ class Pipeline:
         pose[:, fingers] = first_pose[:, fingers]
         ref = refine_grasps(self.body, betas[None], pose, raw.transl, off, gobj, obj_r, obj_t,
                             rhand99=ids, table=self._table_slab(scene, frame))
-        end_pose, end_transl = self._to_world(ref.pose, ref.transl, betas, frame)
+        # the refinement leaves the hand centimetres from the carried grasp: the arm is placed so
+        # the wrist holds the object at the pinned pose exactly as it holds it now
+        k_pose, k_transl, _ = place_carried_hand(self.body, betas, ref.pose[0], ref.transl[0], first_pose[0],
+                                                 first_transl_s[0], (r0_s, t0_s), (obj_r[0], obj_t[0]))
+        end_pose, end_transl = self._to_world(k_pose[None], k_transl[None], betas, frame)
         gp = torch.stack([grasp_pose.float(), end_pose[0]])
         gt = torch.stack([grasp_transl.float(), end_transl[0]])
         weights = self.inbetweener.encode(gp[:1], gp[1:], gt[1:] - gt[:1], gt[:1], torch.zeros(1, 2))
