@@ -28,10 +28,10 @@ import math
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 
 from ..body.skeleton import JOINT_INDEX as J
 from ..body.skeleton import PARENTS
+from ..geometry.limb_ik import two_bone
 from ..geometry.rotations import (
     matrix_to_quaternion,
     matrix_to_rot6d,
@@ -177,7 +177,7 @@ def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints:
         g_w = g_e @ r[:, wr]
         target = p_w.clone()
         target[:, 1] += lift[on, side]
-        g_s2, g_e2 = _two_bone(p_s, p_e, p_w, target, g_s, g_e)
+        g_s2, g_e2 = two_bone(p_s, p_e, p_w, target, g_s, g_e)
         keep_world = matrix_to_quaternion(g_e2.transpose(-1, -2) @ g_w)
         hand = quaternion_to_matrix(slerp_quaternion(keep_world, matrix_to_quaternion(r[:, wr]),
                                                      keep_world.new_full(keep_world.shape[:1], HAND_FOLLOW)))
@@ -185,34 +185,3 @@ def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints:
         rows = on.nonzero()[:, 0]
         pose[rows[:, None], torch.tensor([sh, el, wr])] = matrix_to_rot6d(local)
     return pose
-
-
-def _rotation_between(a: Tensor, b: Tensor) -> Tensor:
-    """(N, 3, 3) the smallest rotation taking direction a (N, 3) to b (N, 3) (Rodrigues)."""
-    a, b = F.normalize(a, dim=-1), F.normalize(b, dim=-1)
-    v = torch.linalg.cross(a, b)
-    c = (a * b).sum(-1).clamp(min=-1 + 1e-6)
-    k = torch.zeros(a.shape[0], 3, 3, dtype=a.dtype)
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    k = k - k.transpose(-1, -2)
-    eye = torch.eye(3, dtype=a.dtype).expand_as(k)
-    return eye + k + (k @ k) / (1 + c)[:, None, None]
-
-
-def _two_bone(s: Tensor, e: Tensor, w: Tensor, target: Tensor, g_s: Tensor, g_e: Tensor
-              ) -> tuple[Tensor, Tensor]:
-    """Shoulder/elbow global rotations putting the wrist at ``target`` with the bone lengths kept
-    and the elbow in the plane it had (its swivel). s, e, w, target (N, 3); g_s, g_e (N, 3, 3)."""
-    a = (e - s).norm(dim=-1)
-    b = (w - e).norm(dim=-1)
-    to = target - s
-    d = to.norm(dim=-1).clamp(min=(a - b).abs() + 1e-4, max=a + b - 1e-4)
-    u = F.normalize(to, dim=-1)
-    side = (e - s) - ((e - s) * u).sum(-1, keepdim=True) * u            # the elbow's swivel direction
-    v = F.normalize(side, dim=-1, eps=1e-9)
-    cos_a = ((a * a + d * d - b * b) / (2 * a * d)).clamp(-1, 1)
-    e2 = s + a[:, None] * (cos_a[:, None] * u + (1 - cos_a ** 2).clamp_min(0).sqrt()[:, None] * v)
-    w2 = s + d[:, None] * u
-    r1 = _rotation_between(e - s, e2 - s)
-    r2 = _rotation_between((r1 @ (w - e)[..., None])[..., 0], w2 - e2)
-    return r1 @ g_s, r2 @ r1 @ g_e

@@ -3,8 +3,8 @@
 A put-down keeps the grasp the hand already holds. The goal net and the refinement give the final
 keyframe's body; the hand is then placed exactly where the carried wrist-to-object transform puts it
 at the pinned object pose, so the paper's closed-form object motion (fingertips relative to the
-palm) ends with the object on the spot. Only the right shoulder, elbow and wrist turn; the elbow
-stays in the plane it bent in.
+palm) ends with the object on the spot. Only the right shoulder, elbow and wrist turn (the
+two-bone IK of geometry/limb_ik.py); the elbow stays in the plane it bent in.
 """
 
 from __future__ import annotations
@@ -12,22 +12,11 @@ from __future__ import annotations
 import torch
 
 from ..body.skeleton import JOINT_INDEX as J
+from ..geometry.limb_ik import two_bone
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 
 Tensor = torch.Tensor
 REACH = 0.999          # fraction of the straight arm the IK may use
-
-
-def _turn(a: Tensor, b: Tensor) -> Tensor:
-    """(3, 3) the smallest rotation taking direction a (3,) onto b (3,) (Rodrigues)."""
-    a = a / a.norm().clamp_min(1e-12)
-    b = b / b.norm().clamp_min(1e-12)
-    v = torch.linalg.cross(a, b)
-    c = torch.dot(a, b)
-    k = torch.tensor([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]], dtype=a.dtype)
-    if float(v.norm()) < 1e-9:
-        return torch.eye(3, dtype=a.dtype)
-    return torch.eye(3, dtype=a.dtype) + k + k @ k * (1.0 / (1.0 + c))
 
 
 def place_carried_hand(body, betas: Tensor, pose: Tensor, transl: Tensor, carried_pose: Tensor,
@@ -59,20 +48,9 @@ def place_carried_hand(body, betas: Tensor, pose: Tensor, transl: Tensor, carrie
         transl = transl + d / d.norm() * short
         joints, rots = fk(pose, transl)
         sh, el, wr = (joints[J[f"right_{n}"]] for n in ("shoulder", "elbow", "wrist"))
-        d = w_pos - sh
-    dist = float(d.norm())
-    u = d / dist
-    pole = (el - sh) - torch.dot(el - sh, u) * u                             # the elbow's bend
-    if float(pole.norm()) < 1e-6:
-        pole = rots[J["right_shoulder"]][:, 1]
-    v = pole / pole.norm()
-    cos_a = (la ** 2 + dist ** 2 - lb ** 2) / (2 * la * dist)
-    ang = torch.arccos(torch.tensor(cos_a, dtype=dt).clamp(-1, 1))
-    el_new = sh + la * (torch.cos(ang) * u + torch.sin(ang) * v)
-    d1 = _turn(el - sh, el_new - sh)
-    r_sh = d1 @ rots[J["right_shoulder"]]
-    d2 = _turn(d1 @ (wr - el), w_pos - el_new)
-    r_el = d2 @ d1 @ rots[J["right_elbow"]]
+    g_sh, g_el = two_bone(sh[None], el[None], wr[None], w_pos[None], rots[J["right_shoulder"]][None],
+                          rots[J["right_elbow"]][None], straight_pole=rots[J["right_shoulder"]][None, :, 1])
+    r_sh, r_el = g_sh[0], g_el[0]
     out = pose.to(dt).clone()
     parent = rots[J["right_collar"]]
     for name, g, up in (("right_shoulder", r_sh, parent), ("right_elbow", r_el, r_sh),
