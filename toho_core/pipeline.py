@@ -485,8 +485,11 @@ class Pipeline:
         ref = refine_grasps(self.body, betas[None], pose, raw.transl, off, gobj, obj_r, obj_t,
                             rhand99=ids, table=self._table_slab(scene, frame))
         # the refinement leaves the hand centimetres from the carried grasp: the arm is placed so
-        # the wrist holds the object at the pinned pose exactly as it holds it now
-        k_pose, k_transl, _ = place_carried_hand(self.body, betas, ref.pose[0], ref.transl[0], first_pose[0],
+        # the wrist holds the object at the pinned pose exactly as it holds it now, with the same
+        # fingers (the refinement moves them; stage 4 reads the object off the fingertips)
+        held = ref.pose.clone()
+        held[:, fingers] = first_pose[:, fingers]
+        k_pose, k_transl, _ = place_carried_hand(self.body, betas, held[0], ref.transl[0], first_pose[0],
                                                  first_transl_s[0], (r0_s, t0_s), (obj_r[0], obj_t[0]))
         end_pose, end_transl = self._to_world(k_pose[None], k_transl[None], betas, frame)
         gp = torch.stack([grasp_pose.float(), end_pose[0]])
