@@ -43,6 +43,53 @@ def solve_chain(world_rot: np.ndarray, world_pos: np.ndarray, chain: tuple[int, 
     return out
 
 
+def collar_assist(world_rot: np.ndarray, world_pos: np.ndarray, collar: int, chain: tuple[int, int, int],
+                  target: np.ndarray, weight: np.ndarray, reach: float = 0.999,
+                  max_deg: float = 25.0) -> tuple[np.ndarray, np.ndarray]:
+    """Turn the collar (clavicle) towards a hand target the arm cannot reach (a rig with a
+    shorter arm than ours): the shoulder moves along its sphere about the collar joint until the
+    target is within ``reach`` x the straight arm, at most ``max_deg``; a person reaching far
+    protracts and lifts the shoulder girdle the same way. Returns new world rotations (the
+    collar's only; the arm keeps its world rotations) and positions (the arm's three joints
+    moved with the shoulder) for :func:`solve_chain`. Frames in reach are left as they are."""
+    up, lo, end = chain
+    rot, pos = world_rot.copy(), world_pos.copy()
+    c, s = world_pos[:, collar], world_pos[:, up]
+    len_arm = float(np.median(np.linalg.norm(world_pos[:, lo] - s, axis=-1)
+                            + np.linalg.norm(world_pos[:, end] - world_pos[:, lo], axis=-1)))
+    goal = world_pos[:, end] + weight[:, None] * (target - world_pos[:, end])
+    short = np.linalg.norm(goal - s, axis=-1) - reach * len_arm
+    on = (short > 0) & (weight > 1e-6)
+    if not on.any():
+        return rot, pos
+    r = np.linalg.norm(s[on] - c[on], axis=-1)                       # (N,) collar length
+    to_g = goal[on] - c[on]
+    dist = np.linalg.norm(to_g, axis=-1)
+    v = s[on] - c[on]
+    phi0 = np.arccos(np.clip((v * to_g).sum(-1) / np.maximum(r * dist, 1e-12), -1, 1))
+    # the angle between the collar and the goal at which the shoulder is reach x arm from it
+    L = reach * len_arm
+    phi = np.arccos(np.clip((r ** 2 + dist ** 2 - L ** 2) / np.maximum(2 * r * dist, 1e-12), -1, 1))
+    turn = np.clip(phi0 - phi, 0.0, np.deg2rad(max_deg))             # (N,) rad
+    axis = np.cross(v, to_g)
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    d = _axis_angle(axis, turn)                                      # (N, 3, 3) world delta
+    rot[on, collar] = d @ world_rot[on, collar]
+    s_new = c[on] + np.einsum("nij,nj->ni", d, v)
+    for b in chain:
+        pos[on, b] = world_pos[on, b] + (s_new - s[on])
+    return rot, pos
+
+
+def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(N, 3) unit axes, (N,) angles -> (N, 3, 3) rotations (Rodrigues)."""
+    k = np.zeros((len(axis), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    k = k - k.transpose(0, 2, 1)
+    sa, ca = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + sa * k + (1 - ca) * (k @ k)
+
+
 def contact_weights(contact: np.ndarray, ramp: int) -> np.ndarray:
     """(T,) bool contact frames -> (T,) weights: 1 on contact, easing to 0 over ``ramp`` frames."""
     t = len(contact)

@@ -35,7 +35,7 @@ from ...motion.take import Take
 from ..common import build_rig, build_tracks
 from ..root_motion import heading, yaw_matrices
 from .align import Alignment, facing, leg_length, rest_offsets
-from .ik import contact_runs, contact_weights, solve_chain
+from .ik import collar_assist, contact_runs, contact_weights, solve_chain
 from .mapping import RigMapping
 from .skeleton import SkeletonAnimation, TargetSkeleton, local_from_world
 
@@ -226,6 +226,9 @@ class BoundRig:
         target = p[:, JOINT_INDEX["right_wrist"]]
         info.hand_ik_frames = int((w > 1e-6).sum())
         info.max_hand_shift_m = float((w * np.linalg.norm(target - wp[:, chain[2]], axis=-1)).max())
+        collar = self.bone.get("right_collar")
+        if collar is not None:     # a rig's shorter arm reaches with its shoulder girdle too
+            wr, wp = collar_assist(wr, wp, collar, chain, target, w)
         return solve_chain(wr, wp, chain, target, w, self._pole(chain[0], ARM_POLE))
 
     def _pole(self, upper: int, pole_ours: np.ndarray) -> np.ndarray:
