@@ -75,7 +75,7 @@ def test_the_object_is_carried_put_down_and_left(pipe, chain):
     steps = (obj[1:] - obj[:-1]).norm(dim=-1)
     assert float(steps.max()) < 0.03                                       # never jumps (30 fps)
     end = put.obj_transl[-1]
-    assert float((end - torch.tensor(SPOT[:3])).norm()) < 0.015           # at the pinned spot (arm placed)
+    assert float((end - torch.tensor(SPOT[:3])).norm()) < 0.002   # on the pinned spot (arm placed, carried fingers)
     assert float(end[1]) > 0.75                                            # above the table top
     assert float((walk.obj_transl - end).abs().max()) == 0.0               # left there
     assert bool(put.meta["manipulation"].all()) and not bool(walk.meta["manipulation"].any())
