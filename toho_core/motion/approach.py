@@ -190,9 +190,19 @@ def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | Non
     keys: list[tuple[float, np.ndarray, float]] = []    # (distance along the path, pose, pelvis y)
     y_scale = r_i
     if np.median(middle) < 0.5 * speed * W:
-        # two windows: start -> last key -> grasp; the first stretched a little to reach the key
+        # two windows: start -> last key -> grasp; the first stretched a little to reach the key,
+        # whose gait phase is (near) where this walker's own steps are by then: a key out of step
+        # makes the INR catch up half a step (a lunge)
         ok = np.flatnonzero(length - d_last > SHORT_FIRST * d_first)
-        j = int(ok[rng.integers(len(ok))]) if len(ok) else int(np.argmin(d_last))
+        if len(ok):
+            span = np.clip(W * (length - d_last[ok]) / d_first, 0.75 * W, 1.4 * W)
+            phase_own = float(bank.first_phase[i]) + stride * (span - W)
+            # out of step (cycles, <= 0.5) and stretched (a window of its trained length is best)
+            cost = _circ(bank.last_phase[ok].astype(float) - phase_own) + 0.5 * np.abs(span / W - 1)
+            best = ok[np.argsort(cost, kind="stable")[: min(5, len(ok))]]
+            j = int(best[rng.integers(len(best))])
+        else:
+            j = int(np.argmin(d_last))
         first_s = float(np.clip(W * (length - d_last[j]) / d_first, 0.75 * W, 1.4 * W))
         keys.append((length - d_last[j], bank.last_pose[j], float(bank.last_pelvis_y[j]) * r_all[j]))
         durations = [first_s, W]
@@ -290,27 +300,53 @@ def settle_query(theta_1: Tensor, theta_T: Tensor, t_1: Tensor, dt: Tensor, tau:
     return pose.to(tau.dtype), transl.to(tau.dtype)
 
 
+JOIN_BLEND = 0.15      # each side of a join between windows, this share of the shorter window is eased
+JOIN_EPS = 5e-3        # local tau step of the one-sided velocities at a join
+
+
 def query_chain(inbetweener, weights, bounds: Tensor | None, tau: Tensor) -> tuple[Tensor, Tensor]:
     """A chained segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3): each tau goes to
     its window (weights batch K, bounds (K+1,)), at the window's own tau. Without bounds, one window.
-    A window marked as a settle (``weights.meta``, :func:`mark_settle`) is :func:`settle_query`."""
+    A window marked as a settle (``weights.meta``, :func:`mark_settle`) is :func:`settle_query`.
+
+    Two windows meet at their key in position but not in velocity (each INR window only knows its
+    own two keys): the step at a join jerks the body (a pop). Each join is eased: both sides get
+    ``-dv/2 * g(s)`` with ``s`` the distance to the join, ``g(s) = s (1 - s/h)^2`` (``g(0) = 0``,
+    ``g'(0) = 1``, nothing left at ``h``), so the key is kept and the velocity at the join is the
+    mean of the two windows' (the idea of inertialization in game animation, Bollo 2016)."""
     if bounds is None:
         out = inbetweener.query(weights, tau)
         return out.pose[0], out.transl[0]
     settles = getattr(weights, "meta", {}).get(SETTLE_KEY, ())
     k = len(bounds) - 1
     b = bounds.to(tau.dtype)
+
+    def window(w: int, local: Tensor) -> tuple[Tensor, Tensor]:
+        if w in settles:
+            return settle_query(weights.theta_1[w], weights.theta_T[w], weights.t_1[w], weights.dt[w], local)
+        out = inbetweener.query(weights.select([w]), local)
+        return out.pose[0].to(tau.dtype), out.transl[0].to(tau.dtype)
+
     idx = torch.bucketize(tau, b[1:-1].contiguous(), right=True).clamp(0, k - 1)   # (N,) window of each tau
     pose = torch.empty(tau.shape[0], 55, 6, dtype=tau.dtype)
     transl = torch.empty(tau.shape[0], 3, dtype=tau.dtype)
     for w in range(k):
         m = idx == w
         if bool(m.any()):
-            local = ((tau[m] - b[w]) / (b[w + 1] - b[w])).clamp(0, 1)
-            if w in settles:
-                pose[m], transl[m] = settle_query(weights.theta_1[w], weights.theta_T[w], weights.t_1[w],
-                                                  weights.dt[w], local)
-                continue
-            out = inbetweener.query(weights.select([w]), local)
-            pose[m], transl[m] = out.pose[0].to(tau.dtype), out.transl[0].to(tau.dtype)
+            pose[m], transl[m] = window(w, ((tau[m] - b[w]) / (b[w + 1] - b[w])).clamp(0, 1))
+    ends = torch.tensor([1.0 - JOIN_EPS, 1.0], dtype=tau.dtype)
+    starts = torch.tensor([0.0, JOIN_EPS], dtype=tau.dtype)
+    for w in range(k - 1):                    # the join between window w and w + 1, at b[w + 1]
+        len_l, len_r = float(b[w + 1] - b[w]), float(b[w + 2] - b[w + 1])
+        h = JOIN_BLEND * min(len_l, len_r)
+        near = (tau - b[w + 1]).abs() < h
+        if h <= 0 or not bool(near.any()):
+            continue
+        (pl, tl), (pr, tr) = window(w, ends), window(w + 1, starts)
+        dv_pose = (pr[1] - pr[0]) / (JOIN_EPS * len_r) - (pl[1] - pl[0]) / (JOIN_EPS * len_l)   # per global tau
+        dv_tr = (tr[1] - tr[0]) / (JOIN_EPS * len_r) - (tl[1] - tl[0]) / (JOIN_EPS * len_l)
+        s_ = (tau[near] - b[w + 1]).abs()
+        g = s_ * (1 - s_ / h) ** 2                                                 # (M,)
+        pose[near] = pose[near] - 0.5 * g[:, None, None] * dv_pose[None]
+        transl[near] = transl[near] - 0.5 * g[:, None] * dv_tr[None]
     return pose, transl
