@@ -42,6 +42,8 @@ MIN_STEP_S = 0.08        # shortest time between two landings (s): keeps them in
 LIFT = 0.06              # swing apex of the ankle above its stance height (m, 1.7 m body)
 REACH = 0.995            # fraction of the straight leg a planted foot may need
 DORSIFLEXION_DEG = 20.0  # AAOS ankle dorsiflexion range (the quality suite's limit)
+DROP_HOLD_S = 0.1        # a pelvis drop (a planted foot out of reach) is held this long either side
+DROP_SIGMA_S = 0.08      # and eased in and out over this (s, a Gaussian's sigma)
 HEEL_OFF_PASSES = 3      # heel-off re-solves of the leg IK (each lifted heel moves the knee)
 SOFT_IK = 0.98           # a leg's reach is eased from this fraction of its length (soft IK)
 PIVOT_DEG = 20.0         # a planted foot turns with the leg once its yaw is this far from the INR's
@@ -283,11 +285,13 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         t_lift = t_land - t_sw
         a_old, r_old = cur[f]
         ph = ((u - t_lift) / max(t_sw, 1e-6)).clamp(0, 1)         # (S,)
-        # horizontal motion only once the foot is off the floor (a lifted step)
-        sig = (_smoothstep((ph - 0.2) / 0.65) if lift > 0 else _smoothstep(ph))[:, None]
+        # horizontal motion once the foot is off the floor (a lifted step), over 0.8 of the swing
+        # (squeezed into less, a long fast step's swing foot passes 6 m/s)
+        sig = (_smoothstep((ph - 0.1) / 0.8) if lift > 0 else _smoothstep(ph))[:, None]
         pos = a_old + (a_new - a_old) * sig
         # the foot leaves and meets the floor at rest: a lift profile with a steep start (the
-        # old sin^0.4) kicks the knee at every toe-off and heel strike (the quality suite's pops)
+        # old sin^0.4) kicks the knee at every toe-off and heel strike (the quality suite's pops);
+        # a flatter one (sin^1) leaves the heel low while it moves, which the skating measures count
         arc_h = torch.sin(math.pi * _smoothstep(ph)).clamp_min(0) ** 0.7
         pos[:, 1] = a_old[1] + (a_new[1] - a_old[1]) * _smoothstep(ph) + lift * arc_h
         r6 = matrix_to_rot6d(r_old)[None] * (1 - sig) + matrix_to_rot6d(r_new)[None] * sig
@@ -307,9 +311,15 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
     need = d[..., 1] - (lmax ** 2 - dxz2).clamp_min(0).sqrt()      # (S, 2) drop needed per leg
     drop = need.masked_fill(swinging, 0.0).amax(-1).clamp_min(0)   # a swinging foot may fall short
     if bool((drop > 0).any()):
-        drop = F.max_pool1d(drop[None, None], 9, 1, 4)[0, 0]
-        k = torch.exp(-0.5 * (torch.arange(-6, 7) / 2.0) ** 2)
-        drop = F.conv1d(F.pad(drop[None, None], (6, 6), mode="replicate"), (k / k.sum())[None, None])[0, 0]
+        # held over DROP_HOLD_S either side, then eased over DROP_SIGMA_S (seconds, not samples: a
+        # plan's samples span 1-8 s, and a drop taken up in a frame or two kicks the knees)
+        per_s = (s_n - 1) / max(duration_s, 1e-6)
+        hw = max(1, int(round(DROP_HOLD_S * per_s)))
+        drop = F.max_pool1d(drop[None, None], 2 * hw + 1, 1, hw)[0, 0]
+        sd = max(DROP_SIGMA_S * per_s, 1.0)
+        r = int(math.ceil(3 * sd))
+        k = torch.exp(-0.5 * (torch.arange(-r, r + 1) / sd) ** 2)
+        drop = F.conv1d(F.pad(drop[None, None], (r, r), mode="replicate"), (k / k.sum())[None, None])[0, 0]
         # the end poses are the keyframes themselves (their feet are reachable): never move them
         tau = torch.linspace(0, 1, s_n)
         drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
