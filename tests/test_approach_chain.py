@@ -121,15 +121,19 @@ def test_a_start_facing_away_walks_with_a_walker_who_turned_on_the_spot(pipe):
 
 
 def test_a_start_facing_away_turns_on_the_spot_before_the_walk(pipe, far):
-    """The bundled bank has no walker who turned before stepping off: a start with its back to the
-    table settles in place onto the path's heading (window 0, no translation), and the walk's first
-    window starts facing the way it walks; a bank with such a walker walks off without the settle."""
+    """With a bank that has no walker who turned before stepping off (one mined before the corpus
+    had turns), a start with its back to the table settles in place onto the path's heading
+    (window 0, no translation), and the walk's first window starts facing the way it walks; a bank
+    with such a walker walks off without the settle."""
+    import copy
     import dataclasses
 
     from toho_core.geometry.rotations import rot6d_to_matrix
     from toho_core.motion.approach import plan_chain
-    _, inters = far
-    it = inters[0]
+    scene, _ = far
+    still = copy.copy(pipe)
+    still.gait_bank = dataclasses.replace(pipe.gait_bank, turn=np.zeros(len(pipe.gait_bank), np.float32))
+    (it,) = still.generate(scene, 1, seed=2)
     info = it.meta["approach"]
     assert info["settle_windows"] == [0] and info["settle_s"] > 1.0, info
     b = it.approach.bounds.numpy()
@@ -148,7 +152,7 @@ def test_a_start_facing_away_turns_on_the_spot_before_the_walk(pipe, far):
     grasp, at = pipe.gait_bank.last_pose[0], torch.tensor([0.0, 0.0, 3.0])
     grasp = torch.as_tensor(grasp)
     rng = np.random.default_rng(0)
-    plain = plan_chain(pipe.gait_bank, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S, rng)
+    plain = plan_chain(still.gait_bank, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S, rng)
     matched = plan_chain(turner, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S, rng)
     assert plain.info.get("settle_windows") == [0]
     assert "settle_windows" not in matched.info

@@ -9,7 +9,11 @@ pivot about the heel instead of twisting the ankle, footplant.PIVOT_DEG, and leg
 soft reach near straight, footplant.SOFT_IK), and last for issue #14 (deliberate: planted swings
 of 0.8 of a step that move forward once the foot is up, steps scaled with the root's speed, full
 lifts on the INR's own footfalls, heel-off re-solved until the ankle is in range, short approaches
-as long as their walker takes): the default
+as long as their walker takes), and last for issues #14 and #18 (deliberate: weights and gait bank
+retrained on the corpus that walks like a person, joins between chained windows eased to a
+continuous velocity, the two-window walk's last key chosen in step, the put-down keeping the
+carried fingers, the planted swing's forward motion over 0.8 of the swing, a lift profile with
+bounded acceleration, the pelvis drop eased in seconds): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

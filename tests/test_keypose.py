@@ -48,8 +48,10 @@ def _within_anatomy(ed, plan_before, plan_after, key) -> None:
         assert ex <= TOLERANCE_DEG or ex <= was.get(joint, 0.0) + 0.5, (joint, ex, was.get(joint))
 
 
+# the final drink grasp holds the cup at the mouth: 5 cm nearer the body is what the forearm has
+# left (10 cm is refused, below)
 @pytest.mark.parametrize("key,kind,d", [
-    (1, "hand_r", [0.1, 0, 0]), (1, "hand_r", [0, 0.1, 0]), (1, "hand_r", [0, 0, -0.1]),
+    (1, "hand_r", [0.1, 0, 0]), (1, "hand_r", [0, 0.1, 0]), (1, "hand_r", [0, 0, -0.05]),
     (0, "hand_l", [0, 0.1, 0.05]), (1, "hand_l", [-0.05, 0.1, 0]),
     (0, "foot_r", [0.05, 0, 0.1]), (1, "foot_l", [0, 0.05, 0]),
     (1, "pelvis", [0, -0.05, 0.03]), (0, "pelvis", [0.03, 0, 0])])
@@ -103,6 +105,7 @@ def test_the_initial_grasp_is_locked_to_the_object(made):
     ("foot_r", [0, 0, 1.2], "right leg cannot reach"),
     ("foot_r", [0, 1.5, 0], "right hip .* past its range of motion"),
     ("hand_r", [0, 0, 2.5], "cannot reach"),
+    ("hand_r", [0, 0, -0.1], "right forearm .* past its range of motion"),   # the cup into the face
 ])
 def test_targets_out_of_reach_are_refused_and_change_nothing(made, kind, d, needle):
     _, scene, v, _, ed = made

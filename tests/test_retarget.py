@@ -82,7 +82,7 @@ def source(body, take):
     joints = out.joints.double().numpy()
     heels = out.markers[:, heel_marker_idx()].double()
     return {"joints": joints, "skate": float(foot_skating_ratio(heels, [0, 1], fps=take.fps)),
-            "drift": planted_drift(heels.numpy()),
+            "drift": planted_drift(heels.numpy()), "heels": heels.numpy(),
             "hand": hand_object_distance(take, joints[:, list(RIGHT_HAND_JOINTS)])}
 
 
@@ -211,14 +211,19 @@ def test_retargeted_take_reimports_keeps_feet_and_the_hand_on_the_object(tmp_pat
     np.testing.assert_allclose(hips[g, [0, 2]], source["joints"][g, 0, [0, 2]], atol=1e-4)
 
 
-def test_without_ik_the_hand_misses_the_object(body, take, rigs, source):
+def test_without_ik_the_hand_misses_the_object_and_planted_feet_slide(body, take, rigs, source):
     """The IK is what keeps the hand and the feet: the rotation transfer alone leaves the wrist
-    centimetres off (the Mixamo-style rig is proportioned unlike us) and the IK never makes the
-    planted heels drift more."""
+    centimetres off and the heels sliding where ours stand still (the Mixamo-style rig is
+    proportioned unlike us)."""
+    from toho_core.metrics import SKATE_HEIGHT_M
     bound = load_rig(rigs["mixamo"]).bind(body, take.betas)
     from toho_core.export.retarget.skeleton import world_from_local
     hold = source["hand"] < 0.03
-    off, drift = {}, {}
+    ours = source["heels"]                                                      # (T, 2, 3)
+    step = np.linalg.norm(np.diff(ours[..., [0, 2]], axis=0), axis=-1)        # (T-1, 2)
+    still = (ours[1:, :, 1] < SKATE_HEIGHT_M) & (step < 1e-3)                  # our planted heels
+    assert still.sum() > 30
+    off, slide = {}, {}
     for ik in (False, True):
         anim = bound.animate(take, ik=ik)
         wr, wp = world_from_local(anim.rot, anim.pos, bound.rest.parents)
@@ -228,11 +233,10 @@ def test_without_ik_the_hand_misses_the_object(body, take, rigs, source):
         for side, o in bound.heel_offsets().items():
             b = bound.bone[f"{side}_ankle"]
             heels.append(wp[:, b] + np.einsum("tij,j->ti", wr[:, b], o))
-        drift[ik] = planted_drift(np.stack(heels, 1))
+        rig = np.linalg.norm(np.diff(np.stack(heels, 1)[..., [0, 2]], axis=0), axis=-1)
+        slide[ik] = float(rig[still].mean())              # m a frame where our heel stands still
     assert off[False] > 0.03 and off[True] < 2e-3, off
-    # the planted heels: the IK keeps them to our drift (scaled to the rig) and never adds any to
-    # the rotation transfer's (how much that alone slides depends on the take's stance legs)
-    assert drift[True] <= min(drift[False], bound.align.scale * source["drift"]) + 1e-4, (drift, source["drift"])
+    assert slide[True] < 5e-4 and slide[False] > 2 * slide[True], slide
 
 
 def test_retargeted_glb_validates(tmp_path, body, take, rigs, gltf_validator):  # noqa: F811

@@ -199,8 +199,8 @@ def _plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | Non
             phase_own = float(bank.first_phase[i]) + stride * (span - W)
             # out of step (cycles, <= 0.5) and stretched (a window of its trained length is best)
             cost = _circ(bank.last_phase[ok].astype(float) - phase_own) + 0.5 * np.abs(span / W - 1)
-            best = ok[np.argsort(cost, kind="stable")[: min(5, len(ok))]]
-            j = int(best[rng.integers(len(best))])
+            in_step = ok[np.argsort(cost, kind="stable")[: min(5, len(ok))]]
+            j = int(in_step[rng.integers(len(in_step))])
         else:
             j = int(np.argmin(d_last))
         first_s = float(np.clip(W * (length - d_last[j]) / d_first, 0.75 * W, 1.4 * W))

@@ -23,7 +23,7 @@ from ...body.skeleton import JOINT_INDEX as J
 from ...geometry.rotations import rot_axis, rot_x, rot_y
 from ...geometry.sdf import ObjectSDF
 from ...metrics import HAND_CONTACT_M
-from .gait import Path, heading_dir, left_dir, plan_walk
+from .gait import Path, heading_dir, left_dir, plan_walk, walking_steps
 from .grasp import OPEN_FLEX, RELAXED_FLEX, Grasp, GraspSolver, HandModel, flex_vector
 from .kinematics import Skeleton, chain_rotations, frame_from, min_jerk, smoothstep, two_bone_ik
 from .scene import Scene
@@ -31,6 +31,7 @@ from .tasks import BodyFrame, ObjectTrack, task_keys
 
 Array = np.ndarray
 UP = np.array([0.0, 1.0, 0.0])
+TURN_SHARE = 1 / 3     # corpus walkers that start facing away from the way to go
 
 
 def object_sdf(mesh, seed: int) -> ObjectSDF:
@@ -241,16 +242,22 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
 
     times = np.arange(0, 40.0, 1.0 / fps)
     t0 = rng.uniform(0.2, 0.5)
-    step_len = rng.uniform(0.5, 0.62) * rig.scale
-    step_time = rng.uniform(0.5, 0.6) * np.sqrt(rig.scale)
+    pace = rng.uniform(0.75, 1.05)                     # 0.98-1.37 m/s for a 1.7 m body
+    step_len, step_time = walking_steps(rig.scale, pace)
+    # a third of the walkers start facing elsewhere (up to 180 deg off the way to go) and turn on
+    # the spot first: the generated scenes start at any heading
+    turn = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.7, np.pi)) if rng.random() < TURN_SHARE else 0.0
     gait = plan_walk(path, stand_yaw, times, t0, 0.9 * rig.half_width, rig.ankle_h, step_len,
-                     step_time, rng, first_foot=int(rng.integers(2)), ball=rig.ball)
+                     step_time, rng, first_foot=int(rng.integers(2)), ball=rig.ball, turn=turn)
 
     # 4. timeline of the hand
     t_r0 = gait.t_last_lift - rng.uniform(0.0, 0.25)
-    t_pre = t_r0 + rng.uniform(0.75, 1.05)
-    t_arr = t_pre + rng.uniform(0.28, 0.4)
-    t_g = t_arr + rng.uniform(0.25, 0.35)
+    # reach-to-grasp in about a second (Jeannerod 1984: transport, approach, closing the hand);
+    # started during the last step, longer reaches lift the hand while the arm is still behind
+    t_pre = t_r0 + rng.uniform(0.45, 0.6)
+    t_arr = t_pre + rng.uniform(0.2, 0.28)
+    t_g = t_arr + rng.uniform(0.18, 0.25)
+    t_g = np.ceil(t_g * fps - 1e-9) / fps        # on a frame: the grasp keyframe holds the object at rest
     keys = task_keys(scene.task, rng, bf, mesh.vertices, r_o, t_o, scene.table_height, t_g)
     t_stop = keys.times[-1] + rng.uniform(0.4, 0.8)
     T = int(np.floor(t_stop * fps)) + 1
@@ -285,14 +292,19 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     # 6. arms
     yaw_r = rot_y(pyaw - twist)  # gravity-aligned body frame for hanging arms
     d_feet = np.einsum("ti,ti->t", gait.ankle[:T, 0] - gait.ankle[:T, 1], heading_dir(pyaw))
-    swing = np.deg2rad(22.0) / max(step_len, 0.3) * d_feet * walk_w
+    # arms swing in opposition to the legs, +-12-16 deg at the self-selected speed and more when
+    # faster (Murray et al. 1967: shoulder flexion-extension of ~30 deg in all at 1.3 m/s), the
+    # hands held a little in front of the thigh (the bent elbow puts the upper arm behind it)
+    arm_amp = np.deg2rad(rng.uniform(12.0, 16.0)) * np.sqrt(pace)
+    swing = arm_amp / max(step_len, 0.3) * d_feet * walk_w
+    fore = np.deg2rad(5.0) * walk_w
     arm_len = 0.97 * (rig.upper + rig.fore)
 
     def hang(side: int) -> tuple[Array, Array, Array]:
         out = 1.0 if side == 0 else -1.0  # left arm is +X
-        a = swing if side == 1 else -swing
+        a = (swing if side == 1 else -swing) + fore
         sh = p[:, J["left_shoulder"] if side == 0 else J["right_shoulder"]]
-        local = np.stack([out * 0.09 * rig.scale * np.ones(T), -arm_len * np.cos(a),
+        local = np.stack([out * 0.07 * rig.scale * np.ones(T), -arm_len * np.cos(a),
                           arm_len * np.sin(a) - 0.01], 1)
         wrist = sh + np.einsum("tij,tj->ti", yaw_r, local)
         fingers = np.einsum("tij,tj->ti", yaw_r, np.stack([np.zeros(T), -np.cos(a), np.sin(a)], 1))
