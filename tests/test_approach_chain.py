@@ -121,19 +121,16 @@ def test_a_start_facing_away_walks_with_a_walker_who_turned_on_the_spot(pipe):
 
 
 def test_a_start_facing_away_turns_on_the_spot_before_the_walk(pipe, far):
-    """With a bank that has no walker who turned before stepping off (one mined before the corpus
-    had turns), a start with its back to the table settles in place onto the path's heading
-    (window 0, no translation), and the walk's first window starts facing the way it walks; a bank
-    with such a walker walks off without the settle."""
-    import copy
+    """A start with its back to the table settles in place onto the path's heading (window 0, no
+    translation), and the walk's first window starts facing the way it walks. It does so with a
+    bank whose walkers turned as much before stepping off too (the bundled one has such turners):
+    the INR's own turn-and-go gave more pops than the settle on the quality grid."""
     import dataclasses
 
     from toho_core.geometry.rotations import rot6d_to_matrix
     from toho_core.motion.approach import plan_chain
-    scene, _ = far
-    still = copy.copy(pipe)
-    still.gait_bank = dataclasses.replace(pipe.gait_bank, turn=np.zeros(len(pipe.gait_bank), np.float32))
-    (it,) = still.generate(scene, 1, seed=2)
+    _, inters = far
+    it = inters[0]
     info = it.meta["approach"]
     assert info["settle_windows"] == [0] and info["settle_s"] > 1.0, info
     b = it.approach.bounds.numpy()
@@ -143,19 +140,20 @@ def test_a_start_facing_away_turns_on_the_spot_before_the_walk(pipe, far):
     yaw = lambda p: float(torch.atan2(rot6d_to_matrix(p[0])[0, 2], rot6d_to_matrix(p[0])[2, 2]))
     turned = abs((yaw(pose[-1]) - yaw(pose[0]) + np.pi) % (2 * np.pi) - np.pi)
     assert turned > np.deg2rad(120), np.rad2deg(turned)                   # the back-to-it start turns
-    # with a walker who turned as much, the chain keeps the turn for the INR's first window
+    # a bank of walkers who all turned 3 rad, one of none: both settle a 3 rad turn; a 0.5 rad one
+    # is left to the INR's first window (a walker who turned about as much)
     from toho_core.motion.floor_path import FloorPath
     z = np.linspace(0.0, 3.0, 301)
-    path = FloorPath(np.stack([np.zeros_like(z), z], -1), np.zeros_like(z), z, pivot=3.0)
-    turner = dataclasses.replace(pipe.gait_bank, turn=np.full(len(pipe.gait_bank), 3.0, np.float32))
     j0 = pipe.body.rest_joints(torch.zeros(1, 10))[0, 0]
-    grasp, at = pipe.gait_bank.last_pose[0], torch.tensor([0.0, 0.0, 3.0])
-    grasp = torch.as_tensor(grasp)
-    rng = np.random.default_rng(0)
-    plain = plan_chain(still.gait_bank, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S, rng)
-    matched = plan_chain(turner, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S, rng)
-    assert plain.info.get("settle_windows") == [0]
-    assert "settle_windows" not in matched.info
+    grasp, at = torch.as_tensor(pipe.gait_bank.last_pose[0]), torch.tensor([0.0, 0.0, 3.0])
+    n = len(pipe.gait_bank)
+    for turns in (np.full(n, 3.0, np.float32), np.zeros(n, np.float32)):
+        bank = dataclasses.replace(pipe.gait_bank, turn=turns)
+        for pivot, settles in ((3.0, True), (0.5, False)):
+            path = FloorPath(np.stack([np.zeros_like(z), z], -1), np.zeros_like(z), z, pivot=pivot)
+            ch = plan_chain(bank, path, None, torch.zeros(3), grasp, at, j0, 1.7, WINDOW_S,
+                            np.random.default_rng(0))
+            assert (ch.info.get("settle_windows") == [0]) == settles, (pivot, ch.info)
 
 
 def test_a_gait_bank_file_without_turns_loads(tmp_path, pipe):

@@ -39,8 +39,8 @@ SHORT_EXTRA_S = 1.0         # s added to a one-window approach for the reach
 SETTLE_S = (0.8, 2.0)
 SETTLE_S_PER_RAD = 0.6
 TURN_MATCH_RAD = 0.5        # a walker's turn on the spot within this of the path's is a match
-# a start facing more than this off the path, with no corpus walker that turned so, settles onto the
-# path's heading in place before the walk (a turn on the spot; the INR never learned one)
+# a start facing more than this off the path settles onto the path's heading in place before the
+# walk (a turn on the spot: the INR's own turn-and-go pops and hurries, plan_chain)
 PIVOT_SETTLE_RAD = np.deg2rad(45.0)
 
 
@@ -82,21 +82,24 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
     The INR learned to set off only from the corpus's standing poses: from any other pose its first
     steps jerk (a 0.8-1.2 m/s pelvis start in one frame), and an INR window in place between two
     standing poses lunges and swings its arms; the settle is what a person does, then walks.
-    A start facing more than PIVOT_SETTLE_RAD off the path, where no walker of the bank turned as
-    much before stepping off, gets the same settle: in place onto the path's heading, then the
-    walk (from the walker's stand when no pose was chosen)."""
+    A start facing more than PIVOT_SETTLE_RAD off the path gets the same settle: in place onto the
+    path's heading, then the walk (from the walker's stand when no pose was chosen). That holds
+    even where the bank has a walker who turned as much before stepping off: on the quality grid
+    the INR's own turn-and-go (the retrained corpus's turners) gave more pops, faster swing feet
+    and wrists than the settle (pop-free takes 77 % -> 84 %, swing foot <= 6 m/s 92 % -> 100 %
+    with the settle); smaller turns are left to a walker who turned about as much (:func:`_walker`)."""
     if bank is None or len(bank) == 0:
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
     pivot = float(path.pivot)
-    unmatched = abs(pivot) > PIVOT_SETTLE_RAD and float(_turn_off(bank, pivot).min()) > TURN_MATCH_RAD
+    unmatched = abs(pivot) > PIVOT_SETTLE_RAD          # no INR window is asked to turn this far
     if settle is None and not unmatched:
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
     if unmatched:
-        # no corpus walker turned like this before stepping off (the INR's first window would
-        # twist and lunge through the turn): the walk starts facing the path, and a settle in place
-        # turns the body onto it first (from the chosen pose, or from the walker's stand facing away)
+        # a turn of more than 45 deg: the walk starts facing the path, and a settle in place turns
+        # the body onto it first (from the chosen pose, or from the walker's stand facing away); the
+        # INR's first window twists and hurries through such a turn
         path = dataclasses.replace(path, pivot=0.0)
     c = _plan_chain(bank, path, None, start_transl, grasp_pose, grasp_transl, j0, height, window_s,
                     rng, pace)
