@@ -18,8 +18,7 @@ choice is drawn from the variant's seed: two variants walk with different people
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -92,15 +91,15 @@ def plan_chain(bank: GaitBank | None, path: FloorPath, start_pose: Tensor | None
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
     pivot = float(path.pivot)
-    unmatched = abs(pivot) > PIVOT_SETTLE_RAD          # no INR window is asked to turn this far
-    if settle is None and not unmatched:
+    turn_first = abs(pivot) > PIVOT_SETTLE_RAD         # no INR window is asked to turn this far
+    if settle is None and not turn_first:
         return _plan_chain(bank, path, start_pose, start_transl, grasp_pose, grasp_transl, j0, height,
                            window_s, rng, pace)
-    if unmatched:
+    if turn_first:
         # a turn of more than 45 deg: the walk starts facing the path, and a settle in place turns
         # the body onto it first (from the chosen pose, or from the walker's stand facing away); the
         # INR's first window twists and hurries through such a turn
-        path = dataclasses.replace(path, pivot=0.0)
+        path = replace(path, pivot=0.0)
     c = _plan_chain(bank, path, None, start_transl, grasp_pose, grasp_transl, j0, height, window_s,
                     rng, pace)
     if settle is None:
@@ -135,15 +134,10 @@ def append_settle(chain: ApproachChain, pose: Tensor, transl: Tensor) -> Approac
                          [*chain.durations, settle_s], info, phase)
 
 
-def _turn_off(bank: GaitBank, pivot: float) -> np.ndarray:
-    """(S,) rad how far each walker's turn on the spot is from ``pivot`` (wrapped to [0, pi])."""
-    return np.abs((np.asarray(bank.turn, float) - pivot + np.pi) % (2 * np.pi) - np.pi)
-
-
 def _walker(bank: GaitBank, pivot: float, rng: np.random.Generator) -> int:
     """A corpus walker whose start turns on the spot about as much as this path's does (within
     TURN_MATCH_RAD, else the nearest): its first window turns and steps off as this one must."""
-    off = _turn_off(bank, pivot)
+    off = np.abs((np.asarray(bank.turn, float) - pivot + np.pi) % (2 * np.pi) - np.pi)   # (S,) rad
     near = np.flatnonzero(off <= max(TURN_MATCH_RAD, float(off.min()) + 1e-6))
     return int(near[rng.integers(len(near))])
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...data.synth.kinematics import look_rotation, two_bone_ik
+from ...geometry.rotations import np_axis_angle_to_matrix
 
 
 def solve_chain(world_rot: np.ndarray, world_pos: np.ndarray, chain: tuple[int, int, int],
@@ -62,10 +63,10 @@ def collar_assist(world_rot: np.ndarray, world_pos: np.ndarray, collar: int, cha
     on = (short > 0) & (weight > 1e-6)
     if not on.any():
         return rot, pos
-    r = np.linalg.norm(s[on] - c[on], axis=-1)                       # (N,) collar length
+    v = s[on] - c[on]                                                # (N, 3) the collar bone
+    r = np.linalg.norm(v, axis=-1)
     to_g = goal[on] - c[on]
     dist = np.linalg.norm(to_g, axis=-1)
-    v = s[on] - c[on]
     phi0 = np.arccos(np.clip((v * to_g).sum(-1) / np.maximum(r * dist, 1e-12), -1, 1))
     # the angle between the collar and the goal at which the shoulder is reach x arm from it
     L = reach * len_arm
@@ -73,21 +74,12 @@ def collar_assist(world_rot: np.ndarray, world_pos: np.ndarray, collar: int, cha
     turn = np.clip(phi0 - phi, 0.0, np.deg2rad(max_deg))             # (N,) rad
     axis = np.cross(v, to_g)
     axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
-    d = _axis_angle(axis, turn)                                      # (N, 3, 3) world delta
+    d = np_axis_angle_to_matrix(axis * turn[:, None])                # (N, 3, 3) world delta
     rot[on, collar] = d @ world_rot[on, collar]
     s_new = c[on] + np.einsum("nij,nj->ni", d, v)
     for b in chain:
         pos[on, b] = world_pos[on, b] + (s_new - s[on])
     return rot, pos
-
-
-def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(N, 3) unit axes, (N,) angles -> (N, 3, 3) rotations (Rodrigues)."""
-    k = np.zeros((len(axis), 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    k = k - k.transpose(0, 2, 1)
-    sa, ca = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + sa * k + (1 - ca) * (k @ k)
 
 
 def contact_weights(contact: np.ndarray, ramp: int) -> np.ndarray:
