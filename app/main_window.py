@@ -35,6 +35,7 @@ from toho_core.export import format_options
 from .model import assets, files
 from .qt.autosave import Autosaver
 from .qt.document import Document
+from .threads import wait_off_ui
 from .views.dialogs import ask, choose, describe, error_box
 from .views.export_dialog import ExportDialog
 from .views.panels import BodyPanel, KeyPosePanel, ScenePanel, TaskPicker
@@ -45,7 +46,7 @@ from .views.timing_editor import TimingPanel
 from .views.variants_panel import VariantsPanel
 from .views.viewport import Viewport
 from .views.widgets import ProgressStrip
-from .workers import Analyzer, FrameBaker, Generator, PipelineHost, default_loader
+from .workers import Analyzer, FrameBaker, Generator, PipelineHost, bake_stale_takes, default_loader
 
 APP_NAME = "TOHO Studio"
 MAX_RECENT = 8
@@ -586,8 +587,11 @@ class MainWindow(QMainWindow):
         return self.save_to(p) if p else False
 
     def save_to(self, path: str) -> bool:
+        """Save the scene to ``path``; the slow parts (baking the motions' fingerprints, writing and
+        fsyncing the file) run off the UI thread while the window keeps painting."""
         try:
-            p = files.save_document(self.doc, path)
+            bake_stale_takes(self.doc)
+            p = files.save_document(self.doc, path, run=lambda write: wait_off_ui(write, "toho-save"))
         except (InputError, OSError) as e:
             self.report_error("Could not save the scene", e,
                               "Nothing was lost: the scene is still open and autosaved. Save to a folder "

@@ -7,7 +7,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from PySide6.QtCore import QRunnable
+from PySide6.QtCore import QEventLoop, QRunnable, QTimer
 
 BACKGROUND_NICE = 10
 
@@ -46,3 +46,32 @@ def emit_safely(signal: Any, *args: Any) -> None:
         signal.emit(*args)
     except RuntimeError:  # "Signal source has been deleted": nobody is left to tell
         pass
+
+
+def wait_off_ui(fn: Callable[[], Any], name: str = "toho-off-ui") -> Any:
+    """``fn()`` on a worker thread while the UI thread keeps painting and running its timers;
+    returns its result or raises its error. User input waits until it is done: for the short
+    steps of a save (baking takes, writing and fsyncing the file), where an edit in between
+    would change what is being saved, but a disk that stalls a fsync must not freeze the window."""
+    out: dict[str, Any] = {}
+
+    def work() -> None:
+        lower_priority()
+        try:
+            out["value"] = fn()
+        except BaseException as e:  # noqa: BLE001 - re-raised on the calling thread
+            out["error"] = e
+
+    thread = threading.Thread(target=work, daemon=True, name=name)
+    loop = QEventLoop()
+    poll = QTimer()
+    poll.setInterval(5)
+    poll.timeout.connect(lambda: None if thread.is_alive() else loop.quit())
+    thread.start()
+    poll.start()
+    loop.exec(QEventLoop.ProcessEventsFlag.ExcludeUserInputEvents)
+    poll.stop()
+    thread.join()
+    if "error" in out:
+        raise out["error"]
+    return out.get("value")

@@ -24,7 +24,7 @@ from .backends import GenerationBackend, ProcessBackend, ThreadBackend
 from .messages import Done, Failed, Fatal, Job, JobItem, Message, Progress
 from .pipeline_api import GenerationPipeline
 from .qt.document import Document
-from .threads import Task, emit_safely
+from .threads import Task, emit_safely, wait_off_ui
 
 
 def configure_torch_threads() -> int:
@@ -40,6 +40,29 @@ def configure_torch_threads() -> int:
 
 
 ARRIVAL_GAP_MS = 30   # between two generated variants taken into the document
+SAVE_BAKE_MIN = 2     # stale takes a save bakes on a worker thread (one is quick on the UI thread)
+
+
+def bake_stale_takes(doc: Document) -> int:
+    """Bake, on a worker thread, the takes a save fingerprints that nobody displayed at the
+    current timing (a re-timing re-bakes only the shown ones; at ~10 ms each, twelve of them
+    on the UI thread would hold it over 100 ms). Returns how many takes were kept; anything it
+    could not bake (an error, a motion that changed meanwhile) is left to the save itself."""
+    jobs = doc.stale_takes()
+    if len(jobs) < SAVE_BAKE_MIN:
+        return 0
+    key, args = doc.take_key(), doc.bake_args()
+    baked: list[tuple[str, Any, Any]] = []
+
+    def work() -> None:
+        try:
+            for uid, inter in jobs:
+                baked.append((uid, inter, inter.render(**args)))
+        except Exception:  # noqa: BLE001 - the save renders what is missing itself
+            traceback.print_exc()
+
+    wait_off_ui(work, "toho-save-bake")
+    return sum(doc.put_take(uid, key, take, inter) for uid, inter, take in baked)
 
 
 class PipelineHost(QObject):

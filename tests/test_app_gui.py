@@ -540,3 +540,66 @@ def test_library_object_and_body_shape_slider(win, qtbot):
     assert doc.undo_stack.count() == n + 1
     doc.undo_stack.undo()
     assert doc.scene.human.betas[0] == 0.0 and s.value() == 0
+
+
+def test_save_bakes_outdated_takes_off_the_ui_thread(win, qtbot, tmp_path, monkeypatch):
+    """After a re-timing only the displayed take is re-baked; a save fingerprints every motion, so
+    it bakes the rest on a worker thread (twelve on the UI thread stalled it 126 ms in the soak),
+    and the fingerprints are those of the takes the UI thread would bake."""
+    import threading
+
+    from toho_core.motion.interaction import Interaction
+    from toho_core.scenefile import take_fingerprint
+
+    w, doc = win, win.doc
+    w.variants_panel.k.setValue(4)
+    with qtbot.waitSignal(w.generator.allDone, timeout=GEN_TIMEOUT):
+        qtbot.mouseClick(w.variants_panel.sample_btn, Qt.MouseButton.LeftButton)
+    doc.apply_preset("ease-in-out")
+    doc.take()                                    # what the viewport shows is baked at once
+    stale = [uid for uid, _ in doc.stale_takes()]
+    assert len(stale) >= 3 and doc.current_uid not in stale
+    threads: list[str] = []
+    render = Interaction.render
+
+    def spy(self, *a, **k):
+        threads.append(threading.current_thread().name)
+        return render(self, *a, **k)
+    monkeypatch.setattr(Interaction, "render", spy)
+    path = tmp_path / "baked.toho.json"
+    assert w.save_to(str(path))
+    assert threads and set(threads) == {"toho-save-bake"}, threads    # none on the UI thread
+    assert doc.stale_takes() == []
+    saved = json.loads(path.read_text())["fingerprints"]
+    monkeypatch.setattr(Interaction, "render", render)
+    for uid in stale:
+        ui = doc.rt(uid).interaction.render(**doc.bake_args())
+        assert saved[uid] == take_fingerprint(ui)
+
+
+def test_a_slow_disk_does_not_freeze_a_save(win, qtbot, tmp_path, monkeypatch):
+    """The write and its fsync run off the UI thread: with a disk that takes 0.3 s to write, the
+    window's timers keep running through the save (an fsync on the UI thread froze it)."""
+    import time
+
+    from PySide6.QtCore import QTimer
+
+    from app.model import files
+    write = files.write_scene_file
+
+    def slow(*a, **k):
+        time.sleep(0.3)
+        return write(*a, **k)
+    monkeypatch.setattr(files, "write_scene_file", slow)
+    ticks: list[float] = []
+    timer = QTimer()
+    timer.timeout.connect(lambda: ticks.append(time.perf_counter()))
+    timer.start(10)
+    path = tmp_path / "slow.toho.json"
+    t0 = time.perf_counter()
+    assert win.save_to(str(path))
+    t1 = time.perf_counter()
+    timer.stop()
+    during = [t for t in ticks if t0 <= t <= t1]
+    assert t1 - t0 >= 0.3 and len(during) >= 10, (t1 - t0, len(during))
+    assert json.loads(path.read_text())["format"] and not win.doc.dirty

@@ -497,6 +497,15 @@ class DocumentModel:
     def take(self, uid: str | None = None, full: bool = False) -> Any:
         return self.runtime_model.take(uid, full)
 
+    def bake_args(self) -> dict:
+        return self.runtime_model.bake_args()
+
+    def stale_takes(self) -> list[tuple[str, Any]]:
+        return self.runtime_model.stale_takes()
+
+    def put_take(self, uid: str, key: tuple, take: Any, interaction: Any = None) -> bool:
+        return self.runtime_model.put_take(uid, key, take, interaction)
+
     def analysis_pending(self, uid: str) -> bool:
         return self.runtime_model.analysis_pending(uid)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from toho_core.errors import InputError
@@ -74,9 +75,13 @@ def document_to_dict(doc: DocumentModel, with_fingerprints: bool = True) -> dict
                            sample_seed=doc.sample_seed, body=doc.body_id or None, fingerprints=fps)
 
 
-def save_document(doc: DocumentModel, path: str | os.PathLike) -> Path:
-    """Atomically write the document (the core's writer) and mark it clean."""
-    path = write_scene_file(path, document_to_dict(doc))
+def save_document(doc: DocumentModel, path: str | os.PathLike,
+                  run: Callable[[Callable[[], Path]], Path] | None = None) -> Path:
+    """Atomically write the document (the core's writer) and mark it clean. ``run`` runs the
+    write (the studio: on a worker thread, ``app.workers.wait_off_ui``); the document is read
+    here, on the calling thread."""
+    data = document_to_dict(doc)
+    path = run(lambda: write_scene_file(path, data)) if run else write_scene_file(path, data)
     doc.undo_stack.set_clean()
     doc.set_path(str(path))
     return path

@@ -287,16 +287,44 @@ class RuntimeModel:
         inter = rt.interaction
         p, timing = self.playback, self.scene_model.timing
         if rt.take is None or rt.take_key != key:
-            take = inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps, with_contact=False,
-                                plant_feet=p.plant_feet)
-            v = self.variant_list.variant(uid)
-            if v is not None:
-                take.name = v.name
-            rt.take, rt.take_key = take, key
+            self.put_take(uid, key, inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps,
+                                                 with_contact=False, plant_feet=p.plant_feet))
         if full and rt.take.contact is None:
             t = inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps, plant_feet=p.plant_feet)
             self.set_analysis(uid, key, t.contact, t.penetration, None)
         return rt.take
+
+    def bake_args(self) -> dict:
+        """``Interaction.render`` arguments of the displayed takes at the current key (a copy of
+        the timing: safe to hand to another thread)."""
+        p, timing = self.playback, self.scene_model.timing
+        return {"n_frames": p.n_frames, "timing": type(timing).from_dict(timing.to_dict()), "fps": p.fps,
+                "with_contact": False, "plant_feet": p.plant_feet}
+
+    def stale_takes(self) -> list[tuple[str, Any]]:
+        """(uid, Interaction) of every variant with a motion whose take at the current key is not
+        baked yet (after a re-timing only the displayed ones are: a save bakes the rest)."""
+        key = self.take_key()
+        out = []
+        for v in self.variant_list.variants:
+            rt = self.runtime.get(v.uid)
+            if rt is not None and rt.interaction is not None and (rt.take is None or rt.take_key != key):
+                out.append((v.uid, rt.interaction))
+        return out
+
+    def put_take(self, uid: str, key: tuple, take: Any, interaction: Any = None) -> bool:
+        """Keep ``take`` (baked at ``key``, without contact) as the variant's displayed take; False
+        (and nothing kept) if the key or, when given, the motion it was baked from is outdated."""
+        rt = self.runtime.get(uid)
+        if rt is None or rt.interaction is None or key != self.take_key():
+            return False
+        if interaction is not None and rt.interaction is not interaction:
+            return False
+        v = self.variant_list.variant(uid)
+        if v is not None:
+            take.name = v.name
+        rt.take, rt.take_key = take, key
+        return True
 
     def analysis_pending(self, uid: str) -> bool:
         """True if the variant's current take still lacks its contact/figures."""

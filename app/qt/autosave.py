@@ -7,8 +7,10 @@ from pathlib import Path
 from PySide6.QtCore import QObject, QTimer, Signal
 
 from toho_core.errors import InputError
+from toho_core.scenefile import write_scene_file
 
-from ..model.files import recovery_path, write_recovery
+from ..model.files import recovery_dict, recovery_path
+from ..threads import wait_off_ui
 from .document import Document
 
 DEBOUNCE_S = 1.0  # an edit reaches the recovery file 1 s after the last one (a drag writes once)
@@ -60,8 +62,9 @@ class Autosaver(QObject):
         """Write the recovery file if something changed since the last write. True if written."""
         if self.doc.revision == self._last_revision or not self.doc.dirty:
             return False
-        try:
-            write_recovery(self.doc, self.path)
+        data, path = recovery_dict(self.doc), self.path
+        try:   # read here; written and fsynced off the UI thread (a stalled disk must not freeze it)
+            wait_off_ui(lambda: write_scene_file(path, data), "toho-autosave")
         except (OSError, InputError) as e:
             self.failed.emit(str(e))
             return False
