@@ -35,6 +35,7 @@ from toho_core.export import format_options
 from .model import assets, files
 from .qt.autosave import Autosaver
 from .qt.document import Document
+from .qt.gc import MainThreadCollector
 from .threads import wait_off_ui
 from .views.dialogs import ask, choose, describe, error_box
 from .views.export_dialog import ExportDialog
@@ -89,6 +90,8 @@ class MainWindow(QMainWindow):
         self.generator = Generator(self.doc, self.host, self, use_process=generate_in_process)
         self.baker = FrameBaker(self)
         self.analyzer = Analyzer(self.doc, parent=self)
+        self.collector = MainThreadCollector(self)   # cyclic GC on this thread only (app/qt/gc.py)
+        self.collector.start()
         self.autosaver = Autosaver(self.doc, autosave_s, parent=self)
         self.repro: dict[str, float] = {}
         self._last_progress_text = ""
@@ -798,4 +801,5 @@ class MainWindow(QMainWindow):
         self.analyzer.wait(30)
         self.host.wait(30)
         self.side.close_all()
+        self.collector.stop()
         self.viewport.close_plotter()

@@ -389,3 +389,31 @@ def test_a_refused_job_keeps_its_error_type_on_either_backend(qapp, qtbot, in_pr
     assert all(doc.rt(u).state == "failed" and doc.rt(u).error == REFUSAL for u in uids)
     assert (g.proc is not None) == in_process
     g.shutdown()
+
+
+def test_cyclic_gc_runs_on_the_ui_thread_only(qapp):
+    """While a collector is started, Python's automatic collector is off (a worker thread never
+    collects: it could free viewport VTK objects mid-render and deadlock) and the timer collects
+    what Python would have; on again once the last collector stops or is deleted."""
+    import gc
+
+    from app.qt.gc import MainThreadCollector
+    assert gc.isenabled()
+    a, b = MainThreadCollector(), MainThreadCollector()
+    a.start()
+    b.start()
+    assert not gc.isenabled()
+    junk = []
+    for _ in range(gc.get_threshold()[0] + 50):
+        x: list = []
+        x.append(x)                  # a cycle: only the collector frees it
+        junk.append(x)
+    del junk
+    assert gc.get_count()[0] > gc.get_threshold()[0]
+    assert a.check() >= 0 and gc.get_count()[0] < gc.get_threshold()[0]
+    a.stop()
+    assert not gc.isenabled()        # b still runs
+    b.deleteLater()
+    from PySide6.QtCore import QCoreApplication, QEvent
+    QCoreApplication.sendPostedEvents(None, QEvent.Type.DeferredDelete)
+    assert gc.isenabled()
