@@ -13,7 +13,9 @@ as long as their walker takes), and last for issues #14 and #18 (deliberate: wei
 retrained on the corpus that walks like a person, joins between chained windows eased to a
 continuous velocity, the two-window walk's last key chosen in step, the put-down keeping the
 carried fingers, the planted swing's forward motion over 0.8 of the swing, a lift profile with
-bounded acceleration, the pelvis drop eased in seconds): the default
+bounded acceleration, the pelvis drop eased in seconds), and last for issue #15 (deliberate: the final grasp keyframe
+carries the first where an arm within its ranges can, solved with a swivel and trunk search, and
+the held fingers follow the keys: the object no longer slides in the hand): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

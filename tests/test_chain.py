@@ -72,8 +72,11 @@ def test_the_chain_is_continuous_pop_measure(pipe, chain):
 def test_the_object_is_carried_put_down_and_left(pipe, chain):
     drink, put, walk = chain.takes
     obj = chain.joined.obj_transl
-    steps = (obj[1:] - obj[:-1]).norm(dim=-1)
-    assert float(steps.max()) < 0.03                                       # never jumps (30 fps)
+    vel = (obj[1:] - obj[:-1]) * 30.0                                      # m/s at 30 fps
+    acc = (vel[1:] - vel[:-1]).norm(dim=-1) * 30.0
+    # never jumps: a hand's carrying speed (the put-down from the mouth peaks near 1 m/s) and no
+    # kick (a teleport of even 1 cm in a frame is 270 m/s^2 here)
+    assert float(vel.norm(dim=-1).max()) < 1.5 and float(acc.max()) < 15.0, (vel.norm(dim=-1).max(), acc.max())
     end = put.obj_transl[-1]
     assert float((end - torch.tensor(SPOT[:3])).norm()) < 0.002   # on the pinned spot (arm placed, carried fingers)
     assert float(end[1]) > 0.75                                            # above the table top

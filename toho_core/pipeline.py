@@ -50,6 +50,7 @@ from .motion.approach import ApproachChain, mark_settle, plan_chain, query_chain
 from .motion.contact_hold import plan_contact_hold
 from .motion.floor_path import Box, plan_path
 from .motion.gait_bank import GaitBank
+from .motion.grip import RIGHT_FINGERS
 from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
@@ -111,6 +112,17 @@ def standing_pose(heading: float) -> Tensor:
 # to put in contact
 GRASP_TRIES = 3
 GRASP_MAX_PEN_M = 0.01
+# a final grasp carries the first only where the carried arm passes its anatomical ranges by at
+# most the quality suite's tolerance (quality/anatomy.py TOLERANCE_DEG; root of the summed squares)
+CARRY_MAX_EXCESS_DEG = 10.0
+
+
+def arm_excess(local_rot: np.ndarray, rest_joints: np.ndarray) -> np.ndarray:
+    """(K, 55, 3, 3), (55, 3) -> (K,) the right arm's squared range excess (deg^2): the quality
+    suite's range-of-motion table, the cost of a carried arm (optim/carry.py)."""
+    from .optim.carry import ARM
+    from .quality.anatomy import pose_excess
+    return pose_excess(local_rot, rest_joints, ARM)
 
 
 def _grasp_generator(seed: int, j: int, attempt: int) -> torch.Generator:
@@ -159,6 +171,8 @@ class Pipeline:
                  gait_bank: GaitBank | None = None):
         self.body = body
         self.gait_bank = gait_bank      # walking key poses for chained approach windows (None: one window)
+        # the final grasp carries the first (``_carried_final``); False: the paper's two independent grasps
+        self.carry_grasp = True
         self.sampler = sampler
         self.goalnet = goalnet
         self.inbetweener = inbetweener
@@ -401,6 +415,10 @@ class Pipeline:
             if not again:
                 break
             todo = again
+        if self.carry_grasp:
+            t = time.perf_counter()
+            refined = [self._carried_final(betas, p, q, conds[i]) for i, (p, q) in enumerate(refined)]
+            _add_time(stages, "refine_s", t)
         grasp_pose, grasp_transl = self._to_world(torch.cat([p for p, _ in refined]),
                                                   torch.cat([q for _, q in refined]), betas, frame)
         plans = []
@@ -412,6 +430,27 @@ class Pipeline:
                                      grasp_pose=gp, grasp_transl=gt, durations=(approach_s, WINDOW_S)))
         step(1.0, "grasps refined")
         return plans
+
+    def _carried_final(self, betas: Tensor, pose: Tensor, transl: Tensor,
+                       cond: tuple[Tensor, Tensor, Tensor]) -> tuple[Tensor, Tensor]:
+        """A variant's two refined grasps (pose (2, 55, 6), transl (2, 3), scene frame) with the
+        final one holding the object as the first does: the first grasp's fingers, the right arm
+        turned by IK so the wrist-to-object transform is the first grasp's (optim/carry.py). Two
+        independent grasps are the paper's; between them the fingers change shape and stage 4
+        (the object following the fingertips) slid the object 1-5 cm and turned it 10-30 deg in
+        the hand. The final keyframe's body (legs, trunk, the left arm) stays the goal net's. Where
+        no arm reaches the carried wrist within its ranges (a tilt the shoulder would have to move
+        for), the variant keeps the paper's two grasps."""
+        from .optim.carry import place_carried_hand
+        (obj_t, obj_r, _) = cond
+        held = pose[1].clone()
+        held[RIGHT_FINGERS] = pose[0][RIGHT_FINGERS]
+        k_pose, k_transl, _, excess = place_carried_hand(self.body, betas, held, transl[1], pose[0], transl[0],
+                                                         (obj_r[0], obj_t[0]), (obj_r[1], obj_t[1]),
+                                                         arm_excess)
+        if excess > CARRY_MAX_EXCESS_DEG:   # no arm carries it there within its ranges: the paper's grasp
+            return pose, transl
+        return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl])
 
     def approach_chain(self, scene: Scene, seed: int, grasp_pose: Tensor, grasp_transl: Tensor,
                        betas: Tensor) -> ApproachChain:
@@ -480,7 +519,7 @@ class Pipeline:
         off = current_offsets(h, surf0[None])                                               # (1, 99, 3)
         off = off @ r0_s @ obj_r[0].T                                # object frame -> at the final pose
         pose = raw.pose.clone()
-        fingers = [i for i, n in enumerate(JOINT_NAMES) if n.startswith("right_") and i > J["right_wrist"]]
+        fingers = RIGHT_FINGERS
         pose[:, fingers] = first_pose[:, fingers]
         ref = refine_grasps(self.body, betas[None], pose, raw.transl, off, gobj, obj_r, obj_t,
                             rhand99=ids, table=self._table_slab(scene, frame))
@@ -489,8 +528,9 @@ class Pipeline:
         # fingers (the refinement moves them; stage 4 reads the object off the fingertips)
         held = ref.pose.clone()
         held[:, fingers] = first_pose[:, fingers]
-        k_pose, k_transl, _ = place_carried_hand(self.body, betas, held[0], ref.transl[0], first_pose[0],
-                                                 first_transl_s[0], (r0_s, t0_s), (obj_r[0], obj_t[0]))
+        k_pose, k_transl, _, _ = place_carried_hand(self.body, betas, held[0], ref.transl[0], first_pose[0],
+                                                    first_transl_s[0], (r0_s, t0_s), (obj_r[0], obj_t[0]),
+                                                    arm_excess)
         end_pose, end_transl = self._to_world(k_pose[None], k_transl[None], betas, frame)
         gp = torch.stack([grasp_pose.float(), end_pose[0]])
         gt = torch.stack([grasp_transl.float(), end_transl[0]])

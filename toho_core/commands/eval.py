@@ -34,5 +34,10 @@ def add_parser(sub) -> None:
                            help="measure the network's own legs (no foot planting)")
             q.add_argument("--no-clear-table", dest="clear_table", action="store_false",
                            help="measure the network's own arms (hands not lifted over the table top)")
+            q.add_argument("--no-hold-grip", dest="hold_grip", action="store_false",
+                           help="measure the network's own fingers while the object is held (motion/grip.py)")
+            q.add_argument("--paper-grasps", dest="carry_grasp", action="store_false",
+                           help="the paper's two independent grasp keyframes (the final one does not "
+                                "carry the first: Pipeline._carried_final)")
         q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

@@ -70,6 +70,9 @@ def add_parser(sub) -> None:
     p.add_argument("--no-clear-table", dest="clear_table", action="store_false",
                    help="the network's own arms: hands not lifted over the table top where they would go "
                         "into it (motion/clearance.py)")
+    p.add_argument("--no-hold-grip", dest="hold_grip", action="store_false",
+                   help="the network's own fingers while the object is held: they bend between the "
+                        "keyframes and the object slides in the hand (motion/grip.py)")
     p.set_defaults(func=run)
 
 
@@ -166,11 +169,12 @@ def run(args) -> int:
         print(f"toho: note: {msg}", file=sys.stderr)
     takes, report = [], {"task": scene.task, "object": args.object, "seed": args.seed,
                          "plant_feet": args.plant_feet, "clear_table": args.clear_table,
+                         "hold_grip": args.hold_grip,
                          "load_s": round(load_s, 3), "variants": []}
     for inter in inters:
         t = time.perf_counter()
         take = inter.render(args.frames, timing, args.fps, plant_feet=args.plant_feet,
-                            clear_table=args.clear_table)
+                            clear_table=args.clear_table, hold_grip=args.hold_grip)
         render_s = time.perf_counter() - t
         m = inter.metrics(take)
         takes.append(take)

@@ -226,13 +226,15 @@ def pskl_vs_corpus(folder: str, body, approach_joints: list[np.ndarray], window:
 # ------------------------------------------------------------------------------------------ run
 def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None = None,
                   k: int = K_VARIANTS, data: str | None = None, per_frame: bool = False,
-                  progress: bool = True, plant_feet: bool = True, clear_table: bool = True) -> dict:
+                  progress: bool = True, plant_feet: bool = True, clear_table: bool = True,
+                  hold_grip: bool = True, carry_grasp: bool = True) -> dict:
     import torch
 
     from ..pipeline import Pipeline
     from ..quality import QualityConfig, evaluate_scene
     t_all = time.perf_counter()
     pipe = Pipeline.load(weights, smplx_dir)
+    pipe.carry_grasp = carry_grasp
     cfg = QualityConfig(per_frame=per_frame)
     cells = grid()[:limit] if limit else grid()
     rows, scenes, approach_joints = [], [], []
@@ -241,7 +243,8 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
         scene = make_scene(task, obj, lay)
         t = time.perf_counter()
         inters = pipe.generate(scene, k, seed=seed + n)
-        takes = [i.render(with_contact=False, plant_feet=plant_feet, clear_table=clear_table) for i in inters]
+        takes = [i.render(with_contact=False, plant_feet=plant_feet, clear_table=clear_table, hold_grip=hold_grip)
+                 for i in inters]
         gen_s += time.perf_counter() - t
         t = time.perf_counter()
         res = evaluate_scene(takes, pipe.body, scene, inters[0].obj_sdf, cfg)
@@ -262,7 +265,8 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
             print(f"[{n + 1}/{len(cells)}] {task:8s} {obj:10s} {lay.name}: headline pass {sum(h)}/{len(h)}",
                   flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "weights": str(pipe.weights_dir), "body": pipe.body.name,
-           "k": k, "seed": seed, "plant_feet": plant_feet, "clear_table": clear_table, "scenes": len(cells),
+           "k": k, "seed": seed, "plant_feet": plant_feet, "clear_table": clear_table, "hold_grip": hold_grip,
+           "carry_grasp": carry_grasp, "scenes": len(cells),
            "takes_count": len(rows),
            "layouts": [lay.__dict__ for lay in LAYOUTS],
            "summary": summarize(rows, scenes), "scenes_diversity": scenes, "takes": rows}
@@ -288,7 +292,8 @@ def format_table(res: dict) -> str:
 def run(args) -> int:
     res = evaluate_grid(args.weights, args.smplx_dir, int(args.seed or 0), args.limit,
                         data=getattr(args, "data", None), plant_feet=getattr(args, "plant_feet", True),
-                        clear_table=getattr(args, "clear_table", True))
+                        clear_table=getattr(args, "clear_table", True), hold_grip=getattr(args, "hold_grip", True),
+                        carry_grasp=getattr(args, "carry_grasp", True))
     print(format_table(res))
     if args.json:   # ~200 takes x every measure: one line per take keeps the file small and diffable
         import json

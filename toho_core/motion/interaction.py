@@ -24,6 +24,7 @@ from ..optim.skinning import PartialSkinner
 from .approach import query_chain
 from .clearance import ArmLift, apply_lift
 from .footplant import FootPlan, apply_plan
+from .grip import RIGHT_FINGERS, held_fingers
 from .object_motion import object_motion
 from .take import Take
 from .timing import TimingCurve, sample_at, taus
@@ -101,13 +102,14 @@ class Interaction:
     @torch.no_grad()
     def render(self, n_frames: int | None = None, timing: TimingCurve | None = None,
                fps: float = 30.0, with_contact: bool = True, plant_feet: bool = True,
-               hold_contact: bool = True, clear_table: bool = True) -> Take:
+               hold_contact: bool = True, clear_table: bool = True, hold_grip: bool = True) -> Take:
         """Bake the motion at ``n_frames`` output frames spaced by ``timing`` (default uniform).
 
-        The three clean-ups, each off for the paper's pipeline as it is: ``plant_feet=False`` gives
+        The four clean-ups, each off for the paper's pipeline as it is: ``plant_feet=False`` gives
         the INR's own legs (no foot planting), ``hold_contact=False`` the plain fingertip fit of the
         object (no contact hold), ``clear_table=False`` the INR's own arms (hands not lifted over
-        the table top, clearance.py)."""
+        the table top, clearance.py), ``hold_grip=False`` the INR's own fingers while the object is
+        held (grip.py)."""
         limits.check_fps(fps)
         if n_frames is None:
             n_frames = self.default_frames(fps)
@@ -122,7 +124,7 @@ class Interaction:
                                                  clear_table)
         # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
         tau_man = torch.cat([tau.new_zeros(1), ((tau[g:] - a) / (1 - a)).clamp(0, 1)])
-        man_pose, man_transl, rot_m, t_m = self.manipulation_at(tau_man, plant_feet, clear_table)
+        man_pose, man_transl, rot_m, t_m = self.manipulation_at(tau_man, plant_feet, clear_table, hold_grip)
         pose[g:], transl[g:] = man_pose[1:], man_transl[1:]
         obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
         obj_t = self.obj_t0.expand(n_frames, 3).clone()
@@ -151,12 +153,17 @@ class Interaction:
             pose = apply_lift(seg.arm_lift, tau, pose, transl, self._rest_joints.to(pose.dtype))
         return pose, transl
 
-    def manipulation_at(self, tau: Tensor, plant_feet: bool = True, clear_table: bool = True
-                        ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    def manipulation_at(self, tau: Tensor, plant_feet: bool = True, clear_table: bool = True,
+                        hold_grip: bool = True) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """The manipulation at its own taus (N,), tau[0] = 0 (the grasp frame: the reference of the
         object fit) -> pose (N, 55, 6), transl (N, 3) and the object following the five fingertips
         and the palm, rot (N, 3, 3), position (N, 3) (stage 4, without the contact hold)."""
-        pose, transl = self._segment(self.manipulation, tau, plant_feet, clear_table)
+        seg = self.manipulation
+        pose, transl = self._segment(seg, tau, plant_feet, clear_table)
+        if hold_grip:
+            fingers = held_fingers(seg.weights, seg.bounds, tau)
+            if fingers is not None:
+                pose[:, RIGHT_FINGERS] = fingers
         verts = self._six_skin.vertices_6d(pose, transl)                  # (N, 6, 3)
         rot, t = object_motion(verts[:, :5], verts[:, 5], self.obj_rot0, self.obj_t0,
                                self.use_object_rotation)

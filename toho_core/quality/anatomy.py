@@ -189,10 +189,14 @@ def humerus_angles(k: TakeKinematics, side: str) -> dict[str, Array]:
             "internal rotation": twist_deg(r, _X)}
 
 
-def joint_angles(k: TakeKinematics, rest_joints: Array) -> dict[str, dict[str, Array]]:
-    """Every joint of the table as {channel name: (T,) signed angle (deg)} (positive direction)."""
+def joint_angles(k: TakeKinematics, rest_joints: Array,
+                 only: tuple[str, ...] | None = None) -> dict[str, dict[str, Array]]:
+    """Every joint of the table (or those named in ``only``) as {channel name: (T,) signed angle
+    (deg)} (positive direction)."""
     out: dict[str, dict[str, Array]] = {}
     for spec in joint_specs():
+        if only is not None and spec.name not in only:
+            continue
         r = k.local_rot[:, spec.joints[0]]
         for j in spec.joints[1:]:
             r = r @ k.local_rot[:, j]
@@ -200,6 +204,8 @@ def joint_angles(k: TakeKinematics, rest_joints: Array) -> dict[str, dict[str, A
         ang = cardan(r, frame)
         out[spec.name] = {f"{c.pos[0]}|{c.neg[0]}": c.sign * ang[:, c.axis] for c in spec.channels}
     for s in ("left", "right"):
+        if only is not None and not any(n.startswith(s + "_") for n in only):
+            continue
         h = humerus_angles(k, s)
         out[f"{s}_shoulder"] = {"extension|-": h["extension"],
                                 "internal rotation|external rotation": h["internal rotation"],
@@ -228,6 +234,23 @@ def _limits() -> dict[str, dict[str, tuple[float, float, str]]]:
         lim[f"{s}_forearm"] = {"pronation|supination": (FOREARM["pronation"], FOREARM["supination"], AAOS)}
         lim[f"{s}_thumb1"] = {"total rotation|-": (THUMB_CMC_DEG, np.inf, AAOS_HAND)}
     return lim
+
+
+def pose_excess(local_rot: Array, rest_joints: Array, joints: tuple[str, ...]) -> Array:
+    """(K, 55, 3, 3) local rotations of K poses -> (K,) sum of squared range-of-motion excesses
+    (deg^2, no tolerance) over the channels of ``joints`` (names of :func:`joint_angles`): a cost
+    for choosing among candidate poses (``optim.carry``)."""
+    class _K:   # joint_angles reads only the local rotations
+        pass
+    k = _K()
+    k.local_rot = local_rot  # type: ignore[attr-defined]
+    angles, limits = joint_angles(k, rest_joints, joints), _limits()  # type: ignore[arg-type]
+    total = np.zeros(local_rot.shape[0])
+    for joint in joints:
+        for key, a in angles[joint].items():
+            pos, neg, _ = limits[joint][key]
+            total += np.maximum(np.maximum(a - pos, -a - neg), 0.0) ** 2
+    return total
 
 
 def anatomy(k: TakeKinematics, rest_joints: Array, tol: float = TOLERANCE_DEG) -> dict:
