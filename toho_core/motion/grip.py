@@ -4,8 +4,8 @@ Stage 4 (object_motion.py) moves the object with the five fingertips relative to
 every change of the fingers' shape moves the object in the hand. The manipulation's two keyframes
 hold the object with the same fingers (the final one carries the first: ``Pipeline._carried_final``),
 but the INR's residual over their linear path bends the fingers up to 30-38 deg mid-window (the
-corpus holds them still), and the object followed: 12-54 mm and 7-30 deg of slip on the quality
-grid. A clean-up, like the foot planting: the right hand's fingers go along the keys' own path,
+corpus holds them still), and the object followed: a median 6 mm of slip over the quality grid's
+carried takes, 16 mm over all (docs/grasp.md). A clean-up, like the foot planting: the right hand's fingers go along the keys' own path,
 eased (smoothstep, no velocity step at a key), which is the keys' grip wherever they agree.
 ``Interaction.render(hold_grip=False)`` gives the INR's own fingers.
 """
