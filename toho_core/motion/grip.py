@@ -5,8 +5,9 @@ every change of the fingers' shape moves the object in the hand. The manipulatio
 hold the object with the same fingers (the final one carries the first: ``Pipeline._carried_final``),
 but the INR's residual over their linear path bends the fingers up to 30-38 deg mid-window (the
 corpus holds them still), and the object followed: a median 6 mm of slip over the quality grid's
-carried takes, 16 mm over all (docs/grasp.md). A clean-up, like the foot planting: the right hand's fingers go along the keys' own path,
-eased (smoothstep, no velocity step at a key), which is the keys' grip wherever they agree.
+carried takes, 16 mm over all (docs/grasp.md). A clean-up, like the foot planting: the right
+hand's fingers go along the keys' own path, eased (smoothstep, no velocity step at a key), which
+is the keys' grip wherever they agree.
 ``Interaction.render(hold_grip=False)`` gives the INR's own fingers.
 """
 
