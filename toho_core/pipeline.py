@@ -519,15 +519,14 @@ class Pipeline:
         off = current_offsets(h, surf0[None])                                               # (1, 99, 3)
         off = off @ r0_s @ obj_r[0].T                                # object frame -> at the final pose
         pose = raw.pose.clone()
-        fingers = RIGHT_FINGERS
-        pose[:, fingers] = first_pose[:, fingers]
+        pose[:, RIGHT_FINGERS] = first_pose[:, RIGHT_FINGERS]
         ref = refine_grasps(self.body, betas[None], pose, raw.transl, off, gobj, obj_r, obj_t,
                             rhand99=ids, table=self._table_slab(scene, frame))
         # the refinement leaves the hand centimetres from the carried grasp: the arm is placed so
         # the wrist holds the object at the pinned pose exactly as it holds it now, with the same
         # fingers (the refinement moves them; stage 4 reads the object off the fingertips)
         held = ref.pose.clone()
-        held[:, fingers] = first_pose[:, fingers]
+        held[:, RIGHT_FINGERS] = first_pose[:, RIGHT_FINGERS]
         k_pose, k_transl, _, _ = place_carried_hand(self.body, betas, held[0], ref.transl[0], first_pose[0],
                                                     first_transl_s[0], (r0_s, t0_s), (obj_r[0], obj_t[0]),
                                                     arm_excess)

@@ -78,7 +78,7 @@ def document_to_dict(doc: DocumentModel, with_fingerprints: bool = True) -> dict
 def save_document(doc: DocumentModel, path: str | os.PathLike,
                   run: Callable[[Callable[[], Path]], Path] | None = None) -> Path:
     """Atomically write the document (the core's writer) and mark it clean. ``run`` runs the
-    write (the studio: on a worker thread, ``app.workers.wait_off_ui``); the document is read
+    write (the studio: on a worker thread, ``app.threads.wait_off_ui``); the document is read
     here, on the calling thread."""
     data = document_to_dict(doc)
     path = run(lambda: write_scene_file(path, data)) if run else write_scene_file(path, data)
@@ -96,9 +96,12 @@ def recovery_dict(doc: DocumentModel) -> dict:
     return d
 
 
-def write_recovery(doc: DocumentModel, path: str | os.PathLike) -> Path:
-    """Atomically write the recovery file of ``doc`` to ``path`` (OSError or InputError if it cannot)."""
-    return write_scene_file(path, recovery_dict(doc))
+def write_recovery(doc: DocumentModel, path: str | os.PathLike,
+                   run: Callable[[Callable[[], Path]], Path] | None = None) -> Path:
+    """Atomically write the recovery file of ``doc`` to ``path`` (OSError or InputError if it
+    cannot); ``run`` as in :func:`save_document`."""
+    data = recovery_dict(doc)
+    return run(lambda: write_scene_file(path, data)) if run else write_scene_file(path, data)
 
 
 def open_document(doc: DocumentModel, path: str | os.PathLike) -> dict:

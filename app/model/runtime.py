@@ -285,21 +285,22 @@ class RuntimeModel:
             return None
         key = self.take_key()
         inter = rt.interaction
-        p, timing = self.playback, self.scene_model.timing
+        args = self.bake_args(copy=False)
         if rt.take is None or rt.take_key != key:
-            self.put_take(uid, key, inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps,
-                                                 with_contact=False, plant_feet=p.plant_feet))
+            self.put_take(uid, key, inter.render(**args))
         if full and rt.take.contact is None:
-            t = inter.render(n_frames=p.n_frames, timing=timing, fps=p.fps, plant_feet=p.plant_feet)
+            t = inter.render(**{**args, "with_contact": True})
             self.set_analysis(uid, key, t.contact, t.penetration, None)
         return rt.take
 
-    def bake_args(self) -> dict:
-        """``Interaction.render`` arguments of the displayed takes at the current key (a copy of
-        the timing: safe to hand to another thread)."""
+    def bake_args(self, copy: bool = True) -> dict:
+        """``Interaction.render`` arguments of the displayed takes at the current key; ``copy``:
+        with a copy of the timing, safe to hand to another thread."""
         p, timing = self.playback, self.scene_model.timing
-        return {"n_frames": p.n_frames, "timing": type(timing).from_dict(timing.to_dict()), "fps": p.fps,
-                "with_contact": False, "plant_feet": p.plant_feet}
+        if copy:
+            timing = type(timing).from_dict(timing.to_dict())
+        return {"n_frames": p.n_frames, "timing": timing, "fps": p.fps, "with_contact": False,
+                "plant_feet": p.plant_feet}
 
     def stale_takes(self) -> list[tuple[str, Any]]:
         """(uid, Interaction) of every variant with a motion whose take at the current key is not

@@ -7,9 +7,8 @@ from pathlib import Path
 from PySide6.QtCore import QObject, QTimer, Signal
 
 from toho_core.errors import InputError
-from toho_core.scenefile import write_scene_file
 
-from ..model.files import recovery_dict, recovery_path
+from ..model.files import recovery_path, write_recovery
 from ..threads import wait_off_ui
 from .document import Document
 
@@ -62,9 +61,8 @@ class Autosaver(QObject):
         """Write the recovery file if something changed since the last write. True if written."""
         if self.doc.revision == self._last_revision or not self.doc.dirty:
             return False
-        data, path = recovery_dict(self.doc), self.path
         try:   # read here; written and fsynced off the UI thread (a stalled disk must not freeze it)
-            wait_off_ui(lambda: write_scene_file(path, data), "toho-autosave")
+            write_recovery(self.doc, self.path, run=lambda write: wait_off_ui(write, "toho-autosave"))
         except (OSError, InputError) as e:
             self.failed.emit(str(e))
             return False

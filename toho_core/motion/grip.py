@@ -15,13 +15,10 @@ from __future__ import annotations
 
 import torch
 
-from ..body.skeleton import JOINT_INDEX as J
-from ..body.skeleton import JOINT_NAMES
+from ..body.skeleton import RIGHT_HAND_JOINTS
 
 Tensor = torch.Tensor
-# the right hand's finger joints (after the wrist; not the jaw or the eyes)
-RIGHT_FINGERS = [i for i, n in enumerate(JOINT_NAMES) if n.startswith("right_") and i > J["right_wrist"]
-                 and "eye" not in n]
+RIGHT_FINGERS = list(RIGHT_HAND_JOINTS[1:])   # the right hand's finger joints (without the wrist)
 
 
 def held_fingers(weights, bounds: Tensor | None, tau: Tensor) -> Tensor | None:

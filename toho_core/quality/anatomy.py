@@ -240,17 +240,20 @@ def pose_excess(local_rot: Array, rest_joints: Array, joints: tuple[str, ...]) -
     """(K, 55, 3, 3) local rotations of K poses -> (K,) sum of squared range-of-motion excesses
     (deg^2, no tolerance) over the channels of ``joints`` (names of :func:`joint_angles`): a cost
     for choosing among candidate poses (``optim.carry``)."""
-    class _K:   # joint_angles reads only the local rotations
-        pass
-    k = _K()
-    k.local_rot = local_rot  # type: ignore[attr-defined]
+    from types import SimpleNamespace
+    k = SimpleNamespace(local_rot=local_rot)            # joint_angles reads only the local rotations
     angles, limits = joint_angles(k, rest_joints, joints), _limits()  # type: ignore[arg-type]
     total = np.zeros(local_rot.shape[0])
     for joint in joints:
         for key, a in angles[joint].items():
             pos, neg, _ = limits[joint][key]
-            total += np.maximum(np.maximum(a - pos, -a - neg), 0.0) ** 2
+            total += np.maximum(_excess(a, pos, neg), 0.0) ** 2
     return total
+
+
+def _excess(a: Array, pos: float, neg: float) -> Array:
+    """How far signed angles pass their limits (deg; negative: within by that much)."""
+    return np.maximum(a - pos, -a - neg)
 
 
 def anatomy(k: TakeKinematics, rest_joints: Array, tol: float = TOLERANCE_DEG) -> dict:
@@ -264,7 +267,7 @@ def anatomy(k: TakeKinematics, rest_joints: Array, tol: float = TOLERANCE_DEG) -
         for key, a in chans.items():
             pos, neg, _ = limits[joint][key]
             p, n = key.split("|")
-            excess = np.maximum(a - pos, -a - neg)                               # (T,) deg
+            excess = _excess(a, pos, neg)                                        # (T,) deg
             over = excess > tol
             count += int(over.sum())
             frames.update(np.flatnonzero(over).tolist())
