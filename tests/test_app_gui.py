@@ -563,12 +563,15 @@ def test_save_bakes_outdated_takes_off_the_ui_thread(win, qtbot, tmp_path, monke
     render = Interaction.render
 
     def spy(self, *a, **k):
-        threads.append(threading.current_thread().name)
+        t = threading.current_thread()
+        threads.append("ui" if t is threading.main_thread() else t.name)
         return render(self, *a, **k)
     monkeypatch.setattr(Interaction, "render", spy)
     path = tmp_path / "baked.toho.json"
     assert w.save_to(str(path))
-    assert threads and set(threads) == {"toho-save-bake"}, threads    # none on the UI thread
+    # none on the UI thread; the save's bake thread baked every outdated take (the analysis
+    # worker, a pool thread, may render one of its own meanwhile: its timers keep running)
+    assert "ui" not in threads and threads.count("toho-save-bake") == len(stale), threads
     assert doc.stale_takes() == []
     saved = json.loads(path.read_text())["fingerprints"]
     monkeypatch.setattr(Interaction, "render", render)
