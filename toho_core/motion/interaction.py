@@ -21,6 +21,7 @@ from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..metrics import HAND_CONTACT_M  # a frame is in contact when a right-hand vertex is this near
 from ..optim.skinning import PartialSkinner
+from ..threads import intra_op_threads
 from .approach import query_chain
 from .clearance import ArmLift, apply_lift
 from .footplant import FootPlan, apply_plan
@@ -145,8 +146,11 @@ class Interaction:
 
     def _segment(self, seg: Segment, tau: Tensor, plant_feet: bool, clear_table: bool = True
                  ) -> tuple[Tensor, Tensor]:
-        """One segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3)."""
-        pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
+        """One segment at its own taus (N,) -> pose (N, 55, 6), transl (N, 3). The INR runs on one
+        intra-op thread: its products round by the thread count (seen at the last bit), and a take
+        must have the same bits on any machine (~1.7 ms more per 512 frames)."""
+        with intra_op_threads(1):
+            pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
         if plant_feet and seg.foot_plan is not None:
             pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
         if clear_table and seg.arm_lift is not None:
@@ -161,7 +165,8 @@ class Interaction:
         seg = self.manipulation
         pose, transl = self._segment(seg, tau, plant_feet, clear_table)
         if hold_grip:
-            fingers = held_fingers(seg.weights, seg.bounds, tau)
+            with intra_op_threads(1):
+                fingers = held_fingers(seg.weights, seg.bounds, tau)
             if fingers is not None:
                 pose[:, RIGHT_FINGERS] = fingers
         verts = self._six_skin.vertices_6d(pose, transl)                  # (N, 6, 3)
