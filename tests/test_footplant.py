@@ -179,3 +179,27 @@ def test_soft_reach_eases_a_leg_towards_straight_without_a_kink():
     assert float(slope.diff(dim=0).abs().max()) < 0.05       # no kink anywhere (the clamp's jumps 1 -> 0)
     hard = torch.minimum(d, full)
     assert float((hard.diff(dim=0) / d.diff(dim=0)).diff(dim=0).abs().max()) > 0.5
+
+
+def test_an_approach_plan_ends_on_the_grasp_keyframes_feet():
+    """Each segment's planted feet end where its keyframe's feet are, so the legs do not jump at the
+    join. With the INR's own footfalls pinned ("own" mode), a foot the network glides into the
+    keyframe used to keep its last footfall (20-50 cm away) up to the grasp frame, and the knees
+    popped there at 300-600 m/s^2 (the quality suite, on 16 of 33 takes of the -45 deg layout)."""
+    from toho_core.evaluation.quality import LAYOUTS, grid, make_scene
+    pipe = Pipeline.load()
+    lay = next(x for x in LAYOUTS if x.name.startswith("0.68 m table"))
+    n = next(i for i, (t, o, x) in enumerate(grid()) if (t, o, x) == ("pass", "mug", lay))
+    inters = pipe.generate(make_scene("pass", "mug", lay), 3, seed=n)
+    joints = pipe.body.rest_joints(inters[0].betas[None])[0]
+    for inter in inters:
+        for seg in (inter.approach, inter.manipulation):
+            pose, transl = query_chain(inter.inbetweener, seg.weights, seg.bounds, torch.tensor([0.0, 1.0]))
+            own = leg_chain(rot6d_to_matrix(pose), transl, joints)["ankle"]             # (2, 2, 3)
+            assert float((seg.foot_plan.ankle[-1] - own[-1]).norm(dim=-1).max()) < 0.01, seg.foot_plan.mode
+        take = inter.render()
+        g = take.meta["grasp_frame"]
+        b = take.betas[None].expand(take.n_frames, -1)
+        j = pipe.body.joints(b, take.pose, take.transl)[:, [1, 2, 4, 5, 7, 8]]         # hips, knees, ankles
+        acc = (j[2:] - 2 * j[1:-1] + j[:-2]).norm(dim=-1).amax(-1) * take.fps ** 2      # (T-2,)
+        assert float(acc[g - 4:g + 2].max()) < 100.0, acc[g - 4:g + 2]

@@ -171,15 +171,33 @@ def _own_steps(ch: dict, u: Tensor, xz: Tensor, scale: float, length: float
         return None
     steps = []
     last_end = {0: 0, 1: 0}
+    last_k = {0: 0, 1: 0}                                            # each foot's last pinned sample
     for f, i, j, k in plants:
         if i == 0:
-            last_end[f] = j
+            last_end[f], last_k[f] = j, k
             continue
         t_land = float(u[i])
         t_sw = max(float(u[i] - u[last_end[f]]), 2 * dt)
         lift = float((a[last_end[f]:i + 1, f, 1] - a[k, f, 1]).amax().clamp_min(0.0))
         steps.append((f, t_land, t_sw, a[k, f].clone(), ch["g_ankle"][k, f].clone(), max(lift, LIFT * scale)))
         last_end[f] = j
+        last_k[f] = k
+    # the segment ends on its keyframe's feet (the next segment starts there): a foot whose last
+    # stance is not the end (the INR glides it into the keyframe) steps there; the one that stood
+    # longer first, the other once it is down (no hop). Without this the plan held the last
+    # footfall, 20-50 cm from the keyframe's foot, and the legs jumped at the grasp frame.
+    closing = sorted((f for f in (0, 1) if last_k[f] != s_n - 1
+                      and float((a[last_k[f], f, [0, 2]] - a[-1, f, [0, 2]]).norm()) > 0.01),
+                     key=lambda f: last_end[f])
+    t_end = float(u[-1])
+    for n, f in enumerate(closing):
+        t0 = float(u[last_end[f]])
+        t_land = t_end if n == len(closing) - 1 else max(min(t0 + SWING_S, t_end - 0.3), t0 + 2 * dt)
+        if n == 1:
+            t0 = max(t0, steps[-1][1])                                # after the first has landed
+        lift = float((a[last_end[f]:, f, 1] - a[-1, f, 1]).amax().clamp_min(0.0))
+        steps.append((f, t_land, max(t_land - t0, 2 * dt), a[-1, f].clone(), ch["g_ankle"][-1, f].clone(),
+                      max(lift, LIFT * scale)))
     steps.sort(key=lambda st: st[1])
     return steps
 
