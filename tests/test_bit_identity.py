@@ -15,7 +15,10 @@ continuous velocity, the two-window walk's last key chosen in step, the put-down
 carried fingers, the planted swing's forward motion over 0.8 of the swing, a lift profile with
 bounded acceleration, the pelvis drop eased in seconds), and last for issue #15 (deliberate: the final grasp keyframe
 carries the first where an arm within its ranges can, solved with a swivel and trunk search, and
-the held fingers follow the keys: the object no longer slides in the hand): the default
+the held fingers follow the keys: the object no longer slides in the hand), and last on
+2026-12-24 for issues #15 and #14 (deliberate: the scene frame faces the table edge the person
+reaches across, weights retrained on a corpus that leans before it squats and keeps swing feet in
+the ankle's range, an approach's planted feet ending on its keyframe's feet): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -131,3 +131,16 @@ def test_scene_frame_math():
     p = rot @ np.array([0.0, 0.9, -2.0]) + off
     np.testing.assert_allclose(o, [0, 0.8, 0], atol=1e-12)
     assert abs(p[0]) < 1e-12 and p[2] < 0            # the start is straight behind (-Z)
+
+
+def test_scene_frame_of_a_synthesized_scene_faces_its_table_edge():
+    """A corpus sequence's frame faces across the near edge (where the synthesizer stands the
+    body, facing -edge_normal), whichever way its walk started and with the pelvis turned a little."""
+    from toho_core.data.synth.scene import sample_scene
+    for seed in range(8):
+        sc = sample_scene(seed)
+        start = sc.obj_pos + np.array([2.0 * np.sin(seed), 0.0, 2.0 * np.cos(seed)])
+        c, s_ = np.cos(0.3 * np.sin(seed)), np.sin(0.3 * np.sin(seed))     # pelvis up to 17 deg off
+        facing = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]]) @ -sc.edge_normal
+        rot, _ = scene_frame(start, sc.obj_pos, sc.table_dict(), facing)
+        np.testing.assert_allclose(rot.T @ np.array([0.0, 0.0, 1.0]), -sc.edge_normal, atol=1e-9)

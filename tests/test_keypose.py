@@ -49,11 +49,12 @@ def _within_anatomy(ed, plan_before, plan_after, key) -> None:
 
 
 # the final drink grasp holds the cup at the mouth: 5 cm nearer the body is what the forearm has
-# left (10 cm is refused, below)
+# left (10 cm is refused, below); the first grasp stands straight-legged and leans (since the
+# corpus leans before it squats), so its right foot moves back, not forward out of the leg's reach
 @pytest.mark.parametrize("key,kind,d", [
     (1, "hand_r", [0.1, 0, 0]), (1, "hand_r", [0, 0.1, 0]), (1, "hand_r", [0, 0, -0.05]),
     (0, "hand_l", [0, 0.1, 0.05]), (1, "hand_l", [-0.05, 0.1, 0]),
-    (0, "foot_r", [0.05, 0, 0.1]), (1, "foot_l", [0, 0.05, 0]),
+    (0, "foot_r", [0.05, 0, -0.1]), (1, "foot_l", [0, 0.05, 0]),
     (1, "pelvis", [0, -0.05, 0.03]), (0, "pelvis", [0.03, 0, 0])])
 def test_targets_are_reached_and_joints_stay_in_range(made, key, kind, d):
     _, scene, v, _, ed = made

@@ -43,11 +43,34 @@ def _scene(**kw):
 
 def test_scene_frame_faces_the_object():
     s = _scene()
-    s.human.position = (2.0, 0.0)   # start at +X: approach direction is -X
+    s.table.enabled = False
+    s.human.position = (2.0, 0.0)   # no table, start at +X: approach direction is -X
     f = scene_frame(s)
     assert torch.allclose(f.rot @ torch.tensor([0.0, 0, 1]), torch.tensor([-1.0, 0, 0]), atol=1e-6)
     p = torch.tensor([0.3, 0.8, -0.2])
     assert torch.allclose(f.to_world(f.to_scene(p)), p, atol=1e-6)
+
+
+@pytest.mark.parametrize("obj, start, facing", [
+    ((0.0, -0.2), (0.0, -2.0), (0, 1)),     # near the -Z edge, start on that side: across it
+    ((0.0, 0.15), (0.0, 3.0), (0, -1)),     # start behind, 15 cm from the far edge: across that one
+    ((0.0, 0.0), (0.0, -2.0), (0, 1)),      # in the middle: the start's side
+    ((0.0, 0.0), (2.5, 0.1), (-1, 0)),
+    ((0.3, 0.0), (0.0, -2.0), (0, 1)),      # 10 cm from the +X edge, 30 from -Z: no walk round
+    ((0.2, -0.05), (0.0, -2.0), (0, 1)),    # 20 from +X, 25 from -Z: the start's side
+    ((0.3, 0.28), (0.0, -2.0), (-1, 0)),    # 58 cm in from -Z (too far): across the +X edge
+    ((0.0, -0.1), (1.3, -0.85), (0, 1)),    # from 60 deg: 20 cm across -Z, not 40 across +X
+    ((0.0, -0.05), (-2.0, -2.05), (0, 1)),  # start at 45 deg between two edges: the nearer one
+])
+def test_scene_frame_faces_across_a_table_edge(obj, start, facing):
+    """With a table the frame faces across the edge the person reaches the object from: of the
+    edges it is within 40 cm of, the one on the way from the start (geometry/frames.py)."""
+    s = _scene()
+    s.table.centre, s.table.size = (0.0, 0.0), (0.8, 0.6)
+    s.object.position = (obj[0], 0.8, obj[1])
+    s.human.position = start
+    z = scene_frame(s).rot @ torch.tensor([0.0, 0, 1])
+    assert torch.allclose(z, torch.tensor([facing[0], 0.0, facing[1]]), atol=1e-6), z
 
 
 def test_generate_is_seeded_and_renders_any_timing(pipe):

@@ -39,6 +39,7 @@ from .body.skeleton import JOINT_INDEX as J
 from .body.skeleton import JOINT_NAMES
 from .data.grab import WINDOW_S
 from .errors import Cancelled, InputError
+from .geometry.frames import facing_yaw
 from .geometry.rotations import (
     axis_angle_to_matrix,
     matrix_to_axis_angle,
@@ -92,10 +93,14 @@ def _stage_log(stages: dict[str, float] | None, step: Callable[[float, str], Non
 
 
 def scene_frame(scene: Scene) -> SceneFrame:
+    """Origin on the floor under the object, +Z the way the person faces it at the grasp: across
+    a table edge (the one on the way from the start that reaches it), or from the start without
+    a table (geometry/frames.py)."""
     ox, _, oz = scene.object.position
+    t = scene.table
+    table = {"centre": t.centre, "size": t.size} if t.enabled else None
     sx, sz = scene.human.position
-    d = np.array([ox - sx, oz - sz])
-    yaw = math.atan2(d[0], d[1]) if np.linalg.norm(d) > 1e-6 else scene.human.heading
+    yaw = facing_yaw((ox, oz), (ox - sx, oz - sz), table, default=scene.human.heading)
     return SceneFrame(rotation_about_y(torch.tensor(yaw, dtype=torch.float32)),
                       torch.tensor([ox, 0.0, oz], dtype=torch.float32))
 

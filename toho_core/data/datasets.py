@@ -43,13 +43,14 @@ from ..body.skeleton import JOINT_INDEX
 from ..errors import InputError, TohoError
 from ..geometry import bps as bps_mod
 from ..geometry.bps import N_BPS_SAMPLES
+from ..geometry.frames import facing_yaw
 from ..geometry.rotations import matrix_to_rot6d, np_rotation_about_y, rot6d_to_matrix, rotation_about_y
 from ..metrics import foot_contact_labels
 from ..tasks import TASKS
 from .grab import STRIDE, WINDOW, grab_files, load_grab_sequence, window_starts
 from .splits import split_indices
 
-CACHE_VERSION = "toho-datasets-1"
+CACHE_VERSION = "toho-datasets-2"  # 2: the scene frame faces the table edge nearest the object
 Tensor = torch.Tensor
 
 
@@ -91,13 +92,23 @@ def canonicalize_window(pose: Tensor, transl: Tensor, j0: Tensor) -> tuple[Tenso
     return new_pose, new_t, rot, offset
 
 
-def scene_frame(pelvis0: np.ndarray, obj_t0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(rot (3,3), offset (3,)) of the world -> scene map p_scene = rot p + offset."""
-    d = obj_t0 - pelvis0
-    yaw = float(np.arctan2(d[0], d[2])) if np.hypot(d[0], d[2]) > 1e-6 else 0.0
+def scene_frame(pelvis0: np.ndarray, obj_t0: np.ndarray, table: dict | None = None,
+                facing: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(rot (3,3), offset (3,)) of the world -> scene map p_scene = rot p + offset: origin under
+    the object, +Z facing it across the table edge the person stood at (``facing``: the pelvis's
+    forward axis at the grasp, (3,); default: from the start pelvis to the object), or along
+    ``facing`` without a table (geometry/frames.py; the pipeline's rule for the same edge)."""
+    toward = (obj_t0 - pelvis0) if facing is None else np.asarray(facing, float)
+    yaw = facing_yaw(obj_t0[[0, 2]], toward[[0, 2]], table)
     rot = np_rotation_about_y(-yaw)
     origin = np.array([obj_t0[0], 0.0, obj_t0[2]])
     return rot, -rot @ origin
+
+
+def facing_at_grasp(seq) -> np.ndarray:
+    """(3,) the pelvis's forward axis (world) at a sequence's grasp frame: where its person faced."""
+    g = min(int(seq.grasp_frame), seq.n_frames - 1)
+    return rot6d_to_matrix(torch.as_tensor(seq.pose[g, 0], dtype=torch.float64)).numpy()[:, 2]
 
 
 def rhand99_ids(body) -> np.ndarray:
@@ -141,7 +152,7 @@ def _process_sequence(seq, body, r99: np.ndarray, rng_seed: int) -> dict:
     pel0 = (j0 + transl[0]).double().numpy()
     o_t = seq.obj_transl.astype(np.float64)
     o_r = rot6d_to_matrix(torch.as_tensor(seq.obj_rot6d, dtype=torch.float64)).numpy()
-    rs, off = scene_frame(pel0, o_t[0])
+    rs, off = scene_frame(pel0, o_t[0], seq.table, facing_at_grasp(seq))
     ri, rf = rs @ o_r[0], rs @ o_r[-1]
     ti, tf = rs @ o_t[0] + off, rs @ o_t[-1] + off
     sampler = np.concatenate([ti, matrix_to_rot6d(torch.as_tensor(ri)).numpy(), tf - ti,

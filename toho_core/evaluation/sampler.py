@@ -45,7 +45,7 @@ def sequence_files(corpus) -> dict[str, Path]:
 def scene_context(corpus, seqs: list[int], body) -> list[dict]:
     """Per sequence (scene frame): object mesh vertices (object frame), the table (or None) and the
     right shoulder at the grasp keyframe. Reads each sequence file once (meshes, tables)."""
-    from ..data.datasets import scene_frame
+    from ..data.datasets import facing_at_grasp, scene_frame
     from ..data.grab import load_grab_sequence
     from ..geometry.rotations import rot_y
     files = sequence_files(corpus)
@@ -55,7 +55,8 @@ def scene_context(corpus, seqs: list[int], body) -> list[dict]:
     for s in seqs:
         seq = load_grab_sequence(files[d["names"][s]], body)
         j0 = d["j0"][s].double().numpy()
-        rs, off = scene_frame(j0 + seq.transl[0].astype(np.float64), seq.obj_transl[0].astype(np.float64))
+        rs, off = scene_frame(j0 + seq.transl[0].astype(np.float64), seq.obj_transl[0].astype(np.float64),
+                              seq.table, facing_at_grasp(seq))
         table = None
         if seq.table:
             c = rs @ np.asarray(seq.table["centre"], float) + off

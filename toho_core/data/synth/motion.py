@@ -174,6 +174,9 @@ def _back_shift(rig: Rig, theta: Array) -> Array:
     return 0.22 * rig.scale * np.sin(0.5 * theta) ** 1.0 * 0.6
 
 
+SQUAT_COST_DEG_PER_M = 450.0   # degrees of trunk lean one metre of squat is worth (the reach)
+
+
 class TableCollision(SynthesisFailed):
     """The body would pass through the table top from this standing spot."""
 
@@ -222,10 +225,15 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     bf = body_frame(rig, origin, stand_yaw)
     stand_y = rig.pelvis_h - 0.012 * rig.scale
     best = None
-    for squat in np.array([0.0, 0.04, 0.08, 0.12]) * rig.scale:  # bend the knees rather than only the back
+    # people reaching to a table lean from the hips and keep their knees nearly straight; they
+    # bend the knees only where a lean alone would have to be deep: a 4 cm squat costs as much as
+    # SQUAT_COST_DEG_PER_M * 0.04 = 24 deg of lean (it was 9 deg: half the takes crouched, knees
+    # at 57 deg, over tables 0.76-0.88 m high)
+    for squat in np.array([0.0, 0.02, 0.04, 0.08, 0.12]) * rig.scale:
         th = solve_lean(rig, origin, stand_yaw, stand_y - squat, w_pos)
-        if th is not None and (best is None or np.rad2deg(th) + 220 * squat < best[0]):
-            best = (np.rad2deg(th) + 220 * squat, th, squat)
+        cost = None if th is None else np.rad2deg(th) + SQUAT_COST_DEG_PER_M * squat
+        if cost is not None and (best is None or cost < best[0]):
+            best = (cost, th, squat)
     if best is None:
         raise SynthesisFailed("object out of reach from the standing spot")
     _, theta_g, squat_g = best
@@ -354,7 +362,7 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     rot[:, rig.lhand.joints] = rig.lhand.rotations(np.repeat(relaxed[None], T, 0))
 
     # 8. legs and head
-    leg_err = _leg_ik(rig, rot, g, p, gait.ankle, gait.foot_yaw, gait.foot_pitch)
+    leg_err = _leg_ik(rig, rot, g, p, gait.ankle, gait.foot_yaw, gait.foot_pitch, gait.swinging)
     look = _look_targets(scene, times, gait, bf, c_w, track, t_g, P)
     _head_look(rig, rot, transl, look)
 
@@ -493,10 +501,28 @@ def _arm_ik(rig: Rig, rot: Array, g: Array, p: Array, side: int, wrist: Array, w
     return np.linalg.norm(end - wrist, axis=1)
 
 
+# in swing the foot hangs from the shank near neutral (the ankle dorsiflexes ~0-10 deg through the
+# gait cycle, Perry & Burnfield 2010); a swing foot held level while the knee flexes reached 31-38
+# deg (the quality suite's 20 deg range and its tolerance): its toes tip down to stay within this
+SWING_DORSIFLEXION_DEG = 12.0
+
+
+def _swing_weight(swinging: Array) -> Array:
+    """(T, 2) bool swing -> (T, 2) weight 0..1: 1 in mid-swing, easing to 0 at lift and landing."""
+    w = np.zeros(swinging.shape)
+    for f in range(swinging.shape[1]):
+        edges = np.flatnonzero(np.diff(np.r_[0, swinging[:, f].astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            w[a:b, f] = np.sin(np.pi * (np.arange(a, b) - a + 0.5) / (b - a)) ** 2   # eased: no toe flick
+    return w
+
+
 def _leg_ik(rig: Rig, rot: Array, g: Array, p: Array, ankle: Array, foot_yaw: Array,
-            foot_pitch: Array) -> float:
-    """Two-bone IK hip->knee->ankle onto the planted/swinging ankle targets; flat feet at their yaw."""
+            foot_pitch: Array, swinging: Array | None = None) -> float:
+    """Two-bone IK hip->knee->ankle onto the planted/swinging ankle targets; flat feet at their yaw
+    (a swinging foot pitched toes-down where it would dorsiflex past SWING_DORSIFLEXION_DEG)."""
     worst = 0.0
+    sw = None if swinging is None else _swing_weight(swinging)
     for side, name in ((0, "left"), (1, "right")):
         hip, kn, an = J[f"{name}_hip"], J[f"{name}_knee"], J[f"{name}_ankle"]
         out = 1.0 if side == 0 else -1.0
@@ -508,6 +534,10 @@ def _leg_ik(rig: Rig, rot: Array, g: Array, p: Array, ankle: Array, foot_yaw: Ar
         rot[:, hip] = np.swapaxes(g[:, 0], -1, -2) @ g_hip
         rot[:, kn] = np.swapaxes(g_hip, -1, -2) @ g_kn
         rot[:, an] = np.swapaxes(g_kn, -1, -2) @ rot_y(foot_yaw[:, side]) @ rot_x(foot_pitch[:, side])
+        if sw is not None:   # + about x = plantarflexion (toes down), as the quality suite reads it
+            pitch = np.arctan2(rot[:, an, 2, 1], rot[:, an, 1, 1])
+            excess = np.clip(-np.deg2rad(SWING_DORSIFLEXION_DEG) - pitch, 0.0, None)
+            rot[:, an] = rot[:, an] @ rot_x(sw[:, side] * excess)
         worst = max(worst, float(np.linalg.norm(end - ankle[:, side], axis=1).max()))
     return worst
 

@@ -37,7 +37,7 @@ from ..grab import ZUP_TO_YUP, write_grab_npz, yup_to_zup_body
 from .motion import Motion, Rig, SynthesisFailed, object_sdf, synthesize
 from .scene import Scene, sample_betas, sample_scene, table_mesh
 
-GENERATOR_VERSION = "toho-synth-2"
+GENERATOR_VERSION = "toho-synth-3"   # 3: lean before squat at the reach, swing feet within the ankle range
 FPS = 30.0
 MAX_ATTEMPTS = 12
 
