@@ -18,7 +18,8 @@ carries the first where an arm within its ranges can, solved with a swivel and t
 the held fingers follow the keys: the object no longer slides in the hand), and last on
 2026-12-24 for issues #15 and #14 (deliberate: the scene frame faces the table edge the person
 reaches across, weights retrained on a corpus that leans before it squats and keeps swing feet in
-the ankle's range, an approach's planted feet ending on its keyframe's feet): the default
+the ankle's range, an approach's planted feet ending on its keyframe's feet, the grasping hand
+kept on or above the table top in the refinement): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -72,7 +72,8 @@ class RefineConfig:
                                    # are small, and on a busy 2-core machine 2 threads ran ~10x
                                    # slower than 1 (OpenMP waits); None leaves torch's setting
     n_hand_verts: int = 400        # right-hand vertices in the penetration/contact losses (subset)
-    w_table: float = 5000.0        # squared depth of body points past the table top's edge (m^2)
+    w_table: float = 5000.0        # squared depth of body points past the table top's edge, and of
+                                   # the grasping hand's points below the top (m^2)
     table_margin: float = 0.02     # the body keeps this far from the table top's edge (m)
     n_body_verts: int = 300        # body points (all but the right hand) in the table loss (subset)
     nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
@@ -112,6 +113,15 @@ class TableSlab:
         inside = torch.minimum(self.half[0] + margin - local[..., 0].abs(), self.half[1] + margin - local[..., 2].abs())
         band = (local[..., 1] < -0.005) & (local[..., 1] > -self.thickness - margin)
         return inside.clamp_min(0) * band
+
+    def below_top(self, v: Tensor) -> Tensor:
+        """(B, N, 3) points -> (B, N) how far (m, >= 0) points over the top lie below its surface,
+        within the slab's thickness: the grasping hand's measure (it may rest on the top, and it
+        leaves the slab upwards, not past the edge as the body does)."""
+        local = (v - self.centre) @ self.rot.T
+        over = (local[..., 0].abs() < self.half[0]) & (local[..., 2].abs() < self.half[1])
+        below = (-local[..., 1]).clamp_min(0)
+        return below * (over & (local[..., 1] > -self.thickness))
 
     def exit_shift(self, v: Tensor, margin: float) -> Tensor:
         """(B, N, 3) body points -> (B, 3) the horizontal shift that takes them out of the slab:
@@ -381,7 +391,10 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
         loss = (cfg.w_offset * l_off + cfg.w_pen * l_pen + cfg.w_contact * l_con + cfg.w_feet * l_feet
                 + cfg.w_gaze * l_gaze + l_prior)
         if table is not None:
-            l_table = table.depth(verts[:, sl["body"]], cfg.table_margin).pow(2).sum(-1)
+            # the body stays out of the top's edge; the grasping hand stays on or above the top
+            # (a low grasp on a bottle put the fingers 1-3 cm into the top, 30 cm in from its edge)
+            l_table = table.depth(verts[:, sl["body"]], cfg.table_margin).pow(2).sum(-1) \
+                + table.below_top(verts[:, sl["rhand"]]).pow(2).sum(-1)
             loss = loss + cfg.w_table * l_table
         loss = loss.sum()
         adam.zero_grad()
