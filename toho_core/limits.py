@@ -191,6 +191,10 @@ PACE_RANGE = (0.6, 1.5)
 # saw in training. GRASP_TEMPERATURE is the default: on 11 scenes of the quality grid (4 variants
 # each) it gives a median grasp APD of 6 cm between variants (0.1 cm at T = 0); without redraws 6 of
 # those 44 takes lost the object, and the redraw step (pipeline.plan_variants) replaces the ~1 in 15
-# grasps the refinement cannot bring into contact (docs/benchmarks.md, "Grasp variety").
+# grasps the refinement cannot bring into contact (docs/benchmarks.md, "Grasp variety"). Since the
+# scene frame faces the table edge (docs/reach.md) the sampler's final poses of a scene are closer
+# together, and the default is 0.75: on the whole grid (198 takes, 3 variants a scene) whole-motion
+# APD median 0.071 -> 0.078 m, scenes >= 0.1 m 24 -> 35 %, grasp APD 3.2 -> 4.0 cm, with the same
+# task checks, table contact and pops (docs/reach.md, "Variety").
 TEMPERATURE_RANGE = (0.0, 2.0)
-GRASP_TEMPERATURE = 0.5
+GRASP_TEMPERATURE = 0.75
