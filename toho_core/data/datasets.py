@@ -50,7 +50,7 @@ from ..tasks import TASKS
 from .grab import STRIDE, WINDOW, grab_files, load_grab_sequence, window_starts
 from .splits import split_indices
 
-CACHE_VERSION = "toho-datasets-2"  # 2: the scene frame faces the table edge nearest the object
+CACHE_VERSION = "toho-datasets-2"  # 2: the scene frame faces the table edge the person stood at
 Tensor = torch.Tensor
 
 

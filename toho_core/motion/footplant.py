@@ -185,7 +185,7 @@ def _own_steps(ch: dict, u: Tensor, xz: Tensor, scale: float, length: float
     # the segment ends on its keyframe's feet (the next segment starts there): a foot whose last
     # stance is not the end (the INR glides it into the keyframe) steps there; the one that stood
     # longer first, the other once it is down (no hop). Without this the plan held the last
-    # footfall, 20-50 cm from the keyframe's foot, and the legs jumped at the grasp frame.
+    # footfall, 20-80 cm from the keyframe's foot, and the legs jumped at the grasp frame.
     closing = sorted((f for f in (0, 1) if last_k[f] != s_n - 1
                       and float((a[last_k[f], f, [0, 2]] - a[-1, f, [0, 2]]).norm()) > 0.01),
                      key=lambda f: last_end[f])

@@ -227,7 +227,7 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     best = None
     # people reaching to a table lean from the hips and keep their knees nearly straight; they
     # bend the knees only where a lean alone would have to be deep: a 4 cm squat costs as much as
-    # SQUAT_COST_DEG_PER_M * 0.04 = 24 deg of lean (it was 9 deg: half the takes crouched, knees
+    # SQUAT_COST_DEG_PER_M * 0.04 = 18 deg of lean (it was 9 deg: half the takes crouched, knees
     # at 57 deg, over tables 0.76-0.88 m high)
     for squat in np.array([0.0, 0.02, 0.04, 0.08, 0.12]) * rig.scale:
         th = solve_lean(rig, origin, stand_yaw, stand_y - squat, w_pos)
