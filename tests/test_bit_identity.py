@@ -19,7 +19,11 @@ the held fingers follow the keys: the object no longer slides in the hand), and 
 2026-12-24 for issues #15 and #14 (deliberate: the scene frame faces the table edge the person
 reaches across, weights retrained on a corpus that leans before it squats and keeps swing feet in
 the ankle's range, an approach's planted feet ending on its keyframe's feet, the grasping hand
-kept on or above the table top in the refinement, the default grasp temperature 0.5 -> 0.75): the default
+kept on or above the table top in the refinement, the default grasp temperature 0.5 -> 0.75), and
+last for issues #15 and #14 (deliberate: the final keyframe stands on the first one's feet, a
+sampled final object pose moving with the body; the free left hand in the refinement's table loss
+and moved back out of the top's edge by the table clean-up; the walk's keys grounded on this body's
+soles, the INR's own footfalls laid flat on the floor, toes bent up over the floor): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -75,5 +75,15 @@ def test_beyond_the_arm_the_body_steps_in(fixture_body):
     obj1 = (torch.eye(3), w0 + torch.tensor([0.0, 0.0, 1.0]))               # a metre away
     new, t_new, short, _ = place_carried_hand(body, betas, pose, transl, pose, transl, obj0, obj1, arm_excess)
     w1, _ = _wrist(body, betas, new, t_new)
-    assert short > 0.2 and abs(float(t_new.norm()) - short) < 1e-5     # stepped in by what it lacked
+    # stepped in along the floor, at least by what the arm lacked (a step is not along the arm)
+    assert short > 0.2 and float(t_new[1]) == 0.0 and float(t_new.norm()) >= short - 1e-5
     assert float((w1 - obj1[1]).norm()) < 0.01
+    # a target far and low (a pour): the body steps, it does not sink into the floor
+    obj_low = (torch.eye(3), w0 + torch.tensor([0.0, -0.1, 0.8]))
+    new, t_new, short, _ = place_carried_hand(body, betas, pose, transl, pose, transl, obj0, obj_low, arm_excess)
+    assert short > 0.1 and float(t_new[1]) == 0.0
+    assert float((_wrist(body, betas, new, t_new)[0] - obj_low[1]).norm()) < 0.01
+    # out of reach from any spot on the floor: still no sinking (the shortfall is reported)
+    obj_deep = (torch.eye(3), w0 + torch.tensor([0.0, -1.5, 0.8]))
+    _, t_new, short, _ = place_carried_hand(body, betas, pose, transl, pose, transl, obj0, obj_deep, arm_excess)
+    assert short > 0.1 and float(t_new[1]) == 0.0

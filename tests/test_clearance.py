@@ -97,3 +97,35 @@ def test_generated_hands_stay_out_of_a_tall_table(tall_table_take):
     wrists = [pipe.body.joints(t.betas.reshape(1, -1).float().expand(2, -1), t.pose[g - 1:g + 1].float(),
                                t.transl[g - 1:g + 1].float())[:, J["right_wrist"]] for t in (takes[True], takes[False])]
     assert float((wrists[0] - wrists[1]).norm(dim=-1).max()) < 0.005
+
+
+def test_a_hanging_hand_at_the_tops_edge_is_moved_back_out_of_it(fixture_body):
+    """A body standing still with its left hand by its side, and a table whose near edge its left
+    fingers are 1.5 cm inside, 1 cm under the surface (the free hand as the body leans over a 0.75 m
+    table): the hand is not lifted onto the top (it does not reach over it) but moved back out
+    across the edge, the ends kept, only that arm changed."""
+    from toho_core.motion.clearance import OUT_M, _finger_tips
+    betas = torch.zeros(1, 10)
+    joints = fixture_body.rest_joints(betas)[0]
+    tau = torch.linspace(0, 1, N_SAMPLES)
+    pose = standing_pose(0.0).expand(N_SAMPLES, 55, 6).clone()
+    transl = torch.zeros(N_SAMPLES, 3)
+    rot = rot6d_to_matrix(pose)
+    tips = _finger_tips(rot[:1], transl[:1], joints, 1)[0]                  # (5, 3) left fingertips
+    lowest = tips[int(tips[:, 1].argmin())]
+    top = TableTop((float(lowest[0]), float(lowest[2]) - 0.015 + 0.4), (0.3, 0.4), float(lowest[1]) + 0.01, 0.04)
+    plan = plan_lift(pose, transl, joints, top, duration_s=2.0, sides=(0,))
+    assert plan is not None and plan.back is not None
+    assert float(plan.lift.abs().max()) == 0                        # nothing is lifted onto the top
+    assert float(plan.back[:, 0].abs().max()) == 0                  # the right hand is left alone
+    assert float(plan.back[0].abs().max()) == 0 and float(plan.back[-1].abs().max()) == 0
+    out = apply_lift(plan, tau, pose, transl, joints)
+    inner = slice(N_SAMPLES // 5, 4 * N_SAMPLES // 5)
+    after = _finger_tips(rot6d_to_matrix(out), transl, joints, 1)[inner]
+    near_edge = top.centre[1] - top.half[1]
+    in_band = after[..., 1] < top.height                            # the fingers at the top's height
+    assert bool(in_band.any())
+    assert float(after[..., 2][in_band].max()) <= near_edge - OUT_M + 1e-3   # out across the near edge
+    _, sh, el, wr = ARMS[1]
+    changed = (out - pose).abs().amax((0, 2)) > 1e-6
+    assert set(torch.nonzero(changed)[:, 0].tolist()) <= {sh, el, wr}

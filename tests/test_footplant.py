@@ -87,10 +87,11 @@ def test_generated_walks_do_not_skate_and_keep_the_keyframes(real):
             pose, transl = query_chain(inter.inbetweener, seg.weights, seg.bounds, ends)
             p, t = apply_plan(seg.foot_plan, ends, pose, transl)
             assert torch.allclose(p, pose, atol=1e-5) and torch.allclose(t, transl, atol=1e-5)
-        # only the legs change
-        legs = [1, 2, 4, 5, 7, 8]
+        # only the legs change, toes included (the arms' table clean-up solves its IK from the
+        # pelvis the plan lowered: the same rotations to float rounding, ~1e-6)
+        legs = [1, 2, 4, 5, 7, 8, 10, 11]
         other = [j for j in range(55) if j not in legs]
-        assert torch.allclose(planted.pose[:, other], raw.pose[:, other])
+        assert torch.allclose(planted.pose[:, other], raw.pose[:, other], atol=1e-5)
 
 
 def test_footsteps_follow_the_timing_curve(real):
@@ -203,3 +204,17 @@ def test_an_approach_plan_ends_on_the_grasp_keyframes_feet():
         j = pipe.body.joints(b, take.pose, take.transl)[:, [1, 2, 4, 5, 7, 8]]         # hips, knees, ankles
         acc = (j[2:] - 2 * j[1:-1] + j[:-2]).norm(dim=-1).amax(-1) * take.fps ** 2      # (T-2,)
         assert float(acc[g - 4:g + 2].max()) < 100.0, acc[g - 4:g + 2]
+
+
+def test_planted_walks_stand_on_the_floor(real):
+    """No body point more than 5 mm under the floor in any frame with the feet planted: the walk's
+    keys grounded on this body's soles (the gait bank's pelvis heights are other bodies'), the
+    INR's own footfalls laid flat, toes bent up over the floor as the foot rolls off them, and a
+    carried arm that steps in along the floor (it once lowered the body 7 cm into it)."""
+    pipe, inters = real
+    for inter in inters:
+        take = inter.render()
+        b = take.betas.reshape(1, -1).expand(take.n_frames, -1)
+        with torch.no_grad():
+            low = pipe.body(b, take.pose, take.transl).vertices[..., 1].amin(-1)
+        assert float(low.min()) >= -0.005, (int(low.argmin()), float(low.min()))

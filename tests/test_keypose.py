@@ -106,7 +106,7 @@ def test_the_initial_grasp_is_locked_to_the_object(made):
     ("foot_r", [0, 0, 1.2], "right leg cannot reach"),
     ("foot_r", [0, 1.5, 0], "right hip .* past its range of motion"),
     ("hand_r", [0, 0, 2.5], "cannot reach"),
-    ("hand_r", [0, 0, -0.1], "right forearm .* past its range of motion"),   # the cup into the face
+    ("hand_r", [0, 0, -0.15], "right forearm .* past its range of motion"),   # the cup into the face
 ])
 def test_targets_out_of_reach_are_refused_and_change_nothing(made, kind, d, needle):
     _, scene, v, _, ed = made

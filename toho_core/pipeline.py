@@ -20,6 +20,7 @@ the object. The INR works in world coordinates (it canonicalises internally).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -120,6 +121,8 @@ GRASP_MAX_PEN_M = 0.01
 # a final grasp carries the first only where the carried arm passes its anatomical ranges by at
 # most the quality suite's tolerance (quality/anatomy.py TOLERANCE_DEG; root of the summed squares)
 CARRY_MAX_EXCESS_DEG = 10.0
+STANCE_MISS_M = 0.01       # a final keyframe whose legs miss the first's ankles by more keeps its own stance
+STANCE_TABLE_M = 0.005     # and so does one that the move puts this far into the table top
 
 
 def arm_excess(local_rot: np.ndarray, rest_joints: np.ndarray) -> np.ndarray:
@@ -137,6 +140,38 @@ def _grasp_generator(seed: int, j: int, attempt: int) -> torch.Generator:
     if attempt == 0:
         return latent_generator(int(seed) * 2 + j)
     return latent_generator(int(np.random.SeedSequence([int(seed), j, attempt, 15]).generate_state(1, np.uint64)[0]))
+
+
+def _table_points(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
+    """(1, N, 3) the refinement's table points of a keyframe: every part but the right hand."""
+    from .optim.grasp import body_parts
+    parts = body_parts(body)
+    ids = torch.cat([x for x in (parts.body_sub, parts.lhand_sub) if x is not None])
+    return body.vertices_at(ids, betas[None].float(), pose[None].float(), transl[None].float())
+
+
+def _table_depth(body, betas: Tensor, pose: Tensor, transl: Tensor, table) -> float:
+    """How far (m) a keyframe's body (every vertex but the right hand's) is past the edge of
+    ``table`` (an optim.grasp.TableSlab in the keyframe's frame; 0 without one)."""
+    if table is None:
+        return 0.0
+    return float(table.depth(_table_points(body, betas, pose, transl), 0.0).max())
+
+
+def _object_in_table(surface: Tensor | None, rot: Tensor, t: Tensor, table) -> bool:
+    """Whether an object (surface points (M, 3), object frame) at pose (rot, t) has a point in
+    ``table``'s top (scene frame): over it and below its surface, within its thickness."""
+    if table is None or surface is None:
+        return False
+    p = surface.to(rot.dtype) @ rot.T + t
+    return bool((table.below_top(p[None]) > 0.005).any())
+
+
+def _table_exit(body, betas: Tensor, pose: Tensor, transl: Tensor, table) -> Tensor:
+    """(3,) the horizontal move that takes a keyframe's body the refinement's margin out of
+    ``table``'s edge (zeros where it is out already)."""
+    from .optim.grasp import RefineConfig
+    return table.exit_shift(_table_points(body, betas, pose, transl), RefineConfig.table_margin)[0]
 
 
 def _valid_grasps(ev) -> Tensor:
@@ -178,6 +213,7 @@ class Pipeline:
         self.gait_bank = gait_bank      # walking key poses for chained approach windows (None: one window)
         # the final grasp carries the first (``_carried_final``); False: the paper's two independent grasps
         self.carry_grasp = True
+        self.same_stance = True   # the final keyframe stands on the first's feet (motion/stance.py)
         self.sampler = sampler
         self.goalnet = goalnet
         self.inbetweener = inbetweener
@@ -422,7 +458,12 @@ class Pipeline:
             todo = again
         if self.carry_grasp:
             t = time.perf_counter()
-            refined = [self._carried_final(betas, p, q, conds[i]) for i, (p, q) in enumerate(refined)]
+            carried = [self._carried_final(betas, p, q, conds[i], table, gobj.surface,
+                                           move_object=not variants[i].is_pinned)
+                       for i, (p, q) in enumerate(refined)]
+            refined = [(p, q) for p, q, _ in carried]
+            for i, (_, _, moved) in enumerate(carried):   # the object stays where the body holds it
+                finals[i] = [float(x) for x in (torch.tensor(finals[i][:3]) + frame.rot @ moved)] + finals[i][3:]
             _add_time(stages, "refine_s", t)
         grasp_pose, grasp_transl = self._to_world(torch.cat([p for p, _ in refined]),
                                                   torch.cat([q for _, q in refined]), betas, frame)
@@ -437,25 +478,53 @@ class Pipeline:
         return plans
 
     def _carried_final(self, betas: Tensor, pose: Tensor, transl: Tensor,
-                       cond: tuple[Tensor, Tensor, Tensor]) -> tuple[Tensor, Tensor]:
+                       cond: tuple[Tensor, Tensor, Tensor], table=None, surface: Tensor | None = None,
+                       move_object: bool = False) -> tuple[Tensor, Tensor, Tensor]:
         """A variant's two refined grasps (pose (2, 55, 6), transl (2, 3), scene frame) with the
         final one holding the object as the first does: the first grasp's fingers, the right arm
         turned by IK so the wrist-to-object transform is the first grasp's (optim/carry.py). Two
         independent grasps are the paper's; between them the fingers change shape and stage 4
         (the object following the fingertips) slid the object 1-5 cm and turned it 10-30 deg in
-        the hand. The final keyframe's body (legs, trunk, the left arm) stays the goal net's. Where
+        the hand. The final keyframe's body (trunk, the left arm) stays the goal net's; with
+        ``same_stance`` it stands on the first keyframe's feet (motion/stance.py) where its legs
+        reach them, its arm still carries the object and its body stays out of ``table``; with
+        ``move_object`` (a sampled final pose, not a pinned one) the final object pose moves with
+        the body (the sampler placed it relative to the body: at the mouth, before the eyes),
+        unless that puts it into the table (``surface``: its points, object frame). Returns the
+        two keyframes and the final object's move (3,), scene frame (zeros: it stays). Where
         no arm reaches the carried wrist within its ranges (a tilt the shoulder would have to move
         for), the variant keeps the paper's two grasps."""
+        from .motion.stance import ankles, stand_on
         from .optim.carry import place_carried_hand
         (obj_t, obj_r, _) = cond
         held = pose[1].clone()
         held[RIGHT_FINGERS] = pose[0][RIGHT_FINGERS]
-        k_pose, k_transl, _, excess = place_carried_hand(self.body, betas, held, transl[1], pose[0], transl[0],
-                                                         (obj_r[0], obj_t[0]), (obj_r[1], obj_t[1]),
-                                                         arm_excess)
+
+        def carried(p: Tensor, t: Tensor, moved: Tensor) -> tuple[Tensor, Tensor, float, float]:
+            return place_carried_hand(self.body, betas, p, t, pose[0], transl[0],
+                                      (obj_r[0], obj_t[0]), (obj_r[1], obj_t[1] + moved), arm_excess)
+
+        still = torch.zeros(3, dtype=obj_t.dtype)
+        if self.same_stance:   # the final keyframe on the first one's feet (motion/stance.py)
+            feet = ankles(self.body, betas, pose[0], transl[0])
+            s_pose, s_transl, miss = stand_on(self.body, betas, held, transl[1], feet)
+            if table is not None:   # hips back out of the table's edge, over the same feet
+                out = _table_exit(self.body, betas, s_pose, s_transl, table)
+                if bool((out != 0).any()):
+                    s_pose, s_transl, miss = stand_on(self.body, betas, held, transl[1], feet, out)
+            moved = still
+            if move_object:
+                moved = ((s_transl - transl[1]) * torch.tensor([1.0, 0.0, 1.0])).to(obj_t.dtype)
+                if _object_in_table(surface, obj_r[1], obj_t[1] + moved, table):
+                    moved = still
+            k_pose, k_transl, short, excess = carried(s_pose, s_transl, moved)
+            if miss <= STANCE_MISS_M and short == 0 and excess <= CARRY_MAX_EXCESS_DEG \
+                    and _table_depth(self.body, betas, k_pose, k_transl, table) <= STANCE_TABLE_M:
+                return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), moved
+        k_pose, k_transl, _, excess = carried(held, transl[1], still)
         if excess > CARRY_MAX_EXCESS_DEG:   # no arm carries it there within its ranges: the paper's grasp
-            return pose, transl
-        return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl])
+            return pose, transl, still
+        return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), still
 
     def approach_chain(self, scene: Scene, seed: int, grasp_pose: Tensor, grasp_transl: Tensor,
                        betas: Tensor) -> ApproachChain:
@@ -483,8 +552,40 @@ class Pipeline:
             settle = start_key(scene, self.body, betas)
             if self.gait_bank is None:
                 start_pose, start_transl = settle  # type: ignore[misc]  # not None here
-        return plan_chain(self.gait_bank, path, start_pose, start_transl,
-                          grasp_pose, grasp_transl, j0, height, WINDOW_S, rng, scene.human.pace, settle)
+        chain = plan_chain(self.gait_bank, path, start_pose, start_transl,
+                           grasp_pose, grasp_transl, j0, height, WINDOW_S, rng, scene.human.pace, settle)
+        return self._grounded(chain, betas, first=1 if settle is not None else 0)
+
+    def _sole_ids(self) -> tuple[Tensor, Tensor]:
+        """(F,), (F,) the soles' vertices of the left and right foot (optim.grasp.sole_vertex_ids)."""
+        from .body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS
+        from .optim.grasp import sole_vertex_ids
+        cache = self.body.__dict__.setdefault("_toho_soles", {})
+        if "ids" not in cache:
+            # the farthest-point sole samples miss the lowest points of the toes by 3-13 mm, which a
+            # foot pitched over its toes puts lowest: those too (the toe joint's, within 3 mm)
+            dominant = np.asarray(self.body.data.weights).argmax(1)
+            y = self.body.smplx.v_template.detach().numpy()[:, 1]
+            ids = []
+            for joints in (LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS):
+                toe = np.flatnonzero(dominant == joints[1])
+                low = toe[y[toe] <= y[toe].min() + 0.003]
+                ids.append(torch.as_tensor(np.union1d(sole_vertex_ids(self.body, joints).numpy(), low)))
+            cache["ids"] = (ids[0], ids[1])
+        return cache["ids"]
+
+    def _grounded(self, chain: ApproachChain, betas: Tensor, first: int = 0) -> ApproachChain:
+        """The chain's walking keys (all but the grasp keyframe) raised or lowered so that their
+        lowest sole point is on the floor. The gait bank's pelvis heights are its corpus walkers',
+        scaled by body height; legs are not a fixed share of height, and the default body's walk
+        stood 2.5 cm into the floor (the quality suite's floor figure: 16 mm median). Keys before
+        ``first`` stay (a chosen start pose, a chained take's start: exactly where they are)."""
+        k = chain.poses.shape[0] - 1
+        v = self.body.vertices_at(torch.cat(self._sole_ids()), betas[None].float().expand(k, -1),
+                                  chain.poses[:k].float(), chain.transl[:k].float())   # (K, 2F, 3)
+        transl = chain.transl.clone()
+        transl[first:k, 1] -= v[first:k, :, 1].amin(-1).to(transl.dtype)
+        return dataclasses.replace(chain, transl=transl)
 
     # ------------------------------------------------------------------ chained takes (chain.py)
     @single_threaded
@@ -660,10 +761,12 @@ class Pipeline:
         joints = self.body.rest_joints(betas[None])[0]
         scale = float(self.body.height(betas[None])[0]) / 1.7
         heels = self.body.shaped_vertices(betas[None], self.body.marker_ids[heel_marker_idx()])[0]   # (2, 3)
+        left, right = self._sole_ids()
+        soles = torch.stack([self.body.shaped_vertices(betas[None], ids)[0] for ids in (left, right)])  # (2, F, 3)
         out = []
         for seg in segments:
             pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, torch.linspace(0, 1, N_SAMPLES))
-            out.append(plan_feet(pose, transl, joints, seg.duration_s, scale, heels))
+            out.append(plan_feet(pose, transl, joints, seg.duration_s, scale, heels, soles))
         return out
 
     def _arm_lifts(self, segments: list[Segment], betas: Tensor, scene: Scene) -> list:

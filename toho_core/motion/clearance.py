@@ -15,8 +15,12 @@ own figures (``Interaction.render(clear_table=False)`` shows the network's own a
    (the fingers lead the wrist into the top) and eased out over ``EASE_S`` (a raised cosine), and
    faded to zero at both ends of the segment, so the start pose, the grasp and the final keyframe
    are exact and the motion gains no pop.
+   A hand that hangs by the body (not one that reaches over the table) is not lifted onto the top:
+   where its fingers meet the top's edge from the side (a free left hand beside the thigh as the
+   body leans over a 0.75 m table: the thumb 1-2 cm into the top in 25 of the grid's 33 takes at
+   that table), it is moved back out across that edge, ``OUT_M`` clear, by the same envelope.
 2. ``apply_lift`` (every render, a re-time included): a two-bone IK of shoulder and elbow puts the
-   wrist that far higher, keeping the elbow's swivel plane; the hand rides with the forearm (the
+   wrist that far higher (or back), keeping the elbow's swivel plane; the hand rides with the forearm (the
    wrist's own bend is kept, ``HAND_FOLLOW``: keeping the hand's world orientation instead bent
    wrists past their range in 2 of 14 probe scenes), and an object the right hand holds follows
    the fingertips as always (stage 4).
@@ -54,6 +58,9 @@ BELOW_M = 0.06        # points deeper under the top's underside are under the ta
 HOLD_S = 0.2          # a needed lift is held this long before and after it is needed (s): the
                       # fingers lead the wrist into the top by 10-20 cm on a reach
 EASE_S = 0.3          # and then eases out over this long (s)
+OUT_M = 0.012         # a hanging hand's skin ends this far outside the top's edge
+FINGER_TIP_M = 0.022  # a finger's skin reaches this far past its last joint along the finger
+PUSH_MAX_M = 0.10     # a hanging hand further in over the top than this rests on it: left alone
 ARMS = tuple(tuple(J[f"{side}_{n}"] for n in ("collar", "shoulder", "elbow", "wrist"))
              for side in ("right", "left"))
 _FINGER_ENDS = tuple(tuple(J[f"{side}_{f}3"] for f in ("thumb", "index", "middle", "ring", "pinky"))
@@ -96,12 +103,36 @@ class TableTop:
         rise = torch.where(over, self.height + MARGIN_M - y, y.new_zeros(())).amax(-1).clamp_min(0)
         return torch.where(touching, rise, y.new_zeros(()))
 
+    def push_out(self, hand: Tensor, wrist: Tensor) -> Tensor:
+        """(..., P, 3) skin points of a hanging hand, (..., 3) its wrist -> (..., 2) the horizontal
+        (x, z) move that takes every point at the top's height ``OUT_M`` outside its edge: across the
+        edge nearest the wrist, by the deepest point's depth (0 when no point is in the top's band,
+        or when the move would exceed ``PUSH_MAX_M``: that hand is on the table, not at its edge)."""
+        lx, lz = hand[..., 0] - self.centre[0], hand[..., 2] - self.centre[1]
+        dx = self.half[0] + OUT_M - lx.abs()                                 # (..., P) > 0: inside
+        dz = self.half[1] + OUT_M - lz.abs()
+        y = hand[..., 1]
+        band = (y < self.height + MARGIN_M) & (y > self.height - self.thickness - MARGIN_M)
+        inside = band & (dx > 0) & (dz > 0)
+        wx, wz = wrist[..., 0] - self.centre[0], wrist[..., 2] - self.centre[1]
+        along_x = (wx.abs() / self.half[0]) > (wz.abs() / self.half[1])     # (...,) leave along x
+        need = torch.where(along_x[..., None], dx, dz).clamp_min(0) * inside
+        amount = need.amax(-1)
+        amount = torch.where(amount <= PUSH_MAX_M, amount, amount.new_zeros(()))
+        sx = torch.where(wx >= 0, 1.0, -1.0).to(hand.dtype)
+        sz = torch.where(wz >= 0, 1.0, -1.0).to(hand.dtype)
+        zero = amount.new_zeros(())
+        return torch.stack([torch.where(along_x, amount * sx, zero), torch.where(along_x, zero, amount * sz)], -1)
+
 
 @dataclass
 class ArmLift:
-    """How far to raise the right and left wrist at S uniform taus of a segment: lift (S, 2) m."""
+    """How far to raise the right and left wrist at S uniform taus of a segment: lift (S, 2) m;
+    and how far to move a hanging wrist back out of the top's edge: back (S, 2, 2) m along world
+    x and z (zeros for a reaching hand)."""
 
     lift: Tensor
+    back: Tensor | None = None
 
 
 def _chain(rot: Tensor, transl: Tensor, joints: Tensor, upto: int) -> tuple[Tensor, Tensor]:
@@ -126,12 +157,25 @@ def _hand_points(rot: Tensor, transl: Tensor, joints: Tensor, side: int) -> Tens
     return torch.stack(pts, 1)
 
 
+def _finger_tips(rot: Tensor, transl: Tensor, joints: Tensor, side: int) -> Tensor:
+    """(N, 5, 3) world points ``FINGER_TIP_M`` past each finger's last joint, along its last bone:
+    where the fingertips' skin ends (a hanging hand meets an edge with its fingertips' sides)."""
+    tips = []
+    for f in _FINGER_ENDS[side]:
+        g, p = _chain(rot, transl, joints, f)
+        bone = joints[f] - joints[PARENTS[f]]
+        d = (g @ (bone / bone.norm())[:, None])[..., 0]
+        tips.append(p + FINGER_TIP_M * d)
+    return torch.stack(tips, 1)
+
+
 def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, duration_s: float,
               sides: tuple[int, ...] = (0, 1)) -> ArmLift | None:
     """pose (S, 55, 6), transl (S, 3) at S uniform taus of a segment lasting ``duration_s`` ->
     the wrists' lift envelope, or None when no hand goes into the top. ``sides``: the hands that
     reach over the table (0 right, 1 left); a hand hanging by the body that meets the top's edge
-    is not lifted onto the table (that would be another defect), it is left as the network made it."""
+    is not lifted onto the table (that would be another defect): it is moved back out across the
+    edge (``TableTop.push_out``)."""
     rot = rot6d_to_matrix(pose)
     s = pose.shape[0]
     t = torch.linspace(0, duration_s, s, dtype=pose.dtype)
@@ -141,30 +185,44 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
     ends = torch.minimum(t, duration_s - t) / half                              # 0 at both ends
     fade = torch.where(ends >= 1, torch.ones_like(ends), 0.5 * (1 - torch.cos(math.pi * ends.clamp(0, 1))))
     radius = pose.new_tensor([WRIST_M] + [TIP_M] * 5)                           # (6,)
-    lifts = []
+    lifts, backs = [], []
     for side in (0, 1):
+        pts = _hand_points(rot, transl, joints, side)                           # (S, 6, 3)
         if side not in sides:
             lifts.append(pose.new_zeros(s))
+            skin = torch.cat([pts, _finger_tips(rot, transl, joints, side)], 1)   # (S, 11, 3)
+            push = top.push_out(skin, pts[:, 0])                                # (S, 2)
+            w = bump * push.norm(dim=-1)[None]                                  # (S, S)
+            src = w.argmax(-1)                      # the nearest strong need sets the direction
+            scale = torch.where(push.norm(dim=-1)[src] > 0, w.amax(-1) / push.norm(dim=-1)[src].clamp_min(1e-9),
+                                pose.new_zeros(()))
+            backs.append(push[src] * (scale * fade)[:, None])
             continue
-        pts = _hand_points(rot, transl, joints, side)                           # (S, 6, 3)
+        backs.append(pose.new_zeros(s, 2))
         low = pts.clone()
         low[..., 1] -= radius                                  # each point's lowest skin
         need = top.need(low)                                                    # (S,)
         lifts.append((bump * need[None]).amax(-1) * fade)
     lift = torch.stack(lifts, -1)
-    return ArmLift(lift) if bool((lift > 0).any()) else None
+    back = torch.stack(backs, 1)                                                # (S, 2, 2)
+    if not bool((lift > 0).any()) and not bool((back != 0).any()):
+        return None
+    return ArmLift(lift, back if bool((back != 0).any()) else None)
 
 
 def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints: Tensor) -> Tensor:
     """Frames at ``tau`` (N,) with their wrists raised by the plan: pose (N, 55, 6) -> new pose
     (shoulders, elbows and wrists changed where the lift is above zero)."""
     lift = sample_at(plan.lift.to(pose.dtype), tau)                             # (N, 2)
-    if not bool((lift > 0).any()):
+    back = (sample_at(plan.back.to(pose.dtype), tau) if plan.back is not None
+            else lift.new_zeros(lift.shape[0], 2, 2))                           # (N, 2, 2)
+    moving = (lift > 0) | (back != 0).any(-1)                                   # (N, 2)
+    if not bool(moving.any()):
         return pose
     pose = pose.clone()
     rot = rot6d_to_matrix(pose)
     for side, (_, sh, el, wr) in enumerate(ARMS):
-        on = lift[:, side] > 0
+        on = moving[:, side]
         if not bool(on.any()):
             continue
         r, tr = rot[on], transl[on]
@@ -177,6 +235,8 @@ def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints:
         g_w = g_e @ r[:, wr]
         target = p_w.clone()
         target[:, 1] += lift[on, side]
+        target[:, 0] += back[on, side, 0]
+        target[:, 2] += back[on, side, 1]
         g_s2, g_e2 = two_bone(p_s, p_e, p_w, target, g_s, g_e)
         keep_world = matrix_to_quaternion(g_e2.transpose(-1, -2) @ g_w)
         hand = quaternion_to_matrix(slerp_quaternion(keep_world, matrix_to_quaternion(r[:, wr]),

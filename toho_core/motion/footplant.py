@@ -82,7 +82,12 @@ def _yaw_rot(yaw: float) -> Tensor:
     return rotation_about_y(torch.tensor(yaw, dtype=torch.float64)).float()
 
 
-LEGS = HIP + KNEE + ANKLE                # the joints the plan re-poses
+TOES = (J["left_foot"], J["right_foot"])   # the toe joints (SMPL-X's "foot": the ball of the foot)
+LEGS = HIP + KNEE + ANKLE + TOES         # the joints the plan re-poses
+# toe bends tried, smallest first (deg; the sign that lifts the tip, about the foot's +X): AAOS
+# allows 70 deg of toe extension
+TOE_BENDS = tuple(-0.5 * i for i in range(121))
+TOE_FLOOR_M = 0.001   # toes this far under the floor are on it (float rounding, not a defect)
 
 
 def _bone_lengths(joints: Tensor) -> tuple[Tensor, Tensor]:
@@ -203,12 +208,13 @@ def _own_steps(ch: dict, u: Tensor, xz: Tensor, scale: float, length: float
 
 
 def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
-              scale: float = 1.0, heels: Tensor | None = None) -> FootPlan:
+              scale: float = 1.0, heels: Tensor | None = None, soles: Tensor | None = None) -> FootPlan:
     """Plan the footsteps of an approach sampled at N_SAMPLES uniform taus.
 
     pose (S, 55, 6), transl (S, 3) world; joints (55, 3) rest joints; scale = body height / 1.7;
     heels (2, 3) the rest heel markers [left, right] (a pivoting foot turns about its heel; without
-    them, about the ankle).
+    them, about the ankle); soles (2, F, 3) rest sole vertices [left, right] (the INR's own
+    footfalls are laid flat on the floor with them; without them they stay as the INR made them).
     A root that hardly travels (a manipulation) gets no walk: each foot holds its place and
     settles into the end pose's (a step when that is more than 3 cm away).
     """
@@ -258,6 +264,10 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
     elif (own := _own_steps(ch, u, xz, scale, length)) is not None:
         steps = own
         mode = "own"
+        if soles is not None:   # a footfall stands flat on the floor, not 1-3 cm through it
+            # (the last ones, on the keyframe's feet, stay exact)
+            steps = [_on_floor(st, soles[st[0]] - joints[ANKLE[st[0]]]) if st[1] < float(u[-1]) else st
+                     for st in steps]
     else:
         sp = seg / max(duration_s / (s_n - 1), 1e-9)              # (S-1,) root speed m/s
         v = float(sp[sp > 0.3].mean()) if bool((sp > 0.3).any()) else length / duration_s
@@ -342,8 +352,64 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         tau = torch.linspace(0, 1, s_n)
         drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
     # the IK is solved here, at the plan's samples; a render interpolates its result
-    solved = _solve_legs(ankle, arot, drop, pose, rot, transl, joints)
+    ball_h = None if heels is None else joints[list(TOES), 1] - heels[:, 1]
+    solved = _solve_legs(ankle, arot, drop, pose, rot, transl, joints, ball_h)
+    if soles is not None:
+        t2 = transl.clone()
+        t2[:, 1] -= drop
+        tips = [soles[f][soles[f][:, 2] > joints[TOES[f], 2]] for f in (0, 1)]   # the toes' sole, rest
+        solved = _toes_over_floor(solved, t2, joints, tips)
     return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), mode)
+
+
+def _on_floor(step: tuple[int, float, float, Tensor, Tensor, float], sole: Tensor
+              ) -> tuple[int, float, float, Tensor, Tensor, float]:
+    """A footstep (foot, land time, swing time, ankle (3,), ankle rotation (3, 3), lift) laid flat
+    on the floor: the rotation its heading alone, the ankle at the height that puts the sole
+    (``sole``: its rest points' offsets from the ankle (F, 3)) on y = 0. The INR's own footfalls
+    stood pitched 5-15 deg and 1-3 cm through the floor on some strides (a heel through the floor
+    in the retargeting test's drink; the quality suite's floor figure, 16 mm median)."""
+    f, t_land, t_sw, ank, r, lift = step
+    flat = rotation_about_y(_yaw(r).double()).to(r.dtype)
+    y = -float((sole.to(r.dtype) @ flat.T)[:, 1].min())
+    return f, t_land, t_sw, torch.tensor([float(ank[0]), y, float(ank[2])], dtype=ank.dtype), flat, lift
+
+
+def _toes_over_floor(pose: Tensor, transl: Tensor, joints: Tensor, tips: list[Tensor]) -> Tensor:
+    """Frames (pose (S, 55, 6), transl (S, 3)) with each toe joint bent up just enough that the
+    toes' sole (``tips``: its rest points (P, 3) per foot [left, right]) is not below the floor. In a
+    heel-off, and as a foot rolls off its toes, the foot pitches 20-40 deg while the INR's toes
+    stay in line with it: the forefoot went 0.5-2.5 cm into the floor (the quality suite's floor
+    figure). A toe bends about the foot's lateral axis, by the smallest of ``TOE_BENDS``."""
+    rot = rot6d_to_matrix(pose)
+    ch = leg_chain(rot, transl, joints)
+    pose = pose.clone()
+    bends = torch.deg2rad(torch.tensor(TOE_BENDS, dtype=pose.dtype))                   # (K,)
+    tau = torch.linspace(0, 1, pose.shape[0], dtype=pose.dtype)
+    ends = _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)                     # (S,)
+    for s, (a, t) in enumerate(zip(ANKLE, TOES)):
+        g_a = ch["g_ankle"][:, s]                                        # (S, 3, 3)
+        ball = ch["ankle"][:, s] + (g_a @ (joints[t] - joints[a]))        # (S, 3)
+        g_t = g_a @ rot[:, t]                                             # (S, 3, 3) toe, world
+        d = torch.einsum("sij,pj->spi", g_t, tips[s] - joints[t])         # (S, P, 3) ball -> toes
+        lat = g_a[:, :, 0]                                                # (S, 3) the foot's +X
+        # the toes turned about the lateral axis by each bend (Rodrigues): their heights
+        cos, sin = torch.cos(bends)[None, :, None], torch.sin(bends)[None, :, None]   # (1, K, 1)
+        par = (d * lat[:, None]).sum(-1)                                  # (S, P) along the axis
+        cr = torch.cross(lat[:, None].expand_as(d), d, dim=-1)            # (S, P, 3)
+        lat_y = lat[:, None, None, 1]
+        y = par[:, None] * lat_y + cos * (d[:, None, :, 1] - par[:, None] * lat_y) \
+            + sin * cr[:, None, :, 1]                                     # (S, K, P) heights off the ball
+        ok = (ball[:, None, None, 1] + y >= -TOE_FLOOR_M).all(-1)         # (S, K)
+        last = torch.full_like(ok[:, 0], len(TOE_BENDS) - 1, dtype=torch.long)
+        k = torch.where(ok.any(-1), ok.float().argmax(-1), last)          # (S,) the smallest bend
+        phi = bends[k]                                                    # (S,)
+        if not bool((phi != 0).any()):
+            continue
+        phi = phi * ends                  # the segment's end poses are the keyframes: kept
+        turn = axis_angle_to_matrix(lat * phi[:, None])                   # (S, 3, 3) world
+        pose[:, t] = matrix_to_rot6d(g_a.transpose(-1, -2) @ turn @ g_t)
+    return pose
 
 
 def _soft_reach(d: Tensor, full: Tensor) -> Tensor:
@@ -410,10 +476,13 @@ def apply_plan(plan: FootPlan, tau: Tensor, pose: Tensor, transl: Tensor) -> tup
 
 
 def _solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, rot: Tensor, transl: Tensor,
-                joints: Tensor) -> Tensor:
+                joints: Tensor, ball_h: Tensor | None = None) -> Tensor:
     """Two-bone IK of both legs onto ankle targets ank (N, 2, 3) with world rotations rot_a
     (N, 2, 3, 3), the pelvis lowered by drop (N,). pose (N, 55, 6) and its matrices rot
-    (N, 55, 3, 3), transl (N, 3) -> the new pose (legs changed)."""
+    (N, 55, 3, 3), transl (N, 3) -> the new pose (legs changed). ball_h (2,): how far the ball
+    joint sits above the sole at rest; a heel-off turns the foot about the sole under the ball
+    (where it meets the floor), not about the joint 2.7 cm above it, which pushed the forefoot's
+    sole 0.5-1 cm into the floor."""
     transl = transl.clone()
     transl[:, 1] -= drop
     ch = leg_chain(rot, transl, joints)
@@ -459,12 +528,14 @@ def _solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, rot: Ten
         over = (neutral - _angle(knee - end, (rot_a @ foot[..., None])[..., 0]) - allowed).clamp(0, 0.8)
         if not bool((over > 0).any()):
             break
-        ball = ank + (rot_a @ foot[..., None])[..., 0]
+        pivot = foot if ball_h is None else foot - torch.stack([torch.zeros_like(ball_h), ball_h,
+                                                                 torch.zeros_like(ball_h)], -1)
+        ball = ank + (rot_a @ pivot[..., None])[..., 0]
         lateral = rot_a[..., :, 0]                                 # the foot's rest +X in the world
         best = None
         for sign in (1.0, -1.0):                                   # whichever way lifts the heel
             r = axis_angle_to_matrix(lateral * (sign * over)[..., None]) @ rot_a
-            a2 = ball - (r @ foot[..., None])[..., 0]
+            a2 = ball - (r @ pivot[..., None])[..., 0]
             df2 = neutral - _angle(knee - a2, (r @ foot[..., None])[..., 0])
             if best is None:
                 best = (r, a2, df2)
@@ -488,3 +559,10 @@ def _solve_legs(ank: Tensor, rot_a: Tensor, drop: Tensor, pose: Tensor, rot: Ten
         mixed = pose[:, [h, k, a]] * (1 - ws) + matrix_to_rot6d(ik) * ws
         pose[:, [h, k, a]] = mixed          # 6D: any blend is a rotation after Gram-Schmidt
     return pose
+
+
+def legs_onto(pose: Tensor, transl: Tensor, joints: Tensor, ank: Tensor, rot_a: Tensor) -> Tensor:
+    """Frames (pose (N, 55, 6), transl (N, 3)) with both legs re-posed by the plan's leg IK onto
+    ankle targets ank (N, 2, 3) with world rotations rot_a (N, 2, 3, 3) [left, right] (heel-off
+    where the ankle would pass its range; the pelvis stays). joints (55, 3) rest joints."""
+    return _solve_legs(ank, rot_a, pose.new_zeros(pose.shape[0]), pose, rot6d_to_matrix(pose), transl, joints)

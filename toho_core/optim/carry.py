@@ -112,6 +112,20 @@ def _arm_solve(excess_fn: ExcessFn | None, rest: np.ndarray, g_collar: np.ndarra
     return local[i, jsh], local[i, jel], local[i, jwr], float(np.sqrt(excess[i]))
 
 
+def _step_in(d: Tensor, reach: float) -> Tensor:
+    """(3,) shoulder -> target wrist, farther than ``reach`` -> (3,) the body's move that brings
+    the target within reach: along the floor (a step), the shortest such; where no step can (the
+    target too far above or below the shoulder), the step under it, and the arm stays short (the
+    caller sees the shortfall). Moving along d itself lowered the whole body 2-7 cm into the floor
+    for a low target (a pour)."""
+    h = d * d.new_tensor([1.0, 0.0, 1.0])
+    a = float(h.norm())
+    if a <= 1e-9:
+        return torch.zeros_like(d)
+    disc = a * a - (float(d @ d) - reach * reach)      # |d - s h/|h|| = reach, solved for s
+    return h / a * (a - max(disc, 0.0) ** 0.5)
+
+
 def place_carried_hand(body, betas: Tensor, pose: Tensor, transl: Tensor, carried_pose: Tensor,
                        carried_transl: Tensor, obj0: tuple[Tensor, Tensor],
                        obj1: tuple[Tensor, Tensor], excess_fn: ExcessFn | None = None
@@ -141,7 +155,7 @@ def place_carried_hand(body, betas: Tensor, pose: Tensor, transl: Tensor, carrie
     d = w_pos - sh
     short = max(float(d.norm()) - REACH * (la + lb), 0.0)
     if short > 0:                      # out of the straight arm's reach: the body steps in
-        transl = transl + d / d.norm() * short
+        transl = transl + _step_in(d, REACH * (la + lb))
         joints, rots = fk(pose, transl)
         sh = joints[J["right_shoulder"]]
     rest = body.rest_joints(b)[0].double().numpy()

@@ -27,7 +27,13 @@ import trimesh
 
 from ..body.data import farthest_point_ids
 from ..body.skeleton import JOINT_INDEX as J
-from ..body.skeleton import LEFT_FOOT_JOINTS, NUM_BODY_JOINTS, RIGHT_FOOT_JOINTS, RIGHT_HAND_JOINTS
+from ..body.skeleton import (
+    LEFT_FOOT_JOINTS,
+    LEFT_HAND_JOINTS,
+    NUM_BODY_JOINTS,
+    RIGHT_FOOT_JOINTS,
+    RIGHT_HAND_JOINTS,
+)
 from ..geometry.rotations import rot6d_to_matrix
 from ..geometry.sdf import ObjectSDF
 from ..metrics import HAND_CONTACT_M
@@ -76,6 +82,8 @@ class RefineConfig:
                                    # the grasping hand's points below the top (m^2)
     table_margin: float = 0.02     # the body keeps this far from the table top's edge (m)
     n_body_verts: int = 300        # body points (all but the right hand) in the table loss (subset)
+    n_lhand_verts: int = 96        # and the free left hand's, denser: 300 points over the body put
+                                   # ~5 on a hand, and a left finger 1.5 cm into the top went unseen
     nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
 
 
@@ -153,6 +161,7 @@ class BodyParts:
     head_front: Tensor  # (2,) LFHD, RFHD vertex ids
     head_back: Tensor   # (2,) LBHD, RBHD
     body_sub: Tensor | None = None  # (<= 300,) farthest-point subset of every other vertex (table loss)
+    lhand_sub: Tensor | None = None  # (<= 96,) farthest-point subset of the left hand's (table loss)
 
     def all_ids(self, full: bool = True, with_body: bool = False) -> tuple[Tensor, dict[str, slice]]:
         """Concatenated ids and the slice of each set; ``full=False`` uses the hand subset,
@@ -162,6 +171,8 @@ class BodyParts:
                  ("foot_r", self.foot_r), ("head_front", self.head_front), ("head_back", self.head_back)]
         if with_body and self.body_sub is not None:
             parts.append(("body", self.body_sub))
+        if with_body and self.lhand_sub is not None:
+            parts.append(("lhand", self.lhand_sub))
         sl, i = {}, 0
         for n, t in parts:
             sl[n] = slice(i, i + len(t))
@@ -188,21 +199,34 @@ def _fps_subset(body, ids: Tensor, n: int) -> Tensor:
     return ids[torch.as_tensor(np.sort(farthest_point_ids(v, n)))]
 
 
-def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400, n_body: int = 300) -> BodyParts:
+def left_hand_ids(body) -> Tensor:
+    """(L,) the left hand's vertices: those a left-hand joint (wrist, fingers) moves most."""
+    dominant = np.asarray(body.data.weights).argmax(1)
+    return torch.as_tensor(np.flatnonzero(np.isin(dominant, LEFT_HAND_JOINTS)), dtype=torch.long)
+
+
+def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400, n_body: int = 300,
+               n_lhand: int = 96) -> BodyParts:
     """Index sets of ``body``; ``rhand99`` defaults to :func:`default_rhand99`."""
     cache = body.__dict__.setdefault("_toho_grasp_parts", {})
-    key = (None if rhand99 is None else tuple(int(i) for i in rhand99), n_sub, n_body)
+    key = (None if rhand99 is None else tuple(int(i) for i in rhand99), n_sub, n_body, n_lhand)
     if key in cache:
         return cache[key]
     mi = body.marker_index
     mids = body.marker_ids
+    lhand = left_hand_ids(body)
+    # the table loss's body points: all but the right hand (it has its own losses) and, where it
+    # has its own set, the left hand
+    rest = np.setdiff1d(np.arange(body.num_vertices), body.rhand_ids.numpy())
+    if n_lhand > 0:
+        rest = np.setdiff1d(rest, lhand.numpy())
     parts = BodyParts(
         rhand99=default_rhand99(body) if rhand99 is None else torch.as_tensor(rhand99).long(),
         rhand=body.rhand_ids.long(), rhand_sub=_fps_subset(body, body.rhand_ids.long(), n_sub),
         foot_l=sole_vertex_ids(body, LEFT_FOOT_JOINTS), foot_r=sole_vertex_ids(body, RIGHT_FOOT_JOINTS),
         head_front=mids[[mi["LFHD"], mi["RFHD"]]], head_back=mids[[mi["LBHD"], mi["RBHD"]]],
-        body_sub=_fps_subset(body, torch.as_tensor(np.setdiff1d(np.arange(body.num_vertices),
-                                                                body.rhand_ids.numpy())), n_body))
+        body_sub=_fps_subset(body, torch.as_tensor(rest), n_body),
+        lhand_sub=_fps_subset(body, lhand, n_lhand) if n_lhand > 0 else None)
     cache[key] = parts
     return parts
 
@@ -335,7 +359,7 @@ def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offset
 
 
 def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table) -> RefineResult:
-    parts = body_parts(body, rhand99, cfg.n_hand_verts, cfg.n_body_verts)
+    parts = body_parts(body, rhand99, cfg.n_hand_verts, cfg.n_body_verts, cfg.n_lhand_verts)
     ids, sl = parts.all_ids(full=False, with_body=table is not None)
     b = pose.shape[0]
     betas, pose0, t0 = betas.float(), pose.detach().float(), transl.detach().float()
@@ -395,6 +419,8 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
             # (a low grasp on a bottle put the fingers 1-3 cm into the top, 30 cm in from its edge)
             l_table = table.depth(verts[:, sl["body"]], cfg.table_margin).pow(2).sum(-1) \
                 + table.below_top(verts[:, sl["rhand"]]).pow(2).sum(-1)
+            if "lhand" in sl:
+                l_table = l_table + table.depth(verts[:, sl["lhand"]], cfg.table_margin).pow(2).sum(-1)
             loss = loss + cfg.w_table * l_table
         loss = loss.sum()
         adam.zero_grad()
