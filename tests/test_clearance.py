@@ -2,6 +2,8 @@
 over it, smoothly, with its arm's bones and the wrist's bend kept, and the segment's
 ends untouched; in generated takes the hands go into the top in fewer frames, the grasp unchanged."""
 
+import math
+
 import pytest
 import torch
 
@@ -129,3 +131,45 @@ def test_a_hanging_hand_at_the_tops_edge_is_moved_back_out_of_it(fixture_body):
     _, sh, el, wr = ARMS[1]
     changed = (out - pose).abs().amax((0, 2)) > 1e-6
     assert set(torch.nonzero(changed)[:, 0].tolist()) <= {sh, el, wr}
+
+
+def test_hips_that_come_forward_into_the_edge_are_moved_back():
+    """Thigh points at a top's height that come 2 cm past its near edge in the middle of a segment
+    (the INR's hips moving forward between two keyframes clear of it): the pelvis is moved back
+    along the floor just enough, held and eased, zero at both ends; points clear stay unmoved."""
+    from toho_core.motion.clearance import OUT_M, plan_hips_back
+    s = 201
+    tau = torch.linspace(0, 1, s)
+    top = TableTop((0.0, 0.4), (0.4, 0.3), 0.7, 0.03)                 # near edge at z = 0.1
+    ahead = 0.02 * torch.sin(math.pi * tau) ** 2                       # 0 -> 2 cm past -> 0
+    pts = torch.stack(torch.meshgrid(torch.linspace(-0.1, 0.1, 5), torch.tensor([0.69]),
+                                     torch.tensor([0.0]), indexing="ij"), -1).reshape(-1, 3)
+    pts = pts[None].repeat(s, 1, 1)
+    pts[..., 2] = 0.1 - 0.01 + ahead[:, None]                          # 1 cm short of the edge at the ends
+    pelvis = torch.stack([torch.zeros(s), torch.full((s,), 0.9), ahead - 0.15], -1)
+    back = plan_hips_back(pts, pelvis, top, duration_s=3.0)
+    assert back is not None
+    assert float(back[0].abs().max()) == 0 and float(back[-1].abs().max()) == 0
+    assert float(back[:, 0].abs().max()) == 0 and float(back[:, 1].max()) <= 0    # back along -z only
+    inner = slice(s // 4, 3 * s // 4)
+    moved = pts[inner, :, 2] + back[inner, 1, None]
+    assert float(moved.max()) <= 0.1 - OUT_M + 1e-4                   # out of the edge again
+    assert float(back[:, 1].diff().abs().max()) < 0.002                 # smooth
+    far = pts.clone()
+    far[..., 2] -= 0.2
+    assert plan_hips_back(far, pelvis, top, duration_s=3.0) is None
+
+
+def test_planted_takes_keep_the_hips_out_of_a_low_table():
+    """A pass at a 0.60 m table whose hips came 1-2 cm into the top mid-task: with the feet
+    planted (the hips moved back over the same feet) the body stays within 1 cm of it."""
+    pipe = Pipeline.load()
+    scene = make_scene("pass", "hammer", LAYOUTS[1])            # 0.60 m table, object 10 cm in
+    table = Table.from_scene(scene)
+    backs = 0
+    for inter in pipe.generate(scene, 3, seed=57):
+        backs += inter.manipulation.foot_plan.back is not None
+        take = inter.render(with_contact=False)
+        depth = table.penetration(take_kinematics(take, pipe.body).surface)["top_depth"]
+        assert float(depth.max()) <= 0.01
+    assert backs >= 1

@@ -4,12 +4,15 @@ The goal net's two grasps put the feet 8-9 cm apart; the planted feet then held 
 while the pelvis followed the INR to the second, and the thighs went 3-6 cm past the table's edge
 in the middle of a pass at a 0.68 m table. Here: the keyframes share their ankles, a sampled final
 object pose moves with the body (a pinned one does not), the body stays out of the table over the
-whole task, and without the change (``Pipeline.same_stance = False``) the defect is there."""
+whole task and the feet stay put; without the change (``Pipeline.same_stance = False``) the feet
+part and the person shuffles mid-task (the hips are now also kept out of the edge by the planted
+feet's clean-up, clearance.plan_hips_back, so the table alone no longer shows it)."""
 
 import numpy as np
 import pytest
 import torch
 
+from toho_core.body.skeleton import JOINT_INDEX as J
 from toho_core.evaluation.quality import LAYOUTS, make_scene
 from toho_core.motion.stance import ankles
 from toho_core.pipeline import Pipeline
@@ -60,15 +63,27 @@ def test_the_final_keyframe_stands_where_the_first_does_and_the_body_stays_out_o
         assert i.plan.final_obj_pose[3:] == pytest.approx(v.final_obj_pose[3:], abs=1e-6)
 
 
-def test_without_it_the_feet_part_and_the_thighs_pass_the_edge(pipe, scene):
+def _feet_travel(pipe, inter) -> float:
+    """How far (m) a planted ankle moves along the floor over the manipulation."""
+    take = inter.render(with_contact=False)
+    g = take.meta["grasp_frame"]
+    b = take.betas.reshape(1, -1).expand(take.n_frames - g, -1)
+    with torch.no_grad():
+        j = pipe.body.joints(b, take.pose[g:], take.transl[g:])[:, [J["left_ankle"], J["right_ankle"]]]
+    return float((j[:, :, [0, 2]] - j[:1, :, [0, 2]]).norm(dim=-1).max())
+
+
+def test_without_it_the_feet_part_and_the_person_shuffles(pipe, scene):
     vs = pipe.sample_variants(scene, 3, 15)
     pipe.same_stance = False
     try:
-        inters = pipe.generate_variants(scene, vs)
+        apart = pipe.generate_variants(scene, vs)
     finally:
         pipe.same_stance = True
-    assert max(_apart(pipe, scene, i.plan) for i in inters) > 0.03
-    assert max(_table_in_task(pipe, scene, i) for i in inters) > 0.01
+    together = pipe.generate_variants(scene, vs)
+    assert max(_apart(pipe, scene, i.plan) for i in apart) > 0.03
+    assert max(_feet_travel(pipe, i) for i in apart) > 0.03          # a step or a slide mid-task
+    assert max(_feet_travel(pipe, i) for i in together) < 0.01
 
 
 def test_a_pinned_final_pose_stays_where_it_was_pinned(pipe, scene):

@@ -122,6 +122,8 @@ GRASP_MAX_PEN_M = 0.01
 # most the quality suite's tolerance (quality/anatomy.py TOLERANCE_DEG; root of the summed squares)
 CARRY_MAX_EXCESS_DEG = 10.0
 STANCE_MISS_M = 0.01       # a final keyframe whose legs miss the first's ankles by more keeps its own stance
+HIP_POINTS = 600          # trunk and thigh points the hips-back clean-up checks against the table
+HIPS_BACK_PASSES = 3      # and how many times it re-solves the legs for the hips' move
 STANCE_TABLE_M = 0.005     # and so does one that the move puts this far into the table top
 
 
@@ -641,7 +643,7 @@ class Pipeline:
         gt = torch.stack([grasp_transl.float(), end_transl[0]])
         weights = self.inbetweener.encode(gp[:1], gp[1:], gt[1:] - gt[:1], gt[:1], torch.zeros(1, 2))
         manipulation = Segment("manipulation", weights, WINDOW_S)
-        manipulation.foot_plan = self._foot_plans([manipulation], betas)[0]
+        manipulation.foot_plan = self._foot_plans([manipulation], betas, scene)[0]
         approach = Segment("approach", weights, 0.0)
         plan = VariantPlan(key="put-down", body=self.body.model_id(), seed=int(seed),
                            final_obj_pose=[float(x) for x in fp], goal_z=z.clone(), grasp_pose=gp,
@@ -684,7 +686,7 @@ class Pipeline:
         k = len(chain.durations)
         seg = Segment("walk", mark_settle(weights, chain), chain.duration_s, None,
                       chain.bounds() if k > 1 else None)
-        seg.foot_plan = self._foot_plans([seg], betas)[0]
+        seg.foot_plan = self._foot_plans([seg], betas, scene)[0]
         return seg
 
     def _check_walk(self, scene: Scene) -> None:
@@ -737,7 +739,7 @@ class Pipeline:
         approach = Segment("approach", mark_settle(weights.select(list(range(k))), chain), durations[0], None,
                            bounds)
         manipulation = Segment("manipulation", weights.select([k]), durations[1])
-        approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas)
+        approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas, scene)
         approach.arm_lift, manipulation.arm_lift = self._arm_lifts([approach, manipulation], betas, scene)
         _add_time(stages, "inbetween_s", t)
         inter = Interaction(
@@ -754,20 +756,54 @@ class Pipeline:
         _add_time(stages, "object_motion_s", t)
         return inter
 
-    def _foot_plans(self, segments: list[Segment], betas: Tensor) -> list:
-        """Planted feet of each segment (footplant.py), from its INR sampled densely."""
+    def _foot_plans(self, segments: list[Segment], betas: Tensor, scene: Scene | None = None) -> list:
+        """Planted feet of each segment (footplant.py), from its INR sampled densely; with a
+        ``scene`` that has a table, the hips kept back out of its edge (clearance.plan_hips_back)."""
         from .metrics import heel_marker_idx
-        from .motion.footplant import N_SAMPLES, plan_feet
+        from .motion.clearance import TableTop, plan_hips_back
+        from .motion.footplant import N_SAMPLES, apply_plan, plan_feet
         joints = self.body.rest_joints(betas[None])[0]
         scale = float(self.body.height(betas[None])[0]) / 1.7
         heels = self.body.shaped_vertices(betas[None], self.body.marker_ids[heel_marker_idx()])[0]   # (2, 3)
         left, right = self._sole_ids()
         soles = torch.stack([self.body.shaped_vertices(betas[None], ids)[0] for ids in (left, right)])  # (2, F, 3)
         out = []
+        top = TableTop.from_scene(scene) if scene is not None else None
         for seg in segments:
             pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, torch.linspace(0, 1, N_SAMPLES))
-            out.append(plan_feet(pose, transl, joints, seg.duration_s, scale, heels, soles))
+            plan = plan_feet(pose, transl, joints, seg.duration_s, scale, heels, soles)
+            # the hips back out of a table's edge; the feet stay, so a thigh point at the top's
+            # height moves back by only a share of the pelvis's move: solved a few times over
+            back = None
+            for _ in range(HIPS_BACK_PASSES):
+                if top is None:
+                    break
+                p2, t2 = apply_plan(plan, torch.linspace(0, 1, N_SAMPLES), pose, transl)
+                pts = self.body.vertices_at(self._hip_ids(), betas[None].float().expand(N_SAMPLES, -1),
+                                            p2.float(), t2.float())                # (S, P, 3)
+                more = plan_hips_back(pts, t2 + joints[0], top, seg.duration_s)
+                if more is None:
+                    break
+                back = more if back is None else back + more
+                plan = plan_feet(pose, transl, joints, seg.duration_s, scale, heels, soles, back)
+            out.append(plan)
         return out
+
+    def _hip_ids(self) -> Tensor:
+        """(P,) farthest-point samples of the trunk's and thighs' vertices: what passes a table's
+        edge when the hips come forward (the hands have their own clean-up)."""
+        from .body.skeleton import JOINT_INDEX as JI
+        from .optim.grasp import fps_subset
+        cache = self.body.__dict__.setdefault("_toho_soles", {})
+        if "hips" not in cache:
+            dominant = torch.as_tensor(np.asarray(self.body.data.weights).argmax(1))
+            keep = [JI[n] for n in ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee",
+                                    "spine1", "spine2", "spine3")]
+            # ~1.5 cm apart: the refinement's 300 points over the body are ~3 cm apart, and a thigh
+            # 1.5 cm into the top passed between them
+            cache["hips"] = fps_subset(self.body, torch.nonzero(torch.isin(dominant, torch.tensor(keep)))[:, 0],
+                                        HIP_POINTS)
+        return cache["hips"]
 
     def _arm_lifts(self, segments: list[Segment], betas: Tensor, scene: Scene) -> list:
         """The hands' lift over the table top of each segment (clearance.py), from its INR sampled

@@ -44,11 +44,17 @@ def take_object(take, f: int) -> np.ndarray:
 
 
 def _camera(take, verts: np.ndarray, f: int, view: str, focus: np.ndarray | None):
-    """Eye and focus for one panel: 'side' (from the body's right), 'front', 'hand' (close-up)."""
+    """Eye and focus for one panel: 'side' (from the body's right), 'front', 'hand' (close-up),
+    'feet' (close-up of the feet against the floor)."""
     r = rot6d_to_matrix(take.pose[f, 0].double()).numpy()
     fwd = r[:, 2] * np.array([1, 0, 1])
     fwd /= max(np.linalg.norm(fwd), 1e-9)
     right = np.cross(fwd, [0, 1, 0])
+    if view == "feet":   # from the body's right, low, at the feet (the floor contact)
+        low = verts[verts[:, 1] < 0.12]
+        c = (low if len(low) else verts).mean(0)
+        c[1] = 0.04
+        return c + 0.95 * right + 0.1 * fwd + np.array([0, 0.12, 0]), c
     if view == "hand":
         c = focus if focus is not None else take.obj_transl[f].double().numpy()
         return c + 0.42 * right + 0.22 * np.array([0, 1, 0]) + 0.2 * fwd, c

@@ -169,6 +169,41 @@ def _finger_tips(rot: Tensor, transl: Tensor, joints: Tensor, side: int) -> Tens
     return torch.stack(tips, 1)
 
 
+def _envelope(s: int, duration_s: float, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
+    """(S, S) the hold-and-ease bump between the S uniform samples of a segment lasting
+    ``duration_s``, and (S,) the fade to 0 at both of its ends (its keyframes stay exact)."""
+    t = torch.linspace(0, duration_s, s, dtype=dtype)
+    half = max(EASE_S, 1e-6)
+    dt = ((t[:, None] - t[None]).abs() - HOLD_S).clamp_min(0) / half
+    bump = 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))                    # (S, S)
+    ends = torch.minimum(t, duration_s - t) / half                              # 0 at both ends
+    fade = torch.where(ends >= 1, torch.ones_like(ends), 0.5 * (1 - torch.cos(math.pi * ends.clamp(0, 1))))
+    return bump, fade
+
+
+def _smooth_moves(move: Tensor, bump: Tensor, fade: Tensor) -> Tensor:
+    """(S, 2) horizontal moves needed per sample -> (S, 2) held and eased (``_envelope``): the
+    nearest strong need sets each sample's direction, the bump its size; faded at the ends."""
+    size = move.norm(dim=-1)                                                    # (S,)
+    w = bump * size[None]                                                       # (S, S)
+    src = w.argmax(-1)
+    scale = torch.where(size[src] > 0, w.amax(-1) / size[src].clamp_min(1e-9), move.new_zeros(()))
+    return move[src] * (scale * fade)[:, None]
+
+
+def plan_hips_back(points: Tensor, pelvis: Tensor, top: TableTop, duration_s: float) -> Tensor | None:
+    """(S, P, 3) trunk and leg skin points of a segment's S uniform samples (feet planted), (S, 3)
+    its pelvis -> (S, 2) how far to move the pelvis back along the floor (x, z) so that no point
+    at the top's height is within ``OUT_M`` of the inside of its edge, or None where none is. With
+    the feet planted on the final keyframe's stance, the INR still moves the hips 2-4 cm past both
+    keyframes towards the table in the middle of a task (the thighs 1-2 cm into a 0.60-0.75 m top
+    in 47 of the grid's 165 takes with a table); a person keeps the hips back. The legs are then
+    re-solved onto the same feet (footplant.plan_feet's ``back``)."""
+    bump, fade = _envelope(points.shape[0], duration_s, points.dtype)
+    back = _smooth_moves(top.push_out(points, pelvis), bump, fade)
+    return back if bool((back != 0).any()) else None
+
+
 def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, duration_s: float,
               sides: tuple[int, ...] = (0, 1)) -> ArmLift | None:
     """pose (S, 55, 6), transl (S, 3) at S uniform taus of a segment lasting ``duration_s`` ->
@@ -178,12 +213,7 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
     edge (``TableTop.push_out``)."""
     rot = rot6d_to_matrix(pose)
     s = pose.shape[0]
-    t = torch.linspace(0, duration_s, s, dtype=pose.dtype)
-    half = max(EASE_S, 1e-6)
-    dt = ((t[:, None] - t[None]).abs() - HOLD_S).clamp_min(0) / half
-    bump = 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))                    # (S, S)
-    ends = torch.minimum(t, duration_s - t) / half                              # 0 at both ends
-    fade = torch.where(ends >= 1, torch.ones_like(ends), 0.5 * (1 - torch.cos(math.pi * ends.clamp(0, 1))))
+    bump, fade = _envelope(s, duration_s, pose.dtype)
     radius = pose.new_tensor([WRIST_M] + [TIP_M] * 5)                           # (6,)
     lifts, backs = [], []
     for side in (0, 1):
@@ -191,16 +221,13 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
         if side not in sides:
             lifts.append(pose.new_zeros(s))
             skin = torch.cat([pts, _finger_tips(rot, transl, joints, side)], 1)   # (S, 11, 3)
-            push = top.push_out(skin, pts[:, 0])                                # (S, 2)
-            w = bump * push.norm(dim=-1)[None]                                  # (S, S)
-            src = w.argmax(-1)                      # the nearest strong need sets the direction
-            scale = torch.where(push.norm(dim=-1)[src] > 0, w.amax(-1) / push.norm(dim=-1)[src].clamp_min(1e-9),
-                                pose.new_zeros(()))
-            backs.append(push[src] * (scale * fade)[:, None])
+            backs.append(_smooth_moves(top.push_out(skin, pts[:, 0]), bump, fade))
             continue
         backs.append(pose.new_zeros(s, 2))
-        low = pts.clone()
-        low[..., 1] -= radius                                  # each point's lowest skin
+        # each point's lowest skin; with the fingertips' ends (the last joints stop 2 cm short
+        # of the skin: a reaching left hand's fingers went 1.5 cm into a 0.9-1.0 m top's edge)
+        low = torch.cat([pts, _finger_tips(rot, transl, joints, side)], 1)      # (S, 11, 3)
+        low[..., 1] -= torch.cat([radius, radius[1:]])
         need = top.need(low)                                                    # (S,)
         lifts.append((bump * need[None]).amax(-1) * fade)
     lift = torch.stack(lifts, -1)

@@ -63,6 +63,7 @@ class FootPlan:
     drop: Tensor
     legs: Tensor
     steps: int
+    back: Tensor | None = None  # (S, 2) the pelvis moved along the floor (x, z; clearance.plan_hips_back)
     mode: str = "procedural"   # "own": the INR's own footfalls pinned; "procedural": steps made on its
                                # root path (its feet glide too much to find them); "standing"
 
@@ -208,13 +209,16 @@ def _own_steps(ch: dict, u: Tensor, xz: Tensor, scale: float, length: float
 
 
 def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
-              scale: float = 1.0, heels: Tensor | None = None, soles: Tensor | None = None) -> FootPlan:
+              scale: float = 1.0, heels: Tensor | None = None, soles: Tensor | None = None,
+              back: Tensor | None = None) -> FootPlan:
     """Plan the footsteps of an approach sampled at N_SAMPLES uniform taus.
 
     pose (S, 55, 6), transl (S, 3) world; joints (55, 3) rest joints; scale = body height / 1.7;
     heels (2, 3) the rest heel markers [left, right] (a pivoting foot turns about its heel; without
     them, about the ankle); soles (2, F, 3) rest sole vertices [left, right] (the INR's own
-    footfalls are laid flat on the floor with them; without them they stay as the INR made them).
+    footfalls are laid flat on the floor with them; without them they stay as the INR made them);
+    back (S, 2): the pelvis moved along the floor at the samples (x, z) with the same footsteps,
+    the legs solved for it (the hips kept out of a table's edge: clearance.plan_hips_back).
     A root that hardly travels (a manipulation) gets no walk: each foot holds its place and
     settles into the end pose's (a step when that is more than 3 cm away).
     """
@@ -353,13 +357,16 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
     # the IK is solved here, at the plan's samples; a render interpolates its result
     ball_h = None if heels is None else joints[list(TOES), 1] - heels[:, 1]
-    solved = _solve_legs(ankle, arot, drop, pose, rot, transl, joints, ball_h)
+    moved = transl.clone()
+    if back is not None:
+        moved[:, [0, 2]] += back
+    solved = _solve_legs(ankle, arot, drop, pose, rot, moved, joints, ball_h)
     if soles is not None:
-        t2 = transl.clone()
+        t2 = moved.clone()
         t2[:, 1] -= drop
         tips = [soles[f][soles[f][:, 2] > joints[TOES[f], 2]] for f in (0, 1)]   # the toes' sole, rest
         solved = _toes_over_floor(solved, t2, joints, tips)
-    return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), mode)
+    return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), back, mode)
 
 
 def _on_floor(step: tuple[int, float, float, Tensor, Tensor, float], sole: Tensor
@@ -472,6 +479,8 @@ def apply_plan(plan: FootPlan, tau: Tensor, pose: Tensor, transl: Tensor) -> tup
     pose[:, list(LEGS)] = sample_at(plan.legs, tau)
     transl = transl.clone()
     transl[:, 1] -= sample_at(plan.drop, tau)
+    if plan.back is not None:
+        transl[:, [0, 2]] += sample_at(plan.back, tau)
     return pose, transl
 
 

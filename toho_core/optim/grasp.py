@@ -192,7 +192,7 @@ def sole_vertex_ids(body, joints: tuple[int, ...], n: int = 24, band: float = 0.
     return torch.as_tensor(np.sort(sole), dtype=torch.long)
 
 
-def _fps_subset(body, ids: Tensor, n: int) -> Tensor:
+def fps_subset(body, ids: Tensor, n: int) -> Tensor:
     if len(ids) <= n:
         return ids
     v = body.smplx.v_template.detach().numpy()[ids.numpy()]
@@ -222,11 +222,11 @@ def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400, n_body: in
         rest = np.setdiff1d(rest, lhand.numpy())
     parts = BodyParts(
         rhand99=default_rhand99(body) if rhand99 is None else torch.as_tensor(rhand99).long(),
-        rhand=body.rhand_ids.long(), rhand_sub=_fps_subset(body, body.rhand_ids.long(), n_sub),
+        rhand=body.rhand_ids.long(), rhand_sub=fps_subset(body, body.rhand_ids.long(), n_sub),
         foot_l=sole_vertex_ids(body, LEFT_FOOT_JOINTS), foot_r=sole_vertex_ids(body, RIGHT_FOOT_JOINTS),
         head_front=mids[[mi["LFHD"], mi["RFHD"]]], head_back=mids[[mi["LBHD"], mi["RBHD"]]],
-        body_sub=_fps_subset(body, torch.as_tensor(rest), n_body),
-        lhand_sub=_fps_subset(body, lhand, n_lhand) if n_lhand > 0 else None)
+        body_sub=fps_subset(body, torch.as_tensor(rest), n_body),
+        lhand_sub=fps_subset(body, lhand, n_lhand) if n_lhand > 0 else None)
     cache[key] = parts
     return parts
 
