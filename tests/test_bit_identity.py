@@ -23,7 +23,8 @@ kept on or above the table top in the refinement, the default grasp temperature 
 last for issues #15 and #14 (deliberate: the final keyframe stands on the first one's feet, a
 sampled final object pose moving with the body; the free left hand in the refinement's table loss
 and moved back out of the top's edge by the table clean-up; the walk's keys grounded on this body's
-soles, the INR's own footfalls laid flat on the floor, toes bent up over the floor): the default
+soles, the INR's own footfalls laid flat on the floor, toes bent up over the floor; the hips kept
+back out of the top's edge over the planted feet; toes re-posed only where under the floor): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

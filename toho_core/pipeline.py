@@ -124,6 +124,7 @@ CARRY_MAX_EXCESS_DEG = 10.0
 STANCE_MISS_M = 0.01       # a final keyframe whose legs miss the first's ankles by more keeps its own stance
 HIP_POINTS = 600          # trunk and thigh points the hips-back clean-up checks against the table
 HIPS_BACK_PASSES = 3      # and how many times it re-solves the legs for the hips' move
+HIPS_NEAR_M = 0.6         # only samples whose pelvis is this near the top's footprint are checked
 STANCE_TABLE_M = 0.005     # and so does one that the move puts this far into the table top
 
 
@@ -761,7 +762,7 @@ class Pipeline:
         ``scene`` that has a table, the hips kept back out of its edge (clearance.plan_hips_back)."""
         from .metrics import heel_marker_idx
         from .motion.clearance import TableTop, plan_hips_back
-        from .motion.footplant import N_SAMPLES, apply_plan, plan_feet
+        from .motion.footplant import N_SAMPLES, apply_plan, plan_feet, with_back
         joints = self.body.rest_joints(betas[None])[0]
         scale = float(self.body.height(betas[None])[0]) / 1.7
         heels = self.body.shaped_vertices(betas[None], self.body.marker_ids[heel_marker_idx()])[0]   # (2, 3)
@@ -779,13 +780,17 @@ class Pipeline:
                 if top is None:
                     break
                 p2, t2 = apply_plan(plan, torch.linspace(0, 1, N_SAMPLES), pose, transl)
-                pts = self.body.vertices_at(self._hip_ids(), betas[None].float().expand(N_SAMPLES, -1),
-                                            p2.float(), t2.float())                # (S, P, 3)
+                near = torch.nonzero(top.near(t2 + joints[0], HIPS_NEAR_M))[:, 0]   # samples by the table
+                if len(near) == 0:
+                    break
+                pts = torch.full((N_SAMPLES, len(self._hip_ids()), 3), 1e3)          # far: never in it
+                pts[near] = self.body.vertices_at(self._hip_ids(), betas[None].float().expand(len(near), -1),
+                                                  p2[near].float(), t2[near].float())   # (S, P, 3)
                 more = plan_hips_back(pts, t2 + joints[0], top, seg.duration_s)
                 if more is None:
                     break
                 back = more if back is None else back + more
-                plan = plan_feet(pose, transl, joints, seg.duration_s, scale, heels, soles, back)
+                plan = with_back(plan, pose, transl, joints, back, heels, soles)
             out.append(plan)
         return out
 

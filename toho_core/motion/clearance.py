@@ -103,6 +103,12 @@ class TableTop:
         rise = torch.where(over, self.height + MARGIN_M - y, y.new_zeros(())).amax(-1).clamp_min(0)
         return torch.where(touching, rise, y.new_zeros(()))
 
+    def near(self, p: Tensor, within: float) -> Tensor:
+        """(..., 3) points -> (...,) bool: within ``within`` of the footprint along the floor."""
+        dx = ((p[..., 0] - self.centre[0]).abs() - self.half[0]).clamp_min(0)
+        dz = ((p[..., 2] - self.centre[1]).abs() - self.half[1]).clamp_min(0)
+        return dx * dx + dz * dz <= within * within
+
     def push_out(self, hand: Tensor, wrist: Tensor) -> Tensor:
         """(..., P, 3) skin points of a hanging hand, (..., 3) its wrist -> (..., 2) the horizontal
         (x, z) move that takes every point at the top's height ``OUT_M`` outside its edge: across the

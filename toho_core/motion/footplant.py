@@ -16,6 +16,7 @@ pose's.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -356,6 +357,14 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         tau = torch.linspace(0, 1, s_n)
         drop = drop * _smoothstep(tau / 0.05) * _smoothstep((1 - tau) / 0.05)
     # the IK is solved here, at the plan's samples; a render interpolates its result
+    legs = _legs(ankle, arot, drop, pose, rot, transl, joints, heels, soles, back)
+    return FootPlan(ankle, matrix_to_rot6d(arot), drop, legs, len(steps), back, mode)
+
+
+def _legs(ankle: Tensor, arot: Tensor, drop: Tensor, pose: Tensor, rot: Tensor, transl: Tensor,
+          joints: Tensor, heels: Tensor | None, soles: Tensor | None, back: Tensor | None) -> Tensor:
+    """The plan's leg rotations (S, len(LEGS), 6): the leg IK onto the ankle targets (the pelvis
+    lowered by ``drop`` and moved by ``back``), then the toes kept over the floor."""
     ball_h = None if heels is None else joints[list(TOES), 1] - heels[:, 1]
     moved = transl.clone()
     if back is not None:
@@ -366,7 +375,16 @@ def plan_feet(pose: Tensor, transl: Tensor, joints: Tensor, duration_s: float,
         t2[:, 1] -= drop
         tips = [soles[f][soles[f][:, 2] > joints[TOES[f], 2]] for f in (0, 1)]   # the toes' sole, rest
         solved = _toes_over_floor(solved, t2, joints, tips)
-    return FootPlan(ankle, matrix_to_rot6d(arot), drop, solved[:, list(LEGS)].clone(), len(steps), back, mode)
+    return solved[:, list(LEGS)].clone()
+
+
+def with_back(plan: FootPlan, pose: Tensor, transl: Tensor, joints: Tensor, back: Tensor,
+              heels: Tensor | None = None, soles: Tensor | None = None) -> FootPlan:
+    """``plan`` (made by :func:`plan_feet` from the same pose (S, 55, 6), transl (S, 3)) with the
+    pelvis moved along the floor by back (S, 2): the same footsteps, the legs solved again."""
+    legs = _legs(plan.ankle, rot6d_to_matrix(plan.ankle_rot), plan.drop, pose, rot6d_to_matrix(pose), transl,
+                 joints, heels, soles, back)
+    return dataclasses.replace(plan, legs=legs, back=back)
 
 
 def _on_floor(step: tuple[int, float, float, Tensor, Tensor, float], sole: Tensor
@@ -399,7 +417,11 @@ def _toes_over_floor(pose: Tensor, transl: Tensor, joints: Tensor, tips: list[Te
         ball = ch["ankle"][:, s] + (g_a @ (joints[t] - joints[a]))        # (S, 3)
         g_t = g_a @ rot[:, t]                                             # (S, 3, 3) toe, world
         d = torch.einsum("sij,pj->spi", g_t, tips[s] - joints[t])         # (S, P, 3) ball -> toes
-        lat = g_a[:, :, 0]                                                # (S, 3) the foot's +X
+        rows = torch.nonzero((ball[:, None, 1] + d[..., 1] < -TOE_FLOOR_M).any(-1))[:, 0]
+        if len(rows) == 0:                # no toe under the floor (most samples): nothing to bend
+            continue
+        g_a, ball, g_t, d = g_a[rows], ball[rows], g_t[rows], d[rows]
+        lat = g_a[:, :, 0]                                                # (R, 3) the foot's +X
         # the toes turned about the lateral axis by each bend (Rodrigues): their heights
         cos, sin = torch.cos(bends)[None, :, None], torch.sin(bends)[None, :, None]   # (1, K, 1)
         par = (d * lat[:, None]).sum(-1)                                  # (S, P) along the axis
@@ -410,12 +432,9 @@ def _toes_over_floor(pose: Tensor, transl: Tensor, joints: Tensor, tips: list[Te
         ok = (ball[:, None, None, 1] + y >= -TOE_FLOOR_M).all(-1)         # (S, K)
         last = torch.full_like(ok[:, 0], len(TOE_BENDS) - 1, dtype=torch.long)
         k = torch.where(ok.any(-1), ok.float().argmax(-1), last)          # (S,) the smallest bend
-        phi = bends[k]                                                    # (S,)
-        if not bool((phi != 0).any()):
-            continue
-        phi = phi * ends                  # the segment's end poses are the keyframes: kept
-        turn = axis_angle_to_matrix(lat * phi[:, None])                   # (S, 3, 3) world
-        pose[:, t] = matrix_to_rot6d(g_a.transpose(-1, -2) @ turn @ g_t)
+        phi = bends[k] * ends[rows]       # the segment's end poses are the keyframes: kept
+        turn = axis_angle_to_matrix(lat * phi[:, None])                   # (R, 3, 3) world
+        pose[rows, t] = matrix_to_rot6d(g_a.transpose(-1, -2) @ turn @ g_t)
     return pose
 
 
