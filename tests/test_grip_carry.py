@@ -96,9 +96,12 @@ def test_the_final_grasp_falls_back_where_no_arm_carries_it(pipe, monkeypatch):
     monkeypatch.setattr(pl, "CARRY_MAX_EXCESS_DEG", -1.0)
     assert torch.equal(plan().grasp_pose, paper.grasp_pose)
     monkeypatch.setattr(pl, "CARRY_MAX_EXCESS_DEG", float("inf"))
-    carried = plan().grasp_pose
-    assert torch.equal(carried[0], paper.grasp_pose[0])                       # the first grasp is kept
-    assert torch.equal(carried[1, RIGHT_FINGERS], carried[0, RIGHT_FINGERS])
-    moved = [j for j in range(55) if not torch.equal(carried[1, j], paper.grasp_pose[1, j])]
     arm = {J["right_shoulder"], J["right_elbow"], J["right_wrist"]}
-    assert set(moved) - set(RIGHT_FINGERS) - {0} <= arm, moved
+    legs = {J[f"{s}_{n}"] for s in ("left", "right") for n in ("hip", "knee", "ankle")}
+    for stance, allowed in ((False, arm), (True, arm | legs)):   # with the stance the legs move too
+        monkeypatch.setattr(pipe, "same_stance", stance)
+        carried = plan().grasp_pose
+        assert torch.equal(carried[0], paper.grasp_pose[0])                   # the first grasp is kept
+        assert torch.equal(carried[1, RIGHT_FINGERS], carried[0, RIGHT_FINGERS])
+        moved = [j for j in range(55) if not torch.equal(carried[1, j], paper.grasp_pose[1, j])]
+        assert set(moved) - set(RIGHT_FINGERS) - {0} <= allowed, (stance, moved)

@@ -145,11 +145,27 @@ def _grasp_generator(seed: int, j: int, attempt: int) -> torch.Generator:
     return latent_generator(int(np.random.SeedSequence([int(seed), j, attempt, 15]).generate_state(1, np.uint64)[0]))
 
 
+def _hip_ids(body) -> Tensor:
+    """(P,) farthest-point samples of the trunk's and thighs' vertices, ~1.5 cm apart: what passes
+    a table's edge when the hips come forward (the refinement's 300 points over the whole body
+    are ~3 cm apart, and a thigh 1.5 cm into the top passed between them)."""
+    from .body.skeleton import JOINT_INDEX as JI
+    from .optim.grasp import fps_subset
+    cache = body.__dict__.setdefault("_toho_soles", {})
+    if "hips" not in cache:
+        dominant = torch.as_tensor(np.asarray(body.data.weights).argmax(1))
+        keep = [JI[n] for n in ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee",
+                                "spine1", "spine2", "spine3")]
+        cache["hips"] = fps_subset(body, torch.nonzero(torch.isin(dominant, torch.tensor(keep)))[:, 0], HIP_POINTS)
+    return cache["hips"]
+
+
 def _table_points(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
-    """(1, N, 3) the refinement's table points of a keyframe: every part but the right hand."""
+    """(1, N, 3) a keyframe's points that must stay out of a table: every part but the right hand
+    (the refinement's table points), and the hips' and thighs' denser ones."""
     from .optim.grasp import body_parts
     parts = body_parts(body)
-    ids = torch.cat([x for x in (parts.body_sub, parts.lhand_sub) if x is not None])
+    ids = torch.cat([x for x in (parts.body_sub, parts.lhand_sub, _hip_ids(body)) if x is not None])
     return body.vertices_at(ids, betas[None].float(), pose[None].float(), transl[None].float())
 
 
@@ -521,7 +537,14 @@ class Pipeline:
                 if _object_in_table(surface, obj_r[1], obj_t[1] + moved, table):
                     moved = still
             k_pose, k_transl, short, excess = carried(s_pose, s_transl, moved)
-            if miss <= STANCE_MISS_M and short == 0 and excess <= CARRY_MAX_EXCESS_DEG \
+            if short > 0 and move_object:
+                # out of the arm's reach from this stance: the object comes the step nearer
+                # instead of the body stepping off the first keyframe's feet (towards the table)
+                nearer = moved - (k_transl - s_transl).to(moved.dtype)
+                if not _object_in_table(surface, obj_r[1], obj_t[1] + nearer, table):
+                    moved = nearer
+                    k_pose, k_transl, short, excess = carried(s_pose, s_transl, moved)
+            if miss <= STANCE_MISS_M and short <= 1e-3 and excess <= CARRY_MAX_EXCESS_DEG \
                     and _table_depth(self.body, betas, k_pose, k_transl, table) <= STANCE_TABLE_M:
                 return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), moved
         k_pose, k_transl, _, excess = carried(held, transl[1], still)
@@ -783,8 +806,8 @@ class Pipeline:
                 near = torch.nonzero(top.near(t2 + joints[0], HIPS_NEAR_M))[:, 0]   # samples by the table
                 if len(near) == 0:
                     break
-                pts = torch.full((N_SAMPLES, len(self._hip_ids()), 3), 1e3)          # far: never in it
-                pts[near] = self.body.vertices_at(self._hip_ids(), betas[None].float().expand(len(near), -1),
+                pts = torch.full((N_SAMPLES, len(_hip_ids(self.body)), 3), 1e3)          # far: never in it
+                pts[near] = self.body.vertices_at(_hip_ids(self.body), betas[None].float().expand(len(near), -1),
                                                   p2[near].float(), t2[near].float())   # (S, P, 3)
                 more = plan_hips_back(pts, t2 + joints[0], top, seg.duration_s)
                 if more is None:
@@ -793,22 +816,6 @@ class Pipeline:
                 plan = with_back(plan, pose, transl, joints, back, heels, soles)
             out.append(plan)
         return out
-
-    def _hip_ids(self) -> Tensor:
-        """(P,) farthest-point samples of the trunk's and thighs' vertices: what passes a table's
-        edge when the hips come forward (the hands have their own clean-up)."""
-        from .body.skeleton import JOINT_INDEX as JI
-        from .optim.grasp import fps_subset
-        cache = self.body.__dict__.setdefault("_toho_soles", {})
-        if "hips" not in cache:
-            dominant = torch.as_tensor(np.asarray(self.body.data.weights).argmax(1))
-            keep = [JI[n] for n in ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee",
-                                    "spine1", "spine2", "spine3")]
-            # ~1.5 cm apart: the refinement's 300 points over the body are ~3 cm apart, and a thigh
-            # 1.5 cm into the top passed between them
-            cache["hips"] = fps_subset(self.body, torch.nonzero(torch.isin(dominant, torch.tensor(keep)))[:, 0],
-                                        HIP_POINTS)
-        return cache["hips"]
 
     def _arm_lifts(self, segments: list[Segment], betas: Tensor, scene: Scene) -> list:
         """The hands' lift over the table top of each segment (clearance.py), from its INR sampled
