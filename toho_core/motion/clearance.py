@@ -58,6 +58,8 @@ BELOW_M = 0.06        # points deeper under the top's underside are under the ta
 HOLD_S = 0.2          # a needed lift is held this long before and after it is needed (s): the
                       # fingers lead the wrist into the top by 10-20 cm on a reach
 EASE_S = 0.3          # and then eases out over this long (s)
+LIFT_SPEED = 0.5      # m/s: a larger lift is held need / LIFT_SPEED either side (a hand raised
+                      # 20 cm is up 0.4 s before it reaches the edge)
 OUT_M = 0.012         # a hanging hand's skin ends this far outside the top's edge
 FINGER_TIP_M = 0.022  # a finger's skin reaches this far past its last joint along the finger
 PUSH_MAX_M = 0.10     # a hanging hand further in over the top than this rests on it: left alone
@@ -187,6 +189,18 @@ def _envelope(s: int, duration_s: float, dtype: torch.dtype) -> tuple[Tensor, Te
     return bump, fade
 
 
+def _lift_bump(need: Tensor, duration_s: float) -> Tensor:
+    """(S,) lift needed per sample -> (S, S) ``_envelope``'s bump with each need held longer the
+    larger it is (``need / LIFT_SPEED``, at least ``HOLD_S``): a hand that comes up from below a
+    tall top's level into its edge must rise 15-20 cm, which in 0.2 s it did not (the offhand's
+    left hand at 0.9-1.0 m tables)."""
+    s = need.shape[0]
+    t = torch.linspace(0, duration_s, s, dtype=need.dtype)
+    hold = torch.clamp(need / LIFT_SPEED, min=HOLD_S)                          # (S,) per source
+    dt = ((t[:, None] - t[None]).abs() - hold[None]).clamp_min(0) / max(EASE_S, 1e-6)
+    return 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))
+
+
 def _smooth_moves(move: Tensor, bump: Tensor, fade: Tensor) -> Tensor:
     """(S, 2) horizontal moves needed per sample -> (S, 2) held and eased (``_envelope``): the
     nearest strong need sets each sample's direction, the bump its size; faded at the ends."""
@@ -235,7 +249,7 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
         low = torch.cat([pts, _finger_tips(rot, transl, joints, side)], 1)      # (S, 11, 3)
         low[..., 1] -= torch.cat([radius, radius[1:]])
         need = top.need(low)                                                    # (S,)
-        lifts.append((bump * need[None]).amax(-1) * fade)
+        lifts.append((_lift_bump(need, duration_s) * need[None]).amax(-1) * fade)
     lift = torch.stack(lifts, -1)
     back = torch.stack(backs, 1)                                                # (S, 2, 2)
     if not bool((lift > 0).any()) and not bool((back != 0).any()):
