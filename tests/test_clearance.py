@@ -173,3 +173,20 @@ def test_planted_takes_keep_the_hips_out_of_a_low_table():
         depth = table.penetration(take_kinematics(take, pipe.body).surface)["top_depth"]
         assert float(depth.max()) <= 0.01
     assert backs >= 1
+
+
+def test_a_larger_lift_is_held_longer_before_it_is_needed():
+    """The lift's envelope holds a need of h m for h / LIFT_SPEED s either side (at least HOLD_S):
+    a 20 cm lift is fully up 0.4 s before the edge, a 2 cm one 0.2 s before."""
+    from toho_core.motion.clearance import HOLD_S, LIFT_SPEED, _lift_bump
+    s, dur = 301, 3.0
+    t = torch.linspace(0, dur, s)
+    for h in (0.02, 0.2):
+        need = torch.zeros(s)
+        need[150] = h                                            # needed at 1.5 s only
+        lift = (_lift_bump(need, dur) * need[None]).amax(-1)
+        hold = max(HOLD_S, h / LIFT_SPEED)
+        full = t[lift >= h - 1e-6]
+        assert float(full.min()) == pytest.approx(1.5 - hold, abs=0.011)
+        assert float(full.max()) == pytest.approx(1.5 + hold, abs=0.011)
+        assert float(lift[0]) == 0.0                             # eased out long before
