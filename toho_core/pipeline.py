@@ -121,11 +121,11 @@ GRASP_MAX_PEN_M = 0.01
 # a final grasp carries the first only where the carried arm passes its anatomical ranges by at
 # most the quality suite's tolerance (quality/anatomy.py TOLERANCE_DEG; root of the summed squares)
 CARRY_MAX_EXCESS_DEG = 10.0
-STANCE_MISS_M = 0.01       # a final keyframe whose legs miss the first's ankles by more keeps its own stance
+STANCE_MISS_M = 0.01      # a final keyframe whose legs miss the first's ankles by more keeps its own stance
+STANCE_TABLE_M = 0.005    # and so does one that the move puts this far into the table top
 HIP_POINTS = 600          # trunk and thigh points the hips-back clean-up checks against the table
 HIPS_BACK_PASSES = 3      # and how many times it re-solves the legs for the hips' move
 HIPS_NEAR_M = 0.6         # only samples whose pelvis is this near the top's footprint are checked
-STANCE_TABLE_M = 0.005     # and so does one that the move puts this far into the table top
 
 
 def arm_excess(local_rot: np.ndarray, rest_joints: np.ndarray) -> np.ndarray:

@@ -11,9 +11,10 @@ the pelvis follows the INR towards the second: the legs bend, and the front of t
 ``stand_on`` moves the final keyframe's body horizontally so its ankles' midpoint is the first
 keyframe's, keeping its height, facing and upper body, and then re-poses its legs (two-bone IK,
 ``footplant.legs_onto``) onto the first keyframe's ankles. Where that puts the body into the
-table (an upright body over the feet of a lean: the thighs of a pass at a 0.68 m table), the pelvis
-alone moves back out of the edge over the same feet, as a person shifts the hips back. The pipeline then re-places the
-grasping arm on the object (optim/carry.py) and keeps the result only where both are clean.
+table (an upright body over the feet of a lean: the thighs of a pass at a 0.68 m table), the
+pelvis alone moves back out of the edge over the same feet, as a person shifts the hips back.
+The pipeline then re-places the grasping arm on the object (optim/carry.py) and keeps the result
+only where both are clean (``Pipeline._carried_final``).
 """
 
 from __future__ import annotations
