@@ -111,3 +111,20 @@ def test_thread_setting_is_restored(fixture_body, sphere):
     torch.set_num_threads(2)
     refine_grasps(fixture_body, betas, pose, tr, pred, sphere, rot, ot, cfg=RefineConfig(steps=1, threads=1))
     assert torch.get_num_threads() == 2
+
+
+def test_the_table_slab_measures_its_legs():
+    """TableSlab.leg_depth: a shin inside a leg (centred ``leg`` in from the corner) is that deep
+    in it, grown by the margin; beside the leg, under the top's middle or at the top's height it is
+    not (the top has its own measure)."""
+    from toho_core.optim.grasp import TableSlab
+    slab = TableSlab(torch.tensor([0.0, 0.75, 0.0]), torch.eye(3), (0.4, 0.3), 0.04, 0.04)
+    leg = torch.tensor([0.36, 0.3, -0.26])                       # a leg's centre, 0.3 m up
+    pts = torch.stack([leg + torch.tensor([0.01, 0.0, 0.0]),     # 1 cm in from its centre
+                       leg + torch.tensor([-0.05, 0.0, 0.0]),    # 3 cm beside it
+                       torch.tensor([0.0, 0.3, 0.0]),            # under the middle of the top
+                       leg + torch.tensor([0.0, 0.44, 0.0])])[None]   # at the top's height
+    d = slab.leg_depth(pts, 0.01)[0]
+    assert float(d[0]) == pytest.approx(0.02 + 0.01 - 0.01, abs=1e-6)
+    assert float(d[1:].abs().max()) == 0
+    assert float(TableSlab(slab.centre, slab.rot, slab.half, 0.04).leg_depth(pts, 0.01).max()) == 0   # no legs

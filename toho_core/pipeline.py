@@ -174,7 +174,8 @@ def _table_depth(body, betas: Tensor, pose: Tensor, transl: Tensor, table) -> fl
     ``table`` (an optim.grasp.TableSlab in the keyframe's frame; 0 without one)."""
     if table is None:
         return 0.0
-    return float(table.depth(_table_points(body, betas, pose, transl), 0.0).max())
+    pts = _table_points(body, betas, pose, transl)
+    return float(torch.maximum(table.depth(pts, 0.0), table.leg_depth(pts, 0.0)).max())
 
 
 def _object_in_table(surface: Tensor | None, rot: Tensor, t: Tensor, table) -> bool:
@@ -729,7 +730,7 @@ class Pipeline:
         if not t.enabled:
             return None
         c = frame.to_scene(torch.tensor([t.centre[0], t.height, t.centre[1]], dtype=torch.float32))
-        return TableSlab(c, frame.rot.clone(), (t.size[0] / 2, t.size[1] / 2), TableSpec.TOP_M)
+        return TableSlab(c, frame.rot.clone(), (t.size[0] / 2, t.size[1] / 2), TableSpec.TOP_M, TableSpec.LEG_M)
 
     def start_transl(self, scene: Scene, betas: Tensor) -> Tensor:
         """(3,) root translation of the start human: feet on the floor at the start position."""

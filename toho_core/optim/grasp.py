@@ -81,6 +81,7 @@ class RefineConfig:
     w_table: float = 5000.0        # squared depth of body points past the table top's edge, and of
                                    # the grasping hand's points below the top (m^2)
     table_margin: float = 0.02     # the body keeps this far from the table top's edge (m)
+    leg_margin: float = 0.01       # and this far from its legs (m)
     n_body_verts: int = 300        # body points (all but the right hand) in the table loss (subset)
     n_lhand_verts: int = 96        # and the free left hand's, denser: 300 points over the body put
                                    # ~5 on a hand, and a left finger 1.5 cm into the top went unseen
@@ -109,10 +110,11 @@ class TableSlab:
     top (m), its surface at centre's height, ``thickness`` below it. The refinement keeps the body
     out of the slab (people lean over a table; they do not stand in it)."""
 
-    centre: Tensor      # (3,) top surface centre
+    centre: Tensor      # (3,) top surface centre (its height above the floor: centre[1])
     rot: Tensor         # (3, 3) grasp frame -> table frame
     half: tuple[float, float]
     thickness: float
+    leg: float = 0.0    # side of the four square legs, each centred ``leg`` in from its corner (0: none)
 
     def depth(self, v: Tensor, margin: float) -> Tensor:
         """(B, N, 3) points -> (B, N) horizontal depth (m, >= 0) past the top's edge of the points
@@ -120,6 +122,18 @@ class TableSlab:
         local = (v - self.centre) @ self.rot.T
         inside = torch.minimum(self.half[0] + margin - local[..., 0].abs(), self.half[1] + margin - local[..., 2].abs())
         band = (local[..., 1] < -0.005) & (local[..., 1] > -self.thickness - margin)
+        return inside.clamp_min(0) * band
+
+    def leg_depth(self, v: Tensor, margin: float) -> Tensor:
+        """(B, N, 3) points -> (B, N) horizontal depth (m, >= 0) inside a leg grown by ``margin``,
+        between the floor and the top's underside: shins and knees at a table's corner."""
+        if self.leg <= 0:
+            return v.new_zeros(v.shape[:-1])
+        local = (v - self.centre) @ self.rot.T
+        cx, cz = self.half[0] - self.leg, self.half[1] - self.leg
+        r = self.leg / 2 + margin
+        inside = torch.minimum(r - (local[..., 0].abs() - cx).abs(), r - (local[..., 2].abs() - cz).abs())
+        band = (local[..., 1] < -self.thickness) & (local[..., 1] > -float(self.centre[1]))
         return inside.clamp_min(0) * band
 
     def below_top(self, v: Tensor) -> Tensor:
@@ -418,6 +432,7 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
             # the body stays out of the top's edge; the grasping hand stays on or above the top
             # (a low grasp on a bottle put the fingers 1-3 cm into the top, 30 cm in from its edge)
             l_table = table.depth(verts[:, sl["body"]], cfg.table_margin).pow(2).sum(-1) \
+                + table.leg_depth(verts[:, sl["body"]], cfg.leg_margin).pow(2).sum(-1) \
                 + table.below_top(verts[:, sl["rhand"]]).pow(2).sum(-1)
             if "lhand" in sl:
                 l_table = l_table + table.depth(verts[:, sl["lhand"]], cfg.table_margin).pow(2).sum(-1)
