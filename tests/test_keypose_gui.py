@@ -65,7 +65,7 @@ def test_drag_the_right_hand_undo_save_reopen_export(win, qtbot, tmp_path):
     qtbot.waitUntil(lambda: len(vp.ik_handle_positions()) == 6, timeout=5000)
     assert all(vp.renderer.ik_handles[n].GetVisibility() for n in vp.ik_handle_positions())
     p0 = vp.ik_handle_positions()["hand_r"]
-    delta = 0.1 * _aim(vp, p0)[0]                       # 10 cm up the screen
+    delta = 0.06 * _aim(vp, p0)[0]                      # 6 cm up the screen (10 cm takes the shoulder past its range)
     n_undo = doc.undo_stack.count()
     refused: list[str] = []
     vp.keyPoseRefused.connect(refused.append)
