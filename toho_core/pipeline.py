@@ -123,7 +123,6 @@ GRASP_MAX_PEN_M = 0.01
 CARRY_MAX_EXCESS_DEG = 10.0
 STANCE_MISS_M = 0.01      # a final keyframe whose legs miss the first's ankles by more keeps its own stance
 STANCE_TABLE_M = 0.005    # and so does one that the move puts this far into the table top
-HIP_POINTS = 600          # trunk and thigh points the hips-back clean-up checks against the table
 HIPS_BACK_PASSES = 3      # and how many times it re-solves the legs for the hips' move
 HIPS_NEAR_M = 0.6         # only samples whose pelvis is this near the top's footprint are checked
 
@@ -145,27 +144,12 @@ def _grasp_generator(seed: int, j: int, attempt: int) -> torch.Generator:
     return latent_generator(int(np.random.SeedSequence([int(seed), j, attempt, 15]).generate_state(1, np.uint64)[0]))
 
 
-def _hip_ids(body) -> Tensor:
-    """(P,) farthest-point samples of the trunk's and thighs' vertices, ~1.5 cm apart: what passes
-    a table's edge when the hips come forward (the refinement's 300 points over the whole body
-    are ~3 cm apart, and a thigh 1.5 cm into the top passed between them)."""
-    from .body.skeleton import JOINT_INDEX as JI
-    from .optim.grasp import fps_subset
-    cache = body.__dict__.setdefault("_toho_soles", {})
-    if "hips" not in cache:
-        dominant = torch.as_tensor(np.asarray(body.data.weights).argmax(1))
-        keep = [JI[n] for n in ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee",
-                                "spine1", "spine2", "spine3")]
-        cache["hips"] = fps_subset(body, torch.nonzero(torch.isin(dominant, torch.tensor(keep)))[:, 0], HIP_POINTS)
-    return cache["hips"]
-
-
 def _table_points(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
     """(1, N, 3) a keyframe's points that must stay out of a table: every part but the right hand
     (the refinement's table points), and the hips' and thighs' denser ones."""
-    from .optim.grasp import body_parts
+    from .optim.grasp import body_parts, hip_ids
     parts = body_parts(body)
-    ids = torch.cat([x for x in (parts.body_sub, parts.lhand_sub, _hip_ids(body)) if x is not None])
+    ids = torch.cat([x for x in (parts.body_sub, parts.lhand_sub, hip_ids(body)) if x is not None])
     return body.vertices_at(ids, betas[None].float(), pose[None].float(), transl[None].float())
 
 
@@ -583,32 +567,15 @@ class Pipeline:
                            grasp_pose, grasp_transl, j0, height, WINDOW_S, rng, scene.human.pace, settle)
         return self._grounded(chain, betas, first=1 if settle is not None else 0)
 
-    def _sole_ids(self) -> tuple[Tensor, Tensor]:
-        """(F,), (F,) the soles' vertices of the left and right foot (optim.grasp.sole_vertex_ids)."""
-        from .body.skeleton import LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS
-        from .optim.grasp import sole_vertex_ids
-        cache = self.body.__dict__.setdefault("_toho_soles", {})
-        if "ids" not in cache:
-            # the farthest-point sole samples miss the lowest points of the toes by 3-13 mm, which a
-            # foot pitched over its toes puts lowest: those too (the toe joint's, within 3 mm)
-            dominant = np.asarray(self.body.data.weights).argmax(1)
-            y = self.body.smplx.v_template.detach().numpy()[:, 1]
-            ids = []
-            for joints in (LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS):
-                toe = np.flatnonzero(dominant == joints[1])
-                low = toe[y[toe] <= y[toe].min() + 0.003]
-                ids.append(torch.as_tensor(np.union1d(sole_vertex_ids(self.body, joints).numpy(), low)))
-            cache["ids"] = (ids[0], ids[1])
-        return cache["ids"]
-
     def _grounded(self, chain: ApproachChain, betas: Tensor, first: int = 0) -> ApproachChain:
         """The chain's walking keys (all but the grasp keyframe) raised or lowered so that their
         lowest sole point is on the floor. The gait bank's pelvis heights are its corpus walkers',
         scaled by body height; legs are not a fixed share of height, and the default body's walk
         stood 2.5 cm into the floor (the quality suite's floor figure: 16 mm median). Keys before
         ``first`` stay (a chosen start pose, a chained take's start: exactly where they are)."""
+        from .optim.grasp import floor_sole_ids
         k = chain.poses.shape[0] - 1
-        v = self.body.vertices_at(torch.cat(self._sole_ids()), betas[None].float().expand(k, -1),
+        v = self.body.vertices_at(torch.cat(floor_sole_ids(self.body)), betas[None].float().expand(k, -1),
                                   chain.poses[:k].float(), chain.transl[:k].float())   # (K, 2F, 3)
         transl = chain.transl.clone()
         transl[first:k, 1] -= v[first:k, :, 1].amin(-1).to(transl.dtype)
@@ -787,10 +754,11 @@ class Pipeline:
         from .metrics import heel_marker_idx
         from .motion.clearance import TableTop, plan_hips_back
         from .motion.footplant import N_SAMPLES, apply_plan, plan_feet, with_back
+        from .optim.grasp import floor_sole_ids, hip_ids
         joints = self.body.rest_joints(betas[None])[0]
         scale = float(self.body.height(betas[None])[0]) / 1.7
         heels = self.body.shaped_vertices(betas[None], self.body.marker_ids[heel_marker_idx()])[0]   # (2, 3)
-        left, right = self._sole_ids()
+        left, right = floor_sole_ids(self.body)
         soles = torch.stack([self.body.shaped_vertices(betas[None], ids)[0] for ids in (left, right)])  # (2, F, 3)
         out = []
         top = TableTop.from_scene(scene) if scene is not None else None
@@ -807,8 +775,8 @@ class Pipeline:
                 near = torch.nonzero(top.near(t2 + joints[0], HIPS_NEAR_M))[:, 0]   # samples by the table
                 if len(near) == 0:
                     break
-                pts = torch.full((N_SAMPLES, len(_hip_ids(self.body)), 3), 1e3)          # far: never in it
-                pts[near] = self.body.vertices_at(_hip_ids(self.body), betas[None].float().expand(len(near), -1),
+                pts = torch.full((N_SAMPLES, len(hip_ids(self.body)), 3), 1e3)          # far: never in it
+                pts[near] = self.body.vertices_at(hip_ids(self.body), betas[None].float().expand(len(near), -1),
                                                   p2[near].float(), t2[near].float())   # (S, P, 3)
                 more = plan_hips_back(pts, t2 + joints[0], top, seg.duration_s)
                 if more is None:

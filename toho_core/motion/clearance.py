@@ -177,16 +177,20 @@ def _finger_tips(rot: Tensor, transl: Tensor, joints: Tensor, side: int) -> Tens
     return torch.stack(tips, 1)
 
 
+def _bump(t: Tensor, hold: float | Tensor) -> Tensor:
+    """(S,) sample times, the hold (s; or (S,), one per source sample) -> (S, S) weights of each
+    source sample's need at each sample: 1 within the hold, eased out over ``EASE_S``."""
+    dt = ((t[:, None] - t[None]).abs() - hold).clamp_min(0) / max(EASE_S, 1e-6)
+    return 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))
+
+
 def _envelope(s: int, duration_s: float, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
     """(S, S) the hold-and-ease bump between the S uniform samples of a segment lasting
     ``duration_s``, and (S,) the fade to 0 at both of its ends (its keyframes stay exact)."""
     t = torch.linspace(0, duration_s, s, dtype=dtype)
-    half = max(EASE_S, 1e-6)
-    dt = ((t[:, None] - t[None]).abs() - HOLD_S).clamp_min(0) / half
-    bump = 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))                    # (S, S)
-    ends = torch.minimum(t, duration_s - t) / half                              # 0 at both ends
+    ends = torch.minimum(t, duration_s - t) / max(EASE_S, 1e-6)                 # 0 at both ends
     fade = torch.where(ends >= 1, torch.ones_like(ends), 0.5 * (1 - torch.cos(math.pi * ends.clamp(0, 1))))
-    return bump, fade
+    return _bump(t, HOLD_S), fade
 
 
 def _lift_bump(need: Tensor, duration_s: float) -> Tensor:
@@ -194,11 +198,8 @@ def _lift_bump(need: Tensor, duration_s: float) -> Tensor:
     larger it is (``need / LIFT_SPEED``, at least ``HOLD_S``): a hand that comes up from below a
     tall top's level into its edge must rise 15-20 cm, which in 0.2 s it did not (the offhand's
     left hand at 0.9-1.0 m tables)."""
-    s = need.shape[0]
-    t = torch.linspace(0, duration_s, s, dtype=need.dtype)
-    hold = torch.clamp(need / LIFT_SPEED, min=HOLD_S)                          # (S,) per source
-    dt = ((t[:, None] - t[None]).abs() - hold[None]).clamp_min(0) / max(EASE_S, 1e-6)
-    return 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))
+    t = torch.linspace(0, duration_s, need.shape[0], dtype=need.dtype)
+    return _bump(t, torch.clamp(need / LIFT_SPEED, min=HOLD_S)[None])
 
 
 def _smooth_moves(move: Tensor, bump: Tensor, fade: Tensor) -> Tensor:
@@ -238,16 +239,16 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
     lifts, backs = [], []
     for side in (0, 1):
         pts = _hand_points(rot, transl, joints, side)                           # (S, 6, 3)
+        # with the fingertips' ends: the last joints stop 2 cm short of the skin (a reaching left
+        # hand's fingers went 1.5 cm into a 0.9-1.0 m top's edge)
+        skin = torch.cat([pts, _finger_tips(rot, transl, joints, side)], 1)       # (S, 11, 3)
         if side not in sides:
             lifts.append(pose.new_zeros(s))
-            skin = torch.cat([pts, _finger_tips(rot, transl, joints, side)], 1)   # (S, 11, 3)
             backs.append(_smooth_moves(top.push_out(skin, pts[:, 0]), bump, fade))
             continue
         backs.append(pose.new_zeros(s, 2))
-        # each point's lowest skin; with the fingertips' ends (the last joints stop 2 cm short
-        # of the skin: a reaching left hand's fingers went 1.5 cm into a 0.9-1.0 m top's edge)
-        low = torch.cat([pts, _finger_tips(rot, transl, joints, side)], 1)      # (S, 11, 3)
-        low[..., 1] -= torch.cat([radius, radius[1:]])
+        low = skin.clone()
+        low[..., 1] -= torch.cat([radius, radius[1:]])                          # each point's lowest skin
         need = top.need(low)                                                    # (S,)
         lifts.append((_lift_bump(need, duration_s) * need[None]).amax(-1) * fade)
     lift = torch.stack(lifts, -1)

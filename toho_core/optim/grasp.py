@@ -213,10 +213,50 @@ def fps_subset(body, ids: Tensor, n: int) -> Tensor:
     return ids[torch.as_tensor(np.sort(farthest_point_ids(v, n)))]
 
 
+def dominant_joints(body) -> np.ndarray:
+    """(V,) the joint that moves each vertex most (its largest skinning weight); cached."""
+    cache = body.__dict__.setdefault("_toho_grasp_parts", {})
+    if "dominant" not in cache:
+        cache["dominant"] = np.asarray(body.data.weights).argmax(1)
+    return cache["dominant"]
+
+
 def left_hand_ids(body) -> Tensor:
     """(L,) the left hand's vertices: those a left-hand joint (wrist, fingers) moves most."""
-    dominant = np.asarray(body.data.weights).argmax(1)
-    return torch.as_tensor(np.flatnonzero(np.isin(dominant, LEFT_HAND_JOINTS)), dtype=torch.long)
+    return torch.as_tensor(np.flatnonzero(np.isin(dominant_joints(body), LEFT_HAND_JOINTS)), dtype=torch.long)
+
+
+HIP_POINTS = 600   # trunk and thigh points checked against a table's edge (hip_ids)
+
+
+def hip_ids(body) -> Tensor:
+    """(P,) farthest-point samples of the trunk's and thighs' vertices, ~1.5 cm apart: what passes
+    a table's edge when the hips come forward (the table loss's 300 points over the whole body are
+    ~3 cm apart, and a thigh 1.5 cm into the top passed between them); cached."""
+    cache = body.__dict__.setdefault("_toho_grasp_parts", {})
+    if "hips" not in cache:
+        keep = [J[n] for n in ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee",
+                               "spine1", "spine2", "spine3")]
+        ids = torch.as_tensor(np.flatnonzero(np.isin(dominant_joints(body), keep)), dtype=torch.long)
+        cache["hips"] = fps_subset(body, ids, HIP_POINTS)
+    return cache["hips"]
+
+
+def floor_sole_ids(body) -> tuple[Tensor, Tensor]:
+    """(F,), (F,) the left and right foot's points that meet the floor: the sole samples
+    (:func:`sole_vertex_ids`) and the toes' lowest vertices (within 3 mm of the lowest: the
+    samples miss them by 3-13 mm, and a foot pitched over its toes puts them lowest); cached."""
+    cache = body.__dict__.setdefault("_toho_grasp_parts", {})
+    if "soles" not in cache:
+        dominant = dominant_joints(body)
+        y = body.smplx.v_template.detach().numpy()[:, 1]
+        ids = []
+        for joints in (LEFT_FOOT_JOINTS, RIGHT_FOOT_JOINTS):
+            toe = np.flatnonzero(dominant == joints[1])
+            low = toe[y[toe] <= y[toe].min() + 0.003]
+            ids.append(torch.as_tensor(np.union1d(sole_vertex_ids(body, joints).numpy(), low)))
+        cache["soles"] = (ids[0], ids[1])
+    return cache["soles"]
 
 
 def body_parts(body, rhand99: Tensor | None = None, n_sub: int = 400, n_body: int = 300,
