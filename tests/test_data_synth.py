@@ -140,3 +140,34 @@ def test_no_joint_flips_between_frames(lift):
     rel = np.swapaxes(r[:-1], -1, -2) @ r[1:]                      # (T-1, 55, 3, 3)
     step = np.degrees(np.linalg.norm(Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec(), axis=1))
     assert step.max() < 45.0, f"largest per-frame joint rotation {step.max():.0f} deg"
+
+
+def test_offhand_hands_the_object_to_the_left_hand(fixture_body):
+    """The corpus's offhand: the right hand holds until the handover frame, the left from there (the
+    object rigid in the left wrist's frame, no jump at the handover), the left hand touches the object
+    at the end and the right hand has let go."""
+    sc, m = _motion(fixture_body, "offhand")
+    rig = Rig(fixture_body, sc.betas)
+    h = m.release_frame
+    assert m.grasp_frame < h < m.n_frames - 10 and m.info["handover_frame"] == h
+    g, p = rig.skel.fk(m.rot, m.transl)
+
+    def in_wrist(w: int) -> tuple[np.ndarray, np.ndarray]:
+        return (np.swapaxes(g[:, w], -1, -2) @ m.obj_rot,
+                np.einsum("tji,tj->ti", g[:, w], m.obj_transl - p[:, w]))
+    for w, span in ((J["right_wrist"], slice(m.grasp_frame, h)), (J["left_wrist"], slice(h, None))):
+        rel_r, rel_t = in_wrist(w)
+        np.testing.assert_allclose(rel_r[span], np.broadcast_to(rel_r[span][:1], rel_r[span].shape), atol=1e-9)
+        np.testing.assert_allclose(rel_t[span], np.broadcast_to(rel_t[span][:1], rel_t[span].shape), atol=1e-9)
+    assert np.linalg.norm(m.obj_transl[h] - m.obj_transl[h - 1]) < 0.003     # no jump at the handover
+
+    def gap(ids: torch.Tensor, f: int) -> float:
+        b = torch.as_tensor(sc.betas)[None]
+        with torch.no_grad():
+            v = fixture_body.vertices_at(ids, b, torch.as_tensor(m.rot[f:f + 1], dtype=torch.float32),
+                                         torch.as_tensor(m.transl[f:f + 1], dtype=torch.float32))[0].double().numpy()
+        local = (v - m.obj_transl[f]) @ m.obj_rot[f]
+        return float(np.linalg.norm(local[:, None] - np.asarray(sc.obj.mesh.vertices)[None], axis=-1).min())
+    assert gap(rig.lhand.ids, m.n_frames - 1) < 0.01                          # the left hand holds it
+    assert gap(fixture_body.rhand_ids, m.n_frames - 1) > 0.03                 # the right has let go
+    assert gap(rig.lhand.ids, m.grasp_frame) > 0.05                           # and it came to take it

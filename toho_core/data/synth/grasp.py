@@ -82,11 +82,10 @@ class HandModel:
         self.group = np.full(len(ids), -1)
         for k, j in enumerate(self.joints):
             self.group[dom == j] = k
-        palm_id = int(body.marker_ids[body.palm_marker_idx]) if side == "right" else None
-        self.palm_local = None
-        if palm_id is not None:
-            v = self.vertices(np.zeros((1, 15)), torch.tensor([palm_id]))[0, 0]
-            self.palm_local = v
+        # the palm point a grasp centres on: the inner hand marker (RIHAND / LIHAND)
+        palm_id = int(body.marker_ids[body.palm_marker_idx]) if side == "right" else \
+            int(body.marker_ids[body.marker_index["LIHAND"]])
+        self.palm_local = self.vertices(np.zeros((1, 15)), torch.tensor([palm_id]))[0, 0]
         # fingertip vertex of each finger: the vertex of the distal group farthest from its joint
         v0 = self.vertices(np.zeros((1, 15)))[0]
         self.tip_index = []

@@ -25,6 +25,16 @@ from ...geometry.sdf import ObjectSDF
 from ...metrics import HAND_CONTACT_M
 from .gait import Path, heading_dir, left_dir, plan_walk, walking_steps
 from .grasp import OPEN_FLEX, RELAXED_FLEX, Grasp, GraspSolver, HandModel, flex_vector
+from .handover import (
+    HandoverFailed,
+    finger_release,
+    finger_take,
+    hand_penetration,
+    handover_time,
+    left_grasp,
+    left_reach,
+    right_release,
+)
 from .kinematics import Skeleton, chain_rotations, frame_from, min_jerk, smoothstep, two_bone_ik
 from .scene import Scene
 from .tasks import BodyFrame, ObjectTrack, task_keys
@@ -104,6 +114,7 @@ class Motion:
     grasp: Grasp
     stand_yaw: float
     info: dict = field(default_factory=dict)
+    release_frame: int = -1   # offhand: the frame the left hand holds the object from (-1: never let go)
 
     @property
     def n_frames(self) -> int:
@@ -200,7 +211,7 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     rng = np.random.default_rng([scene.seed, 1])
     mesh = scene.obj.mesh
     stand_yaw = float(np.arctan2(-scene.edge_normal[0], -scene.edge_normal[2]))
-    fwd, left = heading_dir(stand_yaw), left_dir(stand_yaw)
+    left = left_dir(stand_yaw)
 
     # 1. grasp in the object frame, then the wrist target in the world
     solver = GraspSolver(rig.rhand, sdf, floor_y=float(mesh.bounds[0, 1]),
@@ -267,7 +278,12 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     t_g = t_arr + rng.uniform(0.18, 0.25)
     t_g = np.ceil(t_g * fps - 1e-9) / fps        # on a frame: the grasp keyframe holds the object at rest
     keys = task_keys(scene.task, rng, bf, mesh.vertices, r_o, t_o, scene.table_height, t_g)
-    t_stop = keys.times[-1] + rng.uniform(0.4, 0.8)
+    handing = scene.task == "offhand"
+    if handing:   # the left hand takes it once it is still, then the right lets go (handover.py)
+        t_h = handover_time(keys.times[-1], fps, rng)
+        t_stop = t_h + rng.uniform(1.0, 1.3)
+    else:
+        t_stop = keys.times[-1] + rng.uniform(0.4, 0.8)
     T = int(np.floor(t_stop * fps)) + 1
     times = times[:T]
     g_frame = int(np.ceil(t_g * fps - 1e-9))
@@ -345,12 +361,26 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     rot_for_pole = np.where(after[:, None, None], rot_r, w_rot[None])
     pole_r = _unit((1 - w1)[:, None] * rpole + w1[:, None] * _unit(
         _forearm_pole(rig, rig.rhand, pos_r, rot_for_pole, p[:, J["right_shoulder"]])))
-    if scene.task == "offhand":  # the left hand comes up to receive the object (no contact)
-        lw, lr, lpole_r = _receive(rig, times, keys, track, mesh, fwd, left, lw, lr, lpole)
-        w_l = min_jerk((times - keys.times[1]) / max(keys.times[-1] - keys.times[1], 1e-3))
+    lgrasp: Grasp | None = None
+    if handing:   # the left hand takes the object at its final pose; the right lets go
+        h_frame = int(round(t_h * fps))
+        t_f, r_f = (a[0] for a in track(np.array([keys.times[-1]])))
+        right_pts = rig.rhand.vertices(grasp.angles[None])[0] @ grasp.rot.T + grasp.pos     # object frame
+        sh_l = r_f.T @ (p[min(h_frame, T - 1), J["left_shoulder"]] - t_f)
+        try:
+            lgrasp = left_grasp(rig.lhand, sdf, scene.obj.grasps, r_f, stand_yaw, right_pts, grasp.normal, sh_l,
+                                0.97 * (rig.upper + rig.fore), rng)
+        except HandoverFailed as e:
+            raise SynthesisFailed(str(e)) from e
+        n_l = r_f @ lgrasp.normal
+        lw, lr, w_l = left_reach(times, keys.times[-1] - 0.6 * (keys.times[-1] - keys.times[1]), t_h, lw, lr,
+                                 r_f @ lgrasp.pos + t_f, r_f @ lgrasp.rot, n_l, _nlerp_rot)
         lpole = _unit((1 - w_l)[:, None] * lpole + w_l[:, None] * _unit(
             _forearm_pole(rig, rig.lhand, lw, lr, p[:, J["left_shoulder"]])))
-    _arm_ik(rig, rot, g, p, 0, lw, lr, lpole)
+        pos_r, rot_r, w_d = right_release(times, t_h, t_stop, pos_r, rot_r,
+                                          rot_r[min(h_frame, T - 1)] @ rig.rhand.p_rest, rw, rr, _nlerp_rot)
+        pole_r = _unit((1 - w_d)[:, None] * pole_r + w_d[:, None] * rpole)
+    err_l = _arm_ik(rig, rot, g, p, 0, lw, lr, lpole)
     err_r = _arm_ik(rig, rot, g, p, 1, pos_r, rot_r, pole_r)
 
     # 7. fingers
@@ -358,8 +388,13 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     closing = smoothstep((times - t_arr) / (t_g - t_arr))
     ang_r = (1 - w1)[:, None] * relaxed + w1[:, None] * opened
     ang_r = (1 - closing)[:, None] * ang_r + closing[:, None] * grasp.angles
+    if lgrasp is not None:
+        ang_r = finger_release(times, t_h, ang_r, relaxed)
+        ang_l = finger_take(times, t_h, w_l, relaxed, opened, lgrasp.angles)
+    else:
+        ang_l = np.repeat(relaxed[None], T, 0)
     rot[:, rig.rhand.joints] = rig.rhand.rotations(ang_r)
-    rot[:, rig.lhand.joints] = rig.lhand.rotations(np.repeat(relaxed[None], T, 0))
+    rot[:, rig.lhand.joints] = rig.lhand.rotations(ang_l)
 
     # 8. legs and head
     leg_err = _leg_ik(rig, rot, g, p, gait.ankle, gait.foot_yaw, gait.foot_pitch, gait.swinging)
@@ -371,9 +406,25 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
     inv_r = grasp.rot.T
     obj_rot = np.repeat(r_o[None], T, 0)
     obj_pos = np.repeat(t_o[None], T, 0)
-    hold = np.arange(T) >= g_frame
+    release = h_frame if handing else T
+    hold = (np.arange(T) >= g_frame) & (np.arange(T) < release)
     obj_rot[hold] = gw[hold, J["right_wrist"]] @ inv_r
     obj_pos[hold] = pw[hold, J["right_wrist"]] - np.einsum("tij,j->ti", obj_rot[hold], grasp.pos)
+    if lgrasp is not None:   # from the handover on the left wrist holds it
+        held = np.arange(T) >= h_frame
+        obj_rot[held] = gw[held, J["left_wrist"]] @ lgrasp.rot.T
+        obj_pos[held] = pw[held, J["left_wrist"]] - np.einsum("tij,j->ti", obj_rot[held], lgrasp.pos)
+        right = pw[h_frame, J["right_wrist"]] - gw[h_frame, J["right_wrist"]] @ inv_r @ grasp.pos
+        if float(np.linalg.norm(obj_pos[h_frame] - right)) > 0.003 or float(err_l[h_frame:].max()) > 0.003:
+            raise SynthesisFailed("the left hand does not take the object where the right holds it "
+                                  f"({np.linalg.norm(obj_pos[h_frame] - right) * 1000:.1f} mm)")
+        frames = np.arange(max(g_frame, h_frame - int(fps)), T, 2)
+        for ids, name in ((rig.lhand.ids, "left"), (rig.body.rhand_ids, "right")):
+            sel = frames[frames < h_frame] if name == "left" else frames[frames > h_frame]
+            pen = hand_penetration(rig.body, rig.betas, ids, rot, transl, obj_rot, obj_pos, sdf, sel)
+            if pen > 0.004:
+                raise SynthesisFailed(f"the {name} hand passes {pen * 1000:.1f} mm into the object "
+                                      "in the handover")
     hit = table_penetration(rig, scene, rot, transl, int(gait.t_end * fps) - int(fps))
     if hit > 0.005:
         raise TableCollision(f"the body passes {hit * 1000:.0f} mm into the table")
@@ -391,7 +442,11 @@ def _synthesize(scene: Scene, rig: Rig, fps: float, sdf: ObjectSDF, back: float)
             "grasp_region": grasp.region, "grasp_penetration_m": grasp.penetration,
             "grasp_tips": grasp.tips_in_contact, "ankle_targets": gait.ankle.copy(),
             "foot_pitch": gait.foot_pitch.copy()}
-    return Motion(fps, rot, transl, obj_rot, obj_pos, g_frame, grasp, stand_yaw, info)
+    if lgrasp is not None:
+        info.update(handover_frame=h_frame, left_grasp_region=lgrasp.region,
+                    left_grasp_tips=lgrasp.tips_in_contact)
+    return Motion(fps, rot, transl, obj_rot, obj_pos, g_frame, grasp, stand_yaw, info,
+                  release_frame=h_frame if handing else -1)
 
 
 def _forearm_pole(rig: Rig, hand: HandModel, wrist: Array, wrist_rot: Array, shoulder: Array) -> Array:
@@ -405,21 +460,6 @@ def _forearm_pole(rig: Rig, hand: HandModel, wrist: Array, wrist_rot: Array, sho
     ideal = wrist - f * rig.fore
     pole = _unit(ideal - shoulder)
     return _unit(0.55 * pole - 0.45 * UP)
-
-
-def _receive(rig: Rig, times: Array, keys, track: ObjectTrack, mesh, fwd: Array, left: Array,
-             lw: Array, lr: Array, lpole: Array) -> tuple[Array, Array, Array]:
-    """Left wrist targets that bring the open left palm beside the object at the end of offhand."""
-    t1 = keys.times[-1]
-    t0 = keys.times[-1] - 0.7 * (keys.times[-1] - keys.times[1])
-    w = min_jerk((times - t0) / (t1 - t0))
-    o_pos, _ = track(times)
-    radius = 0.5 * float(max(mesh.extents[0], mesh.extents[2]))
-    target = o_pos + left * (radius + 0.1) - UP * 0.01 - fwd * 0.02
-    rot_t = _hand_rot(rig.lhand, np.repeat(-left[None], len(times), 0), np.repeat(fwd[None], len(times), 0))
-    pos = (1 - w)[:, None] * lw + w[:, None] * target
-    rot = _nlerp_rot(lr, rot_t, w)
-    return pos, rot, lpole
 
 
 def table_penetration(rig: Rig, scene: Scene, rot: Array, transl: Array, start: int) -> float:

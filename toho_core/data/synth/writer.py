@@ -37,7 +37,8 @@ from ..grab import ZUP_TO_YUP, write_grab_npz, yup_to_zup_body
 from .motion import Motion, Rig, SynthesisFailed, object_sdf, synthesize
 from .scene import Scene, sample_betas, sample_scene, table_mesh
 
-GENERATOR_VERSION = "toho-synth-3"   # 3: lean before squat at the reach, swing feet within the ankle range
+# 3: lean before squat at the reach, swing feet within the ankle range; 4: offhand hands over to the left hand
+GENERATOR_VERSION = "toho-synth-4"
 FPS = 30.0
 MAX_ATTEMPTS = 12
 
@@ -59,12 +60,12 @@ def contact_labels(body, rig: Rig, motion: Motion, mesh, sdf: ObjectSDF
                    ) -> tuple[np.ndarray, np.ndarray]:
     """GRAB-style contact: body (T, V) and object (T, N) int8, 0 = none, else SMPL-X joint id + 1.
 
-    Only the right hand is tested (the only part that touches the object here): a hand vertex is in
-    contact within 5 mm of the surface; an object vertex takes the label of the touching hand
-    vertex within 1 cm of it.
+    Only the hands are tested (the only parts that touch the object here: the left one takes it in
+    offhand): a hand vertex is in contact within 5 mm of the surface; an object vertex takes the
+    label of the touching hand vertex within 1 cm of it.
     """
     T = motion.n_frames
-    ids = body.rhand_ids
+    ids = torch.cat([body.rhand_ids.long(), torch.as_tensor(_left_ids(body), dtype=torch.long)])
     with torch.no_grad():
         v = body.vertices_at(ids, torch.as_tensor(rig.betas)[None].expand(T, -1),
                              torch.as_tensor(motion.rot, dtype=torch.float32),
@@ -126,7 +127,7 @@ def grab_record(scene: Scene, motion: Motion, rig: Rig, subject: str, index: int
                              "global_orient": table_aa.astype(np.float32)},
                   "table_mesh": paths["table"]},
         "contact": {"body": contacts[0], "object": contacts[1]},
-        "toho": {"grasp_frame": np.int64(motion.grasp_frame), "release_frame": np.int64(-1),
+        "toho": {"grasp_frame": np.int64(motion.grasp_frame), "release_frame": np.int64(motion.release_frame),
                  "table": scene.table_dict(), "generator": GENERATOR_VERSION,
                  "scene_seed": np.int64(scene.seed), "attempt": np.int64(attempt),
                  "index": np.int64(index), "body_model": body_id,
