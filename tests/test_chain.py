@@ -123,6 +123,8 @@ def test_bad_chains_are_refused():
                            {"kind": "put_down", "at": SPOT}], "needs the object in the hand"),
                          ([{"kind": "task", "task": "drink"}, {"kind": "task", "task": "pour"}],
                           "the hand still holds it"),
+                         ([{"kind": "task", "task": "offhand"}, {"kind": "put_down", "at": SPOT}],
+                          "in the left hand"),
                          ([{"kind": "task", "task": "dance"}], "task must be one of"),
                          ([{"kind": "task", "task": "drink"}, {"kind": "put_down"}], "needs \"at\""),
                          ([{"kind": "fly"}], "\"kind\": one of"),

@@ -41,14 +41,14 @@ def body():
 
 @pytest.fixture(scope="module")
 def corpus(body, tmp_path_factory):
-    """Sequences 0 (mug lift), 1 (box pass) and 3 (wineglass drink) of the seed-0 synthesized corpus,
-    as (take, table, sdf)."""
+    """Sequences 0 (mug lift), 1 (box pass), 2 (offhand) and 3 (wineglass drink) of the seed-0
+    synthesized corpus, as (take, table, sdf)."""
     from toho_core.data.grab import grab_files, load_grab_sequence
     from toho_core.data.synth.writer import Job, make_one
     from toho_core.quality import object_sdf
     from toho_core.quality.corpus import sequence_table, sequence_take
     out = tmp_path_factory.mktemp("corpus")
-    for i in (0, 1, 3):
+    for i in (0, 1, 2, 3):
         assert make_one(Job(str(out), i, 0, 10, None), body)["ok"]
     seqs = {}
     for f in grab_files(out):
@@ -344,3 +344,18 @@ def test_evaluate_take_and_scene_are_json_and_have_the_headline(body, corpus):
     sc = evaluate_scene([take, take], body, table, sdf, CFG)
     json.dumps(sc)
     assert "identical approach" in sc["diversity"]["flags"] and len(sc["takes"]) == 2
+
+
+def test_a_handover_is_measured_with_the_holding_hand(body, corpus):
+    """The corpus's offhand hands the object to the left hand: contact, slip and the task check
+    follow whichever hand holds it (the right one's figures alone would call it dropped)."""
+    take, table, sdf = corpus["offhand"]
+    assert take.meta["left_holds"].any() and not take.meta["left_holds"][take.meta["grasp_frame"]]
+    k = take_kinematics(take, body)
+    ho = hand_object(k, sdf)
+    assert ho["holder"] == "right>left" and ho["left_touch_end"] and not ho["right_touch_end"]
+    assert ho["contact_ratio"] >= 0.95 and ho["slip"]["pass"], ho
+    assert task_check(k, table, left_touch_end=ho["left_touch_end"])["pass"]
+    # measured as if the right hand held it all along, the same take loses the object
+    right = dataclasses.replace(take, meta={k: v for k, v in take.meta.items() if k != "left_holds"})
+    assert hand_object(take_kinematics(right, body), sdf)["contact_ratio"] < ho["contact_ratio"] - 0.2

@@ -15,7 +15,8 @@ position and heading (an inline ``human.start_pose``, start_pose.py, kept bit fo
 object where the previous take left it. Kinds:
 
 - ``task``: the pipeline's interaction (sampler or ``final_pose`` pinned, goal net, INR chain) of
-  ``task``. It ends with the object in the hand.
+  ``task``. It ends with the object in the hand (offhand: in the left hand, which no later take
+  knows how to go on from: an offhand take ends its chain).
 - ``put_down``: Pipeline.put_down: the first grasp keyframe is the previous take's last frame
   (no re-grasp); the hand carries the object to ``at`` and the take ends there. Needs a previous
   take that ends holding the object.
@@ -100,6 +101,10 @@ class ChainSpec:
             if t.kind == "put_down" and not holding:
                 raise InputError(f"{where}.takes[{i}]: a put_down needs the object in the hand: the "
                                  "previous take must be a task take")
+            if t.kind != "task" and i and takes[i - 1].kind == "task" and takes[i - 1].task == "offhand":
+                raise InputError(f"{where}.takes[{i}]: an offhand take ends with the object in the left "
+                                 "hand, and put_down and walk takes go on from a right-hand hold: end "
+                                 "the chain with the offhand take")
             if t.kind == "task" and holding:
                 raise InputError(f"{where}.takes[{i}]: a task take reaches for the object where it "
                                  "stands, but the hand still holds it: put it down first (a put_down take)")

@@ -48,11 +48,12 @@ from .geometry.rotations import (
     rot6d_to_matrix,
     rotation_about_y,
 )
-from .motion.approach import ApproachChain, mark_settle, plan_chain, query_chain
+from .motion.approach import SETTLE_KEY, ApproachChain, mark_settle, plan_chain, query_chain
 from .motion.contact_hold import plan_contact_hold
 from .motion.floor_path import Box, plan_path
 from .motion.gait_bank import GaitBank
 from .motion.grip import RIGHT_FINGERS
+from .motion.handover import RELEASE_S, hold_until, release_keyframes
 from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
@@ -117,6 +118,7 @@ def standing_pose(heading: float) -> Tensor:
 # to GRASP_TRIES times, then the variant takes the mean grasp (z = 0), which the goal net is trained
 # to put in contact
 GRASP_TRIES = 3
+HANDOVER_TASKS = ("offhand",)   # tasks whose final keyframe the left hand holds (motion/handover.py)
 GRASP_MAX_PEN_M = 0.01
 # a final grasp carries the first only where the carried arm passes its anatomical ranges by at
 # most the quality suite's tolerance (quality/anatomy.py TOLERANCE_DEG; root of the summed squares)
@@ -425,6 +427,9 @@ class Pipeline:
             conds.append((obj_t, obj_r, object_bps(gobj.bps_surface, obj_r)))
         table = self._table_slab(scene, frame)
         rhand99 = getattr(self.goalnet, "rhand_ids", None)
+        # offhand: the left hand takes the object at the final keyframe too (motion/handover.py);
+        # the right one carries it there, as in every task
+        handing = scene.task in HANDOVER_TASKS
         zs: list[Tensor] = [torch.zeros(0)] * n
         refined: list[tuple[Tensor, Tensor]] = [(torch.zeros(0), torch.zeros(0))] * n
         todo = list(range(n))
@@ -446,11 +451,13 @@ class Pipeline:
             bb = betas[None].expand(2 * len(todo), -1)
             obj_r = torch.cat([conds[i][1] for i in todo])
             obj_t = torch.cat([conds[i][0] for i in todo])
+            left = torch.tensor([handing and j == 1 for _ in todo for j in range(2)])
             ref = refine_grasps(self.body, bb, torch.cat([r.pose for r in rows]),
                                 torch.cat([r.transl for r in rows]), torch.cat([r.rhand_offsets for r in rows]),
-                                gobj, obj_r, obj_t, rhand99=rhand99, table=table)
+                                gobj, obj_r, obj_t, rhand99=rhand99, table=table, left=left)
             pose, transl = ref.pose.detach(), ref.transl.detach()
-            ok = _valid_grasps(evaluate_grasps(self.body, bb, pose, transl, gobj, obj_r, obj_t, rhand99))
+            ok = _valid_grasps(evaluate_grasps(self.body, bb, pose, transl, gobj, obj_r, obj_t, rhand99,
+                                               left=left))
             _add_time(stages, "refine_s", t)
             again = []
             for r, i in enumerate(todo):
@@ -463,7 +470,7 @@ class Pipeline:
         if self.carry_grasp:
             t = time.perf_counter()
             carried = [self._carried_final(betas, p, q, conds[i], table, gobj.surface,
-                                           move_object=not variants[i].is_pinned)
+                                           move_object=not variants[i].is_pinned, handover=handing)
                        for i, (p, q) in enumerate(refined)]
             refined = [(p, q) for p, q, _ in carried]
             for i, (_, _, moved) in enumerate(carried):   # the object stays where the body holds it
@@ -483,7 +490,7 @@ class Pipeline:
 
     def _carried_final(self, betas: Tensor, pose: Tensor, transl: Tensor,
                        cond: tuple[Tensor, Tensor, Tensor], table=None, surface: Tensor | None = None,
-                       move_object: bool = False) -> tuple[Tensor, Tensor, Tensor]:
+                       move_object: bool = False, handover: bool = False) -> tuple[Tensor, Tensor, Tensor]:
         """A variant's two refined grasps (pose (2, 55, 6), transl (2, 3), scene frame) with the
         final one holding the object as the first does: the first grasp's fingers, the right arm
         turned by IK so the wrist-to-object transform is the first grasp's (optim/carry.py). Two
@@ -509,7 +516,9 @@ class Pipeline:
                                       (obj_r[0], obj_t[0]), (obj_r[1], obj_t[1] + moved), arm_excess)
 
         still = torch.zeros(3, dtype=obj_t.dtype)
-        if self.same_stance:   # the final keyframe on the first one's feet (motion/stance.py)
+        # the final keyframe on the first one's feet (motion/stance.py); not a handover's: moving
+        # its body would take the left hand off the object it was refined onto
+        if self.same_stance and not handover:
             feet = ankles(self.body, betas, pose[0], transl[0])
             s_pose, s_transl, miss = stand_on(self.body, betas, held, transl[1], feet)
             if table is not None:   # hips back out of the table's edge, over the same feet
@@ -532,8 +541,18 @@ class Pipeline:
             if miss <= STANCE_MISS_M and short <= 1e-3 and excess <= CARRY_MAX_EXCESS_DEG \
                     and _table_depth(self.body, betas, k_pose, k_transl, table) <= STANCE_TABLE_M:
                 return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), moved
+        if handover and move_object and table is not None:
+            # a handover's body stays where the left hand holds the object: the two go back out of
+            # the table's edge together (a rigid move keeps the left grasp)
+            out = _table_exit(self.body, betas, held, transl[1], table).to(obj_t.dtype)
+            if bool((out != 0).any()) and not _object_in_table(surface, obj_r[1], obj_t[1] + out, table):
+                k_pose, k_transl, _, excess = carried(held, transl[1] + out.to(transl.dtype), out)
+                return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), out
         k_pose, k_transl, _, excess = carried(held, transl[1], still)
-        if excess > CARRY_MAX_EXCESS_DEG:   # no arm carries it there within its ranges: the paper's grasp
+        # no arm carries it there within its ranges: the paper's grasp; but not in a handover, whose
+        # final keyframe from the goal net has let go (the object would leave with the right hand):
+        # there the arm strains, and the quality suite's anatomy measure says so
+        if excess > CARRY_MAX_EXCESS_DEG and not handover:
             return pose, transl, still
         return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), still
 
@@ -724,13 +743,28 @@ class Pipeline:
         thT = torch.cat([chain.poses[1:], grasp_pose[1:]])
         t_1 = torch.cat([chain.transl[:-1], grasp_transl[:1]])                     # (K+1, 3)
         t_T = torch.cat([chain.transl[1:], grasp_transl[1:]])
-        clock = None if chain.phase is None else torch.cat([chain.phase, torch.zeros(1, 2)])  # manipulation: none
+        # offhand: the handover keyframe (both hands hold), then the release's two keys: the right
+        # arm comes down (motion/handover.py)
+        release = release_keyframes(self.body, betas, grasp_pose[1], grasp_transl[1], gobj,
+                                    plan.final_obj_pose, self._let_go(scene, plan)) \
+            if scene.task in HANDOVER_TASKS else None
+        if release is not None:
+            th1, thT = torch.cat([th1, grasp_pose[1:], release[:1]]), torch.cat([thT, release])
+            t_1, t_T = torch.cat([t_1, grasp_transl[1:].expand(2, 3)]), torch.cat([t_T, grasp_transl[1:].expand(2, 3)])
+        n_man = 1 if release is None else 3
+        clock = None if chain.phase is None else torch.cat([chain.phase, torch.zeros(n_man, 2)])  # manipulation: none
         weights = self.inbetweener.encode(th1, thT, t_T - t_1, t_1, clock)
-        durations = [chain.duration_s, float(plan.durations[1])]
+        man_s = [float(plan.durations[1])] + ([] if release is None else list(RELEASE_S))
+        durations = [chain.duration_s, sum(man_s)]
         bounds = chain.bounds() if k > 1 else None
         approach = Segment("approach", mark_settle(weights.select(list(range(k))), chain), durations[0], None,
                            bounds)
-        manipulation = Segment("manipulation", weights.select([k]), durations[1])
+        man_bounds = None if release is None else \
+            torch.tensor([0.0, *np.cumsum(man_s)[:-1] / durations[1], 1.0], dtype=torch.float32)
+        man_w = weights.select(list(range(k, k + n_man)))
+        if release is not None:   # the release is two settles: no INR window starts at a handover
+            man_w.meta[SETTLE_KEY] = (1, 2)
+        manipulation = Segment("manipulation", man_w, durations[1], bounds=man_bounds)
         approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas, scene)
         approach.arm_lift, manipulation.arm_lift = self._arm_lifts([approach, manipulation], betas, scene)
         _add_time(stages, "inbetween_s", t)
@@ -745,8 +779,24 @@ class Pipeline:
         step(0.6, "object motion")
         t = time.perf_counter()
         inter.contact_hold = plan_contact_hold(inter)
+        if man_bounds is not None:   # the left hand holds it from the handover keyframe on
+            inter.hands_over, inter.handover_tau = True, float(man_bounds[1])
+            inter.contact_hold = hold_until(inter.contact_hold, inter.handover_tau)
         _add_time(stages, "object_motion_s", t)
         return inter
+
+    def _let_go(self, scene: Scene, plan: VariantPlan) -> Tensor:
+        """(55, 6) the goal net's own final keyframe of a handover (its latent ``plan.goal_z[1]``
+        at the plan's final object pose): the right arm as the corpus leaves it once the left hand
+        holds the object, hanging (the handover keyframe's right arm carries the object instead).
+        Only its local rotations are used, so the scene frame's root is left as it is."""
+        from .models.goalnet import object_bps
+        (_, _, gobj), frame, (task, betas, _, _, _, _) = self._scene_inputs(scene)
+        fp = torch.tensor(plan.final_obj_pose, dtype=torch.float32)
+        obj_r = (frame.rot.T @ axis_angle_to_matrix(fp[3:]))[None]
+        raw, _ = self.goalnet.generate(betas[None], object_bps(gobj.bps_surface, obj_r), frame.to_scene(fp[:3])[None],
+                                       matrix_to_rot6d(obj_r), task[None], z=plan.goal_z[1:2].float())
+        return raw.pose[0]
 
     def _foot_plans(self, segments: list[Segment], betas: Tensor, scene: Scene | None = None) -> list:
         """Planted feet of each segment (footplant.py), from its INR sampled densely; with a
@@ -791,7 +841,7 @@ class Pipeline:
         densely with its feet planted (None where no hand goes into the top, or no table). The
         hands that reach over the table: the right one, and in the offhand task's manipulation the
         left one too (it takes the object)."""
-        from .motion.clearance import TableTop, plan_lift
+        from .motion.clearance import TableTop, kept_at, let_go_after, plan_lift
         from .motion.footplant import N_SAMPLES, apply_plan
         top = TableTop.from_scene(scene)
         if top is None:
@@ -804,7 +854,14 @@ class Pipeline:
             if seg.foot_plan is not None:
                 pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
             sides = (0, 1) if scene.task == "offhand" and seg.name == "manipulation" else (0,)
-            out.append(plan_lift(pose, transl, joints, top, seg.duration_s, sides))
+            lift = plan_lift(pose, transl, joints, top, seg.duration_s, sides)
+            if seg.name == "manipulation" and seg.bounds is not None:
+                # a handover: the right hand lets go after the handover keyframe (it comes down by the
+                # body, out of the top, not onto it), and the keyframes stay exact
+                lift = let_go_after(lift, plan_lift(pose, transl, joints, top, seg.duration_s, (1,), keep_end=False),
+                                    float(seg.bounds[1]))
+                lift = kept_at(lift, [float(seg.bounds[1])], seg.duration_s)
+            out.append(lift)
         return out
 
     def _to_world(self, pose: Tensor, transl: Tensor, betas: Tensor, frame: SceneFrame

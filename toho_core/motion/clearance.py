@@ -184,13 +184,51 @@ def _bump(t: Tensor, hold: float | Tensor) -> Tensor:
     return 0.5 * (1 + torch.cos(math.pi * dt.clamp(max=1)))
 
 
-def _envelope(s: int, duration_s: float, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
+def _envelope(s: int, duration_s: float, dtype: torch.dtype, keep_end: bool = True) -> tuple[Tensor, Tensor]:
     """(S, S) the hold-and-ease bump between the S uniform samples of a segment lasting
-    ``duration_s``, and (S,) the fade to 0 at both of its ends (its keyframes stay exact)."""
+    ``duration_s``, and (S,) the fade to 0 at both of its ends (its keyframes stay exact; with
+    ``keep_end=False`` only at its start)."""
     t = torch.linspace(0, duration_s, s, dtype=dtype)
-    ends = torch.minimum(t, duration_s - t) / max(EASE_S, 1e-6)                 # 0 at both ends
+    ends = (torch.minimum(t, duration_s - t) if keep_end else t) / max(EASE_S, 1e-6)   # 0 at the ends
     fade = torch.where(ends >= 1, torch.ones_like(ends), 0.5 * (1 - torch.cos(math.pi * ends.clamp(0, 1))))
     return _bump(t, HOLD_S), fade
+
+
+def let_go_after(reach: ArmLift | None, hang: ArmLift | None, tau: float) -> ArmLift | None:
+    """A handover's lift: ``reach``'s (the right hand lifted over the top while it holds the object)
+    before manipulation ``tau``, ``hang``'s (the letting-go right hand moved back out across the
+    top's edge, not onto it: it comes down by the body) from there; the left hand's is ``reach``'s."""
+    if reach is None or hang is None:
+        base = reach if reach is not None else hang
+        if base is None:
+            return None
+        zero = ArmLift(torch.zeros_like(base.lift), None)
+        reach, hang = reach or zero, hang or zero
+    s = reach.lift.shape[0]
+    after = torch.linspace(0, 1, s, dtype=reach.lift.dtype) >= tau                    # (S,)
+    lift = reach.lift.clone()
+    lift[after, 0] = hang.lift[after, 0]
+    back = torch.zeros(s, 2, 2, dtype=lift.dtype)
+    if reach.back is not None:
+        back[:, 1] = reach.back[:, 1]
+    if hang.back is not None:
+        back[after, 0] = hang.back[after, 0]
+    return ArmLift(lift, back if bool((back != 0).any()) else None)
+
+
+def kept_at(lift: ArmLift | None, taus: list[float], duration_s: float) -> ArmLift | None:
+    """``lift`` faded to 0 at the segment's ``taus`` too (as at its ends): a key inside a segment
+    (the handover keyframe between the offhand's two manipulation windows, where both hands hold
+    the object) stays exact."""
+    if lift is None:
+        return None
+    t = torch.linspace(0, duration_s, lift.lift.shape[0], dtype=lift.lift.dtype)
+    fade = torch.ones_like(t)
+    for tau in taus:
+        d = (t - tau * duration_s).abs() / max(EASE_S, 1e-6)
+        fade = fade * torch.where(d >= 1, torch.ones_like(d), 0.5 * (1 - torch.cos(math.pi * d.clamp(0, 1))))
+    back = None if lift.back is None else lift.back * fade[:, None, None]
+    return ArmLift(lift.lift * fade[:, None], back)
 
 
 def _lift_bump(need: Tensor, duration_s: float) -> Tensor:
@@ -226,15 +264,16 @@ def plan_hips_back(points: Tensor, pelvis: Tensor, top: TableTop, duration_s: fl
 
 
 def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, duration_s: float,
-              sides: tuple[int, ...] = (0, 1)) -> ArmLift | None:
+              sides: tuple[int, ...] = (0, 1), keep_end: bool = True) -> ArmLift | None:
     """pose (S, 55, 6), transl (S, 3) at S uniform taus of a segment lasting ``duration_s`` ->
     the wrists' lift envelope, or None when no hand goes into the top. ``sides``: the hands that
     reach over the table (0 right, 1 left); a hand hanging by the body that meets the top's edge
     is not lifted onto the table (that would be another defect): it is moved back out across the
-    edge (``TableTop.push_out``)."""
+    edge (``TableTop.push_out``). ``keep_end=False``: the segment's last key need not stay exact
+    (a handover's release ends the take with a hanging arm)."""
     rot = rot6d_to_matrix(pose)
     s = pose.shape[0]
-    bump, fade = _envelope(s, duration_s, pose.dtype)
+    bump, fade = _envelope(s, duration_s, pose.dtype, keep_end)
     radius = pose.new_tensor([WRIST_M] + [TIP_M] * 5)                           # (6,)
     lifts, backs = [], []
     for side in (0, 1):

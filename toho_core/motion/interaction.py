@@ -26,6 +26,7 @@ from .approach import query_chain
 from .clearance import ArmLift, apply_lift
 from .footplant import FootPlan, apply_plan
 from .grip import RIGHT_FINGERS, held_fingers
+from .handover import OPEN_S, follow_wrist, released, wrist_frames
 from .object_motion import object_motion
 from .take import Take
 from .timing import TimingCurve, sample_at, taus
@@ -69,6 +70,8 @@ class Interaction:
     use_object_rotation: bool = True           # False: the paper's ablation without R_n
     contact_hold: Tensor | None = None         # (S, 3) object shifts over the manipulation (contact_hold.py)
     plan: object = None                        # the VariantPlan it was realised from (variant.py)
+    hands_over: bool = False                   # offhand: the left hand takes the object (handover.py)
+    handover_tau: float | None = None          # manipulation tau from which the left hand holds it
 
     def __post_init__(self) -> None:
         b = self.betas.reshape(1, -1).to(self.obj_t0)
@@ -76,7 +79,7 @@ class Interaction:
         # the object motion needs only the five fingertips and the palm: a re-timing skins these six
         six_ids = self.body.marker_ids[torch.as_tensor(six)]
         self._six_skin = PartialSkinner(self.body, six_ids, b)
-        self._hand_skin: PartialSkinner | None = None   # every right-hand vertex, built on first use
+        self._hand_skin: dict[str, PartialSkinner] = {}   # every vertex of a hand, built on first use
         v = torch.as_tensor(np.asarray(self.obj_mesh.vertices), dtype=self.obj_t0.dtype)
         self._obj_centre = (v.amax(0) + v.amin(0)) / 2                # (3,) object frame
         # palm -> any hand vertex, with fingers spread (rest pose) plus a margin for bent poses,
@@ -125,24 +128,47 @@ class Interaction:
                                                  clear_table)
         # the manipulation segment also gets its tau = 0 (the grasp frame, the object reference)
         tau_man = torch.cat([tau.new_zeros(1), ((tau[g:] - a) / (1 - a)).clamp(0, 1)])
-        man_pose, man_transl, rot_m, t_m = self.manipulation_at(tau_man, plant_feet, clear_table, hold_grip)
-        pose[g:], transl[g:] = man_pose[1:], man_transl[1:]
         obj_rot = self.obj_rot0.expand(n_frames, 3, 3).clone()
         obj_t = self.obj_t0.expand(n_frames, 3).clone()
-        obj_rot[g:], obj_t[g:] = rot_m[1:], t_m[1:]
-        if hold_contact and self.contact_hold is not None:
-            obj_t[g:] += sample_at(self.contact_hold, tau_man[1:])
+        left = torch.zeros(n_frames, dtype=torch.bool)      # frames the left hand holds the object
+        if self.handover_tau is None:
+            man_pose, man_transl, rot_m, t_m = self.manipulation_at(tau_man, plant_feet, clear_table, hold_grip)
+            pose[g:], transl[g:] = man_pose[1:], man_transl[1:]
+            obj_rot[g:], obj_t[g:] = rot_m[1:], t_m[1:]
+            if hold_contact and self.contact_hold is not None:
+                obj_t[g:] += sample_at(self.contact_hold, tau_man[1:])
+        else:
+            pose[g:], transl[g:], obj_rot[g:], obj_t[g:], left[g:] = self._handed_over(
+                tau_man, plant_feet, clear_table, hold_grip, hold_contact)
         manipulation = torch.zeros(n_frames, dtype=torch.bool)
         manipulation[g:] = True
 
         contact = penetration = None
         if with_contact:
-            contact, penetration = self._contact(pose, transl, obj_rot, obj_t)
+            contact, penetration = self._contact(pose, transl, obj_rot, obj_t, left)
+        meta = {"task": self.task, "grasp_frame": g, "seed": self.seed, "manipulation": manipulation}
+        if self.hands_over:
+            meta["left_holds"] = left
         return Take(name=self.name, fps=float(fps), betas=self.betas.clone(), pose=pose,
                     transl=transl, obj_transl=obj_t, obj_rot=obj_rot, obj_mesh=self.obj_mesh,
-                    obj_name=self.obj_name, contact=contact, penetration=penetration,
-                    meta={"task": self.task, "grasp_frame": g, "seed": self.seed,
-                          "manipulation": manipulation})
+                    obj_name=self.obj_name, contact=contact, penetration=penetration, meta=meta)
+
+    def _handed_over(self, tau_man: Tensor, plant_feet: bool, clear_table: bool, hold_grip: bool,
+                     hold_contact: bool) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """The manipulation frames (tau_man[1:]) of a handover (handover.py): the right hand's
+        fingertip fit (and its contact hold) until ``handover_tau``, the left wrist's frame from
+        there. Returns pose, transl, object rot and position, and the left-held flags (N,)."""
+        tau_h = float(self.handover_tau)  # type: ignore[arg-type]  # only called with a handover
+        # the handover tau itself goes along: the anchor of the left hand's hold
+        q = torch.cat([tau_man, tau_man.new_full((1,), tau_h)])
+        man_pose, man_transl, rot_m, t_m = self.manipulation_at(q, plant_feet, clear_table, hold_grip)
+        if hold_contact and self.contact_hold is not None:
+            t_m = t_m + sample_at(self.contact_hold, q)
+        w_rot, w_pos = wrist_frames(self.body, self.betas, rot6d_to_matrix(man_pose), man_transl)
+        left = q >= tau_h
+        r_l, t_l = follow_wrist(w_rot[left], w_pos[left], (w_rot[-1], w_pos[-1], rot_m[-1], t_m[-1]))
+        rot_m[left], t_m[left] = r_l, t_l
+        return man_pose[1:-1], man_transl[1:-1], rot_m[1:-1], t_m[1:-1], left[1:-1]
 
     def _segment(self, seg: Segment, tau: Tensor, plant_feet: bool, clear_table: bool = True
                  ) -> tuple[Tensor, Tensor]:
@@ -161,10 +187,18 @@ class Interaction:
                         hold_grip: bool = True) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """The manipulation at its own taus (N,), tau[0] = 0 (the grasp frame: the reference of the
         object fit) -> pose (N, 55, 6), transl (N, 3) and the object following the five fingertips
-        and the palm, rot (N, 3, 3), position (N, 3) (stage 4, without the contact hold)."""
+        and the palm, rot (N, 3, 3), position (N, 3) (stage 4, without the contact hold and, in a
+        handover, without the left hand's hold: ``render`` adds both). In a handover the grip hold
+        keeps the right fingers at the first grasp's until ``handover_tau`` and then opens them to
+        the release keyframe's (handover.py)."""
         seg = self.manipulation
         pose, transl = self._segment(seg, tau, plant_feet, clear_table)
-        if hold_grip:
+        if hold_grip and self.hands_over and self.handover_tau is not None:
+            th1, thT = getattr(seg.weights, "theta_1", None), getattr(seg.weights, "theta_T", None)
+            if th1 is not None and thT is not None:
+                pose[:, RIGHT_FINGERS] = released(th1[0, RIGHT_FINGERS].to(tau), thT[-1, RIGHT_FINGERS].to(tau),
+                                                  tau, float(self.handover_tau), OPEN_S / seg.duration_s)
+        elif hold_grip:
             with intra_op_threads(1):
                 fingers = held_fingers(seg.weights, seg.bounds, tau)
             if fingers is not None:
@@ -174,27 +208,33 @@ class Interaction:
                                self.use_object_rotation)
         return pose, transl, rot, t
 
-    def hand_vertices(self, pose: Tensor, transl: Tensor) -> Tensor:
-        """(T, 55, 6), (T, 3) -> (T, H, 3) world positions of every right-hand vertex."""
-        if self._hand_skin is None:
-            self._hand_skin = PartialSkinner(self.body, self.body.rhand_ids,
-                                             self.betas.reshape(1, -1).to(self.obj_t0))
-        return self._hand_skin(rot6d_to_matrix(pose), transl)[0]
+    def hand_vertices(self, pose: Tensor, transl: Tensor, side: str = "right") -> Tensor:
+        """(T, 55, 6), (T, 3) -> (T, H, 3) world positions of every vertex of one hand."""
+        if side not in self._hand_skin:
+            from ..optim.grasp import left_hand_ids
+            ids = self.body.rhand_ids if side == "right" else left_hand_ids(self.body)
+            self._hand_skin[side] = PartialSkinner(self.body, ids, self.betas.reshape(1, -1).to(self.obj_t0))
+        return self._hand_skin[side](rot6d_to_matrix(pose), transl)[0]
 
-    def _contact(self, pose: Tensor, transl: Tensor, obj_rot: Tensor, obj_t: Tensor
-                 ) -> tuple[Tensor, Tensor]:
-        """(T,) contact flags and penetration depth (m, >= 0) of the right hand vs the object."""
+    def _contact(self, pose: Tensor, transl: Tensor, obj_rot: Tensor, obj_t: Tensor,
+                 left: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """(T,) contact flags and penetration depth (m, >= 0) of the holding hand vs the object:
+        the right one, or the left where ``left`` (T,) says it holds (a handover)."""
         # exact cull: a frame whose palm is farther from the object's centre than the hand's reach
         # plus the object's radius has neither contact nor penetration; skin the hand only elsewhere
         palm = self._six_skin.vertices_6d(pose, transl)[:, 5]            # (T, 3)
         centre = obj_t + (obj_rot @ self._obj_centre[:, None].to(obj_t))[..., 0]
         near = (palm - centre).norm(dim=-1) <= self._reach + HAND_CONTACT_M
+        if left is not None:
+            near = near & ~left
         contact = torch.zeros(pose.shape[0], dtype=torch.bool)
         penetration = torch.zeros(pose.shape[0], dtype=pose.dtype)
-        if near.any():
-            hand = self.hand_vertices(pose[near], transl[near])         # (T', H, 3)
-            dmin = self.obj_sdf.query_posed(hand, obj_rot[near], obj_t[near]).min(-1).values
-            contact[near], penetration[near] = dmin < HAND_CONTACT_M, (-dmin).clamp_min(0)
+        for side, sel in (("right", near), ("left", left)):
+            if sel is None or not bool(sel.any()):
+                continue
+            hand = self.hand_vertices(pose[sel], transl[sel], side)     # (T', H, 3)
+            dmin = self.obj_sdf.query_posed(hand, obj_rot[sel], obj_t[sel]).min(-1).values
+            contact[sel], penetration[sel] = dmin < HAND_CONTACT_M, (-dmin).clamp_min(0)
         return contact, penetration
 
     # ------------------------------------------------------------------ key-pose previews
@@ -206,6 +246,8 @@ class Interaction:
         plan replaces it a moment later with the exact motion. None when the first grasp changed
         too (the approach would need re-planning): then only the realise shows the edit."""
         old = self.plan
+        if self.hands_over:   # two manipulation windows: the realise re-makes the release keyframe
+            return None
         gp, gt = getattr(plan, "grasp_pose", None), getattr(plan, "grasp_transl", None)
         og, ot = getattr(old, "grasp_pose", None), getattr(old, "grasp_transl", None)
         if gp is None or gt is None or og is None or ot is None:

@@ -45,6 +45,7 @@ Tensor = torch.Tensor
 BODY_JOINTS = tuple(range(NUM_BODY_JOINTS))  # global orient + 21 body joints
 HAND_JOINTS = RIGHT_HAND_JOINTS[1:]         # right-hand finger joints (without the wrist)
 OPT_JOINTS = BODY_JOINTS + HAND_JOINTS
+LEFT_FINGER_JOINTS = LEFT_HAND_JOINTS[1:]     # optimised too where the left hand holds (a handover)
 
 
 @dataclass
@@ -350,10 +351,12 @@ def _terms(parts_sl: dict, verts: Tensor, obj: GraspObject, rot: Tensor, t: Tens
 def evaluate_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, obj: GraspObject,
                     obj_rot: Tensor, obj_t: Tensor, rhand99: Tensor | None = None,
                     pred_offsets: Tensor | None = None, contact_dist: float = HAND_CONTACT_M,
-                    feet_tol: float = 0.02) -> GraspEval:
+                    feet_tol: float = 0.02, left: Tensor | None = None) -> GraspEval:
     """Contact, penetration, foot heights, offset error and gaze angle of B grasps (no grad).
 
     pose (B,55,6) or (B,55,3,3); obj_rot (B,3,3); obj_t (B,3); the same object for the batch.
+    ``left`` (B,) bool: rows the left hand holds (a handover's final keyframe): their contact,
+    distance and penetration are the left hand's.
     """
     parts = body_parts(body, rhand99)
     ids, sl = parts.all_ids()
@@ -366,7 +369,13 @@ def evaluate_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, obj: Gras
             oe = (cur - pred_offsets).norm(dim=-1).mean(-1)
         else:
             oe = torch.full_like(md, float("nan"))
-    return GraspEval(min_dist=md, penetration=(-tm["sd"]).clamp_min(0).max(-1).values,
+    pen = (-tm["sd"]).clamp_min(0).max(-1).values
+    if left is not None and bool(left.any()):
+        with torch.no_grad():
+            sd_l = obj.sdf.query_posed(body.vertices_at(left_hand_ids(body), betas, pose, transl), obj_rot, obj_t)
+        md = torch.where(left, sd_l.min(-1).values, md)
+        pen = torch.where(left, (-sd_l).clamp_min(0).max(-1).values, pen)
+    return GraspEval(min_dist=md, penetration=pen,
                      contact=md <= contact_dist, foot_l=tm["foot_l"], foot_r=tm["foot_r"],
                      feet_ok=(tm["foot_l"].abs() <= feet_tol) & (tm["foot_r"].abs() <= feet_tol),
                      offset_err=oe, gaze_deg=torch.rad2deg(torch.acos(tm["gaze_cos"].clamp(-1, 1))))
@@ -399,22 +408,36 @@ class RefineResult:
 
 def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offsets: Tensor,
                   obj: GraspObject, obj_rot: Tensor, obj_t: Tensor, rhand99: Tensor | None = None,
-                  cfg: RefineConfig | None = None, table: TableSlab | None = None) -> RefineResult:
+                  cfg: RefineConfig | None = None, table: TableSlab | None = None,
+                  left: Tensor | None = None) -> RefineResult:
     """Refine B raw grasps of one object (batched; deterministic: no random steps).
 
     betas (B,10); pose (B,55,6) raw net pose; transl (B,3); pred_offsets (B,99,3) the net's
     hand-to-object offsets; obj_rot (B,3,3) and obj_t (B,3) the object pose of each grasp; table:
-    the top the body must stay out of (same frame), or None.
+    the top the body must stay out of (same frame), or None; ``left`` (B,) bool: rows whose
+    keyframe the left hand holds (offhand's handover): there the left arm and fingers are refined
+    into contact (the right hand's contact term and snap are off: it has let go; its offsets stay
+    the net's), the other rows as before.
     Works inside ``torch.no_grad()`` too (it enables grad for its own variables only).
     """
     cfg = cfg or RefineConfig()
+    if left is not None and not bool(left.any()):
+        left = None
     with intra_op_threads(cfg.threads), torch.enable_grad():
-        return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table)
+        return _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table, left)
 
 
-def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table) -> RefineResult:
+_LEFT_ARM = tuple(J[n] for n in ("left_collar", "left_shoulder", "left_elbow", "left_wrist"))
+
+
+def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table,
+            left: Tensor | None = None) -> RefineResult:
     parts = body_parts(body, rhand99, cfg.n_hand_verts, cfg.n_body_verts, cfg.n_lhand_verts)
     ids, sl = parts.all_ids(full=False, with_body=table is not None)
+    if left is not None:   # the holding left hand's points, as dense as the right's
+        hold = fps_subset(body, left_hand_ids(body), cfg.n_hand_verts)
+        sl["lhold"] = slice(len(ids), len(ids) + len(hold))
+        ids = torch.cat([ids, hold])
     b = pose.shape[0]
     betas, pose0, t0 = betas.float(), pose.detach().float(), transl.detach().float()
     obj_rot, obj_t, pred = obj_rot.float(), obj_t.float(), pred_offsets.detach().float()
@@ -428,10 +451,16 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
         with torch.no_grad():
             v0, _, _ = sk(rot6d_to_matrix(pose0), t0)
             t0 = t0 + table.exit_shift(v0[:, sl["body"]], cfg.table_margin)
-    opt_j = torch.tensor(OPT_JOINTS)
-    scale = torch.tensor([_joint_lr(cfg, j) for j in OPT_JOINTS])[None, :, None]  # (1, J, 1)
-    hand = torch.tensor([j in HAND_JOINTS for j in OPT_JOINTS])
-    u = torch.zeros(b, len(OPT_JOINTS), 6, requires_grad=True)   # 6D delta = scale * u
+    joints = OPT_JOINTS if left is None else OPT_JOINTS + LEFT_FINGER_JOINTS
+    opt_j = torch.tensor(joints)
+    scale = torch.tensor([_joint_lr(cfg, j) for j in joints])[None, :, None]  # (1, J, 1)
+    hand = torch.tensor([j in HAND_JOINTS or j in LEFT_FINGER_JOINTS for j in joints])
+    if left is not None:   # holding rows move the left arm and fingers as the right ones move
+        lr_l = torch.tensor([cfg.lr_arm if j in _LEFT_ARM else cfg.lr_hand if j in LEFT_FINGER_JOINTS
+                             else _joint_lr(cfg, j) for j in joints])[None, :, None]
+        other = torch.where(torch.tensor([j in LEFT_FINGER_JOINTS for j in joints])[None, :, None], 0.0, scale)
+        scale = torch.where(left[:, None, None], lr_l, other)                       # (B, J, 1)
+    u = torch.zeros(b, len(joints), 6, requires_grad=True)   # 6D delta = scale * u
     d_t = torch.zeros(b, 3, requires_grad=True)
     groups = [(u, 1.0), (d_t, cfg.lr_transl)]
     adam = Adam([([p], lr) for p, lr in groups], betas=(cfg.adam_betas[0], cfg.adam_betas[1]))
@@ -466,6 +495,10 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
         d2 = (scale * u).pow(2).sum(-1)                                   # (B, J)
         l_prior = (cfg.w_prior_body * d2[:, ~hand].sum(-1) + cfg.w_prior_hand * d2[:, hand].sum(-1)
                    + cfg.w_prior_transl * d_t.pow(2).sum(-1))
+        if left is not None:   # the holding left hand: in contact, not inside; the right has let go
+            sd_l = obj.sdf.query_posed(verts[:, sl["lhold"]], obj_rot, obj_t)
+            l_pen = l_pen + (-sd_l).clamp_min(0).sum(-1) * left
+            l_con = torch.where(left, (sd_l.min(-1).values - 0.5 * cfg.contact_dist).clamp_min(0), l_con)
         loss = (cfg.w_offset * l_off + cfg.w_pen * l_pen + cfg.w_contact * l_con + cfg.w_feet * l_feet
                 + cfg.w_gaze * l_gaze + l_prior)
         if table is not None:
@@ -494,6 +527,8 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
         if cfg.snap:
             verts, _, _ = sk(rot6d_to_matrix(p6), t)
             h_all = verts[:, sl["rhand"]]
+            if left is not None:   # the holding hand snaps (both sets have the same size)
+                h_all = torch.where(left[:, None, None], verts[:, sl["lhold"]], h_all)
             sd = obj.sdf.query_posed(h_all, obj_rot, obj_t)
             md, arg = sd.min(-1)
             need = (md > cfg.contact_dist) & (md <= cfg.snap_max)

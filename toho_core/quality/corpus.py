@@ -11,17 +11,24 @@ from .scene_contact import Table
 
 
 def sequence_take(seq) -> Take:
-    """A :class:`~toho_core.data.sequence.Sequence` as a Take (manipulation = grasp to release)."""
+    """A :class:`~toho_core.data.sequence.Sequence` as a Take (manipulation = grasp to release; in
+    our corpus's offhand, where the release is the handover to the left hand, grasp to the end
+    with the left hand holding from the release: ``meta['left_holds']``)."""
     t = seq.n_frames
     manip = torch.zeros(t, dtype=torch.bool)
-    manip[int(seq.grasp_frame): t if seq.release_frame is None else int(seq.release_frame)] = True
+    handover = seq.task == "offhand" and seq.release_frame is not None
+    end = t if seq.release_frame is None or handover else int(seq.release_frame)
+    manip[int(seq.grasp_frame): end] = True
+    extra = {}
+    if handover:
+        extra["left_holds"] = torch.arange(t) >= int(seq.release_frame)
     return Take(name=seq.name, fps=float(seq.fps), betas=torch.as_tensor(np.asarray(seq.betas, np.float32)),
                 pose=torch.as_tensor(seq.pose, dtype=torch.float32),
                 transl=torch.as_tensor(seq.transl, dtype=torch.float32),
                 obj_transl=torch.as_tensor(seq.obj_transl, dtype=torch.float32),
                 obj_rot=rot6d_to_matrix(torch.as_tensor(seq.obj_rot6d, dtype=torch.float32)),
                 obj_mesh=seq.obj_mesh, obj_name=seq.object_name,
-                meta={"task": seq.task, "grasp_frame": int(seq.grasp_frame), "manipulation": manip})
+                meta={"task": seq.task, "grasp_frame": int(seq.grasp_frame), "manipulation": manip, **extra})
 
 
 def sequence_table(seq) -> Table | None:

@@ -5,7 +5,9 @@ Over the manipulation frames (the object in the hand), with the object's signed-
   ``penetration_per_frame`` (some right-hand vertex within 5 mm, deepest vertex inside); a sequence's
   figure is the mean (and the max) over its frames, and the paper's statistics over sequences are in
   ``paper.py``;
-- holder: the hand in contact in more manipulation frames (both hands are measured);
+- holder: the hand in contact in more manipulation frames (both hands are measured); in a
+  handover (offhand, ``take.meta['left_holds']``) the right hand holds until the left takes it, and
+  every figure below is the holding hand's in each frame (holder ``"right>left"``);
 - slip: the object's pose in the holder's wrist frame, R_w^T (c_o - p_w) and R_w^T R_o, against the
   same at the first manipulation frame (the grasp): the largest translation (mm) of the object's
   centre and rotation (deg). A held object does not move in the hand: :data:`SLIP_MM` allows for the
@@ -55,9 +57,10 @@ def _normals(sdf, pts: Array, rot: Array, transl: Array) -> Array:
     return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
 
 
-def slip(k: TakeKinematics, hand: str) -> dict:
-    """Object pose in the ``hand``'s wrist frame over the manipulation, vs the first held frame."""
-    f = k.hand_frames
+def slip(k: TakeKinematics, hand: str, sel: Array | None = None) -> dict:
+    """Object pose in the ``hand``'s wrist frame over the manipulation (``sel`` (M,) bool: the
+    frames that hand holds), vs the first held frame."""
+    f = k.hand_frames if sel is None else k.hand_frames[sel]
     if len(f) < 2:
         return {"max_mm": 0.0, "max_deg": 0.0, "end_mm": 0.0, "end_deg": 0.0,
                 "frame": int(f[0]) if len(f) else 0}
@@ -88,48 +91,48 @@ def hand_object(k: TakeKinematics, sdf) -> dict:
     sd = {h: _sd(sdf, k.hands[h], rot, tr) for h in ("right", "left")}        # (M, H)
     touch = {h: sd[h].min(-1) < HAND_CONTACT_M for h in sd}                   # (M,)
     ratio = {h: float(contact_ratio(torch.as_tensor(sd[h]))) for h in sd}
-    holder = max(ratio, key=lambda h: ratio[h]) if max(ratio.values()) > 0 else "right"
-    pen = penetration_per_frame(torch.as_tensor(sd["right"])).numpy()        # (M,)
+    left = k.left_holds if k.left_holds is not None and k.left_holds.any() else None
+    if left is not None:      # a handover: each frame's holding hand
+        held = np.where(left, sd["left"].min(-1), sd["right"].min(-1))         # (M,)
+        pen = np.where(left, penetration_per_frame(torch.as_tensor(sd["left"])).numpy(),
+                       penetration_per_frame(torch.as_tensor(sd["right"])).numpy())
+        out.update({"contact_ratio": round(float((held < HAND_CONTACT_M).mean()), 4),
+                    "contact_ratio_left": round(ratio["left"], 4), "holder": "right>left",
+                    "handover_frame": int(f[int(np.argmax(left))])})
+        spans = [("right", ~left), ("left", left)]
+    else:
+        holder = max(ratio, key=lambda h: ratio[h]) if max(ratio.values()) > 0 else "right"
+        pen = penetration_per_frame(torch.as_tensor(sd["right"])).numpy()        # (M,)
+        out.update({"contact_ratio": round(ratio["right"], 4), "contact_ratio_left": round(ratio["left"], 4),
+                    "holder": holder if max(ratio.values()) > 0 else None})
+        spans = [(holder, np.ones(m, bool))]
     out.update({
-        "contact_ratio": round(ratio["right"], 4), "contact_ratio_left": round(ratio["left"], 4),
-        "holder": holder if max(ratio.values()) > 0 else None,
         "penetration_mean_m": round(float(pen.mean()), 5), "penetration_max_m": round(float(pen.max()), 5),
         "penetration_frame": int(f[int(pen.argmax())]),
         "left_touch_end": bool(touch["left"][-1]), "right_touch_end": bool(touch["right"][-1])})
 
-    # fingertips of the holder: min signed distance per distal segment and where
-    tips = k.index.tips[holder]
-    hv = k.hands[holder]
-    parts = [n for n in FINGERS + ("palm",) if len(tips[n])]   # a coarse body may lack some
-    tip_sd = np.stack([sd[holder][:, tips[n]].min(-1) for n in parts], -1)     # (M, P)
-    if "thumb" not in parts:
+    grips = [g for g in (_grip(k, sdf, sd[h], h, sel, rot, tr) for h, sel in spans if sel.any())
+             if g is not None]
+    if not grips:                      # a coarse body may lack the thumb's tip
         out.update(flags=[], **{"pass": True})
         return out
-    groups = [tips["thumb"]] + [g for g in k.index.segments[holder]
-                                if not np.isin(g, tips["thumb"]).all()]   # thumb tip + segments
-    seg_sd = np.stack([sd[holder][:, g].min(-1) for g in groups], -1)          # (M, S)
-    arg = [g[sd[holder][:, g].argmin(-1)] for g in groups]                     # S x (M,)
-    pts = np.stack([hv[np.arange(m), a] for a in arg], 1)                    # (M, S, 3)
-    nrm = _normals(sdf, pts, rot, tr)                                         # (M, S, 3)
-    on = seg_sd < HAND_CONTACT_M                                             # (M, S)
-    facing = np.einsum("mk,mfk->mf", nrm[:, 0], nrm[:, 1:]) < 0              # opposite sides
-    opposed = on[:, 0] & (on[:, 1:] & facing).any(-1)
-    on = tip_sd < HAND_CONTACT_M                                             # (M, 6) tips, palm
-    palm = k.markers[f, k.index.palms[holder]][:, None]
-    palm_gap = _sd(sdf, palm, rot, tr)[:, 0]
+    first = grips[0]
+    opposed = np.concatenate([g["opposed"] for g in grips])
     out.update({
-        "opposition_ratio": round(float(opposed.mean()), 3), "opposition_at_grasp": bool(opposed[0]),
-        "touching_at_grasp": [n for n, o in zip(parts, on[0]) if o],
-        "thumb_gap_at_grasp_mm": round(1000 * max(0.0, float(seg_sd[0, 0])), 1),
-        "thumb_gap_median_mm": round(1000 * max(0.0, float(np.median(seg_sd[:, 0]))), 1),
-        "palm_gap_at_grasp_mm": round(1000 * max(0.0, float(palm_gap[0])), 1)})
-    s = slip(k, holder)
+        "opposition_ratio": round(float(opposed.mean()), 3), "opposition_at_grasp": bool(first["opposed"][0]),
+        "touching_at_grasp": first["touching"],
+        "thumb_gap_at_grasp_mm": round(1000 * max(0.0, float(first["thumb"][0])), 1),
+        "thumb_gap_median_mm": round(1000 * max(0.0, float(np.median(np.concatenate(
+            [g["thumb"] for g in grips])))), 1),
+        "palm_gap_at_grasp_mm": round(1000 * max(0.0, float(first["palm"])), 1)})
+    slips = [slip(k, h, sel) for h, sel in spans if sel.any()]
+    s = max(slips, key=lambda x: max(x["max_mm"] / SLIP_MM, x["max_deg"] / SLIP_DEG))
     out["slip"] = {**s, "limit_mm": SLIP_MM, "limit_deg": round(SLIP_DEG, 1),
                    "pass": s["max_mm"] <= SLIP_MM and s["max_deg"] <= SLIP_DEG}
     flags = []
     moved = float(np.linalg.norm(k.obj_transl[f] - k.obj_transl[f[0]], axis=-1).max())
     out["object_moved_m"] = round(moved, 3)
-    if max(ratio.values()) < 0.5 and moved > MOVED_M:
+    if out["contact_ratio"] < 0.5 and max(ratio.values()) < 0.5 and moved > MOVED_M:
         flags.append("object moves untouched")
     if not out["slip"]["pass"]:
         flags.append("object slides in the hand")
@@ -138,3 +141,30 @@ def hand_object(k: TakeKinematics, sdf) -> dict:
     out["flags"] = flags
     out["pass"] = not flags
     return out
+
+
+def _grip(k: TakeKinematics, sdf, sd_h: Array, hand: str, sel: Array, rot: Array, tr: Array) -> dict | None:
+    """Thumb opposition over the frames ``sel`` (M,) that ``hand`` holds (its signed distances
+    ``sd_h`` (M, H)): per frame opposed (M',), the thumb tip's distance (M',), and at the first
+    of them the touching parts and the palm's distance. None without a thumb tip."""
+    tips = k.index.tips[hand]
+    hv = k.hands[hand][sel]
+    sd_h, rot, tr = sd_h[sel], rot[sel], tr[sel]
+    m = len(sd_h)
+    parts = [n for n in FINGERS + ("palm",) if len(tips[n])]   # a coarse body may lack some
+    if "thumb" not in parts:
+        return None
+    tip_sd = np.stack([sd_h[:, tips[n]].min(-1) for n in parts], -1)         # (M, P)
+    groups = [tips["thumb"]] + [g for g in k.index.segments[hand]
+                                if not np.isin(g, tips["thumb"]).all()]   # thumb tip + segments
+    seg_sd = np.stack([sd_h[:, g].min(-1) for g in groups], -1)              # (M, S)
+    arg = [g[sd_h[:, g].argmin(-1)] for g in groups]                         # S x (M,)
+    pts = np.stack([hv[np.arange(m), a] for a in arg], 1)                    # (M, S, 3)
+    nrm = _normals(sdf, pts, rot, tr)                                         # (M, S, 3)
+    on = seg_sd < HAND_CONTACT_M                                             # (M, S)
+    facing = np.einsum("mk,mfk->mf", nrm[:, 0], nrm[:, 1:]) < 0              # opposite sides
+    opposed = on[:, 0] & (on[:, 1:] & facing).any(-1)
+    on = tip_sd[0] < HAND_CONTACT_M                                          # (P,) tips, palm
+    palm = k.markers[k.hand_frames[sel][:1], k.index.palms[hand]][:, None]
+    return {"opposed": opposed, "thumb": seg_sd[:, 0], "touching": [n for n, o in zip(parts, on) if o],
+            "palm": _sd(sdf, palm, rot[:1], tr[:1])[0, 0]}

@@ -102,6 +102,7 @@ class TakeKinematics:
     obj_vertices: Array   # (V, 3) object frame
     index: BodyIndex
     height: float         # body height (m), rest pose
+    left_holds: Array | None = None   # (M,) bool over hand_frames: the left hand holds (a handover)
 
     @property
     def n_frames(self) -> int:
@@ -138,6 +139,7 @@ def take_kinematics(take, body) -> TakeKinematics:
     hv = PartialSkinner(body, hand_ids, betas)(local[frames], transl[frames])[0].double().numpy() \
         if len(frames) else np.zeros((0, len(hand_ids), 3))
     n_r = len(idx.hands["right"])
+    lh = meta.get("left_holds")
     return TakeKinematics(
         fps=float(take.fps), task=str(meta.get("task", "")), grasp_frame=g, manip=manip,
         local_rot=local.double().numpy(), global_rot=grot.double().numpy(),
@@ -145,4 +147,5 @@ def take_kinematics(take, body) -> TakeKinematics:
         hand_frames=frames, hands={"right": hv[:, :n_r], "left": hv[:, n_r:]},
         obj_rot=take.obj_rot.double().numpy(), obj_transl=take.obj_transl.double().numpy(),
         obj_vertices=np.asarray(take.obj_mesh.vertices, float), index=idx,
-        height=float(body.height(betas)[0]))
+        height=float(body.height(betas)[0]),
+        left_holds=None if lh is None else np.asarray(lh, bool)[frames])

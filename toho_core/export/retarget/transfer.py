@@ -54,6 +54,7 @@ class RetargetInfo:
     anchor_frame: int
     foot_ik_frames: dict[str, int] = field(default_factory=dict)
     hand_ik_frames: int = 0
+    left_hand_ik_frames: int = 0      # a handover's (offhand's) left hand, where it holds the object
     max_foot_shift_m: float = 0.0
     max_hand_shift_m: float = 0.0
 
@@ -171,6 +172,9 @@ class BoundRig:
         if ik:
             wr = self._feet(take, tr.fps, p, wr, wp, desired, info)
             wr = self._hand(p, hand_d, wr, wp, info)
+            left = (take.meta or {}).get("left_holds")
+            if left is not None and bool(np.asarray(left).any()):   # offhand: the left hand takes it
+                wr = self._hand(p, _hand_distance(take, p, "left"), wr, wp, info, "left")
             desired = np.where((self.align.joint_of >= 0)[None, :, None, None], wr, desired)
             wr, wp = self._fk(desired, hips)
         if root is not None:
@@ -219,14 +223,18 @@ class BoundRig:
                 (w * np.linalg.norm(target - wp[:, chain[2]], axis=-1)).max()))
         return wr
 
-    def _hand(self, p: np.ndarray, hand_d: np.ndarray, wr, wp, info: RetargetInfo):
-        chain = (self.bone["right_shoulder"], self.bone["right_elbow"], self.bone["right_wrist"])
+    def _hand(self, p: np.ndarray, hand_d: np.ndarray, wr, wp, info: RetargetInfo, side: str = "right"):
+        chain = (self.bone[f"{side}_shoulder"], self.bone[f"{side}_elbow"], self.bone[f"{side}_wrist"])
         w = np.clip((HAND_FAR_M - hand_d) / (HAND_FAR_M - HAND_NEAR_M), 0, 1)
         w = w * w * (3 - 2 * w)
-        target = p[:, JOINT_INDEX["right_wrist"]]
-        info.hand_ik_frames = int((w > 1e-6).sum())
-        info.max_hand_shift_m = float((w * np.linalg.norm(target - wp[:, chain[2]], axis=-1)).max())
-        collar = self.bone.get("right_collar")
+        target = p[:, JOINT_INDEX[f"{side}_wrist"]]
+        if side == "right":
+            info.hand_ik_frames = int((w > 1e-6).sum())
+        else:
+            info.left_hand_ik_frames = int((w > 1e-6).sum())
+        info.max_hand_shift_m = max(info.max_hand_shift_m if side == "left" else 0.0,
+                                    float((w * np.linalg.norm(target - wp[:, chain[2]], axis=-1)).max()))
+        collar = self.bone.get(f"{side}_collar")
         if collar is not None:     # a rig's shorter arm reaches with its shoulder girdle too
             wr, wp = collar_assist(wr, wp, collar, chain, target, w)
         return solve_chain(wr, wp, chain, target, w, self._pole(chain[0], ARM_POLE))
@@ -244,18 +252,18 @@ def _gap(f: int, run: tuple[int, int]) -> int:
     return 0 if run[0] <= f < run[1] else min(abs(f - run[0]), abs(f - (run[1] - 1)))
 
 
-def _hand_distance(take: Take, p: np.ndarray) -> np.ndarray:
-    """(T,) distance of our right hand's joints (wrist, fingers) to the object's vertices (m)."""
+def _hand_distance(take: Take, p: np.ndarray, side: str = "right") -> np.ndarray:
+    """(T,) distance of our hand's joints (wrist, fingers) to the object's vertices (m)."""
     from scipy.spatial import cKDTree
 
-    from ...body.skeleton import RIGHT_HAND_JOINTS
+    from ...body.skeleton import LEFT_HAND_JOINTS, RIGHT_HAND_JOINTS
     v = np.asarray(take.obj_mesh.vertices, dtype=np.float64)
     if len(v) == 0:
         return np.full(len(p), np.inf)
     tree = cKDTree(v)
     rot = take.obj_rot.detach().double().numpy()
     tr = take.obj_transl.detach().double().numpy()
-    hand = p[:, list(RIGHT_HAND_JOINTS)]                                         # (T, 16, 3)
+    hand = p[:, list(RIGHT_HAND_JOINTS if side == "right" else LEFT_HAND_JOINTS)]   # (T, 16, 3)
     local = np.einsum("tji,thj->thi", rot, hand - tr[:, None])                   # object frame
     d, _ = tree.query(local.reshape(-1, 3))
     return d.reshape(len(p), -1).min(1)
