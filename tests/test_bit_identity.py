@@ -24,9 +24,11 @@ last for issues #15 and #14 (deliberate: the final keyframe stands on the first 
 sampled final object pose moving with the body; the free left hand in the refinement's table loss
 and moved back out of the top's edge by the table clean-up; the walk's keys grounded on this body's
 soles, the INR's own footfalls laid flat on the floor, toes bent up over the floor; the hips kept
-back out of the top's edge over the planted feet; toes re-posed only where under the floor): the default
+back out of the top's edge over the planted feet; toes re-posed only where under the floor), and
+last on 2026-12-25 for issue #15 (deliberate: weights and gait bank retrained on the corpus whose
+offhand hands the object to the left hand; offhand takes hand over: motion/handover.py): the default
 scene (``Scene()``, the studio's "new scene": mug on the
-table, human 2 m away) with the bundled body and weights, three tasks, one variant each at a fixed
+table, human 2 m away) with the bundled body and weights, four tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net
 latents, final object pose), the rendered takes (pose, root translation, object pose, hand contact)
 and every number of ``Interaction.metrics`` and of the quality suite's report. A refactor that
@@ -46,7 +48,7 @@ import numpy as np
 import pytest
 
 REF = Path(__file__).parent / "data" / "bit_identity_ref.npz"
-CASES = (("drink", 3), ("pour", 11), ("pass", 7))   # (task, seed): one variant each
+CASES = (("drink", 3), ("pour", 11), ("pass", 7), ("offhand", 5))   # (task, seed): one variant each
 RENDERS = ((32, "uniform"), (12, "ease-in-out"))    # (frames, timing preset)
 ATOL = 1e-5
 
@@ -118,7 +120,7 @@ def ref() -> dict[str, np.ndarray]:
 
 
 def test_reference_is_small_and_complete(ref):
-    """The committed reference covers three tasks, both renders and the report numbers."""
+    """The committed reference covers four tasks (a handover among them), both renders and the report numbers."""
     assert REF.stat().st_size < 300_000
     for task, _ in CASES:
         for n, _ in RENDERS:

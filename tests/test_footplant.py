@@ -9,6 +9,7 @@ from toho_core.metrics import heel_marker_idx
 from toho_core.motion.approach import query_chain
 from toho_core.motion.footplant import N_SAMPLES, STEP_LEN_RANGE, apply_plan, leg_chain, plan_feet
 from toho_core.motion.timing import TimingCurve
+from toho_core.optim.grasp import floor_sole_ids
 from toho_core.pipeline import Pipeline, standing_pose
 from toho_core.scene import Scene
 
@@ -82,15 +83,23 @@ def test_generated_walks_do_not_skate_and_keep_the_keyframes(real):
         for f in (0, planted.n_frames - 1):
             assert torch.allclose(planted.pose[f], raw.pose[f], atol=1e-5), f
             assert torch.allclose(planted.transl[f], raw.transl[f], atol=1e-5), f
-        for seg in (inter.approach, inter.manipulation):
-            ends = torch.tensor([0.0, 1.0])
-            pose, transl = query_chain(inter.inbetweener, seg.weights, seg.bounds, ends)
-            p, t = apply_plan(seg.foot_plan, ends, pose, transl)
-            assert torch.allclose(p, pose, atol=1e-5) and torch.allclose(t, transl, atol=1e-5)
         # only the legs change, toes included (the arms' table clean-up solves its IK from the
         # pelvis the plan lowered: the same rotations to float rounding, ~1e-6)
         legs = [1, 2, 4, 5, 7, 8, 10, 11]
         other = [j for j in range(55) if j not in legs]
+        soles = floor_sole_ids(pipe.body)
+        for seg in (inter.approach, inter.manipulation):
+            ends = torch.tensor([0.0, 1.0])
+            pose, transl = query_chain(inter.inbetweener, seg.weights, seg.bounds, ends)
+            p, t = apply_plan(seg.foot_plan, ends, pose, transl)
+            assert torch.allclose(t, transl, atol=1e-5) and torch.allclose(p[:, other], pose[:, other], atol=1e-5)
+            for k in range(2):   # a key's legs change only to lift a sole that is under the floor onto it
+                if torch.allclose(p[k], pose[k], atol=1e-5):
+                    continue
+                low = [min(float(pipe.body.vertices_at(ids, inter.betas[None].float(), q[k:k + 1].float(),
+                                                       t[k:k + 1].float())[0, :, 1].min()) for ids in soles)
+                       for q in (pose, p)]
+                assert low[0] < -1e-3 and low[1] > -1e-3, low
         assert torch.allclose(planted.pose[:, other], raw.pose[:, other], atol=1e-5)
 
 

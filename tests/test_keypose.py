@@ -49,13 +49,13 @@ def _within_anatomy(ed, plan_before, plan_after, key) -> None:
 
 
 # the final drink grasp holds the cup at the mouth: 5 cm nearer the body is what the forearm has
-# left (10 cm is refused, below); the first grasp stands straight-legged and leans (since the
+# left (20 cm is refused, below); the first grasp stands straight-legged and leans (since the
 # corpus leans before it squats), so its right foot moves back, not forward out of the leg's reach
 @pytest.mark.parametrize("key,kind,d", [
     (1, "hand_r", [0.1, 0, 0]), (1, "hand_r", [0, 0.1, 0]), (1, "hand_r", [0, 0, -0.05]),
     (0, "hand_l", [0, 0.1, 0.05]), (1, "hand_l", [-0.05, 0.1, 0]),
     (0, "foot_r", [0.05, 0, -0.1]), (1, "foot_l", [0, 0.05, 0]),
-    (1, "pelvis", [0, -0.05, 0.03]), (0, "pelvis", [0.03, 0, 0])])
+    (1, "pelvis", [0, -0.05, 0.03]), (0, "pelvis", [-0.03, 0, 0])])
 def test_targets_are_reached_and_joints_stay_in_range(made, key, kind, d):
     _, scene, v, _, ed = made
     before = ed.handles(v.plan, key)
@@ -97,7 +97,7 @@ def test_the_initial_grasp_is_locked_to_the_object(made):
         ed.apply(v.plan, {"key": 0, "kind": "rotate", "joint": "right_elbow", "angles_deg": [0, 30, 0]})
     assert torch.equal(v.plan.grasp_pose, snap.grasp_pose) and v.plan.keypose is None
     # a pelvis move there keeps the right hand on the object (IK), as the feet on the floor
-    out = ed.apply(v.plan, _move(ed, v.plan, 0, "pelvis", [0.03, 0.0, 0.0]), scene)
+    out = ed.apply(v.plan, _move(ed, v.plan, 0, "pelvis", [-0.03, 0.0, 0.0]), scene)
     assert np.linalg.norm(ed.handles(out, 0)["hand_r"] - ed.handles(v.plan, 0)["hand_r"]) < 1e-3
 
 
@@ -106,7 +106,7 @@ def test_the_initial_grasp_is_locked_to_the_object(made):
     ("foot_r", [0, 0, 1.2], "right leg cannot reach"),
     ("foot_r", [0, 1.5, 0], "right hip .* past its range of motion"),
     ("hand_r", [0, 0, 2.5], "cannot reach"),
-    ("hand_r", [0, 0, -0.15], "right forearm .* past its range of motion"),   # the cup into the face
+    ("hand_r", [0, 0, -0.2], "right forearm .* past its range of motion"),   # the cup into the face
 ])
 def test_targets_out_of_reach_are_refused_and_change_nothing(made, kind, d, needle):
     _, scene, v, _, ed = made
