@@ -10,7 +10,7 @@ import torch
 from toho_core.body.skeleton import JOINT_INDEX as J
 from toho_core.evaluation.quality import LAYOUTS, make_scene
 from toho_core.geometry.rotations import rot6d_to_matrix
-from toho_core.motion.clearance import ARMS, MARGIN_M, TableTop, _chain, _hand_points, apply_lift, plan_lift
+from toho_core.motion.clearance import ARMS, MARGIN_M, TableTop, _hand_points, apply_lift, joint_frame, plan_lift
 from toho_core.motion.footplant import N_SAMPLES
 from toho_core.pipeline import Pipeline, standing_pose
 from toho_core.quality.kinematics import take_kinematics
@@ -26,7 +26,7 @@ def _walking_in(body):
     pose = standing_pose(0.0).expand(N_SAMPLES, 55, 6).clone()
     transl = torch.stack([torch.zeros_like(tau), torch.zeros_like(tau), 0.6 * tau - 0.3], -1)
     mid = transl[N_SAMPLES // 2:N_SAMPLES // 2 + 1]
-    wrist = _chain(rot6d_to_matrix(pose[:1]), mid, joints, J["right_wrist"])[1][0]
+    wrist = joint_frame(rot6d_to_matrix(pose[:1]), mid, joints, J["right_wrist"])[1][0]
     top = TableTop((float(wrist[0]), float(wrist[2]) + 0.4), (0.3, 0.4), float(wrist[1]) + 0.02, 0.04)
     return joints, tau, pose, transl, top
 
@@ -56,14 +56,14 @@ def test_a_hand_coming_up_through_the_top_is_lifted_over_it(fixture_body):
     _, sh, el, wr = ARMS[0]
     assert torch.allclose(rot1[:, wr], rot0[:, wr], atol=1e-5)
     for a, b in ((sh, el), (el, wr)):
-        l1 = (_chain(rot1, transl, joints, a)[1] - _chain(rot1, transl, joints, b)[1]).norm(dim=-1)
+        l1 = (joint_frame(rot1, transl, joints, a)[1] - joint_frame(rot1, transl, joints, b)[1]).norm(dim=-1)
         assert torch.allclose(l1, (joints[a] - joints[b]).norm().expand_as(l1), atol=1e-4)
     changed = (out - pose).abs().amax((0, 2)) > 1e-6
     assert set(torch.nonzero(changed)[:, 0].tolist()) <= {sh, el, wr}
     assert {sh, el} <= set(torch.nonzero(changed)[:, 0].tolist())
     # smooth: the wrist's lift changes by at most a few mm between neighbouring samples (no pop)
-    w0 = _chain(rot0, transl, joints, wr)[1]
-    w1 = _chain(rot1, transl, joints, wr)[1]
+    w0 = joint_frame(rot0, transl, joints, wr)[1]
+    w1 = joint_frame(rot1, transl, joints, wr)[1]
     assert float((w1 - w0)[:, 1].diff().abs().max()) < 0.01
     assert MARGIN_M > 0
 

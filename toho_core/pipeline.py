@@ -48,12 +48,12 @@ from .geometry.rotations import (
     rot6d_to_matrix,
     rotation_about_y,
 )
-from .motion.approach import SETTLE_KEY, ApproachChain, mark_settle, plan_chain, query_chain
+from .motion.approach import ApproachChain, mark_settle, plan_chain, query_chain
 from .motion.contact_hold import plan_contact_hold
 from .motion.floor_path import Box, plan_path
 from .motion.gait_bank import GaitBank
 from .motion.grip import RIGHT_FINGERS
-from .motion.handover import RELEASE_S, hold_until, release_keyframes
+from .motion.handover import RELEASE_S, hold_until, release_keyframes, with_settles
 from .motion.interaction import Interaction, Segment
 from .paths import asset
 from .scene import Scene
@@ -743,27 +743,24 @@ class Pipeline:
         thT = torch.cat([chain.poses[1:], grasp_pose[1:]])
         t_1 = torch.cat([chain.transl[:-1], grasp_transl[:1]])                     # (K+1, 3)
         t_T = torch.cat([chain.transl[1:], grasp_transl[1:]])
-        # offhand: the handover keyframe (both hands hold), then the release's two keys: the right
-        # arm comes down (motion/handover.py)
+        clock = None if chain.phase is None else torch.cat([chain.phase, torch.zeros(1, 2)])  # manipulation: none
+        weights = self.inbetweener.encode(th1, thT, t_T - t_1, t_1, clock)
+        # offhand: the INR to the handover keyframe (both hands hold), then the release's two keys
+        # as settles, the right arm coming down (motion/handover.py)
         release = release_keyframes(self.body, betas, grasp_pose[1], grasp_transl[1], gobj,
                                     plan.final_obj_pose, self._let_go(scene, plan)) \
             if scene.task in HANDOVER_TASKS else None
-        if release is not None:
-            th1, thT = torch.cat([th1, grasp_pose[1:], release[:1]]), torch.cat([thT, release])
-            t_1, t_T = torch.cat([t_1, grasp_transl[1:].expand(2, 3)]), torch.cat([t_T, grasp_transl[1:].expand(2, 3)])
-        n_man = 1 if release is None else 3
-        clock = None if chain.phase is None else torch.cat([chain.phase, torch.zeros(n_man, 2)])  # manipulation: none
-        weights = self.inbetweener.encode(th1, thT, t_T - t_1, t_1, clock)
         man_s = [float(plan.durations[1])] + ([] if release is None else list(RELEASE_S))
         durations = [chain.duration_s, sum(man_s)]
         bounds = chain.bounds() if k > 1 else None
         approach = Segment("approach", mark_settle(weights.select(list(range(k))), chain), durations[0], None,
                            bounds)
-        man_bounds = None if release is None else \
-            torch.tensor([0.0, *np.cumsum(man_s)[:-1] / durations[1], 1.0], dtype=torch.float32)
-        man_w = weights.select(list(range(k, k + n_man)))
-        if release is not None:   # the release is two settles: no INR window starts at a handover
-            man_w.meta[SETTLE_KEY] = (1, 2)
+        man_w = weights.select([k])
+        man_bounds = None
+        if release is not None:
+            man_w = with_settles(man_w, torch.stack([grasp_pose[1], release[0]]), release,
+                                 grasp_transl[1:].expand(2, 3))
+            man_bounds = torch.tensor([0.0, *np.cumsum(man_s)[:-1] / durations[1], 1.0], dtype=torch.float32)
         manipulation = Segment("manipulation", man_w, durations[1], bounds=man_bounds)
         approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas, scene)
         approach.arm_lift, manipulation.arm_lift = self._arm_lifts([approach, manipulation], betas, scene)
@@ -841,7 +838,7 @@ class Pipeline:
         densely with its feet planted (None where no hand goes into the top, or no table). The
         hands that reach over the table: the right one, and in the offhand task's manipulation the
         left one too (it takes the object)."""
-        from .motion.clearance import TableTop, kept_at, let_go_after, plan_lift
+        from .motion.clearance import TableTop, kept_at, plan_lift
         from .motion.footplant import N_SAMPLES, apply_plan
         top = TableTop.from_scene(scene)
         if top is None:
@@ -854,13 +851,12 @@ class Pipeline:
             if seg.foot_plan is not None:
                 pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
             sides = (0, 1) if scene.task == "offhand" and seg.name == "manipulation" else (0,)
-            lift = plan_lift(pose, transl, joints, top, seg.duration_s, sides)
-            if seg.name == "manipulation" and seg.bounds is not None:
-                # a handover: the right hand lets go after the handover keyframe (it comes down by the
-                # body, out of the top, not onto it), and the keyframes stay exact
-                lift = let_go_after(lift, plan_lift(pose, transl, joints, top, seg.duration_s, (1,), keep_end=False),
-                                    float(seg.bounds[1]))
-                lift = kept_at(lift, [float(seg.bounds[1])], seg.duration_s)
+            # a handover: the right hand lets go after the handover keyframe (it comes down by the
+            # body, out of the top, not onto it), and that keyframe stays exact
+            handover = float(seg.bounds[1]) if seg.name == "manipulation" and seg.bounds is not None else None
+            lift = plan_lift(pose, transl, joints, top, seg.duration_s, sides, let_go=handover)
+            if handover is not None:
+                lift = kept_at(lift, [handover], seg.duration_s)
             out.append(lift)
         return out
 

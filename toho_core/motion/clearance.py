@@ -143,7 +143,7 @@ class ArmLift:
     back: Tensor | None = None
 
 
-def _chain(rot: Tensor, transl: Tensor, joints: Tensor, upto: int) -> tuple[Tensor, Tensor]:
+def joint_frame(rot: Tensor, transl: Tensor, joints: Tensor, upto: int) -> tuple[Tensor, Tensor]:
     """Global rotation (N, 3, 3) and world position (N, 3) of joint ``upto`` (forward kinematics
     along its path from the pelvis). rot (N, 55, 3, 3) local, transl (N, 3), joints (55, 3) rest."""
     path = [upto]
@@ -160,8 +160,8 @@ def _chain(rot: Tensor, transl: Tensor, joints: Tensor, upto: int) -> tuple[Tens
 
 def _hand_points(rot: Tensor, transl: Tensor, joints: Tensor, side: int) -> Tensor:
     """(N, 6, 3) world wrist and five finger ends of one hand (their last joints)."""
-    pts = [_chain(rot, transl, joints, ARMS[side][3])[1]]
-    pts += [_chain(rot, transl, joints, f)[1] for f in _FINGER_ENDS[side]]
+    pts = [joint_frame(rot, transl, joints, ARMS[side][3])[1]]
+    pts += [joint_frame(rot, transl, joints, f)[1] for f in _FINGER_ENDS[side]]
     return torch.stack(pts, 1)
 
 
@@ -170,7 +170,7 @@ def _finger_tips(rot: Tensor, transl: Tensor, joints: Tensor, side: int) -> Tens
     where the fingertips' skin ends (a hanging hand meets an edge with its fingertips' sides)."""
     tips = []
     for f in _FINGER_ENDS[side]:
-        g, p = _chain(rot, transl, joints, f)
+        g, p = joint_frame(rot, transl, joints, f)
         bone = joints[f] - joints[PARENTS[f]]
         d = (g @ (bone / bone.norm())[:, None])[..., 0]
         tips.append(p + FINGER_TIP_M * d)
@@ -192,28 +192,6 @@ def _envelope(s: int, duration_s: float, dtype: torch.dtype, keep_end: bool = Tr
     ends = (torch.minimum(t, duration_s - t) if keep_end else t) / max(EASE_S, 1e-6)   # 0 at the ends
     fade = torch.where(ends >= 1, torch.ones_like(ends), 0.5 * (1 - torch.cos(math.pi * ends.clamp(0, 1))))
     return _bump(t, HOLD_S), fade
-
-
-def let_go_after(reach: ArmLift | None, hang: ArmLift | None, tau: float) -> ArmLift | None:
-    """A handover's lift: ``reach``'s (the right hand lifted over the top while it holds the object)
-    before manipulation ``tau``, ``hang``'s (the letting-go right hand moved back out across the
-    top's edge, not onto it: it comes down by the body) from there; the left hand's is ``reach``'s."""
-    if reach is None or hang is None:
-        base = reach if reach is not None else hang
-        if base is None:
-            return None
-        zero = ArmLift(torch.zeros_like(base.lift), None)
-        reach, hang = reach or zero, hang or zero
-    s = reach.lift.shape[0]
-    after = torch.linspace(0, 1, s, dtype=reach.lift.dtype) >= tau                    # (S,)
-    lift = reach.lift.clone()
-    lift[after, 0] = hang.lift[after, 0]
-    back = torch.zeros(s, 2, 2, dtype=lift.dtype)
-    if reach.back is not None:
-        back[:, 1] = reach.back[:, 1]
-    if hang.back is not None:
-        back[after, 0] = hang.back[after, 0]
-    return ArmLift(lift, back if bool((back != 0).any()) else None)
 
 
 def kept_at(lift: ArmLift | None, taus: list[float], duration_s: float) -> ArmLift | None:
@@ -264,16 +242,18 @@ def plan_hips_back(points: Tensor, pelvis: Tensor, top: TableTop, duration_s: fl
 
 
 def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, duration_s: float,
-              sides: tuple[int, ...] = (0, 1), keep_end: bool = True) -> ArmLift | None:
+              sides: tuple[int, ...] = (0, 1), let_go: float | None = None) -> ArmLift | None:
     """pose (S, 55, 6), transl (S, 3) at S uniform taus of a segment lasting ``duration_s`` ->
     the wrists' lift envelope, or None when no hand goes into the top. ``sides``: the hands that
     reach over the table (0 right, 1 left); a hand hanging by the body that meets the top's edge
     is not lifted onto the table (that would be another defect): it is moved back out across the
-    edge (``TableTop.push_out``). ``keep_end=False``: the segment's last key need not stay exact
-    (a handover's release ends the take with a hanging arm)."""
+    edge (``TableTop.push_out``). ``let_go``: a handover's tau after which the right hand lets go:
+    from there it is a hanging hand (moved back out, not lifted), and the segment's last key
+    need not stay exact for it (the release ends the take with a hanging arm)."""
     rot = rot6d_to_matrix(pose)
     s = pose.shape[0]
-    bump, fade = _envelope(s, duration_s, pose.dtype, keep_end)
+    bump, fade = _envelope(s, duration_s, pose.dtype)
+    after = torch.linspace(0, 1, s, dtype=pose.dtype) >= (2.0 if let_go is None else let_go)   # (S,)
     radius = pose.new_tensor([WRIST_M] + [TIP_M] * 5)                           # (6,)
     lifts, backs = [], []
     for side in (0, 1):
@@ -290,6 +270,10 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
         low[..., 1] -= torch.cat([radius, radius[1:]])                          # each point's lowest skin
         need = top.need(low)                                                    # (S,)
         lifts.append((_lift_bump(need, duration_s) * need[None]).amax(-1) * fade)
+        if side == 0 and bool(after.any()):   # the letting-go right hand: out across the edge
+            lifts[-1] = lifts[-1] * ~after
+            open_end = _envelope(s, duration_s, pose.dtype, keep_end=False)[1]
+            backs[-1] = _smooth_moves(top.push_out(skin, pts[:, 0]), bump, open_end) * after[:, None]
     lift = torch.stack(lifts, -1)
     back = torch.stack(backs, 1)                                                # (S, 2, 2)
     if not bool((lift > 0).any()) and not bool((back != 0).any()):
@@ -313,7 +297,7 @@ def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints:
         if not bool(on.any()):
             continue
         r, tr = rot[on], transl[on]
-        g_c, p_s = _chain(r, tr, joints, sh)
+        g_c, p_s = joint_frame(r, tr, joints, sh)
         g_c = g_c @ r[:, sh].transpose(-1, -2)                 # the collar's global rotation
         g_s = g_c @ r[:, sh]
         p_e = p_s + (g_s @ (joints[el] - joints[sh])[:, None])[..., 0]

@@ -29,14 +29,13 @@ from __future__ import annotations
 import torch
 
 from ..body.skeleton import JOINT_INDEX, RIGHT_HAND_JOINTS
-from ..geometry.limb_ik import two_bone
 from ..geometry.rotations import axis_angle_to_matrix, matrix_to_rot6d, rot6d_to_matrix
 from ..metrics import HAND_CONTACT_M
 
 Tensor = torch.Tensor
 RELEASE_S = (0.45, 0.55)   # the release's two settles: the hand draws back, then the arm comes down
                            # (the corpus: the wrist backs off in 0.35 s, then the arm comes down)
-WITHDRAW = 0.6        # the hand draws back this share of its way to the shoulder's vertical line
+WITHDRAWN_ELBOW_DEG = 75.0   # the release's middle key: the hanging arm with the elbow bent this much more
 OPEN_S = 0.3          # the right fingers open over this long after the handover (the corpus: 0.27 s)
 LEFT_WRIST = JOINT_INDEX["left_wrist"]
 RIGHT_ARM = tuple(JOINT_INDEX[n] for n in ("right_collar", "right_shoulder", "right_elbow")) \
@@ -46,10 +45,11 @@ RIGHT_ARM = tuple(JOINT_INDEX[n] for n in ("right_collar", "right_shoulder", "ri
 def release_keyframes(body, betas: Tensor, pose: Tensor, transl: Tensor, obj, final_obj_pose,
                       hang: Tensor) -> Tensor | None:
     """The release's two keyframes (2, 55, 6) after the handover keyframe ``pose`` (55, 6) at
-    ``transl`` (3,) (world): the right hand drawn back towards the body (two-bone IK, the elbow in
-    its plane) with the fingers of ``hang`` (55, 6), then the whole right arm and fingers of
-    ``hang``. One shortest-arc settle from holding to hanging swung the hand up past the face, and
-    one that dropped the upper arm first put the fingers 2 cm into a 0.9 m table; None unless
+    ``transl`` (3,) (world): the right arm of ``hang`` (55, 6) with its elbow bent (the hand drawn
+    back to the hip, :func:`withdrawn`), then the whole right arm and fingers of ``hang``. One
+    shortest-arc settle from holding to hanging swung the hand up past the face; one that dropped
+    the upper arm first put the fingers 2 cm into a 0.9 m table; one that drew the wrist back by
+    IK in the holding arm's plane raised the elbow to the side; None unless
     both hands of the keyframe are on the object (``obj``: optim.grasp.GraspObject) at
     ``final_obj_pose`` (x y z rx ry rz, world): the right one carried it there, the left takes it."""
     from ..optim.grasp import left_hand_ids
@@ -63,26 +63,35 @@ def release_keyframes(body, betas: Tensor, pose: Tensor, transl: Tensor, obj, fi
     hang = hang.to(pose)
     end = pose.clone()
     end[list(RIGHT_ARM)] = hang[list(RIGHT_ARM)]
-    mid = withdrawn(body, betas, pose, transl)
-    fingers = list(RIGHT_HAND_JOINTS[1:])
-    mid[fingers] = hang[fingers]
+    mid = end.clone()
+    mid[list(RIGHT_ARM)] = withdrawn(hang)[list(RIGHT_ARM)]
     return torch.stack([mid, end])
 
 
-def withdrawn(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
-    """(55, 6) ``pose`` with the right wrist drawn back :data:`WITHDRAW` of its horizontal way to
-    the shoulder's vertical line and 5 cm down (shoulder and elbow by two-bone IK; the wrist's local
-    rotation kept)."""
-    sh, el, wr, co = (JOINT_INDEX[f"right_{n}"] for n in ("shoulder", "elbow", "wrist", "collar"))
-    rot = rot6d_to_matrix(pose[None].float())
-    joints, rel, _ = body.skeleton(betas.reshape(1, -1).float(), rot, transl[None].float())
-    g, p = rel[0, :, :3, :3], joints[0]
-    way = (p[sh] - p[wr]) * torch.tensor([1.0, 0.0, 1.0])
-    goal = p[wr] + WITHDRAW * way - torch.tensor([0.0, 0.05, 0.0])
-    g_s, g_e = two_bone(p[sh][None], p[el][None], p[wr][None], goal[None], g[sh][None], g[el][None])
-    out = pose.clone()
-    out[sh] = matrix_to_rot6d(g[co].T @ g_s[0]).to(out)
-    out[el] = matrix_to_rot6d(g_s[0].T @ g_e[0]).to(out)
+def withdrawn(hang: Tensor) -> Tensor:
+    """(55, 6) ``hang`` with the right elbow bent :data:`WITHDRAWN_ELBOW_DEG` more: the upper arm
+    down by the side, the forearm forward, the hand by the hip (flexion about the elbow's rest
+    y axis, fixed in the upper arm's frame)."""
+    a = torch.deg2rad(torch.tensor(WITHDRAWN_ELBOW_DEG, dtype=torch.float64))
+    c, s = torch.cos(a), torch.sin(a)
+    flex = torch.tensor([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], dtype=torch.float64)   # about +y
+    el = JOINT_INDEX["right_elbow"]
+    out = hang.clone()
+    out[el] = matrix_to_rot6d(flex @ rot6d_to_matrix(hang[el].double())).to(out)
+    return out
+
+
+def with_settles(weights, theta_1: Tensor, theta_T: Tensor, t_1: Tensor):
+    """One INR window's weights (InrWeights, batch 1) with settle windows after it
+    (``approach.settle_query``: keys only): theta_1, theta_T (S, 55, 6) and t_1 (S, 3), standing
+    still (dt 0). Their network tensors repeat the INR window's (a settle never reads them), so
+    the hypernetwork does not run for them."""
+    from .approach import SETTLE_KEY
+    n = theta_1.shape[0]
+    out = weights._map(lambda t: torch.cat([t, t[-1:].expand(n, *t.shape[1:])]))
+    out.theta_1[1:], out.theta_T[1:] = theta_1.to(out.theta_1), theta_T.to(out.theta_T)
+    out.t_1[1:], out.dt[1:] = t_1.to(out.t_1), 0.0
+    out.meta[SETTLE_KEY] = tuple(range(1, n + 1))
     return out
 
 
@@ -96,12 +105,12 @@ def hold_until(shift: Tensor, tau_h: float) -> Tensor:
     return out
 
 
-def wrist_frames(body, betas: Tensor, rot: Tensor, transl: Tensor, joint: int = LEFT_WRIST
+def wrist_frames(rot: Tensor, transl: Tensor, rest_joints: Tensor, joint: int = LEFT_WRIST
                  ) -> tuple[Tensor, Tensor]:
-    """(N, 55, 3, 3) local rotations, (N, 3) -> the joint's world rotation (N, 3, 3), position (N, 3)."""
-    b = betas.reshape(1, -1).to(rot.dtype).expand(rot.shape[0], -1)
-    joints, rel, _ = body.skeleton(b, rot, transl)
-    return rel[:, joint, :3, :3], joints[:, joint]
+    """(N, 55, 3, 3) local rotations, (N, 3), rest joints (55, 3) -> the joint's world rotation
+    (N, 3, 3) and position (N, 3) (forward kinematics along its chain only)."""
+    from .clearance import joint_frame
+    return joint_frame(rot, transl, rest_joints.to(rot.dtype), joint)
 
 
 def follow_wrist(w_rot: Tensor, w_pos: Tensor, anchor: tuple[Tensor, Tensor, Tensor, Tensor]

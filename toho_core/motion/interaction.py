@@ -164,9 +164,9 @@ class Interaction:
         man_pose, man_transl, rot_m, t_m = self.manipulation_at(q, plant_feet, clear_table, hold_grip)
         if hold_contact and self.contact_hold is not None:
             t_m = t_m + sample_at(self.contact_hold, q)
-        w_rot, w_pos = wrist_frames(self.body, self.betas, rot6d_to_matrix(man_pose), man_transl)
-        left = q >= tau_h
-        r_l, t_l = follow_wrist(w_rot[left], w_pos[left], (w_rot[-1], w_pos[-1], rot_m[-1], t_m[-1]))
+        left = q >= tau_h                                     # the anchor (last) included
+        w_rot, w_pos = wrist_frames(rot6d_to_matrix(man_pose[left]), man_transl[left], self._rest_joints)
+        r_l, t_l = follow_wrist(w_rot, w_pos, (w_rot[-1], w_pos[-1], rot_m[-1], t_m[-1]))
         rot_m[left], t_m[left] = r_l, t_l
         return man_pose[1:-1], man_transl[1:-1], rot_m[1:-1], t_m[1:-1], left[1:-1]
 

@@ -87,6 +87,7 @@ class RefineConfig:
     n_lhand_verts: int = 96        # and the free left hand's, denser: 300 points over the body put
                                    # ~5 on a hand, and a left finger 1.5 cm into the top went unseen
     nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
+    n_lhold_verts: int = 200       # a holding left hand's points (handover rows; every row skins them)
 
 
 @dataclass
@@ -435,7 +436,7 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
     parts = body_parts(body, rhand99, cfg.n_hand_verts, cfg.n_body_verts, cfg.n_lhand_verts)
     ids, sl = parts.all_ids(full=False, with_body=table is not None)
     if left is not None:   # the holding left hand's points, as dense as the right's
-        hold = fps_subset(body, left_hand_ids(body), cfg.n_hand_verts)
+        hold = fps_subset(body, left_hand_ids(body), cfg.n_lhold_verts)
         sl["lhold"] = slice(len(ids), len(ids) + len(hold))
         ids = torch.cat([ids, hold])
     b = pose.shape[0]
@@ -527,13 +528,16 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
         if cfg.snap:
             verts, _, _ = sk(rot6d_to_matrix(p6), t)
             h_all = verts[:, sl["rhand"]]
-            if left is not None:   # the holding hand snaps (both sets have the same size)
-                h_all = torch.where(left[:, None, None], verts[:, sl["lhold"]], h_all)
             sd = obj.sdf.query_posed(h_all, obj_rot, obj_t)
             md, arg = sd.min(-1)
+            v = torch.gather(h_all, 1, arg[:, None, None].expand(-1, 1, 3))       # (B, 1, 3)
+            if left is not None:   # the holding hand snaps: the left one on handover rows
+                h_l = verts[:, sl["lhold"]]
+                md_l, arg_l = obj.sdf.query_posed(h_l, obj_rot, obj_t).min(-1)
+                md = torch.where(left, md_l, md)
+                v = torch.where(left[:, None, None], torch.gather(h_l, 1, arg_l[:, None, None].expand(-1, 1, 3)), v)
             need = (md > cfg.contact_dist) & (md <= cfg.snap_max)
             if need.any():
-                v = torch.gather(h_all, 1, arg[:, None, None].expand(-1, 1, 3))   # (B, 1, 3)
                 near = v + current_offsets(v, surf)
                 direction = F.normalize((near - v)[:, 0], dim=-1)
                 move = direction * (md - cfg.snap_target).clamp_min(0)[:, None]
