@@ -281,7 +281,7 @@ def test_offhand_needs_the_left_hand(body, corpus):
     take = dataclasses.replace(take, meta={**take.meta, "task": "offhand"})
     k = take_kinematics(take, body)
     ho = hand_object(k, sdf)
-    assert not task_check(k, table, left_touch_end=ho["left_touch_end"])["pass"]  # right hand holds it
+    assert not task_check(k, table, hand=ho)["pass"]  # the right hand holds it
     # put the object's lowest vertex on the left palm marker (a body vertex) in the last frames
     last = torch.zeros(take.n_frames, dtype=torch.bool)
     last[-5:] = True
@@ -293,7 +293,13 @@ def test_offhand_needs_the_left_hand(body, corpus):
     moved = dataclasses.replace(take, obj_transl=t)
     k2 = take_kinematics(moved, body)
     ho2 = hand_object(k2, sdf)
-    assert ho2["left_touch_end"] and task_check(k2, table, left_touch_end=ho2["left_touch_end"])["pass"]
+    assert ho2["left_touch_end"] and task_check(k2, table, hand=ho2)["pass"]
+    # an object that comes to the left palm without ever being held is not handed over
+    still = dataclasses.replace(moved, obj_transl=t[-1:].expand(take.n_frames, 3).clone(),
+                                obj_rot=take.obj_rot[-1:].expand(take.n_frames, 3, 3).clone())
+    k3 = take_kinematics(still, body)
+    ho3 = hand_object(k3, sdf)
+    assert ho3["left_touch_end"] and ho3["contact_ratio"] < 0.5 and not task_check(k3, table, hand=ho3)["pass"]
 
 
 # ------------------------------------------------------------------------------------ diversity
@@ -355,7 +361,7 @@ def test_a_handover_is_measured_with_the_holding_hand(body, corpus):
     ho = hand_object(k, sdf)
     assert ho["holder"] == "right>left" and ho["left_touch_end"] and not ho["right_touch_end"]
     assert ho["contact_ratio"] >= 0.95 and ho["slip"]["pass"], ho
-    assert task_check(k, table, left_touch_end=ho["left_touch_end"])["pass"]
+    assert task_check(k, table, hand=ho)["pass"]
     # measured as if the right hand held it all along, the same take loses the object
     right = dataclasses.replace(take, meta={k: v for k, v in take.meta.items() if k != "left_holds"})
     assert hand_object(take_kinematics(right, body), sdf)["contact_ratio"] < ho["contact_ratio"] - 0.2

@@ -81,7 +81,7 @@ def evaluate_take(take, body, scene=None, sdf=None, config: QualityConfig | None
     res["smoothness"] = smoothness(k, cfg.pop_acc)
     res["gait"] = gait(k, cfg.gait)
     res["hand_object"] = hand_object(k, sdf)
-    res["task"] = task_check(k, table, cfg.tasks, res["hand_object"].get("left_touch_end"))
+    res["task"] = task_check(k, table, cfg.tasks, res["hand_object"])
     res["paper"] = paper_take(k)
     res["headline"] = headline(res)
     res["seconds"] = round(time.perf_counter() - t0, 4)

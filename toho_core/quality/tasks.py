@@ -14,8 +14,10 @@ Checks (issue #13; drinking: the rim meets the lower lip and the cup tilts ~30-9
 - inspect: in some frame within 0.45 m of the eyes and within :data:`VIEW_CONE_DEG` of the head's
   forward axis (in front of the eyes);
 - lift: raised >= 0.15 m above where it started;
-- offhand: held by the left hand at the last frame (a left-hand vertex within 5 mm of the surface,
-  ``hand_object``).
+- offhand: handed to the left hand: at the last frame a left-hand vertex is within 5 mm of the
+  surface and no right-hand vertex is (the right one let go), and a hand held the object in at
+  least :data:`HELD_SHARE` of the manipulation frames (``hand_object``'s contact ratio, the holding
+  hand's per frame): an object that floats to the left palm untouched is not handed over.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ RIM_BAND_M = 0.005
 # the eyes turn up to ~45 deg in the head before the head follows (the oculomotor range), so an
 # object further off the head's axis is not being looked at
 VIEW_CONE_DEG = 45.0
+HELD_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -54,8 +57,9 @@ def object_points(k: TakeKinematics) -> tuple[Array, Array, Array]:
 
 
 def task_check(k: TakeKinematics, table=None, cfg: TaskChecks = TaskChecks(),
-               left_touch_end: bool | None = None) -> dict:
-    """The task's check (module docstring) with the figures it rests on."""
+               hand: dict | None = None) -> dict:
+    """The task's check (module docstring) with the figures it rests on; ``hand``: the take's
+    ``hand_object`` report (offhand reads it)."""
     task = k.task
     f = np.flatnonzero(k.manip)
     if len(f) == 0:
@@ -105,9 +109,12 @@ def task_check(k: TakeKinematics, table=None, cfg: TaskChecks = TaskChecks(),
         ok = rise >= cfg.lift_m
         out.update(raised_max_m=round(float(rise.max()), 3))
     elif task == "offhand":
-        ok = np.array([bool(left_touch_end)])
+        hand = hand or {}
+        left, right = bool(hand.get("left_touch_end")), bool(hand.get("right_touch_end"))
+        held = float(hand.get("contact_ratio") or 0.0)
+        ok = np.array([left and not right and held >= HELD_SHARE])
         palm = k.markers[f[-1], k.index.palms["left"]]
-        out.update(left_hand_at_end=bool(left_touch_end),
+        out.update(left_hand_at_end=left, right_hand_at_end=right, held_share=round(held, 3),
                    left_palm_to_object_end_m=round(float(np.linalg.norm(palm - centre[-1])), 3))
     else:
         return {"task": task, "pass": None, "reason": "unknown task"}
