@@ -190,3 +190,54 @@ def test_a_larger_lift_is_held_longer_before_it_is_needed():
         assert float(full.min()) == pytest.approx(1.5 - hold, abs=0.011)
         assert float(full.max()) == pytest.approx(1.5 + hold, abs=0.011)
         assert float(lift[0]) == 0.0                             # eased out long before
+
+
+def _sinking_box(s: int, dur: float):
+    """A 10 cm box resting on a 0.75 m top at the grasp (t = 0), pushed 2 cm into it over
+    0.1-0.3 s by the hand, then lifted off from 0.6 s: (S, 8, 3) corners, the top, the depth (S,)."""
+    t = torch.linspace(0, dur, s)
+    top = TableTop((0.0, 0.0), (0.4, 0.3), 0.75, 0.04)
+    corners = torch.tensor([[x, y, z] for x in (-0.05, 0.05) for y in (0.75, 0.85) for z in (-0.05, 0.05)])
+    sink = 0.02 * ((t - 0.1) / 0.2).clamp(0, 1) - 0.3 * (t - 0.6).clamp_min(0)
+    pts = corners[None] - torch.stack([torch.zeros_like(t), sink, torch.zeros_like(t)], -1)[:, None]
+    return pts, top, sink.clamp_min(0)
+
+
+def test_a_held_object_sinking_into_the_top_lifts_the_hand_from_the_grasp_on():
+    from toho_core.motion.clearance import plan_object_lift
+    s, dur = 257, 2.0
+    pts, top, depth = _sinking_box(s, dur)
+    lift = plan_object_lift(pts, top, dur)
+    assert lift is not None
+    assert float(lift[0]) == 0.0 and float(lift[-1]) == 0.0          # the grasp and the final key stay
+    assert bool((lift >= depth - 1e-6).all())                        # never in the top
+    assert float(lift.max()) <= 0.02 + 1e-6                          # never more than it needed
+    assert float(lift.diff().abs().max()) < 0.002                    # no jump (2 cm over 0.2 s: 26 samples)
+    t = torch.linspace(0, dur, s)
+    assert float(lift[t > 1.2].max()) == 0.0                         # eased out once the object is up
+    # beside the table, or under it: nothing
+    assert plan_object_lift(pts + torch.tensor([1.0, 0.0, 0.0]), top, dur) is None
+    under = (pts[:1] - torch.tensor([0.0, 0.5, 0.0])).expand(s, 8, 3)    # held still under the top
+    assert plan_object_lift(under, top, dur) is None
+    # after a handover the right hand's needs are not counted
+    assert plan_object_lift(pts, top, dur, until=0.05) is None
+
+
+def test_lifted_objects_stay_out_of_the_top_in_generated_takes():
+    """A lift of a hammer at a 0.75 m table whose object the network's hand pushed 2 cm into the
+    top just after the grasp (the quality grid's s054v1): with the table clean-up on it stays out
+    (the quality suite's 5 mm), the grasp frame unchanged."""
+    from toho_core.quality.scene_contact import scene_contact
+    pipe = Pipeline.load()
+    scene = make_scene("lift", "hammer", LAYOUTS[0])
+    inter = pipe.generate(scene, 2, seed=54)[1]
+    table = Table.from_scene(scene)
+    depth = {}
+    takes = {}
+    for on in (False, True):
+        takes[on] = inter.render(with_contact=False, clear_table=on)
+        k = take_kinematics(takes[on], pipe.body)
+        depth[on] = scene_contact(k, table)["object_table"]["max_m"]
+    assert depth[False] > 0.01 and depth[True] <= 0.005, depth
+    g = int(takes[True].meta["grasp_frame"])
+    assert torch.equal(takes[True].obj_transl[:g], takes[False].obj_transl[:g])

@@ -55,6 +55,7 @@ from .motion.gait_bank import GaitBank
 from .motion.grip import RIGHT_FINGERS
 from .motion.handover import RELEASE_S, hold_until, release_keyframes, with_settles
 from .motion.interaction import Interaction, Segment
+from .motion.timing import sample_at
 from .paths import asset
 from .scene import Scene
 from .tasks import TASKS
@@ -208,6 +209,16 @@ class _ObjectCache:
             name, mesh = resolve_object(source, seed, units)
             self.put(source, mesh, name, seed, units)  # BPS from as many samples as the training data
         return self._items[key]
+
+
+def _hull_points(mesh) -> Tensor:
+    """(P, 3) the object's convex-hull vertices (its lowest point over any plane is one of them),
+    or all its vertices where the hull cannot be built."""
+    try:
+        v = np.asarray(mesh.convex_hull.vertices)
+    except Exception:  # noqa: BLE001 - qhull refuses degenerate (flat) meshes
+        v = np.asarray(mesh.vertices)
+    return torch.as_tensor(v, dtype=torch.float32)
 
 
 class Pipeline:
@@ -779,8 +790,35 @@ class Pipeline:
         if man_bounds is not None:   # the left hand holds it from the handover keyframe on
             inter.hands_over, inter.handover_tau = True, float(man_bounds[1])
             inter.contact_hold = hold_until(inter.contact_hold, inter.handover_tau)
+        self._object_lift(inter, scene)
         _add_time(stages, "object_motion_s", t)
         return inter
+
+    @staticmethod
+    def _object_lift(inter: Interaction, scene: Scene, passes: int = 2) -> None:
+        """The right wrist raised where the held object would sink into the table top
+        (clearance.plan_object_lift), added to the manipulation's arm lift. The object follows the
+        raised fingertips with the forearm's small turn, so a second pass lifts what is left."""
+        from .motion.clearance import TableTop, add_lift, kept_at, plan_object_lift
+        from .motion.footplant import N_SAMPLES
+        top = TableTop.from_scene(scene)
+        if top is None:
+            return
+        seg = inter.manipulation
+        hull = _hull_points(inter.obj_mesh).to(inter.obj_t0)                  # (P, 3) object frame
+        tau = torch.linspace(0, 1, N_SAMPLES, dtype=inter.obj_t0.dtype)
+        for _ in range(passes):
+            with torch.no_grad():
+                _, _, rot, t = inter.manipulation_at(tau)
+                if inter.contact_hold is not None:
+                    t = t + sample_at(inter.contact_hold, tau)
+            pts = torch.einsum("sij,pj->spi", rot, hull) + t[:, None]           # (S, P, 3)
+            extra = plan_object_lift(pts, top, seg.duration_s, inter.handover_tau)
+            if extra is None:
+                return
+            seg.arm_lift = add_lift(seg.arm_lift, extra)
+            if inter.handover_tau is not None:
+                seg.arm_lift = kept_at(seg.arm_lift, [inter.handover_tau], seg.duration_s)
 
     def _let_go(self, scene: Scene, plan: VariantPlan) -> Tensor:
         """(55, 6) the goal net's own final keyframe of a handover (its latent ``plan.goal_z[1]``

@@ -281,6 +281,44 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
     return ArmLift(lift, back if bool((back != 0).any()) else None)
 
 
+def plan_object_lift(points: Tensor, top: TableTop, duration_s: float, until: float | None = None
+                     ) -> Tensor | None:
+    """(S, P, 3) the held object's points at S uniform taus of the manipulation -> (S,) how far the
+    right wrist must rise so that no point of the object over the top is below its surface (the
+    object follows the fingertips, stage 4), or None where none is. After the grasp the INR's hand
+    can press on for a few frames as if the object were not there: the object then sinks 1-2 cm into
+    the top (lift takes at 0.75-1.0 m tables). A person's hand stops on a supported object.
+
+    The lift is the need held and eased as ``plan_lift``'s, but never more than the largest need
+    so far (the object rests on the top at the grasp, so the lift starts at 0 there without a fade,
+    and the hand stops where it would have pushed the object in), and faded out before the
+    segment's end (the final keyframe stays exact). ``until``: the tau after which the right hand
+    no longer holds the object (a handover): its needs from there are not counted (the caller
+    keeps that key exact, ``kept_at``)."""
+    s = points.shape[0]
+    y = points[..., 1]
+    inside = top.near(points, 0.0) & (y > top.height - top.thickness - BELOW_M)      # (S, P)
+    need = torch.where(inside, top.height - y, y.new_zeros(())).amax(-1).clamp_min(0)   # (S,)
+    if until is not None:
+        need = need * (torch.linspace(0, 1, s, dtype=need.dtype) < until)
+    if not bool((need > 0).any()):
+        return None
+    held = (_lift_bump(need, duration_s) * need[None]).amax(-1)                 # (S,)
+    so_far = torch.cummax(need, 0).values
+    t = torch.linspace(0, duration_s, s, dtype=need.dtype)
+    end = ((duration_s - t) / max(EASE_S, 1e-6)).clamp(0, 1)
+    return torch.minimum(held, so_far) * 0.5 * (1 - torch.cos(math.pi * end))
+
+
+def add_lift(lift: ArmLift | None, extra: Tensor, side: int = 0) -> ArmLift:
+    """``lift`` (or none) with ``extra`` (S,) m more lift of one wrist."""
+    if lift is None:
+        lift = ArmLift(extra.new_zeros(extra.shape[0], 2))
+    out = lift.lift.clone()
+    out[:, side] = out[:, side] + extra.to(out)
+    return ArmLift(out, lift.back)
+
+
 def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints: Tensor) -> Tensor:
     """Frames at ``tau`` (N,) with their wrists raised by the plan: pose (N, 55, 6) -> new pose
     (shoulders, elbows and wrists changed where the lift is above zero)."""
