@@ -115,9 +115,10 @@ def standing_pose(heading: float) -> Tensor:
 
 
 # a sampled grasp is valid when the refined hand touches the object (within metrics.HAND_CONTACT_M),
-# is at most GRASP_MAX_PEN_M inside it and both feet are on the floor; an invalid one is redrawn, up
-# to GRASP_TRIES times, then the variant takes the mean grasp (z = 0), which the goal net is trained
-# to put in contact
+# is at most GRASP_MAX_PEN_M inside it and both feet are on the floor; one whose right hand stopped
+# short of the object is refined once more from a closed-form reach (optim/reach.py); one still
+# invalid is redrawn, up to GRASP_TRIES times, then the variant takes the mean grasp (z = 0), which
+# the goal net is trained to put in contact
 GRASP_TRIES = 3
 HANDOVER_TASKS = ("offhand",)   # tasks whose final keyframe the left hand holds (motion/handover.py)
 GRASP_MAX_PEN_M = 0.01
@@ -417,7 +418,7 @@ class Pipeline:
         samples) gives the same bits in any batch, so all grasps refine together (~4x faster for 6
         variants than one by one)."""
         from .models.goalnet import object_bps
-        from .optim.grasp import evaluate_grasps, refine_grasps
+        from .optim.grasp import RefineConfig, evaluate_grasps, refine_grasps
         stages, step = _stage_log(stages, step, "object")
         t = time.perf_counter()
         (_, _, gobj), frame, (task, betas, t0_s, r0_s, _, _) = self._scene_inputs(scene)
@@ -463,12 +464,23 @@ class Pipeline:
             obj_r = torch.cat([conds[i][1] for i in todo])
             obj_t = torch.cat([conds[i][0] for i in todo])
             left = torch.tensor([handing and j == 1 for _ in todo for j in range(2)])
-            ref = refine_grasps(self.body, bb, torch.cat([r.pose for r in rows]),
-                                torch.cat([r.transl for r in rows]), torch.cat([r.rhand_offsets for r in rows]),
-                                gobj, obj_r, obj_t, rhand99=rhand99, table=table, left=left)
+            r_pose, r_transl, r_off = (torch.cat([getattr(r, f) for r in rows])
+                                       for f in ("pose", "transl", "rhand_offsets"))
+            ref = refine_grasps(self.body, bb, r_pose, r_transl, r_off, gobj, obj_r, obj_t, rhand99=rhand99,
+                                table=table, left=left)
             pose, transl = ref.pose.detach(), ref.transl.detach()
-            ok = _valid_grasps(evaluate_grasps(self.body, bb, pose, transl, gobj, obj_r, obj_t, rhand99,
-                                               left=left))
+            ev = evaluate_grasps(self.body, bb, pose, transl, gobj, obj_r, obj_t, rhand99, left=left)
+            ok = _valid_grasps(ev)
+            miss = (~ok & ~ev.contact & ~left).nonzero()[:, 0]
+            if len(miss):   # a right hand that stopped short: once more, brought to the object first
+                ref = refine_grasps(self.body, bb[miss], r_pose[miss], r_transl[miss], r_off[miss], gobj,
+                                    obj_r[miss], obj_t[miss], rhand99=rhand99, cfg=RefineConfig(reach=True),
+                                    table=table)
+                ok2 = _valid_grasps(evaluate_grasps(self.body, bb[miss], ref.pose.detach(), ref.transl.detach(),
+                                                    gobj, obj_r[miss], obj_t[miss], rhand99))
+                took = miss[ok2]
+                pose[took], transl[took] = ref.pose.detach()[ok2], ref.transl.detach()[ok2]
+                ok[took] = True
             _add_time(stages, "refine_s", t)
             again = []
             for r, i in enumerate(todo):

@@ -88,6 +88,8 @@ class RefineConfig:
                                    # ~5 on a hand, and a left finger 1.5 cm into the top went unseen
     nn_every: int = 5              # re-assign nearest surface points every n steps (cdist is costly)
     n_lhold_verts: int = 200       # a holding left hand's points (handover rows; every row skins them)
+    reach: bool = False            # a hand far from the object is first brought to it (optim/reach.py;
+                                   # the pipeline's retry of a grasp that missed)
 
 
 @dataclass
@@ -431,6 +433,27 @@ def refine_grasps(body, betas: Tensor, pose: Tensor, transl: Tensor, pred_offset
 _LEFT_ARM = tuple(J[n] for n in ("left_collar", "left_shoulder", "left_elbow", "left_wrist"))
 
 
+def _reached(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, surf: Tensor, pred: Tensor,
+             w_off: Tensor, left: Tensor | None) -> Tensor:
+    """(B, 55, 6) ``pose`` with each right hand that is farther than ``reach.REACH_MIN_M`` from
+    where its predicted offsets put it brought there (optim/reach.py); rows the left hand holds
+    (a handover: the right hand has let go) are left alone."""
+    from .reach import REACH_MIN_M, hand_move, reach_object
+    with torch.no_grad():
+        v0, _, _ = sk(rot6d_to_matrix(pose), transl)
+        h = v0[:, sl["rhand99"]]
+        move = hand_move(current_offsets(h, surf, nearest_index(h, surf)), pred, w_off)   # (B, 3)
+    far = move.norm(dim=-1) > REACH_MIN_M
+    if left is not None:
+        far = far & ~left
+    if not bool(far.any()):
+        return pose
+    pose = pose.clone()
+    for i in far.nonzero()[:, 0].tolist():
+        pose[i] = reach_object(body, betas[i], pose[i], transl[i], move[i])[0]
+    return pose
+
+
 def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table,
             left: Tensor | None = None) -> RefineResult:
     parts = body_parts(body, rhand99, cfg.n_hand_verts, cfg.n_body_verts, cfg.n_lhand_verts)
@@ -452,6 +475,11 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
         with torch.no_grad():
             v0, _, _ = sk(rot6d_to_matrix(pose0), t0)
             t0 = t0 + table.exit_shift(v0[:, sl["body"]], cfg.table_margin)
+    surf = _world_surface(obj, obj_rot, obj_t).contiguous()               # (B, M, 3)
+    w_off = torch.exp(-cfg.offset_decay * pred.norm(dim=-1))             # (B, 99)
+    w_off = w_off / w_off.sum(-1, keepdim=True)
+    if cfg.reach:   # closed form: a hand far from the object is brought to it (the trunk leans in)
+        pose0 = _reached(body, betas, pose0, t0, sk, sl, surf, pred, w_off, left)
     joints = OPT_JOINTS if left is None else OPT_JOINTS + LEFT_FINGER_JOINTS
     opt_j = torch.tensor(joints)
     scale = torch.tensor([_joint_lr(cfg, j) for j in joints])[None, :, None]  # (1, J, 1)
@@ -465,9 +493,6 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
     d_t = torch.zeros(b, 3, requires_grad=True)
     groups = [(u, 1.0), (d_t, cfg.lr_transl)]
     adam = Adam([([p], lr) for p, lr in groups], betas=(cfg.adam_betas[0], cfg.adam_betas[1]))
-    surf = _world_surface(obj, obj_rot, obj_t).contiguous()               # (B, M, 3)
-    w_off = torch.exp(-cfg.offset_decay * pred.norm(dim=-1))             # (B, 99)
-    w_off = w_off / w_off.sum(-1, keepdim=True)
     cos_max = float(np.cos(np.deg2rad(cfg.gaze_max_deg)))
     history: list[float] = []
 

@@ -1,0 +1,55 @@
+"""The grasping hand brought to the object before the refinement (optim/reach.py): a wrist target
+out of the arm's reach is met by leaning the trunk in, the wrist keeps its bend, and
+generated takes at a tall table far in touch the object at the grasp."""
+
+import torch
+
+from toho_core.body.skeleton import JOINT_INDEX as J
+from toho_core.evaluation.quality import LAYOUTS, make_scene
+from toho_core.geometry.rotations import rot6d_to_matrix
+from toho_core.optim.reach import LEAN_MAX_DEG, reach_object
+from toho_core.pipeline import Pipeline, standing_pose
+
+
+def _wrist(body, pose, transl):
+    joints, rel, _ = body.skeleton(torch.zeros(1, 10), rot6d_to_matrix(pose[None]), transl[None])
+    return joints[0], rel[0, :, :3, :3]
+
+
+def test_a_far_target_is_reached_by_leaning_in(fixture_body):
+    pose, transl = standing_pose(0.0), torch.tensor([0.0, 0.9, 0.0])
+    joints, rots = _wrist(fixture_body, pose, transl)
+    wr, sh = joints[J["right_wrist"]], joints[J["right_shoulder"]]
+    arm = float((joints[J["right_elbow"]] - sh).norm() + (wr - joints[J["right_elbow"]]).norm())
+    # forward (+Z) and a little down, a hand's length beyond the straight arm from the shoulder
+    target = sh + torch.tensor([0.0, -0.25, 0.0]) + torch.tensor([0.0, 0.0, 1.0]) * (arm ** 2 - 0.25 ** 2) ** 0.5 \
+        + torch.tensor([0.0, 0.0, 0.12])
+    out, lean, short = reach_object(fixture_body, torch.zeros(10), pose, transl, target - wr)
+    j2, r2 = _wrist(fixture_body, out, transl)
+    assert 0 < lean <= LEAN_MAX_DEG and short == 0.0
+    assert float((j2[J["right_wrist"]] - target).norm()) < 0.01
+    assert torch.equal(out[J["right_wrist"]], pose[J["right_wrist"]])                   # the wrist's bend kept
+    assert torch.equal(out[J["left_knee"]], pose[J["left_knee"]])                       # the legs stay
+    # a target the arm reaches as it stands needs no lean
+    near = wr + torch.tensor([0.0, 0.05, 0.1])
+    _, lean, short = reach_object(fixture_body, torch.zeros(10), pose, transl, near - wr)
+    assert lean == 0.0 and short == 0.0
+
+
+def test_grasps_far_in_on_a_tall_table_touch_the_object(monkeypatch):
+    """The quality grid's pour of a bottle 35 cm in on a 1.0 m table: without the reach every
+    variant's grasp stops 17 cm short (three redraws, then the mean grasp) and the bottle moves
+    untouched; with it every variant holds the bottle."""
+    import toho_core.optim.grasp as grasp
+    from toho_core.quality import evaluate_take
+    pipe = Pipeline.load()
+    scene = make_scene("pour", "bottle", LAYOUTS[2])
+    assert scene.table.height == 1.0
+
+    def held(inter) -> bool:
+        ho = evaluate_take(inter.render(), pipe.body, scene)["hand_object"]
+        return ho["contact_ratio"] > 0.5 and ho["palm_gap_at_grasp_mm"] < 100
+
+    assert all(held(inter) for inter in pipe.generate(scene, 3, seed=42))
+    monkeypatch.setattr(grasp, "_reached", lambda body, betas, pose, *rest: pose)
+    assert not any(held(inter) for inter in pipe.generate(scene, 3, seed=42))
