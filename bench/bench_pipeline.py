@@ -26,18 +26,19 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--weights")
+    ap.add_argument("--task", default="drink", help="the scene's task (offhand: a handover, motion/handover.py)")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     from toho_core.motion.timing import TimingCurve
     from toho_core.pipeline import Pipeline
     from toho_core.scene import Scene
     pipe = Pipeline.load(a.weights)
-    scene = Scene(task="drink")
+    scene = Scene(task=a.task)
     scene.object.position = (0.0, 0.80, 0.0)
     pipe.generate(scene, 1, seed=0)                      # warm-up: object cache, allocator
     out: dict = {"generate_s": {}, "machine": f"{platform.node()} {platform.machine()} "
                  f"{os.cpu_count()} cpus, torch {torch.__version__}, {a.threads} threads",
-                 "date": time.strftime("%Y-%m-%d"), "body": pipe.body.name, "runs": a.runs}
+                 "date": time.strftime("%Y-%m-%d"), "body": pipe.body.name, "runs": a.runs, "task": a.task}
     stage_tot: dict[str, float] = {}
     for k in (1, 6):
         times = []

@@ -44,7 +44,8 @@ def take_object(take, f: int) -> np.ndarray:
 
 
 def _camera(take, verts: np.ndarray, f: int, view: str, focus: np.ndarray | None):
-    """Eye and focus for one panel: 'side' (from the body's right), 'front', 'hand' (close-up),
+    """Eye and focus for one panel: 'side' (from the body's right), 'front', 'hand' (close-up;
+    'hand_left' from the left),
     'feet' (close-up of the feet against the floor)."""
     r = rot6d_to_matrix(take.pose[f, 0].double()).numpy()
     fwd = r[:, 2] * np.array([1, 0, 1])
@@ -55,9 +56,10 @@ def _camera(take, verts: np.ndarray, f: int, view: str, focus: np.ndarray | None
         c = (low if len(low) else verts).mean(0)
         c[1] = 0.04
         return c + 0.95 * right + 0.1 * fwd + np.array([0, 0.12, 0]), c
-    if view == "hand":
+    if view in ("hand", "hand_left"):   # close-up from the body's right (left) side, in front
         c = focus if focus is not None else take.obj_transl[f].double().numpy()
-        return c + 0.42 * right + 0.22 * np.array([0, 1, 0]) + 0.2 * fwd, c
+        side = right if view == "hand" else -right
+        return c + 0.42 * side + 0.22 * np.array([0, 1, 0]) + 0.2 * fwd, c
     c = verts.mean(0)
     c[1] = 0.9
     if view == "front":
