@@ -74,6 +74,12 @@ def test_no_table_or_no_contact_plans_nothing(fixture_body):
     assert plan_lift(pose, transl, joints, far, 2.0) is None
 
 
+def _own_and_cleared(inter, body) -> tuple[dict, dict]:
+    """The take rendered with the table clean-up off (False) and on (True), and their kinematics."""
+    takes = {on: inter.render(with_contact=False, clear_table=on) for on in (False, True)}
+    return takes, {on: take_kinematics(t, body) for on, t in takes.items()}
+
+
 @pytest.fixture(scope="module")
 def tall_table_take():
     pipe = Pipeline.load()
@@ -85,12 +91,8 @@ def test_generated_hands_stay_out_of_a_tall_table(tall_table_take):
     pipe, scene, inter = tall_table_take
     assert inter.approach.arm_lift is not None
     table = Table.from_scene(scene)
-    frames = {}
-    takes = {}
-    for on in (False, True):
-        takes[on] = inter.render(with_contact=False, clear_table=on)
-        k = take_kinematics(takes[on], pipe.body)
-        frames[on] = int((table.penetration(k.surface)["top_depth"] > 0.005).sum())
+    takes, kin = _own_and_cleared(inter, pipe.body)
+    frames = {on: int((table.penetration(kin[on].surface)["top_depth"] > 0.005).sum()) for on in kin}
     assert frames[True] < frames[False] / 3, frames
     g = int(takes[True].meta["grasp_frame"])
     for i in (0, -1):           # the start and the end are the network's own
@@ -232,12 +234,8 @@ def test_lifted_objects_stay_out_of_the_top_in_generated_takes():
     scene = make_scene("lift", "hammer", LAYOUTS[0])
     inter = pipe.generate(scene, 2, seed=54)[1]
     table = Table.from_scene(scene)
-    depth = {}
-    takes = {}
-    for on in (False, True):
-        takes[on] = inter.render(with_contact=False, clear_table=on)
-        k = take_kinematics(takes[on], pipe.body)
-        depth[on] = scene_contact(k, table)["object_table"]["max_m"]
+    takes, kin = _own_and_cleared(inter, pipe.body)
+    depth = {on: scene_contact(kin[on], table)["object_table"]["max_m"] for on in kin}
     assert depth[False] > 0.01 and depth[True] <= 0.005, depth
     g = int(takes[True].meta["grasp_frame"])
     assert torch.equal(takes[True].obj_transl[:g], takes[False].obj_transl[:g])
