@@ -223,6 +223,11 @@ def test_a_held_object_sinking_into_the_top_lifts_the_hand_from_the_grasp_on():
     assert plan_object_lift(under, top, dur) is None
     # after a handover the right hand's needs are not counted
     assert plan_object_lift(pts, top, dur, until=0.05) is None
+    # an object the scene set 3 cm into the top: only what it sinks after the grasp is lifted
+    deep = pts - torch.tensor([0.0, 0.03, 0.0])
+    lift2 = plan_object_lift(deep, top, dur)
+    assert lift2 is not None and float(lift2[0]) == 0.0 and float(lift2.max()) <= 0.02 + 1e-6
+    assert plan_object_lift(deep[:1].expand(s, 8, 3), top, dur) is None    # held still: nothing
 
 
 def test_lifted_objects_stay_out_of_the_top_in_generated_takes():

@@ -284,8 +284,8 @@ def plan_lift(pose: Tensor, transl: Tensor, joints: Tensor, top: TableTop, durat
 def plan_object_lift(points: Tensor, top: TableTop, duration_s: float, until: float | None = None
                      ) -> Tensor | None:
     """(S, P, 3) the held object's points at S uniform taus of the manipulation -> (S,) how far the
-    right wrist must rise so that no point of the object over the top is below its surface (the
-    object follows the fingertips, stage 4), or None where none is. After the grasp the INR's hand
+    right wrist must rise so that the object over the top goes no deeper below its surface than at
+    the grasp (tau 0; the object follows the fingertips, stage 4), or None where none is. After the grasp the INR's hand
     can press on for a few frames as if the object were not there: the object then sinks 1-2 cm into
     the top (lift takes at 0.75-1.0 m tables). A person's hand stops on a supported object.
 
@@ -299,6 +299,8 @@ def plan_object_lift(points: Tensor, top: TableTop, duration_s: float, until: fl
     y = points[..., 1]
     inside = top.near(points, 0.0) & (y > top.height - top.thickness - BELOW_M)      # (S, P)
     need = torch.where(inside, top.height - y, y.new_zeros(())).amax(-1).clamp_min(0)   # (S,)
+    need = (need - need[0]).clamp_min(0)   # only what sinks after the grasp: a scene may set an
+    # object into the top, and the grasp (tau 0, the object fit's reference) stays exact
     if until is not None:
         need = need * (torch.linspace(0, 1, s, dtype=need.dtype) < until)
     if not bool((need > 0).any()):
