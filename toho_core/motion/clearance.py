@@ -349,9 +349,12 @@ def apply_lift(plan: ArmLift, tau: Tensor, pose: Tensor, transl: Tensor, joints:
         target[:, 0] += back[on, side, 0]
         target[:, 2] += back[on, side, 1]
         g_s2, g_e2 = two_bone(p_s, p_e, p_w, target, g_s, g_e)
-        keep_world = matrix_to_quaternion(g_e2.transpose(-1, -2) @ g_w)
-        hand = quaternion_to_matrix(slerp_quaternion(keep_world, matrix_to_quaternion(r[:, wr]),
-                                                     keep_world.new_full(keep_world.shape[:1], HAND_FOLLOW)))
+        if HAND_FOLLOW >= 1.0:   # the wrist's own bend as it is (no quaternion round trip: a
+            hand = r[:, wr]      # re-time spent a fifth of its time there)
+        else:
+            keep_world = matrix_to_quaternion(g_e2.transpose(-1, -2) @ g_w)
+            hand = quaternion_to_matrix(slerp_quaternion(keep_world, matrix_to_quaternion(r[:, wr]),
+                                                         keep_world.new_full(keep_world.shape[:1], HAND_FOLLOW)))
         local = torch.stack([g_c.transpose(-1, -2) @ g_s2, g_s2.transpose(-1, -2) @ g_e2, hand], 1)
         rows = on.nonzero()[:, 0]
         pose[rows[:, None], torch.tensor([sh, el, wr])] = matrix_to_rot6d(local)
