@@ -26,7 +26,9 @@ and moved back out of the top's edge by the table clean-up; the walk's keys grou
 soles, the INR's own footfalls laid flat on the floor, toes bent up over the floor; the hips kept
 back out of the top's edge over the planted feet; toes re-posed only where under the floor), and
 last on 2026-12-25 for issue #15 (deliberate: weights and gait bank retrained on the corpus whose
-offhand hands the object to the left hand; offhand takes hand over: motion/handover.py): the default
+offhand hands the object to the left hand; offhand takes hand over: motion/handover.py), and
+last the same day for issue #15 with report numbers added only (the hand in the face, the drink's
+facing; the motions and every earlier number unchanged): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, four tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -28,7 +28,7 @@ from toho_core.quality.kinematics import take_kinematics
 from toho_core.quality.paper import pskl_j_acc, pskl_j_positions, skating_mojo
 from toho_core.quality.scene_contact import scene_contact
 from toho_core.quality.smoothness import smoothness
-from toho_core.quality.tasks import task_check
+from toho_core.quality.tasks import object_points, task_check
 
 CFG = QualityConfig(per_frame=False)
 
@@ -274,6 +274,46 @@ def test_task_checks(body, corpus, task, shift):
     bad = task_check(take_kinematics(bad_take, body), table)
     assert ok["pass"], ok
     assert not bad["pass"], bad
+
+
+def test_hand_in_the_face_is_flagged(body, corpus):
+    """The sign test of face.py: hand points 2 cm under the head's surface are in it, 2 cm above
+    are not; the corpus's drinking hand (chin contact) is not in the face."""
+    import numpy as np
+
+    from toho_core.quality.face import FACE_TOL_M, _vertex_normals, hand_in_face
+    take, _, _ = corpus["drink"]
+    k = take_kinematics(take, body)
+    assert hand_in_face(k)["pass"]
+    head = torch.as_tensor(k.head)
+    n = _vertex_normals(head, torch.as_tensor(k.index.head_faces, dtype=torch.long)).double().numpy()
+    side = np.argsort(-k.head[0, :, 2])[:200]           # 200 head vertices on one side (any side will do)
+    for sign, flagged in ((-1, True), (1, False)):
+        hand = k.hands["right"].copy()
+        hand[:, :200] = k.head[:, side] + sign * 0.02 * n[:, side]
+        res = hand_in_face(dataclasses.replace(k, hands={**k.hands, "right": hand}))
+        assert res["pass"] is not flagged, res
+        if flagged:
+            assert res["max_m"] == pytest.approx(0.02, abs=0.003) and res["max_m"] > FACE_TOL_M
+            assert len(res["frames"]) == len(k.hand_frames)
+
+
+def test_drink_fails_with_the_hand_in_the_face_or_the_cup_upside_down(body, corpus):
+    take, table, _ = corpus["drink"]
+    k = take_kinematics(take, body)
+    assert task_check(k, table, hand={"hand_in_face": {"frames": []}})["pass"]
+    every = [int(f) for f in k.hand_frames]
+    assert not task_check(k, table, hand={"hand_in_face": {"frames": every}})["pass"]
+    # turned upside down about the opening (the rim stays at the mouth, the bottom faces the face)
+    man = take.meta["manipulation"]
+    u, _, opening = (torch.as_tensor(x, dtype=torch.float32) for x in object_points(k))
+    rot, tr = take.obj_rot.clone(), take.obj_transl.clone()
+    flip = axis_angle_to_matrix(torch.tensor([math.pi, 0.0, 0.0]))
+    op_w = torch.einsum("tij,j->ti", rot[man], opening) + tr[man]
+    rot[man] = rot[man] @ flip.T.expand(int(man.sum()), 3, 3)
+    tr[man] = op_w - torch.einsum("tij,j->ti", rot[man], flip @ opening)
+    bad = task_check(take_kinematics(dataclasses.replace(take, obj_rot=rot, obj_transl=tr), body), table)
+    assert not bad["pass"] and bad["facing_at_closest_deg"] > 90, bad
 
 
 def test_offhand_needs_the_left_hand(body, corpus):

@@ -45,7 +45,7 @@ def take_object(take, f: int) -> np.ndarray:
 
 def _camera(take, verts: np.ndarray, f: int, view: str, focus: np.ndarray | None):
     """Eye and focus for one panel: 'side' (from the body's right), 'front', 'hand' (close-up;
-    'hand_left' from the left),
+    'hand_left' from the left), 'profile' (the head and the object at it, from the right),
     'feet' (close-up of the feet against the floor)."""
     r = rot6d_to_matrix(take.pose[f, 0].double()).numpy()
     fwd = r[:, 2] * np.array([1, 0, 1])
@@ -60,6 +60,9 @@ def _camera(take, verts: np.ndarray, f: int, view: str, focus: np.ndarray | None
         c = focus if focus is not None else take.obj_transl[f].double().numpy()
         side = right if view == "hand" else -right
         return c + 0.42 * side + 0.22 * np.array([0, 1, 0]) + 0.2 * fwd, c
+    if view == "profile":   # the head and what is held at it, level, from the body's right
+        c = focus if focus is not None else take.obj_transl[f].double().numpy()
+        return c + 0.8 * right + 0.05 * fwd + np.array([0, 0.04, 0]), c
     c = verts.mean(0)
     c[1] = 0.9
     if view == "front":

@@ -130,7 +130,7 @@ def _pass_flags(r: dict) -> dict[str, bool]:
                  "long steps", "facing away from the walk", "arm out while walking",
                  "fast wrist while walking", "crouch at the grasp"):
         out[f"gait.{flag}"] = flag not in r["gait"]["flags"]
-    for flag in ("object slides in the hand", "no thumb opposition", "object moves untouched"):
+    for flag in ("object slides in the hand", "no thumb opposition", "object moves untouched", "hand in the face"):
         out[f"hand.{flag}"] = flag not in r["hand_object"].get("flags", [])
     return out
 

@@ -21,6 +21,7 @@ import torch
 
 from .anatomy import TOLERANCE_DEG, anatomy
 from .diversity import diversity
+from .face import hand_in_face
 from .gait import GaitNorms, gait
 from .hand_object import hand_object
 from .kinematics import take_kinematics
@@ -81,6 +82,10 @@ def evaluate_take(take, body, scene=None, sdf=None, config: QualityConfig | None
     res["smoothness"] = smoothness(k, cfg.pop_acc)
     res["gait"] = gait(k, cfg.gait)
     res["hand_object"] = hand_object(k, sdf)
+    face = hand_in_face(k)
+    res["hand_object"]["hand_in_face"] = face
+    if not face["pass"]:
+        res["hand_object"].setdefault("flags", []).append("hand in the face")
     res["task"] = task_check(k, table, cfg.tasks, res["hand_object"])
     res["paper"] = paper_take(k)
     res["headline"] = headline(res)

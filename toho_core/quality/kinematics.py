@@ -9,6 +9,8 @@ project carries its own vertex ids for these names):
 - mouth = mean of MTH1..MTH8 (the eight lip markers round the mouth opening);
 - eyes = mean of LEYE1, LEYE2, REYE1, REYE2 (the upper and lower eyelid markers);
 - head forward = the head joint's rest +Z (the face looks along +Z in the rest pose);
+- head = the vertices skinned mostly to the head, the jaw or the eyes, with the faces among them
+  (the hand-in-the-face measure, face.py);
 - palms = RIHAND / LIHAND (palm-side hand markers); fingertips = each finger's distal segment, i.e.
   the hand vertices whose dominant skinning joint is thumb3, index3, middle3, ring3 or pinky3; the
   palm region = the hand vertices skinned mostly to the wrist.
@@ -32,6 +34,7 @@ Array = np.ndarray
 MOUTH_MARKERS = tuple(f"MTH{i}" for i in range(1, 9))
 EYE_MARKERS = ("LEYE1", "LEYE2", "REYE1", "REYE2")
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
+HEAD_JOINTS = ("head", "jaw", "left_eye_smplhf", "right_eye_smplhf")
 # Uniform subsample of the body surface for the table/floor tests: 2000 farthest points of the rest
 # mesh are ~3 cm apart on an adult body (1.8 m^2 / 2000 = 9 cm^2 per point), finer than the 4 cm
 # table top, so a surface crossing the top always leaves a point inside it.
@@ -51,6 +54,8 @@ class BodyIndex:
     palms: dict[str, int]              # hand -> marker index
     heels: list[int]                   # LHEL, RHEL marker indices
     toes: list[int]                    # LTOE, RTOE
+    head: torch.Tensor                 # (D,) vertex ids of the head, jaw and eyes
+    head_faces: Array                  # (F, 3) the faces among them, as positions within ``head``
 
 
 _INDEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -72,12 +77,17 @@ def body_index(body) -> BodyIndex:
         tips[side] = {f: np.flatnonzero(dom == JOINT_INDEX[f"{side}_{f}3"]) for f in FINGERS}
         tips[side]["palm"] = np.flatnonzero(dom == JOINT_INDEX[f"{side}_wrist"])
         segments[side] = [g for g in (np.flatnonzero(dom == j) for j in np.unique(dom)) if len(g)]
+    head = np.flatnonzero(np.isin(dominant, [JOINT_INDEX[n] for n in HEAD_JOINTS]))
+    pos = np.full(len(v), -1)
+    pos[head] = np.arange(len(head))
+    faces = pos[np.asarray(body.faces)]
     idx = BodyIndex(
         surface=torch.as_tensor(farthest_point_ids(v, min(N_SURFACE, len(v)))).long(),
         hands=hands, tips=tips, segments=segments,
         mouth=[names[n] for n in MOUTH_MARKERS], eyes=[names[n] for n in EYE_MARKERS],
         palms={"right": names["RIHAND"], "left": names["LIHAND"]},
-        heels=[names["LHEL"], names["RHEL"]], toes=[names["LTOE"], names["RTOE"]])
+        heels=[names["LHEL"], names["RHEL"]], toes=[names["LTOE"], names["RTOE"]],
+        head=torch.as_tensor(head).long(), head_faces=faces[(faces >= 0).all(1)])
     _INDEX[body] = idx
     return idx
 
@@ -97,6 +107,7 @@ class TakeKinematics:
     surface: Array        # (T, N, 3) uniform surface sample (BodyIndex.surface)
     hand_frames: Array    # (M,) frame indices the hand arrays cover (the manipulation frames)
     hands: dict[str, Array]   # 'right'/'left' -> (M, H, 3)
+    head: Array           # (M, D, 3) the head's vertices (BodyIndex.head) over the same frames
     obj_rot: Array        # (T, 3, 3)
     obj_transl: Array     # (T, 3)
     obj_vertices: Array   # (V, 3) object frame
@@ -135,16 +146,16 @@ def take_kinematics(take, body) -> TakeKinematics:
     v = verts.double().numpy()
     n_m = len(body.marker_ids)
     frames = np.flatnonzero(manip)
-    hand_ids = torch.cat([idx.hands["right"], idx.hands["left"]])
+    hand_ids = torch.cat([idx.hands["right"], idx.hands["left"], idx.head])
     hv = PartialSkinner(body, hand_ids, betas)(local[frames], transl[frames])[0].double().numpy() \
         if len(frames) else np.zeros((0, len(hand_ids), 3))
-    n_r = len(idx.hands["right"])
+    n_r, n_h = len(idx.hands["right"]), len(idx.hands["right"]) + len(idx.hands["left"])
     lh = meta.get("left_holds")
     return TakeKinematics(
         fps=float(take.fps), task=str(meta.get("task", "")), grasp_frame=g, manip=manip,
         local_rot=local.double().numpy(), global_rot=grot.double().numpy(),
         joints=joints.double().numpy(), markers=v[:, :n_m], surface=v[:, n_m:],
-        hand_frames=frames, hands={"right": hv[:, :n_r], "left": hv[:, n_r:]},
+        hand_frames=frames, hands={"right": hv[:, :n_r], "left": hv[:, n_r:n_h]}, head=hv[:, n_h:],
         obj_rot=take.obj_rot.double().numpy(), obj_transl=take.obj_transl.double().numpy(),
         obj_vertices=np.asarray(take.obj_mesh.vertices, float), index=idx,
         height=float(body.height(betas)[0]),

@@ -8,7 +8,11 @@ cap), the *opening* their mean; *tilt* = the angle between u carried by the obje
 forward axis, the pelvis with its forward axis.
 
 Checks (issue #13; drinking: the rim meets the lower lip and the cup tilts ~30-90 deg):
-- drink: in some frame the rim is within 5 cm of the mouth and the object is tilted >= 30 deg;
+- drink: in some frame the rim is within 5 cm of the mouth, the object is tilted >= 30 deg and its
+  opening faces the mouth (the up axis within :data:`TaskChecks.drink_facing_deg` of the line from
+  the opening to the mouth: a cup is tipped towards the lip it pours onto; tipped away, its bottom
+  comes at the face and nothing could be drunk), in a frame without the hand in the face
+  (face.py: fingers over the rim at the lips are no drink; before 2026-12-25 both kinds passed);
 - pour: in some frame tilted >= 60 deg with the opening over the table top (no table: tilt only);
 - pass: in some frame held >= 0.35 m in front of the pelvis at 0.9-1.5 m height;
 - inspect: in some frame within 0.45 m of the eyes and within :data:`VIEW_CONE_DEG` of the head's
@@ -41,6 +45,7 @@ HELD_SHARE = 0.5
 class TaskChecks:
     drink_mouth_m: float = 0.05
     drink_tilt_deg: float = 30.0
+    drink_facing_deg: float = 75.0
     pour_tilt_deg: float = 60.0
     pass_forward_m: float = 0.35
     pass_height_m: tuple[float, float] = (0.9, 1.5)
@@ -74,10 +79,17 @@ def task_check(k: TakeKinematics, table=None, cfg: TaskChecks = TaskChecks(),
         mouth = k.point(k.index.mouth)[f]
         rim_w = k.obj_world(rim)[f]                                            # (M, R, 3)
         d = np.linalg.norm(rim_w - mouth[:, None], axis=-1).min(-1)           # (M,)
-        ok = (d <= cfg.drink_mouth_m) & (tilt >= cfg.drink_tilt_deg)
+        op_w = np.einsum("tij,j->ti", k.obj_rot[f], opening) + k.obj_transl[f]
+        to_mouth = mouth - op_w
+        cos = (up_w * to_mouth).sum(-1) / np.maximum(np.linalg.norm(to_mouth, axis=-1), 1e-9)
+        facing = np.rad2deg(np.arccos(np.clip(cos, -1, 1)))                   # (M,)
+        # the rim at the lip, not the fingers over it: frames with the hand in the face (face.py) fail
+        in_face = np.isin(f, (hand or {}).get("hand_in_face", {}).get("frames", []))
+        ok = (d <= cfg.drink_mouth_m) & (tilt >= cfg.drink_tilt_deg) & (facing <= cfg.drink_facing_deg) & ~in_face
         i = int(np.argmin(d))
         out.update(rim_mouth_min_m=round(float(d.min()), 3), frame=int(f[i]),
-                   tilt_at_closest_deg=round(float(tilt[i]), 1))
+                   tilt_at_closest_deg=round(float(tilt[i]), 1),
+                   facing_at_closest_deg=round(float(facing[i]), 1), hand_in_face_frames=int(in_face.sum()))
     elif task == "pour":
         op_w = np.einsum("tij,j->ti", k.obj_rot[f], opening) + k.obj_transl[f]
         over = table.over_top(op_w) if table is not None else np.ones(len(f), bool)
