@@ -232,6 +232,7 @@ class Pipeline:
         # the final grasp carries the first (``_carried_final``); False: the paper's two independent grasps
         self.carry_grasp = True
         self.same_stance = True   # the final keyframe stands on the first's feet (motion/stance.py)
+        self.task_targets = True  # the object is brought into its task's region (optim/task_target.py)
         self.sampler = sampler
         self.goalnet = goalnet
         self.inbetweener = inbetweener
@@ -495,6 +496,10 @@ class Pipeline:
             carried = [self._carried_final(betas, p, q, conds[i], table, gobj.surface,
                                            move_object=not variants[i].is_pinned, handover=handing)
                        for i, (p, q) in enumerate(refined)]
+            if self.task_targets:
+                carried = [(p, q, m) if variants[i].is_pinned else
+                           self._on_task_target(scene.task, betas, p, q, m, conds[i], table, gobj.surface)
+                           for i, (p, q, m) in enumerate(carried)]
             refined = [(p, q) for p, q, _ in carried]
             for i, (_, _, moved) in enumerate(carried):   # the object stays where the body holds it
                 finals[i] = [float(x) for x in (torch.tensor(finals[i][:3]) + frame.rot @ moved)] + finals[i][3:]
@@ -578,6 +583,41 @@ class Pipeline:
         if excess > CARRY_MAX_EXCESS_DEG and not handover:
             return pose, transl, still
         return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), still
+
+    def _on_task_target(self, task: str, betas: Tensor, pose: Tensor, transl: Tensor, moved: Tensor,
+                        cond: tuple[Tensor, Tensor, Tensor], table, surface: Tensor
+                        ) -> tuple[Tensor, Tensor, Tensor]:
+        """A variant's carried keyframes (pose (2, 55, 6), transl (2, 3), scene frame; the final
+        object moved by ``moved`` (3,)) with the object brought into the task's target region at
+        the final keyframe (optim/task_target.py) and the right arm carrying it there. Only where
+        the final keyframe carries the first grasp (its fingers are the first's), the arm reaches
+        without a step and within its ranges, and the object stays out of the table; the move stops
+        where the hand or the object would touch the face; else half of it is tried, then none."""
+        from .optim.carry import place_carried_hand
+        from .optim.task_target import clear_of_head, target_shift
+        obj_t, obj_r, _ = cond
+        if not torch.equal(pose[1][RIGHT_FINGERS], pose[0][RIGHT_FINGERS]):
+            return pose, transl, moved
+        shift = target_shift(self.body, betas, pose[1], transl[1], task, surface, obj_r[0], obj_t[0],
+                             obj_r[1], obj_t[1] + moved).to(moved.dtype)
+        if float(shift.norm()) < 1e-3:
+            return pose, transl, moved
+        # no further than the hand and the object stay off the face
+        shift = shift * clear_of_head(self.body, betas, pose[1], transl[1], surface, obj_r[1],
+                                      obj_t[1] + moved, shift)
+        if float(shift.norm()) < 1e-3:
+            return pose, transl, moved
+        for frac in (1.0, 0.5):
+            m = moved + frac * shift
+            if _object_in_table(surface, obj_r[1], obj_t[1] + m, table):
+                continue
+            k_pose, k_transl, short, excess = place_carried_hand(
+                self.body, betas, pose[1], transl[1], pose[0], transl[0], (obj_r[0], obj_t[0]),
+                (obj_r[1], obj_t[1] + m), arm_excess)
+            if short <= 1e-3 and excess <= CARRY_MAX_EXCESS_DEG \
+                    and _table_depth(self.body, betas, k_pose, k_transl, table) <= STANCE_TABLE_M:
+                return torch.stack([pose[0], k_pose]), torch.stack([transl[0], k_transl]), m
+        return pose, transl, moved
 
     def approach_chain(self, scene: Scene, seed: int, grasp_pose: Tensor, grasp_transl: Tensor,
                        betas: Tensor) -> ApproachChain:

@@ -39,5 +39,8 @@ def add_parser(sub) -> None:
             q.add_argument("--paper-grasps", dest="carry_grasp", action="store_false",
                            help="the paper's two independent grasp keyframes (the final one does not "
                                 "carry the first: Pipeline._carried_final)")
+            q.add_argument("--no-task-targets", dest="task_targets", action="store_false",
+                           help="leave the held object where the sampler put it (not brought to the "
+                                "mouth, the eyes, out in front: optim/task_target.py)")
         q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

@@ -227,7 +227,7 @@ def pskl_vs_corpus(folder: str, body, approach_joints: list[np.ndarray], window:
 def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None = None,
                   k: int = K_VARIANTS, data: str | None = None, per_frame: bool = False,
                   progress: bool = True, plant_feet: bool = True, clear_table: bool = True,
-                  hold_grip: bool = True, carry_grasp: bool = True) -> dict:
+                  hold_grip: bool = True, carry_grasp: bool = True, task_targets: bool = True) -> dict:
     import torch
 
     from ..pipeline import Pipeline
@@ -235,6 +235,7 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
     t_all = time.perf_counter()
     pipe = Pipeline.load(weights, smplx_dir)
     pipe.carry_grasp = carry_grasp
+    pipe.task_targets = task_targets
     cfg = QualityConfig(per_frame=per_frame)
     cells = grid()[:limit] if limit else grid()
     rows, scenes, approach_joints = [], [], []
@@ -266,7 +267,7 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
                   flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "weights": str(pipe.weights_dir), "body": pipe.body.name,
            "k": k, "seed": seed, "plant_feet": plant_feet, "clear_table": clear_table, "hold_grip": hold_grip,
-           "carry_grasp": carry_grasp, "scenes": len(cells),
+           "carry_grasp": carry_grasp, "task_targets": task_targets, "scenes": len(cells),
            "takes_count": len(rows),
            "layouts": [lay.__dict__ for lay in LAYOUTS],
            "summary": summarize(rows, scenes), "scenes_diversity": scenes, "takes": rows}
@@ -293,7 +294,8 @@ def run(args) -> int:
     res = evaluate_grid(args.weights, args.smplx_dir, int(args.seed or 0), args.limit,
                         data=getattr(args, "data", None), plant_feet=getattr(args, "plant_feet", True),
                         clear_table=getattr(args, "clear_table", True), hold_grip=getattr(args, "hold_grip", True),
-                        carry_grasp=getattr(args, "carry_grasp", True))
+                        carry_grasp=getattr(args, "carry_grasp", True),
+                        task_targets=getattr(args, "task_targets", True))
     print(format_table(res))
     if args.json:   # ~200 takes x every measure: one line per take keeps the file small and diffable
         import json

@@ -1,0 +1,145 @@
+"""Task targets: where the held object has to be at the final keyframe for the task to read as its name.
+
+The sampler (stage 1) draws the final object pose as an offset from the object's *start*, and the
+goal net's final keyframe holds it there. In the corpus the body stands where the corpus put it, so
+the offset lands at the mouth, before the eyes, out in front. In generation the stance planner and
+the shared stance (motion/stance.py) move the body, and the sampled pose can end up 6-19 cm from the
+mouth (docs/far_reach_quality.json: 9 of the 21 drink takes at a table miss the 5 cm check with the
+cup tilted enough). A target is a region relative to the final keyframe's *own* body: the object's
+position moves to the nearest point of it, its rotation stays (the sampled tilt), and the right arm
+carries it there (optim/carry.py, in the pipeline). The regions are the quality suite's task checks
+(quality/tasks.py) drawn in by a margin, so what passes here passes there:
+
+- drink: the nearest rim point (the top band along the object's up axis) :data:`MOUTH_GAP_M` in
+  front of the mouth (the lip markers' mean) along the head's forward axis: the rim at the lower
+  lip, not in it (drinking: the rim meets the lower lip, the cup tilted ~30-90 deg);
+- pass: the object's centre at least :data:`PASS_AHEAD_M` in front of the pelvis, at chest height
+  (:data:`PASS_HEIGHT_M`; held out to a receiver standing in front);
+- inspect: the centre :data:`INSPECT_M` from the eyes or nearer (but not nearer than
+  :data:`INSPECT_NEAR_M`: the near point of accommodation of an adult eye is ~25 cm) and within
+  :data:`INSPECT_CONE_DEG` of the head's forward axis;
+- lift: the centre at least :data:`LIFT_M` above where it started.
+
+The move stops short where the hand or the object would come nearer than :data:`FACE_GAP_M` to
+the head (:func:`clear_of_head`): a glass held at its bowl meets the lips only as far as the fingers
+round it let it (docs/task_target/: at full length the fingers went into the chin).
+
+Pour (the opening over the table, tilted) and offhand (the left hand's grasp) have no target here:
+both rest on the object's rotation or the other hand, which an arm carry cannot change.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import torch
+from torch import Tensor
+
+from ..body.skeleton import JOINT_INDEX as J
+from ..geometry.rotations import rot6d_to_matrix
+
+MOUTH_GAP_M = 0.015       # rim to the lip markers' mean (the check: <= 5 cm)
+PASS_AHEAD_M = 0.42       # (the check: >= 0.35 m)
+PASS_HEIGHT_M = (0.95, 1.40)   # (the check: 0.9-1.5 m)
+INSPECT_M = 0.38          # (the check: <= 0.45 m)
+INSPECT_NEAR_M = 0.25
+INSPECT_CONE_DEG = 30.0   # (the check: 45 deg)
+LIFT_M = 0.18             # (the check: >= 0.15 m)
+RIM_BAND_M = 0.01         # the rim: surface points this near the top along the up axis
+TARGET_TASKS = ("drink", "pass", "inspect", "lift")
+FACE_GAP_M = 0.008        # the hand and the object stay this far off the head's surface
+HEAD_JOINTS = ("neck", "head", "jaw", "left_eye_smplhf", "right_eye_smplhf")
+STEPS = 20                # the move is checked at every 1/STEPS of its length
+_HEAD: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+MOUTH_MARKERS = tuple(f"MTH{i}" for i in range(1, 9))
+
+
+def _body_points(body, betas: Tensor, pose: Tensor, transl: Tensor) -> dict[str, Tensor]:
+    """The final keyframe's mouth, eyes, head forward axis, pelvis and its forward axis, all (3,)."""
+    b, p, t = betas[None].float(), pose[None].float(), transl[None].float()
+    joints, rel, _ = body.skeleton(b, rot6d_to_matrix(p), t)
+    markers = body.markers(b, p, t)[0]                                        # (99, 3)
+    idx = body.marker_index
+    mouth = markers[[idx[n] for n in MOUTH_MARKERS]].mean(0)
+    eyes = markers[[idx[n] for n in ("LEYE1", "LEYE2", "REYE1", "REYE2")]].mean(0)
+    rots = rel[0, :, :3, :3]
+    return {"mouth": mouth, "eyes": eyes, "look": rots[J["head"]][:, 2], "pelvis": joints[0, 0],
+            "forward": rots[0][:, 2]}
+
+
+def target_shift(body, betas: Tensor, pose: Tensor, transl: Tensor, task: str, surface: Tensor,
+                 rot0: Tensor, t0: Tensor, rot: Tensor, t: Tensor) -> Tensor:
+    """(3,) the move of the object at the final keyframe (pose (55, 6), transl (3,); object at
+    (rot (3, 3), t (3,)), surface points (M, 3) in the object frame; it started at (rot0, t0)) into
+    ``task``'s target region (module docstring), in the keyframe's frame, Y up. Zeros where it is
+    in the region already or the task has none."""
+    out = torch.zeros(3, dtype=torch.float32)
+    if task not in TARGET_TASKS:
+        return out
+    s = surface.float()
+    rot, t, rot0, t0 = rot.float(), t.float(), rot0.float(), t0.float()
+    bp = _body_points(body, betas, pose, transl)
+    centre_l = 0.5 * (s.amin(0) + s.amax(0))
+    centre = rot @ centre_l + t
+    if task == "drink":
+        up = rot0.T @ torch.tensor([0.0, 1.0, 0.0])                           # object frame (3,)
+        h = s @ up
+        rim = s[h >= h.max() - RIM_BAND_M] @ rot.T + t                        # (R, 3)
+        aim = bp["mouth"] + MOUTH_GAP_M * bp["look"]
+        near = rim[(rim - bp["mouth"]).norm(dim=-1).argmin()]
+        return aim - near if float((near - bp["mouth"]).norm()) > 2 * MOUTH_GAP_M else out
+    if task == "pass":
+        fwd = bp["forward"] * torch.tensor([1.0, 0.0, 1.0])
+        fwd = fwd / fwd.norm().clamp_min(1e-9)
+        ahead = float((centre - bp["pelvis"]) @ fwd)
+        lo, hi = PASS_HEIGHT_M
+        move = fwd * max(PASS_AHEAD_M - ahead, 0.0)
+        move[1] += min(max(float(centre[1]), lo), hi) - float(centre[1])
+        return move
+    if task == "inspect":
+        v = centre - bp["eyes"]
+        dist = float(v.norm())
+        look = bp["look"] / bp["look"].norm().clamp_min(1e-9)
+        cos = float(v @ look) / max(dist, 1e-9)
+        if dist <= INSPECT_M and cos >= math.cos(math.radians(INSPECT_CONE_DEG)):
+            return out
+        # the nearest point of the cone's cap: turn v into the cone, then bring it within range
+        if cos < math.cos(math.radians(INSPECT_CONE_DEG)):
+            side = v - (v @ look) * look
+            side = side / side.norm().clamp_min(1e-9)
+            a = math.radians(INSPECT_CONE_DEG)
+            v = dist * (math.cos(a) * look + math.sin(a) * side)
+        v = v * min(max(dist, INSPECT_NEAR_M), INSPECT_M) / max(dist, 1e-9)
+        return bp["eyes"] + v - centre
+    # lift
+    rise = float(centre[1] - (rot0 @ centre_l + t0)[1])
+    out[1] = max(LIFT_M - rise, 0.0)
+    return out
+
+
+def head_ids(body) -> Tensor:
+    """(N,) the vertices skinned mostly to the neck, head, jaw or eyes (cached on the body)."""
+    if body not in _HEAD:
+        dominant = torch.as_tensor(body.data.weights).argmax(1)
+        _HEAD[body] = torch.nonzero(torch.isin(dominant, torch.tensor([J[n] for n in HEAD_JOINTS]))).flatten()
+    return _HEAD[body]
+
+
+def clear_of_head(body, betas: Tensor, pose: Tensor, transl: Tensor, surface: Tensor, rot: Tensor,
+                  t: Tensor, shift: Tensor) -> float:
+    """The share (0-1) of ``shift`` that the held object (surface points (M, 3), object frame, at
+    (rot, t)) and the right hand of the keyframe (pose (55, 6), transl (3,)), moved rigidly with
+    it, can go before either comes within :data:`FACE_GAP_M` of the head's vertices. The carried
+    arm keeps the wrist-to-object transform, so the hand moves with the object."""
+    b, p, tr = betas[None].float(), pose[None].float(), transl[None].float()
+    head = body.vertices_at(head_ids(body), b, p, tr)[0]                     # (N, 3)
+    hand = body.vertices_at(body.rhand_ids, b, p, tr)[0]                     # (H, 3)
+    held = torch.cat([hand, surface.float() @ rot.float().T + t.float()])     # (H + M, 3)
+    shift = shift.float()
+    ok = 0.0
+    for i in range(1, STEPS + 1):
+        if float(torch.cdist(held + shift * (i / STEPS), head).min()) < FACE_GAP_M:
+            break
+        ok = i / STEPS
+    return ok
