@@ -27,16 +27,19 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--weights")
     ap.add_argument("--task", default="drink", help="the scene's task (offhand: a handover, motion/handover.py)")
+    ap.add_argument("--no-task-targets", dest="task_targets", action="store_false",
+                    help="without the task targets (optim/task_target.py), to measure their cost")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     from toho_core.motion.timing import TimingCurve
     from toho_core.pipeline import Pipeline
     from toho_core.scene import Scene
     pipe = Pipeline.load(a.weights)
+    pipe.task_targets = a.task_targets
     scene = Scene(task=a.task)
     scene.object.position = (0.0, 0.80, 0.0)
     pipe.generate(scene, 1, seed=0)                      # warm-up: object cache, allocator
-    out: dict = {"generate_s": {}, "machine": f"{platform.node()} {platform.machine()} "
+    out: dict = {"task_targets": a.task_targets, "generate_s": {}, "machine": f"{platform.node()} {platform.machine()} "
                  f"{os.cpu_count()} cpus, torch {torch.__version__}, {a.threads} threads",
                  "date": time.strftime("%Y-%m-%d"), "body": pipe.body.name, "runs": a.runs, "task": a.task}
     stage_tot: dict[str, float] = {}

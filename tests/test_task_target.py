@@ -10,7 +10,7 @@ import torch
 from toho_core.body.skeleton import JOINT_INDEX as J
 from toho_core.evaluation.quality import LAYOUTS, make_scene
 from toho_core.geometry.rotations import axis_angle_to_matrix, rot6d_to_matrix
-from toho_core.optim.task_target import FACE_GAP_M, MOUTH_MARKERS, clear_of_head, head_ids, target_shift
+from toho_core.optim.task_target import FACE_GAP_M, MOUTH_MARKERS, STEPS, clear_of_head, head_ids, target_shift
 from toho_core.pipeline import Pipeline, standing_pose
 from toho_core.quality.tasks import VIEW_CONE_DEG, TaskChecks
 
@@ -116,5 +116,9 @@ def test_the_move_stops_before_the_face(fixture_body):
     share = clear_of_head(fixture_body, torch.zeros(10), pose, transl, cup, torch.eye(3), t, into)
     assert 0 < share < 1
     head = fixture_body.vertices_at(head_ids(fixture_body), torch.zeros(1, 10), pose[None], transl[None])[0]
-    assert float(torch.cdist(cup + t + share * into, head).min()) >= FACE_GAP_M
+    hand = fixture_body.vertices_at(fixture_body.rhand_ids, torch.zeros(1, 10), pose[None], transl[None])[0]
+    held = torch.cat([hand, cup + t])
+    assert float(torch.cdist(held + share * into, head).min()) >= FACE_GAP_M
+    # and it is the last clear step: the next one comes within the gap
+    assert float(torch.cdist(held + (share + 1 / STEPS) * into, head).min()) < FACE_GAP_M
     assert clear_of_head(fixture_body, torch.zeros(10), pose, transl, cup, torch.eye(3), t, -into) == 1.0

@@ -33,7 +33,9 @@ from __future__ import annotations
 import math
 import weakref
 
+import numpy as np
 import torch
+from scipy.spatial import cKDTree
 from torch import Tensor
 
 from ..body.skeleton import JOINT_INDEX as J
@@ -137,9 +139,19 @@ def clear_of_head(body, betas: Tensor, pose: Tensor, transl: Tensor, surface: Te
     hand = body.vertices_at(body.rhand_ids, b, p, tr)[0]                     # (H, 3)
     held = torch.cat([hand, surface.float() @ rot.float().T + t.float()])     # (H + M, 3)
     shift = shift.float()
-    ok = 0.0
-    for i in range(1, STEPS + 1):
-        if float(torch.cdist(held + shift * (i / STEPS), head).min()) < FACE_GAP_M:
-            break
-        ok = i / STEPS
-    return ok
+    # only points that can come within the gap are compared (exact: a point farther than the move
+    # plus the gap from the other set's bounding box never gets nearer than the gap)
+    reach = float(shift.norm()) + FACE_GAP_M
+    held = held[((held >= head.amin(0) - reach) & (held <= head.amax(0) + reach)).all(-1)]
+    if len(held) == 0:
+        return 1.0
+    swept = torch.cat([held, held + shift])
+    head = head[((head >= swept.amin(0) - FACE_GAP_M) & (head <= swept.amax(0) + FACE_GAP_M)).all(-1)]
+    if len(head) == 0:
+        return 1.0
+    steps = np.arange(1, STEPS + 1)[:, None, None] / STEPS                   # (S, 1, 1)
+    moved = held.double().numpy()[None] + steps * shift.double().numpy()     # (S, P, 3)
+    # each moved point's nearest head vertex (a k-d tree: exact per pair, any sizes)
+    d, _ = cKDTree(head.double().numpy()).query(moved.reshape(-1, 3), distance_upper_bound=FACE_GAP_M)
+    hit = np.flatnonzero((d < FACE_GAP_M).reshape(STEPS, -1).any(1))
+    return 1.0 if len(hit) == 0 else int(hit[0]) / STEPS
