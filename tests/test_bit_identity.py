@@ -28,7 +28,9 @@ back out of the top's edge over the planted feet; toes re-posed only where under
 last on 2026-12-25 for issue #15 (deliberate: weights and gait bank retrained on the corpus whose
 offhand hands the object to the left hand; offhand takes hand over: motion/handover.py), and
 last the same day for issue #15 with report numbers added only (the hand in the face, the drink's
-facing; the motions and every earlier number unchanged): the default
+facing; the motions and every earlier number unchanged), and last the same day for issue #15
+(deliberate: task targets, optim/task_target.py; the default drink's final keyframe had the hand
+in the face and now holds the mug out of it): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, four tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -281,12 +281,13 @@ def test_hand_in_the_face_is_flagged(body, corpus):
     are not; the corpus's drinking hand (chin contact) is not in the face."""
     import numpy as np
 
-    from toho_core.quality.face import FACE_TOL_M, _vertex_normals, hand_in_face
+    from toho_core.geometry.inside import vertex_normals
+    from toho_core.quality.face import FACE_TOL_M, hand_in_face
     take, _, _ = corpus["drink"]
     k = take_kinematics(take, body)
     assert hand_in_face(k)["pass"]
     head = torch.as_tensor(k.head)
-    n = _vertex_normals(head, torch.as_tensor(k.index.head_faces, dtype=torch.long)).double().numpy()
+    n = vertex_normals(head, torch.as_tensor(k.index.head_faces, dtype=torch.long)).double().numpy()
     side = np.argsort(-k.head[0, :, 2])[:200]           # 200 head vertices on one side (any side will do)
     for sign, flagged in ((-1, True), (1, False)):
         hand = k.hands["right"].copy()

@@ -9,6 +9,7 @@ import torch
 
 from toho_core.body.skeleton import JOINT_INDEX as J
 from toho_core.evaluation.quality import LAYOUTS, make_scene
+from toho_core.geometry.inside import vertex_normals
 from toho_core.geometry.rotations import axis_angle_to_matrix, rot6d_to_matrix
 from toho_core.optim.task_target import FACE_GAP_M, MOUTH_MARKERS, STEPS, clear_of_head, head_ids, target_shift
 from toho_core.pipeline import Pipeline, standing_pose
@@ -122,3 +123,50 @@ def test_the_move_stops_before_the_face(fixture_body):
     # and it is the last clear step: the next one comes within the gap
     assert float(torch.cdist(held + (share + 1 / STEPS) * into, head).min()) < FACE_GAP_M
     assert clear_of_head(fixture_body, torch.zeros(10), pose, transl, cup, torch.eye(3), t, -into) == 1.0
+
+
+def test_a_hand_in_the_face_is_moved_out():
+    """Points 8 mm inside the face come out along the head's forward axis until they only touch;
+    points outside stay (the bundled body: the fixture body's 40-vertex head is no closed surface
+    for the depth test)."""
+    from toho_core.body import BodyModel
+    from toho_core.optim.task_target import BACK_OFF_STEP_M, TOUCH_M, _depths, back_off, head_faces
+    body = BodyModel.load()
+    pose, transl, b = _body(body)
+    head = body.vertices_at(head_ids(body), torch.zeros(1, 10), pose[None], transl[None])[0]
+    normals = vertex_normals(head[None], head_faces(body))[0]
+    look = b["look"] / b["look"].norm()
+    face = head[torch.argsort(-(head @ look))[:150]]                  # the front of the face
+    nf = normals[torch.argsort(-(head @ look))[:150]]
+    inside = face - 0.008 * nf
+    assert float(_depths(inside, head, normals, torch.zeros(1, 3))[0]) > 0.005
+    move = back_off(inside, head, normals, look)
+    assert float(move @ look) > 0 and float(torch.linalg.cross(move, look).norm()) < 1e-6
+    after = _depths(inside, head, normals, torch.stack([move, move - BACK_OFF_STEP_M * look]))
+    assert float(after[0]) <= TOUCH_M < float(after[1])
+    assert float(back_off(face + 0.01 * nf, head, normals, look).norm()) == 0
+
+
+def test_drink_plans_take_the_hand_out_of_the_face():
+    """Grid scene s028 (a mug held by a claw on its rim, the fingers over the opening in the nose
+    at the mouth): with the targets no final keyframe has the hand deeper than TOUCH_M in the face;
+    without, some does."""
+    from toho_core.evaluation.quality import grid
+    from toho_core.optim.task_target import BACK_OFF_DEPTH_M, TOUCH_M, _depths, head_faces
+    pipe = Pipeline.load()
+    scene = make_scene(*grid()[28])
+    assert (scene.task, scene.object.source) == ("drink", "mug")
+    variants = pipe.sample_variants(scene, 3, seed=28)
+    betas = torch.tensor(scene.human.betas)[None]
+    deepest = {}
+    for on in (False, True):
+        pipe.task_targets = on
+        d = []
+        for p in pipe.plan_variants(scene, variants):
+            pose, tr = p.grasp_pose[1:2].float(), p.grasp_transl[1:2].float()
+            head = pipe.body.vertices_at(head_ids(pipe.body), betas, pose, tr)[0]
+            hand = pipe.body.vertices_at(pipe.body.rhand_ids, betas, pose, tr)[0]
+            normals = vertex_normals(head[None], head_faces(pipe.body))[0]
+            d.append(float(_depths(hand, head, normals, torch.zeros(1, 3))[0]))
+        deepest[on] = max(d)
+    assert deepest[False] > BACK_OFF_DEPTH_M and deepest[True] <= TOUCH_M + 1e-4, deepest

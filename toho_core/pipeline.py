@@ -592,19 +592,22 @@ class Pipeline:
         the final keyframe (optim/task_target.py) and the right arm carrying it there. Only where
         the final keyframe carries the first grasp (its fingers are the first's), the arm reaches
         without a step and within its ranges, and the object stays out of the table; the move stops
-        where the hand or the object would touch the face; else half of it is tried, then none."""
+        where the hand or the object would touch the face; else half of it is tried, then none.
+        A keyframe whose hand is in the face already is moved out of it instead."""
         from .optim.carry import place_carried_hand
-        from .optim.task_target import clear_of_head, target_shift
+        from .optim.task_target import clear_of_head, off_the_face, target_shift
         obj_t, obj_r, _ = cond
         if not torch.equal(pose[1][RIGHT_FINGERS], pose[0][RIGHT_FINGERS]):
             return pose, transl, moved
-        shift = target_shift(self.body, betas, pose[1], transl[1], task, surface, obj_r[0], obj_t[0],
-                             obj_r[1], obj_t[1] + moved).to(moved.dtype)
-        if float(shift.norm()) < 1e-3:
-            return pose, transl, moved
-        # no further than the hand and the object stay off the face
-        shift = shift * clear_of_head(self.body, betas, pose[1], transl[1], surface, obj_r[1],
-                                      obj_t[1] + moved, shift)
+        shift = off_the_face(self.body, betas, pose[1], transl[1]).to(moved.dtype)
+        if float(shift.norm()) == 0.0:
+            shift = target_shift(self.body, betas, pose[1], transl[1], task, surface, obj_r[0], obj_t[0],
+                                 obj_r[1], obj_t[1] + moved).to(moved.dtype)
+            if float(shift.norm()) < 1e-3:
+                return pose, transl, moved
+            # no further than the hand and the object stay off the face
+            shift = shift * clear_of_head(self.body, betas, pose[1], transl[1], surface, obj_r[1],
+                                          obj_t[1] + moved, shift)
         if float(shift.norm()) < 1e-3:
             return pose, transl, moved
         for frac in (1.0, 0.5):

@@ -23,6 +23,14 @@ carries it there (optim/carry.py, in the pipeline). The regions are the quality 
 The move stops short where the hand or the object would come nearer than :data:`FACE_GAP_M` to
 the head (:func:`clear_of_head`): a glass held at its bowl meets the lips only as far as the fingers
 round it let it (docs/task_target/: at full length the fingers went into the chin).
+Where the final keyframe already has the right hand inside the head (deeper than
+:data:`BACK_OFF_DEPTH_M`: a mug held by a claw on its rim, brought to the mouth by the sampler,
+puts the fingers over the opening into the nose), it is moved out along the head's forward axis
+until nothing is deeper than :data:`TOUCH_M` (:func:`off_the_face`, at most :data:`BACK_OFF_MAX_M`)
+instead: a cup short of the mouth, not a hand through the face. Depth is the nearest head vertex's
+normal sign test of the quality suite (geometry/inside.py, quality/face.py), the hand only as
+there: near the lips it reads an object pushed into the mouth shallow (a 1.5 cm cup centred on
+the lip markers reads 2-4 mm), and the rim belongs at the lips.
 
 Pour (the opening over the table, tilted) and offhand (the left hand's grasp) have no target here:
 both rest on the object's rotation or the other hand, which an arm carry cannot change.
@@ -39,6 +47,7 @@ from scipy.spatial import cKDTree
 from torch import Tensor
 
 from ..body.skeleton import JOINT_INDEX as J
+from ..geometry.inside import depth_inside, vertex_normals
 from ..geometry.rotations import rot6d_to_matrix
 
 MOUTH_GAP_M = 0.015       # rim to the lip markers' mean (the check: <= 5 cm)
@@ -53,7 +62,13 @@ TARGET_TASKS = ("drink", "pass", "inspect", "lift")
 FACE_GAP_M = 0.008        # the hand and the object stay this far off the head's surface
 HEAD_JOINTS = ("neck", "head", "jaw", "left_eye_smplhf", "right_eye_smplhf")
 STEPS = 20                # the move is checked at every 1/STEPS of its length
+BACK_OFF_MAX_M = 0.10     # off_the_face moves the object at most this far out,
+BACK_OFF_STEP_M = 0.005   # in steps of this,
+BACK_OFF_DEPTH_M = 0.005  # where the hand or the object is deeper than this inside the head,
+TOUCH_M = 0.002           # until nothing is deeper than this (touching: lips and chin give)
+NEAR_M = 0.04             # (the depth test counts points this near the head's surface)
 _HEAD: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_FACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 MOUTH_MARKERS = tuple(f"MTH{i}" for i in range(1, 9))
 
 
@@ -128,30 +143,101 @@ def head_ids(body) -> Tensor:
     return _HEAD[body]
 
 
+def _held_and_head(body, betas: Tensor, pose: Tensor, transl: Tensor, surface: Tensor, rot: Tensor,
+                   t: Tensor) -> tuple[Tensor, Tensor]:
+    """The keyframe's right hand with the held object ((H + M, 3): the hand's vertices, then the
+    object's surface points at (rot, t)) and the head's vertices (N, 3)."""
+    b, p, tr = betas[None].float(), pose[None].float(), transl[None].float()
+    head = body.vertices_at(head_ids(body), b, p, tr)[0]                     # (N, 3)
+    hand = body.vertices_at(body.rhand_ids, b, p, tr)[0]                     # (H, 3)
+    return torch.cat([hand, surface.float() @ rot.float().T + t.float()]), head
+
+
+def _hits(held: Tensor, head: Tensor, moves: Tensor) -> np.ndarray:
+    """(S,) bool: which of the rigid ``moves`` (S, 3) of ``held`` (P, 3) bring a point within
+    :data:`FACE_GAP_M` of ``head`` (N, 3). Only points that can come within the gap are
+    compared (exact: a point farther than the largest move plus the gap from the other set's
+    bounding box never gets nearer than the gap), each moved point's nearest head vertex from a
+    k-d tree (exact per pair, so no rounding that depends on the sizes)."""
+    reach = float(moves.norm(dim=-1).max()) + FACE_GAP_M
+    held = held[((held >= head.amin(0) - reach) & (held <= head.amax(0) + reach)).all(-1)]
+    none = np.zeros(len(moves), dtype=bool)
+    if len(held) == 0:
+        return none
+    lo = (held[None] + moves[:, None]).amin((0, 1)) - FACE_GAP_M
+    hi = (held[None] + moves[:, None]).amax((0, 1)) + FACE_GAP_M
+    head = head[((head >= lo) & (head <= hi)).all(-1)]
+    if len(head) == 0:
+        return none
+    moved = held.double().numpy()[None] + moves.double().numpy()[:, None]    # (S, P, 3)
+    d, _ = cKDTree(head.double().numpy()).query(moved.reshape(-1, 3), distance_upper_bound=FACE_GAP_M)
+    return (d < FACE_GAP_M).reshape(len(moves), -1).any(1)
+
+
 def clear_of_head(body, betas: Tensor, pose: Tensor, transl: Tensor, surface: Tensor, rot: Tensor,
                   t: Tensor, shift: Tensor) -> float:
     """The share (0-1) of ``shift`` that the held object (surface points (M, 3), object frame, at
     (rot, t)) and the right hand of the keyframe (pose (55, 6), transl (3,)), moved rigidly with
     it, can go before either comes within :data:`FACE_GAP_M` of the head's vertices. The carried
     arm keeps the wrist-to-object transform, so the hand moves with the object."""
+    held, head = _held_and_head(body, betas, pose, transl, surface, rot, t)
+    steps = torch.arange(1, STEPS + 1, dtype=torch.float32)[:, None] / STEPS   # (S, 1)
+    hit = np.flatnonzero(_hits(held, head, steps * shift.float()))
+    return 1.0 if len(hit) == 0 else int(hit[0]) / STEPS
+
+
+def head_faces(body) -> Tensor:
+    """(F, 3) the body's faces among :func:`head_ids`, as positions within it (cached)."""
+    if body not in _FACES:
+        ids = head_ids(body)
+        pos = torch.full((int(body.data.weights.shape[0]),), -1, dtype=torch.long)
+        pos[ids] = torch.arange(len(ids))
+        f = pos[torch.as_tensor(body.faces, dtype=torch.long)]
+        _FACES[body] = f[(f >= 0).all(1)]
+    return _FACES[body]
+
+
+def _depths(held: Tensor, head: Tensor, normals: Tensor, moves: Tensor) -> Tensor:
+    """(S,) the deepest point of ``held`` (P, 3) inside the head (vertices (D, 3) and their normals)
+    after each rigid move (S, 3). Only points and vertices within reach of each other are compared
+    (exact: a vertex farther than NEAR_M from every moved point is no point's counted nearest)."""
+    reach = float(moves.norm(dim=-1).max()) + NEAR_M
+    held = held[((held >= head.amin(0) - reach) & (held <= head.amax(0) + reach)).all(-1)]
+    out = torch.zeros(len(moves))
+    if len(held) == 0:
+        return out
+    moved = held[None] + moves[:, None]                                      # (S, P, 3)
+    lo, hi = moved.amin((0, 1)) - NEAR_M, moved.amax((0, 1)) + NEAR_M
+    sel = ((head >= lo) & (head <= hi)).all(-1)
+    if not bool(sel.any()):
+        return out
+    n = len(moves)
+    return depth_inside(moved, head[sel][None].expand(n, -1, -1), normals[sel][None].expand(n, -1, -1),
+                        NEAR_M).amax(-1)
+
+
+def back_off(points: Tensor, head: Tensor, normals: Tensor, look: Tensor) -> Tensor:
+    """(3,) the shortest move along ``look`` (3,) (in :data:`BACK_OFF_STEP_M` steps, at most
+    :data:`BACK_OFF_MAX_M`) after which none of ``points`` (P, 3) is deeper than :data:`TOUCH_M`
+    inside the head (vertices (D, 3) and their normals); zeros where none is deeper than
+    :data:`BACK_OFF_DEPTH_M` or no such move gets them out."""
+    out = torch.zeros(3, dtype=torch.float32)
+    if float(_depths(points, head, normals, out[None])[0]) <= BACK_OFF_DEPTH_M:
+        return out
+    look = look / look.norm().clamp_min(1e-9)
+    k = round(BACK_OFF_MAX_M / BACK_OFF_STEP_M)
+    moves = torch.arange(1, k + 1, dtype=torch.float32)[:, None] * BACK_OFF_STEP_M * look   # (k, 3)
+    ok = (_depths(points, head, normals, moves) <= TOUCH_M).nonzero()
+    return moves[int(ok[0, 0])] if len(ok) else out
+
+
+def off_the_face(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
+    """(3,) :func:`back_off` of the keyframe's right hand (pose (55, 6), transl (3,)) along the
+    head's forward axis: the move of the held object (and the carried hand with it) that takes
+    the hand out of the face. The hand only, as the quality suite's measure (quality/face.py):
+    the object's rim belongs at the lips, and there the sign test reads shallow."""
     b, p, tr = betas[None].float(), pose[None].float(), transl[None].float()
     head = body.vertices_at(head_ids(body), b, p, tr)[0]                     # (N, 3)
     hand = body.vertices_at(body.rhand_ids, b, p, tr)[0]                     # (H, 3)
-    held = torch.cat([hand, surface.float() @ rot.float().T + t.float()])     # (H + M, 3)
-    shift = shift.float()
-    # only points that can come within the gap are compared (exact: a point farther than the move
-    # plus the gap from the other set's bounding box never gets nearer than the gap)
-    reach = float(shift.norm()) + FACE_GAP_M
-    held = held[((held >= head.amin(0) - reach) & (held <= head.amax(0) + reach)).all(-1)]
-    if len(held) == 0:
-        return 1.0
-    swept = torch.cat([held, held + shift])
-    head = head[((head >= swept.amin(0) - FACE_GAP_M) & (head <= swept.amax(0) + FACE_GAP_M)).all(-1)]
-    if len(head) == 0:
-        return 1.0
-    steps = np.arange(1, STEPS + 1)[:, None, None] / STEPS                   # (S, 1, 1)
-    moved = held.double().numpy()[None] + steps * shift.double().numpy()     # (S, P, 3)
-    # each moved point's nearest head vertex (a k-d tree: exact per pair, any sizes)
-    d, _ = cKDTree(head.double().numpy()).query(moved.reshape(-1, 3), distance_upper_bound=FACE_GAP_M)
-    hit = np.flatnonzero((d < FACE_GAP_M).reshape(STEPS, -1).any(1))
-    return 1.0 if len(hit) == 0 else int(hit[0]) / STEPS
+    normals = vertex_normals(head[None], head_faces(body))[0]
+    return back_off(hand, head, normals, _body_points(body, betas, pose, transl)["look"])

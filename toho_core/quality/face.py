@@ -8,7 +8,8 @@ Per manipulation frame where the right hand comes within :data:`NEAR_M` of the h
 skinned mostly to the head, the jaw or the eyes, ``BodyIndex.head``): each hand vertex's nearest
 head vertex and that vertex's outward normal (the area-weighted normals of the posed head faces);
 a hand vertex is inside by ``-(p - v) . n`` where that is positive (the nearest-point sign test of
-a closed surface, good near it; only vertices within :data:`NEAR_M` of the head count). A take has
+a closed surface, good near it, geometry/inside.py; only vertices within :data:`NEAR_M` of the head
+count; it reads shallow where a point has passed the lips into the mouth). A take has
 the hand in the face when the depth passes :data:`FACE_TOL_M` in any frame. The tolerance is 1 cm,
 twice the body-table one: lips, cheeks and chin are soft and a finger resting on them sinks in, and
 the nearest-vertex sign test reads a few millimetres deep where the surface is concave (lip corners,
@@ -22,20 +23,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..geometry.inside import depth_inside, vertex_normals
 from .kinematics import TakeKinematics
 
 FACE_TOL_M = 0.01
 NEAR_M = 0.04
-
-
-def _vertex_normals(v: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
-    """(M, D, 3) posed vertices, (F, 3) faces -> (M, D, 3) unit area-weighted vertex normals."""
-    a, b, c = (v[:, faces[:, i]] for i in range(3))
-    fn = torch.cross(b - a, c - a, dim=-1)                                 # (M, F, 3), |.| = 2 area
-    n = torch.zeros_like(v)
-    for i in range(3):
-        n.index_add_(1, faces[:, i], fn)
-    return n / n.norm(dim=-1, keepdim=True).clamp_min(1e-12)
 
 
 def hand_in_face(k: TakeKinematics) -> dict:
@@ -52,11 +44,8 @@ def hand_in_face(k: TakeKinematics) -> dict:
         return out
     h = torch.as_tensor(hand[sel])
     v = torch.as_tensor(head[sel])
-    n = _vertex_normals(v, torch.as_tensor(k.index.head_faces, dtype=torch.long))
-    d, j = torch.cdist(h, v).min(-1)                                        # (S, H)
-    vj = torch.gather(v, 1, j[..., None].expand(-1, -1, 3))
-    nj = torch.gather(n, 1, j[..., None].expand(-1, -1, 3))
-    depth = (-((h - vj) * nj).sum(-1)).clamp_min(0) * (d < NEAR_M)         # (S, H)
+    n = vertex_normals(v, torch.as_tensor(k.index.head_faces, dtype=torch.long))
+    depth = depth_inside(h, v, n, NEAR_M)                                  # (S, H)
     per = depth.amax(-1).double().numpy()                                   # (S,)
     i = int(per.argmax())
     out.update(max_m=round(float(per[i]), 4), frame=int(k.hand_frames[sel[i]]),
