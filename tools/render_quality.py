@@ -46,7 +46,8 @@ def take_object(take, f: int) -> np.ndarray:
 def _camera(take, verts: np.ndarray, f: int, view: str, focus: np.ndarray | None):
     """Eye and focus for one panel: 'side' (from the body's right), 'front', 'hand' (close-up;
     'hand_left' from the left), 'profile' (the head and the object at it, from the right),
-    'feet' (close-up of the feet against the floor)."""
+    'feet' (close-up of the feet against the floor), 'face' (the head and the object at it, from
+    in front and to the right)."""
     r = rot6d_to_matrix(take.pose[f, 0].double()).numpy()
     fwd = r[:, 2] * np.array([1, 0, 1])
     fwd /= max(np.linalg.norm(fwd), 1e-9)
@@ -60,6 +61,9 @@ def _camera(take, verts: np.ndarray, f: int, view: str, focus: np.ndarray | None
         c = focus if focus is not None else take.obj_transl[f].double().numpy()
         side = right if view == "hand" else -right
         return c + 0.42 * side + 0.22 * np.array([0, 1, 0]) + 0.2 * fwd, c
+    if view == "face":   # the head and what is held at it from in front and to the right
+        c = focus if focus is not None else take.obj_transl[f].double().numpy()
+        return c + 0.6 * fwd + 0.3 * right + np.array([0, 0.08, 0]), c
     if view == "profile":   # the head and what is held at it, level, from the body's right
         c = focus if focus is not None else take.obj_transl[f].double().numpy()
         return c + 0.8 * right + 0.05 * fwd + np.array([0, 0.04, 0]), c

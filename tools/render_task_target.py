@@ -28,7 +28,7 @@ from render_quality import render_take
 def _focus(body, take, f: int, view: str):
     """Between the object and the mouth in a profile (both in the picture), else the object."""
     obj = take.obj_transl[f].double().numpy()
-    if view != "profile":
+    if view not in ("profile", "face"):
         return obj
     m = body.markers(take.betas.reshape(1, -1).float(), take.pose[f:f + 1].float(), take.transl[f:f + 1].float())
     mouth = m[0, [body.marker_index[f"MTH{i}"] for i in range(1, 9)]].mean(0).double().numpy()
@@ -41,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs/task_target")
     ap.add_argument("--variant", type=int, default=0, help="which variant (seeds n .. n+variant)")
     ap.add_argument("--only", choices=("off", "on"), help="one of the two takes")
+    ap.add_argument("--view", help="another view than the task's (render_quality.py: face, hand, ...)")
     a = ap.parse_args(argv)
     from toho_core.evaluation.quality import grid, make_scene
     from toho_core.pipeline import Pipeline
@@ -57,8 +58,9 @@ def main(argv: list[str] | None = None) -> int:
             g, e = int(manip[0]), int(manip[-1])
             frames = sorted({g + (e - g) // 2, g + 3 * (e - g) // 4, e - 8, e - 3, e})
             what = f"targets {'on' if on else 'off'}: {scene.task} {scene.object.source}, s{n:03d}v{a.variant}"
-            view = {"pass": "front", "drink": "profile", "inspect": "profile"}.get(scene.task, "hand")
-            render_take(pipe.body, take, frames, scene.table, out / f"{'on' if on else 'off'}_{n}v{a.variant}.png",
+            view = a.view or {"pass": "front", "drink": "profile", "inspect": "profile"}.get(scene.task, "hand")
+            name = f"{'on' if on else 'off'}_{n}v{a.variant}{'_' + a.view if a.view else ''}.png"
+            render_take(pipe.body, take, frames, scene.table, out / name,
                         view=view, title=what, focus=_focus(pipe.body, take, e, view), size=(1500, 380))
             print(n, what)
     return 0
