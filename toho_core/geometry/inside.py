@@ -8,7 +8,9 @@ task targets' back-off, optim/task_target.py); only points within ``near`` of th
 
 from __future__ import annotations
 
+import numpy as np
 import torch
+from scipy.spatial import cKDTree
 from torch import Tensor
 
 
@@ -29,3 +31,15 @@ def depth_inside(p: Tensor, v: Tensor, n: Tensor, near: float) -> Tensor:
     vj = torch.gather(v, 1, j[..., None].expand(-1, -1, 3))
     nj = torch.gather(n, 1, j[..., None].expand(-1, -1, 3))
     return (-((p - vj) * nj).sum(-1)).clamp_min(0) * (d < near)
+
+
+def depth_inside_tree(p: np.ndarray, v: np.ndarray, n: np.ndarray, near: float) -> np.ndarray:
+    """:func:`depth_inside` of one surface for many points, the nearest vertex from a k-d tree:
+    (P, 3) points, (D, 3) vertices and their normals -> (P,) depths (exact per pair; for the
+    planners, which ask for thousands of moved points at once)."""
+    d, j = cKDTree(v).query(p, distance_upper_bound=near)                  # j = D where d > near
+    inside = d < near
+    out = np.zeros(len(p))
+    jj = j[inside]
+    out[inside] = np.maximum(-((p[inside] - v[jj]) * n[jj]).sum(-1), 0.0)
+    return out

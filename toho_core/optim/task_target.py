@@ -47,7 +47,7 @@ from scipy.spatial import cKDTree
 from torch import Tensor
 
 from ..body.skeleton import JOINT_INDEX as J
-from ..geometry.inside import depth_inside, vertex_normals
+from ..geometry.inside import depth_inside_tree, vertex_normals
 from ..geometry.rotations import rot6d_to_matrix
 
 MOUTH_GAP_M = 0.015       # rim to the lip markers' mean (the check: <= 5 cm)
@@ -199,21 +199,15 @@ def head_faces(body) -> Tensor:
 
 def _depths(held: Tensor, head: Tensor, normals: Tensor, moves: Tensor) -> Tensor:
     """(S,) the deepest point of ``held`` (P, 3) inside the head (vertices (D, 3) and their normals)
-    after each rigid move (S, 3). Only points and vertices within reach of each other are compared
-    (exact: a vertex farther than NEAR_M from every moved point is no point's counted nearest)."""
+    after each rigid move (S, 3). Only points within reach of the head are compared (exact: a
+    point farther than NEAR_M from every vertex does not count)."""
     reach = float(moves.norm(dim=-1).max()) + NEAR_M
     held = held[((held >= head.amin(0) - reach) & (held <= head.amax(0) + reach)).all(-1)]
-    out = torch.zeros(len(moves))
     if len(held) == 0:
-        return out
-    moved = held[None] + moves[:, None]                                      # (S, P, 3)
-    lo, hi = moved.amin((0, 1)) - NEAR_M, moved.amax((0, 1)) + NEAR_M
-    sel = ((head >= lo) & (head <= hi)).all(-1)
-    if not bool(sel.any()):
-        return out
-    n = len(moves)
-    return depth_inside(moved, head[sel][None].expand(n, -1, -1), normals[sel][None].expand(n, -1, -1),
-                        NEAR_M).amax(-1)
+        return torch.zeros(len(moves))
+    moved = held.double().numpy()[None] + moves.double().numpy()[:, None]    # (S, P, 3)
+    d = depth_inside_tree(moved.reshape(-1, 3), head.double().numpy(), normals.double().numpy(), NEAR_M)
+    return torch.as_tensor(d.reshape(len(moves), -1).max(1), dtype=torch.float32)
 
 
 def back_off(points: Tensor, head: Tensor, normals: Tensor, look: Tensor) -> Tensor:
