@@ -590,14 +590,16 @@ class Pipeline:
         """A variant's carried keyframes (pose (2, 55, 6), transl (2, 3), scene frame; the final
         object moved by ``moved`` (3,)) with the object brought into the task's target region at
         the final keyframe (optim/task_target.py) and the right arm carrying it there. Only where
-        the final keyframe carries the first grasp (its fingers are the first's), the arm reaches
-        without a step and within its ranges, and the object stays out of the table; the move stops
-        where the hand or the object would touch the face; else half of it is tried, then none.
-        A keyframe whose hand is in the face already is moved out of it instead."""
+        the final keyframe carries the first grasp (its fingers are the first's) and is no
+        handover, the arm reaches without a step and within its ranges, and the object stays out
+        of the table; the move stops where the hand or the object would touch the face; else half
+        of it is tried, then none. A keyframe whose hand is in the face already is moved out of it
+        instead."""
         from .optim.carry import place_carried_hand
         from .optim.task_target import clear_of_head, off_the_face, target_shift
         obj_t, obj_r, _ = cond
-        if not torch.equal(pose[1][RIGHT_FINGERS], pose[0][RIGHT_FINGERS]):
+        # a handover's final keyframe has the left hand refined onto the object where it is
+        if task in HANDOVER_TASKS or not torch.equal(pose[1][RIGHT_FINGERS], pose[0][RIGHT_FINGERS]):
             return pose, transl, moved
         shift = off_the_face(self.body, betas, pose[1], transl[1]).to(moved.dtype)
         if float(shift.norm()) == 0.0:
