@@ -33,7 +33,9 @@ there: near the lips it reads an object pushed into the mouth shallow (a 1.5 cm 
 the lip markers reads 2-4 mm), and the rim belongs at the lips.
 
 Pour (the opening over the table, tilted) and offhand (the left hand's grasp) have no target here:
-both rest on the object's rotation or the other hand, which an arm carry cannot change.
+both rest on the object's rotation or the other hand, which an arm carry cannot change. A pour's
+hand is still moved out of the face; a handover's final keyframe is never moved (its left hand
+holds the object where it is).
 """
 
 from __future__ import annotations
