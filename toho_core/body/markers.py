@@ -17,6 +17,8 @@ from ..paths import asset
 FOOT_CONTACT = ("LHEL", "RHEL", "LMT1", "LMT5", "LTOE", "RMT1", "RMT5", "RTOE")
 RIGHT_FINGERTIPS = ("RTHM4", "RIDX3", "RMID3", "RRNG3", "RPNK3")
 RIGHT_PALM = "RIHAND"  # inner (palmar) hand marker; the palm reference of the object motion
+MOUTH_MARKERS = tuple(f"MTH{i}" for i in range(1, 9))   # the eight lip markers round the mouth
+EYE_MARKERS = ("LEYE1", "LEYE2", "REYE1", "REYE2")       # the upper and lower eyelids
 
 
 @lru_cache(maxsize=1)

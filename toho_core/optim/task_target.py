@@ -48,9 +48,11 @@ import torch
 from scipy.spatial import cKDTree
 from torch import Tensor
 
+from ..body.markers import EYE_MARKERS, MOUTH_MARKERS
 from ..body.skeleton import JOINT_INDEX as J
 from ..geometry.inside import depth_inside_tree, vertex_normals
 from ..geometry.rotations import rot6d_to_matrix
+from .grasp import dominant_joints
 
 MOUTH_GAP_M = 0.015       # rim to the lip markers' mean (the check: <= 5 cm)
 PASS_AHEAD_M = 0.42       # (the check: >= 0.35 m)
@@ -71,7 +73,6 @@ TOUCH_M = 0.002           # until nothing is deeper than this (touching: lips an
 NEAR_M = 0.04             # (the depth test counts points this near the head's surface)
 _HEAD: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _FACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-MOUTH_MARKERS = tuple(f"MTH{i}" for i in range(1, 9))
 
 
 def _body_points(body, betas: Tensor, pose: Tensor, transl: Tensor) -> dict[str, Tensor]:
@@ -81,7 +82,7 @@ def _body_points(body, betas: Tensor, pose: Tensor, transl: Tensor) -> dict[str,
     markers = body.markers(b, p, t)[0]                                        # (99, 3)
     idx = body.marker_index
     mouth = markers[[idx[n] for n in MOUTH_MARKERS]].mean(0)
-    eyes = markers[[idx[n] for n in ("LEYE1", "LEYE2", "REYE1", "REYE2")]].mean(0)
+    eyes = markers[[idx[n] for n in EYE_MARKERS]].mean(0)
     rots = rel[0, :, :3, :3]
     return {"mouth": mouth, "eyes": eyes, "look": rots[J["head"]][:, 2], "pelvis": joints[0, 0],
             "forward": rots[0][:, 2]}
@@ -140,8 +141,7 @@ def target_shift(body, betas: Tensor, pose: Tensor, transl: Tensor, task: str, s
 def head_ids(body) -> Tensor:
     """(N,) the vertices skinned mostly to the neck, head, jaw or eyes (cached on the body)."""
     if body not in _HEAD:
-        dominant = torch.as_tensor(body.data.weights).argmax(1)
-        _HEAD[body] = torch.nonzero(torch.isin(dominant, torch.tensor([J[n] for n in HEAD_JOINTS]))).flatten()
+        _HEAD[body] = torch.as_tensor(np.flatnonzero(np.isin(dominant_joints(body), [J[n] for n in HEAD_JOINTS])))
     return _HEAD[body]
 
 
@@ -155,24 +155,27 @@ def _held_and_head(body, betas: Tensor, pose: Tensor, transl: Tensor, surface: T
     return torch.cat([hand, surface.float() @ rot.float().T + t.float()]), head
 
 
+def _near(points: Tensor, other: Tensor, margin: float) -> Tensor:
+    """(P, 3) ``points`` within ``margin`` of ``other``'s (Q, 3) bounding box: the only ones that
+    can come within ``margin`` of one of them (exact)."""
+    return points[((points >= other.amin(0) - margin) & (points <= other.amax(0) + margin)).all(-1)]
+
+
 def _hits(held: Tensor, head: Tensor, moves: Tensor) -> np.ndarray:
     """(S,) bool: which of the rigid ``moves`` (S, 3) of ``held`` (P, 3) bring a point within
     :data:`FACE_GAP_M` of ``head`` (N, 3). Only points that can come within the gap are
-    compared (exact: a point farther than the largest move plus the gap from the other set's
-    bounding box never gets nearer than the gap), each moved point's nearest head vertex from a
-    k-d tree (exact per pair, so no rounding that depends on the sizes)."""
-    reach = float(moves.norm(dim=-1).max()) + FACE_GAP_M
-    held = held[((held >= head.amin(0) - reach) & (held <= head.amax(0) + reach)).all(-1)]
+    compared (:func:`_near`: a point farther than the largest move plus the gap from the other
+    set's bounding box never gets nearer than the gap), each moved point's nearest head vertex
+    from a k-d tree (exact per pair, so no rounding that depends on the sizes)."""
     none = np.zeros(len(moves), dtype=bool)
+    held = _near(held, head, float(moves.norm(dim=-1).max()) + FACE_GAP_M)
     if len(held) == 0:
         return none
-    lo = (held[None] + moves[:, None]).amin((0, 1)) - FACE_GAP_M
-    hi = (held[None] + moves[:, None]).amax((0, 1)) + FACE_GAP_M
-    head = head[((head >= lo) & (head <= hi)).all(-1)]
+    moved = (held.double()[None] + moves.double()[:, None]).reshape(-1, 3)   # (S * P, 3)
+    head = _near(head, moved, FACE_GAP_M)
     if len(head) == 0:
         return none
-    moved = held.double().numpy()[None] + moves.double().numpy()[:, None]    # (S, P, 3)
-    d, _ = cKDTree(head.double().numpy()).query(moved.reshape(-1, 3), distance_upper_bound=FACE_GAP_M)
+    d, _ = cKDTree(head.double().numpy()).query(moved.numpy(), distance_upper_bound=FACE_GAP_M)
     return (d < FACE_GAP_M).reshape(len(moves), -1).any(1)
 
 
@@ -203,8 +206,7 @@ def _depths(held: Tensor, head: Tensor, normals: Tensor, moves: Tensor) -> Tenso
     """(S,) the deepest point of ``held`` (P, 3) inside the head (vertices (D, 3) and their normals)
     after each rigid move (S, 3). Only points within reach of the head are compared (exact: a
     point farther than NEAR_M from every vertex does not count)."""
-    reach = float(moves.norm(dim=-1).max()) + NEAR_M
-    held = held[((held >= head.amin(0) - reach) & (held <= head.amax(0) + reach)).all(-1)]
+    held = _near(held, head, float(moves.norm(dim=-1).max()) + NEAR_M)
     if len(held) == 0:
         return torch.zeros(len(moves))
     moved = held.double().numpy()[None] + moves.double().numpy()[:, None]    # (S, P, 3)

@@ -25,14 +25,12 @@ import numpy as np
 import torch
 
 from ..body.data import farthest_point_ids
-from ..body.markers import marker_names
+from ..body.markers import EYE_MARKERS, MOUTH_MARKERS, marker_names
 from ..body.skeleton import JOINT_INDEX, LEFT_HAND_JOINTS
 from ..geometry.rotations import rot6d_to_matrix
 from ..optim.skinning import PartialSkinner
 
 Array = np.ndarray
-MOUTH_MARKERS = tuple(f"MTH{i}" for i in range(1, 9))
-EYE_MARKERS = ("LEYE1", "LEYE2", "REYE1", "REYE2")
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
 HEAD_JOINTS = ("head", "jaw", "left_eye_smplhf", "right_eye_smplhf")
 # Uniform subsample of the body surface for the table/floor tests: 2000 farthest points of the rest
