@@ -2,6 +2,7 @@
 out of the arm's reach is met by leaning the trunk in, the wrist keeps its bend, and
 generated takes at a tall table far in touch the object at the grasp."""
 
+import numpy as np
 import torch
 
 from toho_core.body.skeleton import JOINT_INDEX as J
@@ -53,3 +54,33 @@ def test_grasps_far_in_on_a_tall_table_touch_the_object(monkeypatch):
     assert all(held(inter) for inter in pipe.generate(scene, 3, seed=42))
     monkeypatch.setattr(grasp, "_reached", lambda body, betas, pose, *rest: pose)
     assert not any(held(inter) for inter in pipe.generate(scene, 3, seed=42))
+
+
+def test_placement_move_puts_the_offsets_points_on_the_surface():
+    """A hand 10 cm over a cylinder (a 10 cm mug) whose predicted offsets describe a side grasp
+    (three rows of points 3 cm apart, each 3-10 mm outside the side, pointing in) is moved down
+    onto the side, its top row below the rim; the nearest-point move (hand_move) stops at the rim
+    height, as the goal net's claws did (reach.placement_move, docs/goalnet_height.md)."""
+    import trimesh
+
+    from toho_core.geometry.sdf import ObjectSDF
+    from toho_core.optim.grasp import current_offsets
+    from toho_core.optim.reach import hand_move, placement_move
+    mesh = trimesh.creation.cylinder(radius=0.04, height=0.1, sections=48)
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))   # axis +Y
+    sdf = ObjectSDF(mesh)
+    ang = torch.linspace(-0.6, 0.6, 5).repeat(3)
+    gap = torch.linspace(0.003, 0.01, 15)
+    row = torch.tensor([-0.03, 0.0, 0.03]).repeat_interleave(5)
+    inward = torch.stack([torch.cos(ang), torch.zeros(15), torch.sin(ang)], -1)
+    pred = -gap[:, None] * inward                                          # (15, 3)
+    h = ((0.04 + gap)[:, None] * inward + torch.stack([torch.zeros(15), row + 0.10, torch.zeros(15)], -1))[None]
+    w = torch.full((1, 15), 1 / 15)
+    rot, t = torch.eye(3)[None], torch.zeros(1, 3)
+    move = placement_move(h, pred[None], w, sdf, rot, t)[0]
+    after = sdf.query_posed(h + pred[None] + move, rot, t)[0]
+    assert float(after.abs().max()) < 0.004, after
+    assert float(move[1]) < -0.075, move    # the top row (0.13 m) below the rim (0.05 m)
+    surf = torch.as_tensor(np.asarray(mesh.sample(4000)), dtype=torch.float32)[None]
+    near = hand_move(current_offsets(h, surf), pred[None], w)[0]
+    assert float(near[1]) > -0.065, near    # ~5 cm: the hand's points just reach the top

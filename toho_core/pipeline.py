@@ -233,6 +233,9 @@ class Pipeline:
         self.carry_grasp = True
         self.same_stance = True   # the final keyframe stands on the first's feet (motion/stance.py)
         self.task_targets = True  # the object is brought into its task's region (optim/task_target.py)
+        # the arm first puts the hand where the goal net's offsets head says (RefineConfig.place); off:
+        # measured, not adopted (docs/goalnet_height.md: task checks up, pop-free takes down)
+        self.place_hand = False
         self.sampler = sampler
         self.goalnet = goalnet
         self.inbetweener = inbetweener
@@ -468,7 +471,7 @@ class Pipeline:
             r_pose, r_transl, r_off = (torch.cat([getattr(r, f) for r in rows])
                                        for f in ("pose", "transl", "rhand_offsets"))
             ref = refine_grasps(self.body, bb, r_pose, r_transl, r_off, gobj, obj_r, obj_t, rhand99=rhand99,
-                                table=table, left=left)
+                                table=table, left=left, cfg=RefineConfig(place=self.place_hand))
             pose, transl = ref.pose.detach(), ref.transl.detach()
             ev = evaluate_grasps(self.body, bb, pose, transl, gobj, obj_r, obj_t, rhand99, left=left)
             ok = _valid_grasps(ev)

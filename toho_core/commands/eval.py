@@ -42,5 +42,8 @@ def add_parser(sub) -> None:
             q.add_argument("--no-task-targets", dest="task_targets", action="store_false",
                            help="leave the held object where the sampler put it (not brought to the "
                                 "mouth, the eyes, out in front: optim/task_target.py)")
+            q.add_argument("--place-hand", dest="place_hand", action="store_true",
+                           help="experimental: the arm first puts the hand where the goal net's offsets "
+                                "put it on the object (docs/goalnet_height.md; not the default)")
         q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

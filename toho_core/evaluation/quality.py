@@ -227,7 +227,8 @@ def pskl_vs_corpus(folder: str, body, approach_joints: list[np.ndarray], window:
 def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None = None,
                   k: int = K_VARIANTS, data: str | None = None, per_frame: bool = False,
                   progress: bool = True, plant_feet: bool = True, clear_table: bool = True,
-                  hold_grip: bool = True, carry_grasp: bool = True, task_targets: bool = True) -> dict:
+                  hold_grip: bool = True, carry_grasp: bool = True, task_targets: bool = True,
+                  place_hand: bool = False) -> dict:
     import torch
 
     from ..pipeline import Pipeline
@@ -236,6 +237,7 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
     pipe = Pipeline.load(weights, smplx_dir)
     pipe.carry_grasp = carry_grasp
     pipe.task_targets = task_targets
+    pipe.place_hand = place_hand
     cfg = QualityConfig(per_frame=per_frame)
     cells = grid()[:limit] if limit else grid()
     rows, scenes, approach_joints = [], [], []
@@ -267,7 +269,8 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
                   flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "weights": str(pipe.weights_dir), "body": pipe.body.name,
            "k": k, "seed": seed, "plant_feet": plant_feet, "clear_table": clear_table, "hold_grip": hold_grip,
-           "carry_grasp": carry_grasp, "task_targets": task_targets, "scenes": len(cells),
+           "carry_grasp": carry_grasp, "task_targets": task_targets, "place_hand": place_hand,
+           "scenes": len(cells),
            "takes_count": len(rows),
            "layouts": [lay.__dict__ for lay in LAYOUTS],
            "summary": summarize(rows, scenes), "scenes_diversity": scenes, "takes": rows}
@@ -295,7 +298,8 @@ def run(args) -> int:
                         data=getattr(args, "data", None), plant_feet=getattr(args, "plant_feet", True),
                         clear_table=getattr(args, "clear_table", True), hold_grip=getattr(args, "hold_grip", True),
                         carry_grasp=getattr(args, "carry_grasp", True),
-                        task_targets=getattr(args, "task_targets", True))
+                        task_targets=getattr(args, "task_targets", True),
+                        place_hand=getattr(args, "place_hand", False))
     print(format_table(res))
     if args.json:   # ~200 takes x every measure: one line per take keeps the file small and diffable
         import json

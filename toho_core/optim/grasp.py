@@ -90,6 +90,9 @@ class RefineConfig:
     n_lhold_verts: int = 200       # a holding left hand's points (handover rows; every row skins them)
     reach: bool = False            # a hand far from the object is first brought to it (optim/reach.py;
                                    # the pipeline's retry of a grasp that missed)
+    place: bool = False            # first move the right arm where the goal net's offsets put the hand
+                                   # on the object (reach.placement_move), where that is > place_min
+    place_min: float = 0.02        # (m)
 
 
 @dataclass
@@ -454,6 +457,25 @@ def _reached(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, su
     return pose
 
 
+def _placed(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, obj, obj_rot: Tensor,
+            obj_t: Tensor, pred: Tensor, w_off: Tensor, left: Tensor | None, least: float) -> Tensor:
+    """(B, 55, 6) ``pose`` with each right hand whose predicted offsets put it more than ``least``
+    from where it is moved there by the arm (optim/reach.py); left-holding rows are left alone."""
+    from .reach import placement_move, reach_object
+    with torch.no_grad():
+        v0, _, _ = sk(rot6d_to_matrix(pose), transl)
+    move = placement_move(v0[:, sl["rhand99"]], pred, w_off, obj.sdf, obj_rot, obj_t)   # (B, 3)
+    far = move.norm(dim=-1) > least
+    if left is not None:
+        far = far & ~left
+    if not bool(far.any()):
+        return pose
+    pose = pose.clone()
+    for i in far.nonzero()[:, 0].tolist():
+        pose[i] = reach_object(body, betas[i], pose[i], transl[i], move[i])[0]
+    return pose
+
+
 def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand99, cfg, table,
             left: Tensor | None = None) -> RefineResult:
     parts = body_parts(body, rhand99, cfg.n_hand_verts, cfg.n_body_verts, cfg.n_lhand_verts)
@@ -480,6 +502,8 @@ def _refine(body, betas, pose, transl, pred_offsets, obj, obj_rot, obj_t, rhand9
     w_off = w_off / w_off.sum(-1, keepdim=True)
     if cfg.reach:   # closed form: a hand far from the object is brought to it (the trunk leans in)
         pose0 = _reached(body, betas, pose0, t0, sk, sl, surf, pred, w_off, left)
+    elif cfg.place:  # closed form: the hand put where the offsets head says it belongs
+        pose0 = _placed(body, betas, pose0, t0, sk, sl, obj, obj_rot, obj_t, pred, w_off, left, cfg.place_min)
     joints = OPT_JOINTS if left is None else OPT_JOINTS + LEFT_FINGER_JOINTS
     opt_j = torch.tensor(joints)
     scale = torch.tensor([_joint_lr(cfg, j) for j in joints])[None, :, None]  # (1, J, 1)

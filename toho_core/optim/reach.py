@@ -39,6 +39,7 @@ Tensor = torch.Tensor
 REACH_MIN_M = 0.04      # a hand nearer than this is left to the refinement
 LEAN_MAX_DEG = 30.0     # the most the trunk leans in for a reach
 LEAN_STEP_DEG = 2.0
+PLACE_ITERS = 30        # projection steps of placement_move
 SPINE = (J["spine1"], J["spine2"], J["spine3"])
 
 
@@ -46,6 +47,29 @@ def hand_move(cur: Tensor, pred: Tensor, w: Tensor) -> Tensor:
     """(B, H, 3) current and predicted hand-to-object offsets, (B, H) weights (summing to 1) ->
     (B, 3) the hand's translation that brings the current offsets nearest the predicted ones."""
     return (w[..., None] * (cur - pred)).sum(1)
+
+
+def placement_move(h: Tensor, pred: Tensor, w: Tensor, sdf, rot: Tensor, t: Tensor,
+                   iters: int = PLACE_ITERS) -> Tensor:
+    """(B, H, 3) hand points, their predicted offsets to the object, (B, H) weights (summing to 1),
+    the object's SDF at pose (rot (B, 3, 3), t (B, 3)) -> (B, 3) the hand's rigid translation
+    that puts each point plus its predicted offset on the object's surface (weighted least
+    squares, projected along the SDF's gradient, starting from no move).
+
+    Why not :func:`hand_move`: it pairs each point with its *current* nearest surface point, so a
+    hand over a mug's rim (the goal net's pose head keeps the hand at a middle height whatever the
+    table's) reads as nearly in place. The offsets head is object-relative and says where the hand
+    belongs (docs/goalnet_height.md): its points, put on the surface, lie 10-17 cm lower there."""
+    move = torch.zeros_like(t)
+    target = (h + pred).detach()
+    for _ in range(iters):
+        with torch.enable_grad():
+            p = (target + move[:, None]).requires_grad_(True)
+            d = sdf.query_posed(p, rot, t)                                   # (B, H)
+            (g,) = torch.autograd.grad(d.sum(), p)
+        n = torch.nn.functional.normalize(g, dim=-1)
+        move = move - (w[..., None] * d.detach()[..., None] * n).sum(1)
+    return move
 
 
 def _axis_angle(axis: Tensor, ang: float) -> Tensor:
