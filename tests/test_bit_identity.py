@@ -30,7 +30,10 @@ offhand hands the object to the left hand; offhand takes hand over: motion/hando
 last the same day for issue #15 with report numbers added only (the hand in the face, the drink's
 facing; the motions and every earlier number unchanged), and last the same day for issue #15
 (deliberate: task targets, optim/task_target.py; the default drink's final keyframe had the hand
-in the face and now holds the mug out of it): the default
+in the face and now holds the mug out of it), and last the same day for issue #15 (deliberate:
+the hand kept out of the object on its way into the grasp, motion/way_in.py, which moves the pass
+case's hand; with it off the motions were bit-identical and only the report's new way-in numbers
+were added): the default
 scene (``Scene()``, the studio's "new scene": mug on the
 table, human 2 m away) with the bundled body and weights, four tasks, one variant each at a fixed
 seed, rendered at two frame counts and timings. It holds the saved plan (grasp keyframes, goal-net

@@ -236,6 +236,8 @@ class Pipeline:
         # the arm first puts the hand where the goal net's offsets head says (RefineConfig.place); off:
         # measured, not adopted (docs/goalnet_height.md: task checks up, pop-free takes down)
         self.place_hand = False
+        self.way_in = True         # the hand kept out of the object on its way in (motion/way_in.py; a
+                                   # clean-up in the arm lift: render(clear_table=False) shows the INR's arm)
         self.sampler = sampler
         self.goalnet = goalnet
         self.inbetweener = inbetweener
@@ -835,6 +837,8 @@ class Pipeline:
         manipulation = Segment("manipulation", man_w, durations[1], bounds=man_bounds)
         approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas, scene)
         approach.arm_lift, manipulation.arm_lift = self._arm_lifts([approach, manipulation], betas, scene)
+        if self.way_in:
+            approach.arm_lift = self._way_in(approach, betas, gobj, rot0_w, t0_w, scene)
         _add_time(stages, "inbetween_s", t)
         inter = Interaction(
             name=name or variant.name or f"variant {variant.seed}", task=scene.task, body=self.body,
@@ -957,6 +961,33 @@ class Pipeline:
                 lift = kept_at(lift, [handover], seg.duration_s)
             out.append(lift)
         return out
+
+    def _way_in(self, seg: Segment, betas: Tensor, gobj, obj_rot: Tensor, obj_t: Tensor, scene: Scene):
+        """The approach's arm lift with the right hand kept out of the object on its way into the
+        grasp (motion/way_in.py), planned on the approach as rendered (feet planted, table lift);
+        then the table lift once more, on the hand as moved (a wrist moved out over a hammer lying
+        on the top turns the fingers 1-2 cm into it)."""
+        from .motion.clearance import TableTop, add_lift, apply_lift, plan_lift
+        from .motion.footplant import N_SAMPLES, apply_plan
+        from .motion.way_in import add_back, plan_way_in
+        joints = self.body.rest_joints(betas[None])[0]
+        tau = torch.linspace(0, 1, N_SAMPLES)
+        pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
+        if seg.foot_plan is not None:
+            pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
+        lifted = pose if seg.arm_lift is None else apply_lift(seg.arm_lift, tau, pose, transl, joints.to(pose.dtype))
+        back = plan_way_in(rot6d_to_matrix(lifted), transl, joints.to(pose.dtype), gobj.sdf, obj_rot, obj_t,
+                           seg.duration_s)
+        if back is None:
+            return seg.arm_lift
+        lift = add_back(seg.arm_lift, back)
+        top = TableTop.from_scene(scene)
+        if top is not None:
+            more = plan_lift(apply_lift(lift, tau, pose, transl, joints.to(pose.dtype)), transl, joints, top,
+                             seg.duration_s, (0,))
+            if more is not None:
+                lift = add_lift(lift, more.lift[:, 0])
+        return lift
 
     def _to_world(self, pose: Tensor, transl: Tensor, betas: Tensor, frame: SceneFrame
                   ) -> tuple[Tensor, Tensor]:

@@ -45,5 +45,8 @@ def add_parser(sub) -> None:
             q.add_argument("--place-hand", dest="place_hand", action="store_true",
                            help="experimental: the arm first puts the hand where the goal net's offsets "
                                 "put it on the object (docs/goalnet_height.md; not the default)")
+            q.add_argument("--no-way-in", dest="way_in", action="store_false",
+                           help="let the hand pass through the object on its way into the grasp "
+                                "(motion/way_in.py keeps it out)")
         q.set_defaults(func=module_runner(f"toho_core.evaluation.{name if name != 'all' else 'eval_all'}"))
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])

@@ -109,6 +109,8 @@ MEASURES = {  # key -> (path into a take's result, higher is worse, label, frame
                    None),
     "penetration": (("hand_object", "penetration_max_m"), True, "hand in the object (m)",
                     ("hand_object", "penetration_frame")),
+    "way_in": (("hand_object", "way_in", "depth_max_m"), True, "hand in the object before the grasp (m)",
+               ("hand_object", "way_in", "frame")),
 }
 
 
@@ -130,7 +132,8 @@ def _pass_flags(r: dict) -> dict[str, bool]:
                  "long steps", "facing away from the walk", "arm out while walking",
                  "fast wrist while walking", "crouch at the grasp"):
         out[f"gait.{flag}"] = flag not in r["gait"]["flags"]
-    for flag in ("object slides in the hand", "no thumb opposition", "object moves untouched", "hand in the face"):
+    for flag in ("object slides in the hand", "no thumb opposition", "object moves untouched", "hand in the face",
+                 "hand through the object on the way in"):
         out[f"hand.{flag}"] = flag not in r["hand_object"].get("flags", [])
     return out
 
@@ -228,7 +231,7 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
                   k: int = K_VARIANTS, data: str | None = None, per_frame: bool = False,
                   progress: bool = True, plant_feet: bool = True, clear_table: bool = True,
                   hold_grip: bool = True, carry_grasp: bool = True, task_targets: bool = True,
-                  place_hand: bool = False) -> dict:
+                  place_hand: bool = False, way_in: bool = True) -> dict:
     import torch
 
     from ..pipeline import Pipeline
@@ -238,6 +241,7 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
     pipe.carry_grasp = carry_grasp
     pipe.task_targets = task_targets
     pipe.place_hand = place_hand
+    pipe.way_in = way_in
     cfg = QualityConfig(per_frame=per_frame)
     cells = grid()[:limit] if limit else grid()
     rows, scenes, approach_joints = [], [], []
@@ -269,7 +273,7 @@ def evaluate_grid(weights=None, smplx_dir=None, seed: int = 0, limit: int | None
                   flush=True)
     out = {"date": time.strftime("%Y-%m-%d %H:%M"), "weights": str(pipe.weights_dir), "body": pipe.body.name,
            "k": k, "seed": seed, "plant_feet": plant_feet, "clear_table": clear_table, "hold_grip": hold_grip,
-           "carry_grasp": carry_grasp, "task_targets": task_targets, "place_hand": place_hand,
+           "carry_grasp": carry_grasp, "task_targets": task_targets, "place_hand": place_hand, "way_in": way_in,
            "scenes": len(cells),
            "takes_count": len(rows),
            "layouts": [lay.__dict__ for lay in LAYOUTS],
@@ -299,7 +303,7 @@ def run(args) -> int:
                         clear_table=getattr(args, "clear_table", True), hold_grip=getattr(args, "hold_grip", True),
                         carry_grasp=getattr(args, "carry_grasp", True),
                         task_targets=getattr(args, "task_targets", True),
-                        place_hand=getattr(args, "place_hand", False))
+                        place_hand=getattr(args, "place_hand", False), way_in=getattr(args, "way_in", True))
     print(format_table(res))
     if args.json:   # ~200 takes x every measure: one line per take keeps the file small and diffable
         import json

@@ -90,8 +90,9 @@ class RefineConfig:
     n_lhold_verts: int = 200       # a holding left hand's points (handover rows; every row skins them)
     reach: bool = False            # a hand far from the object is first brought to it (optim/reach.py;
                                    # the pipeline's retry of a grasp that missed)
-    place: bool = False            # first move the right arm where the goal net's offsets put the hand
-                                   # on the object (reach.placement_move), where that is > place_min
+    place: bool = False            # first lower the right arm to where the goal net's offsets put the hand
+                                   # on the object (reach.placement_move, its downward part), where
+                                   # that is > place_min
     place_min: float = 0.02        # (m)
 
 
@@ -460,11 +461,15 @@ def _reached(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, su
 def _placed(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, obj, obj_rot: Tensor,
             obj_t: Tensor, pred: Tensor, w_off: Tensor, left: Tensor | None, least: float) -> Tensor:
     """(B, 55, 6) ``pose`` with each right hand whose predicted offsets put it more than ``least``
-    from where it is moved there by the arm (optim/reach.py); left-holding rows are left alone."""
+    lower than it is moved down there by the arm (optim/reach.py); left-holding rows are left alone."""
     from .reach import placement_move, reach_object
     with torch.no_grad():
         v0, _, _ = sk(rot6d_to_matrix(pose), transl)
     move = placement_move(v0[:, sl["rhand99"]], pred, w_off, obj.sdf, obj_rot, obj_t)   # (B, 3)
+    # only down: the pose head's error is the height (docs/goalnet_height.md); the full move also
+    # swung arms round the object, and the approaches into them popped more (pop-free 72 -> 66 %)
+    move = move * torch.tensor([0.0, 1.0, 0.0])
+    move[:, 1] = move[:, 1].clamp(max=0.0)
     far = move.norm(dim=-1) > least
     if left is not None:
         far = far & ~left

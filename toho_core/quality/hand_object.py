@@ -21,7 +21,11 @@ Over the manipulation frames (the object in the hand), with the object's signed-
   required in at least half of the held frames (most of the hold);
 - gaps at the grasp frame: how far the thumb tip and the palm are from the surface (mm);
 - an object that moves more than :data:`MOVED_M` over the hold while neither hand touches it in
-  most (half) of the held frames is carried by nothing.
+  most (half) of the held frames is carried by nothing;
+- the way in: over the last second before the grasp (``kinematics.REACH_S``) the right hand's
+  deepest vertex inside the object, still at its start pose; deeper than :data:`THROUGH_M` is a
+  hand that passes through the object on its way to the grasp (a hand that comes down through a
+  mug's top to hold its side).
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ Array = np.ndarray
 SLIP_MM = 10.0
 SLIP_DEG = float(np.rad2deg(np.arctan2(0.010, 0.06)))   # 10 mm at 6 cm: ~9.5 deg
 MOVED_M = 0.05      # more than the contact tolerance and the slip limit together: really moved
+THROUGH_M = 0.01    # a closing hand may graze the surface just before the grasp; 1 cm is through it
 
 
 def _sd(sdf, pts: Array, rot: Array, transl: Array) -> Array:
@@ -79,14 +84,26 @@ def slip(k: TakeKinematics, hand: str, sel: Array | None = None) -> dict:
             "frame": int(f[i])}
 
 
+def way_in(k: TakeKinematics, sdf) -> dict:
+    """The right hand inside the object before the grasp (module docstring)."""
+    r = k.reach_frames
+    if r is None or len(r) == 0 or k.reach_hand is None:
+        return {"frames": 0, "depth_max_m": 0.0, "frame": None, "pass": True}
+    depth = np.maximum(-_sd(sdf, k.reach_hand, k.obj_rot[r], k.obj_transl[r]).min(-1), 0.0)   # (R,)
+    i = int(depth.argmax())
+    return {"frames": int(len(r)), "depth_max_m": round(float(depth[i]), 4), "frame": int(r[i]),
+            "limit_m": THROUGH_M, "pass": bool(depth[i] <= THROUGH_M)}
+
+
 def hand_object(k: TakeKinematics, sdf) -> dict:
-    """Contact, penetration, holder, slip, opposition and gaps (module docstring)."""
+    """Contact, penetration, holder, slip, opposition, gaps and the way in (module docstring)."""
     f = k.hand_frames
     m = len(f)
     out: dict = {"manipulation_frames": m}
     if m == 0 or sdf is None:
         out.update(holder=None, flags=[], **{"pass": True})
         return out
+    out["way_in"] = way_in(k, sdf)
     rot, tr = k.obj_rot[f], k.obj_transl[f]
     sd = {h: _sd(sdf, k.hands[h], rot, tr) for h in ("right", "left")}        # (M, H)
     touch = {h: sd[h].min(-1) < HAND_CONTACT_M for h in sd}                   # (M,)
@@ -138,6 +155,8 @@ def hand_object(k: TakeKinematics, sdf) -> dict:
         flags.append("object slides in the hand")
     if out["opposition_ratio"] < 0.5:
         flags.append("no thumb opposition")
+    if not out["way_in"]["pass"]:
+        flags.append("hand through the object on the way in")
     out["flags"] = flags
     out["pass"] = not flags
     return out

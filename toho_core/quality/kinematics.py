@@ -31,6 +31,7 @@ from ..geometry.rotations import rot6d_to_matrix
 from ..optim.skinning import PartialSkinner
 
 Array = np.ndarray
+REACH_S = 1.0   # the hand's way into the grasp: this long before the grasp frame (s)
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
 HEAD_JOINTS = ("head", "jaw", "left_eye_smplhf", "right_eye_smplhf")
 # Uniform subsample of the body surface for the table/floor tests: 2000 farthest points of the rest
@@ -112,6 +113,8 @@ class TakeKinematics:
     index: BodyIndex
     height: float         # body height (m), rest pose
     left_holds: Array | None = None   # (M,) bool over hand_frames: the left hand holds (a handover)
+    reach_frames: Array | None = None  # (R,) the frames of the last APPROACH_S before the grasp
+    reach_hand: Array | None = None    # (R, H, 3) the right hand's vertices over them
 
     @property
     def n_frames(self) -> int:
@@ -149,6 +152,10 @@ def take_kinematics(take, body) -> TakeKinematics:
         if len(frames) else np.zeros((0, len(hand_ids), 3))
     n_r, n_h = len(idx.hands["right"]), len(idx.hands["right"]) + len(idx.hands["left"])
     lh = meta.get("left_holds")
+    reach = np.arange(max(0, g - int(round(REACH_S * float(take.fps)))), g)
+    reach = reach[~manip[reach]]
+    rv = PartialSkinner(body, idx.hands["right"], betas)(local[reach], transl[reach])[0].double().numpy() \
+        if len(reach) else np.zeros((0, len(idx.hands["right"]), 3))
     return TakeKinematics(
         fps=float(take.fps), task=str(meta.get("task", "")), grasp_frame=g, manip=manip,
         local_rot=local.double().numpy(), global_rot=grot.double().numpy(),
@@ -157,4 +164,4 @@ def take_kinematics(take, body) -> TakeKinematics:
         obj_rot=take.obj_rot.double().numpy(), obj_transl=take.obj_transl.double().numpy(),
         obj_vertices=np.asarray(take.obj_mesh.vertices, float), index=idx,
         height=float(body.height(betas)[0]),
-        left_holds=None if lh is None else np.asarray(lh, bool)[frames])
+        left_holds=None if lh is None else np.asarray(lh, bool)[frames], reach_frames=reach, reach_hand=rv)
