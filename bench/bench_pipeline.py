@@ -29,6 +29,8 @@ def main() -> int:
     ap.add_argument("--task", default="drink", help="the scene's task (offhand: a handover, motion/handover.py)")
     ap.add_argument("--no-task-targets", dest="task_targets", action="store_false",
                     help="without the task targets (optim/task_target.py), to measure their cost")
+    ap.add_argument("--no-way-in", dest="way_in", action="store_false",
+                    help="without the way-in clean-up (motion/way_in.py), to measure its cost")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     from toho_core.motion.timing import TimingCurve
@@ -36,10 +38,12 @@ def main() -> int:
     from toho_core.scene import Scene
     pipe = Pipeline.load(a.weights)
     pipe.task_targets = a.task_targets
+    pipe.way_in = a.way_in
     scene = Scene(task=a.task)
     scene.object.position = (0.0, 0.80, 0.0)
     pipe.generate(scene, 1, seed=0)                      # warm-up: object cache, allocator
-    out: dict = {"task_targets": a.task_targets, "generate_s": {}, "machine": f"{platform.node()} {platform.machine()} "
+    out: dict = {"task_targets": a.task_targets, "way_in": a.way_in, "generate_s": {},
+                 "machine": f"{platform.node()} {platform.machine()} "
                  f"{os.cpu_count()} cpus, torch {torch.__version__}, {a.threads} threads",
                  "date": time.strftime("%Y-%m-%d"), "body": pipe.body.name, "runs": a.runs, "task": a.task}
     stage_tot: dict[str, float] = {}

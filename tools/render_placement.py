@@ -1,11 +1,11 @@
-"""Close-ups of the hand on objects with the hand placement and the way-in clean-up off and on
+"""Close-ups of the hand on objects with the hand placement off (the default) and on
 (docs/goalnet_height.md), off-screen with pyvista.
 
     python tools/render_placement.py --objects mug:drink,bottle:drink,hammer:lift --out docs/placement
 
 For each ``object:task`` the default scene (``Scene(task=...)``, that object) is generated once
-with ``Pipeline.place_hand`` and ``Pipeline.way_in`` off and once with both on (variant seed 0, the
-default grasp temperature), and drawn from the body's right at the hand: 10 frames before the
+with ``Pipeline.place_hand`` off and once on (the way-in clean-up at its default, on; variant seed
+0, the default grasp temperature), and drawn from the body's right at the hand: 10 frames before the
 grasp, the grasp, and the middle and end of the task; the two rows go in one PNG
 (``<out>/<object>_<task>.png``, top: off, bottom: on).
 """
@@ -44,11 +44,11 @@ def main(argv: list[str] | None = None) -> int:
         scene.object.source = obj
         rows = []
         for on in (False, True):
-            pipe.place_hand = pipe.way_in = on
+            pipe.place_hand = on
             take = pipe.generate(scene, 1, seed=0)[0].render()
             g, n = int(take.meta["grasp_frame"]), take.n_frames
             frames = [max(0, g - 10), g, g + (n - 1 - g) // 2, n - 1]
-            title = f"{obj}, {task}: placement and way-in {'on' if on else 'off'}"
+            title = f"{obj}, {task}: hand placement {'on' if on else 'off (default)'}"
             rows.append(render_take(pipe.body, take, frames, table=scene.table, view=a.view, title=title,
                                     out=out / f"_{obj}_{task}_{int(on)}.png", size=(1400, 350)))
         ims = [Image.open(p) for p in rows]
