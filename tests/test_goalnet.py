@@ -1,6 +1,7 @@
 """Stage 2 goal net: shapes, valid rotations, seeded generation, training on toy grasps, checkpoints."""
 
 import csv
+import math
 
 import pytest
 import torch
@@ -125,3 +126,33 @@ def test_object_bps_matches_the_datasets_convention():
     ref = encode(samples[None] @ rot.transpose(1, 2))      # samples rotated into scene axes
     assert out.shape == (5, 1024) and torch.allclose(out, ref)
     assert not torch.allclose(out[0], out[3])
+
+
+def test_learned_prior_starts_at_the_standard_normal_and_round_trips(fixture_body, tmp_path):
+    """GoalNetConfig.learned_prior: p(z | condition) replaces N(0, I) (docs/goalnet_height.md). An
+    untrained prior is N(0, I) (the KL is the plain one); a generated latent is mu + sigma z under
+    it; the prior's weights travel in the checkpoint; a config without the field (the bundled
+    checkpoints) builds no prior net."""
+    from toho_core.models.blocks import kl_normal
+    from toho_core.models.goalnet import kl_between
+    cfg = GoalNetConfig(enc_hidden=32, enc_blocks=1, dec_hidden=48, dec_blocks=1, learned_prior=True)
+    ds = ToyGrasps(fixture_body, 16)
+    r = ds.rows
+    m = GoalNet(cfg, rhand_ids=ds.rh, sample_ids=fixture_body.sample_ids)
+    cond = m.condition(r["betas"], r["bps"], r["obj_t"], r["obj_r"], r["task"])
+    mu, logvar = m.prior_of(cond)
+    assert torch.equal(mu, torch.zeros_like(mu)) and torch.equal(logvar, torch.zeros_like(logvar))
+    q_mu, q_lv = torch.randn(16, cfg.latent), 0.3 * torch.randn(16, cfg.latent)
+    assert torch.allclose(kl_between(q_mu, q_lv, mu, logvar), kl_normal(q_mu, q_lv))
+    with torch.no_grad():
+        m.prior_out.bias.copy_(torch.cat([torch.full((cfg.latent,), 0.5), torch.full((cfg.latent,), math.log(4.0))]))
+    z = torch.randn(16, cfg.latent)
+    assert torch.allclose(m.latent(cond, z), 0.5 + 2.0 * z, atol=1e-5)
+    assert not hasattr(GoalNet(TINY, rhand_ids=ds.rh, sample_ids=fixture_body.sample_ids), "prior")
+    tcfg = TrainConfig(steps=4, batch_size=8, lr=3e-3, log_every=2, ckpt_every=1000, seed=0)
+    model = fit_goalnet(ds, fixture_body, tmp_path, cfg, tcfg, data_hash="toy16", progress=False)
+    loaded = load_goalnet(tmp_path / "goalnet.pt")
+    assert loaded.cfg.learned_prior and torch.equal(loaded.prior_out.weight, model.prior_out.weight)
+    args = (r["betas"][:3], r["bps"][:3], r["obj_t"][:3], r["obj_r"][:3], r["task"][:3])
+    assert torch.equal(loaded.generate(*args, seed=2, temperature=0.75)[0].pose,
+                       model.generate(*args, seed=2, temperature=0.75)[0].pose)

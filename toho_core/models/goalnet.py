@@ -23,7 +23,7 @@ from torch import nn
 from ..geometry.bps import N_BPS, N_BPS_SAMPLES
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 from ..tasks import TASKS
-from .blocks import ResMLP, Standardizer, kl_normal, latent_generator
+from .blocks import ResMLP, Standardizer, latent_generator
 
 Tensor = torch.Tensor
 N_JOINTS = 55
@@ -49,6 +49,8 @@ class GoalNetConfig:
     w_head: float = 0.3        # 1 - cos on the head direction
     w_norm: float = 0.3        # standardised L2 on every output (keeps all heads well scaled)
     kl_weight: float = 5e-3
+    learned_prior: bool = False  # p(z | condition) instead of N(0, I) (see GoalNet.prior_of); off:
+                                 # the bundled checkpoints, which have no prior net
     temperature: float = 0.0   # z scale at generation time (0 = the mean grasp)
 
 
@@ -89,6 +91,11 @@ class GoalNet(nn.Module):
         self.encoder = ResMLP(ENC_CONT + nt, cfg.enc_hidden, cfg.enc_blocks)
         self.enc_out = nn.Linear(cfg.enc_hidden, 2 * cfg.latent)
         self.decoder = ResMLP(COND_CONT + nt + cfg.latent, cfg.dec_hidden, cfg.dec_blocks, dropout=cfg.dropout)
+        if cfg.learned_prior:   # starts at N(0, I)
+            self.prior = ResMLP(COND_CONT + nt, cfg.enc_hidden, cfg.enc_blocks)
+            self.prior_out = nn.Linear(cfg.enc_hidden, 2 * cfg.latent)
+            nn.init.zeros_(self.prior_out.weight)
+            nn.init.zeros_(self.prior_out.bias)
         self.dec_out = nn.Linear(cfg.dec_hidden, OUT_DIM)
         nn.init.zeros_(self.dec_out.weight)  # start at the training mean: stable first steps
         nn.init.zeros_(self.dec_out.bias)
@@ -154,6 +161,26 @@ class GoalNet(nn.Module):
         mu, logvar = self.enc_out(h).chunk(2, -1)
         return mu, logvar.clamp(-10, 6)
 
+    def prior_of(self, cond: Tensor) -> tuple[Tensor, Tensor]:
+        """(B, C) raw condition -> the prior's (mu, logvar), each (B, latent): N(0, I) without a
+        learned prior. Why learned: with N(0, I) the encoder put the object's height in the latent
+        (one dimension correlated -0.82 with it), and a latent drawn without the grasp knows
+        nothing of the height: the mean grasp's hand sat at a middle height whatever the table's
+        (docs/goalnet_height.md). A prior that reads the condition puts that back."""
+        if not self.cfg.learned_prior:
+            zero = cond.new_zeros(cond.shape[0], self.cfg.latent)
+            return zero, zero
+        mu, logvar = self.prior_out(self.prior(self._split_norm(cond, self.cond_norm))).chunk(2, -1)
+        return mu, logvar.clamp(-10, 6)
+
+    def latent(self, cond: Tensor, eps: Tensor) -> Tensor:
+        """(B, latent) standard-normal draws (scaled by the temperature) -> the decoder's latent:
+        mu + sigma * eps under the prior (eps itself under N(0, I))."""
+        if not self.cfg.learned_prior:
+            return eps
+        mu, logvar = self.prior_of(cond)
+        return mu + (0.5 * logvar).exp() * eps
+
     def decode_raw(self, cond: Tensor, z: Tensor) -> Tensor:
         """(B, C), (B, latent) -> standardised output vector (B, 633)."""
         return self.dec_out(self.decoder(torch.cat([self._split_norm(cond, self.cond_norm), z], -1)))
@@ -176,21 +203,25 @@ class GoalNet(nn.Module):
         mu, logvar = self.encode(enc_in, cond)
         z = mu + torch.randn_like(mu) * (0.5 * logvar).exp()
         out_n = self.decode_raw(cond, z)
-        return {"out_n": out_n, "grasp": self.unpack(cond, out_n), "mu": mu, "logvar": logvar}
+        p_mu, p_logvar = self.prior_of(cond)
+        return {"out_n": out_n, "grasp": self.unpack(cond, out_n), "mu": mu, "logvar": logvar,
+                "prior_mu": p_mu, "prior_logvar": p_logvar}
 
     @torch.no_grad()
     def generate(self, betas: Tensor, bps: Tensor, obj_t: Tensor, obj_r: Tensor, task: Tensor,
                  seed: int = 0, z: Tensor | None = None, temperature: float | None = None
                  ) -> tuple[GoalOutput, Tensor]:
         """Raw grasps for B conditions: betas (B,10), bps (B,1024), obj_t (B,3), obj_r (B,6),
-        task (B,) or (B,6). z (B, latent) if given, else seeded N(0, T^2) -> (GoalOutput, z)."""
+        task (B,) or (B,6). z (B, latent) if given, else seeded N(0, T^2) -> (GoalOutput, z). z is
+        the standard-normal draw: with a learned prior the decoder gets mu + sigma z (``latent``)."""
         cond = self.condition(betas, bps, obj_t, obj_r, task)
         dev = next(self.parameters()).device
         if z is None:
             t = self.cfg.temperature if temperature is None else temperature
             z = torch.randn(cond.shape[0], self.cfg.latent, generator=latent_generator(seed)) * t
         z = z.to(dev)
-        return self.decode(cond.to(dev), z), z
+        cond = cond.to(dev)
+        return self.decode(cond, self.latent(cond, z)), z
 
 
 def goalnet_loss_fn(body):
@@ -216,7 +247,7 @@ def goalnet_loss_fn(body):
         l_off = (g.rhand_offsets - batch["rhand_offsets"].float()).abs().sum(-1).mean()
         l_head = (1 - F.cosine_similarity(g.head_dir, batch["head_dir"].float(), dim=-1)).mean()
         l_norm = (out["out_n"] - m.out_norm.norm(m.target_vector(batch))).pow(2).mean()
-        kl = kl_normal(out["mu"], out["logvar"]).mean()
+        kl = kl_between(out["mu"], out["logvar"], out["prior_mu"], out["prior_logvar"]).mean()
         loss = (c.w_pose * l_pose + c.w_transl * l_t + c.w_verts * l_v + c.w_offsets * l_off
                 + c.w_head * l_head + c.w_norm * l_norm + c.kl_weight * kl)
         logs = {"pose": l_pose, "transl_m": l_t, "verts_m": l_v, "offsets_m": l_off, "head": l_head,
@@ -224,6 +255,12 @@ def goalnet_loss_fn(body):
         return loss, {k: float(v.detach()) for k, v in logs.items()}
 
     return loss_fn
+
+
+def kl_between(mu: Tensor, logvar: Tensor, p_mu: Tensor, p_logvar: Tensor) -> Tensor:
+    """KL(N(mu, e^logvar) || N(p_mu, e^p_logvar)) summed over the latent, (B, L) -> (B,); with
+    p = N(0, I) it is ``kl_normal``."""
+    return 0.5 * (p_logvar - logvar + (logvar.exp() + (mu - p_mu).pow(2)) / p_logvar.exp() - 1.0).sum(-1)
 
 
 KIND = "goalnet"
