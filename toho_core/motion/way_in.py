@@ -65,18 +65,15 @@ def plan_way_in(pose: Tensor, transl: Tensor, joints: Tensor, sdf, obj_rot: Tens
     u = u / u.norm()
     way = pose.new_zeros(3)
     way[0], way[2] = u[0], u[1]
-    need = pose.new_zeros(s)
     rows = torch.nonzero(late)[:, 0]
     steps = torch.arange(0.0, MAX_OUT_M + 1e-9, STEP_M, dtype=pose.dtype)      # (K,)
-    for i in rows.tolist():
-        moved = pts[i][None] + steps[:, None, None] * way                        # (K, 21, 3)
-        d = sdf.query_posed(moved.float().reshape(1, -1, 3), obj_rot.float()[None],
-                            obj_t.float()[None])[0].reshape(len(steps), -1).to(pose)   # (K, 21)
-        clear = (d >= radius - GRAZE_M).all(-1)                                  # (K,)
-        if bool(clear[0]):
-            continue
-        k = int(torch.nonzero(clear)[0, 0]) if bool(clear.any()) else len(steps) - 1
-        need[i] = steps[k]
+    moved = pts[rows][:, None] + steps[None, :, None, None] * way             # (R, K, 21, 3)
+    d = sdf.query_posed(moved.float().reshape(1, -1, 3), obj_rot.float()[None], obj_t.float()[None])
+    clear = (d.reshape(len(rows), len(steps), -1).to(pose) >= radius - GRAZE_M).all(-1)   # (R, K)
+    # the first clear step (the last one where none is), 0 where the hand is already outside
+    first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.full_like(rows, len(steps) - 1))
+    need = pose.new_zeros(s)
+    need[rows] = steps[first]
     if not bool((need > 0).any()):
         return None
     bump, _ = _envelope(s, duration_s, pose.dtype)
