@@ -46,37 +46,37 @@ def hand_points(rot: Tensor, transl: Tensor, joints: Tensor) -> tuple[Tensor, Te
     return torch.cat([torch.stack(pts, 1), tips], 1), radius
 
 
-def plan_way_in(pose: Tensor, transl: Tensor, joints: Tensor, sdf, obj_rot: Tensor, obj_t: Tensor,
+def plan_way_in(rot: Tensor, transl: Tensor, joints: Tensor, sdf, obj_rot: Tensor, obj_t: Tensor,
                 duration_s: float) -> Tensor | None:
-    """pose (S, 55, 3, 3) local rotations, transl (S, 3): the approach at S uniform taus (the
+    """rot (S, 55, 3, 3) local rotations, transl (S, 3): the approach at S uniform taus (the
     grasp at the last), lasting ``duration_s``; the object's SDF at its start
     pose (obj_rot (3, 3), obj_t (3,), world) -> (S, 2) the right wrist's horizontal move (world
     x, z) out of the object, or None where the hand never enters it."""
-    s = pose.shape[0]
-    t = torch.linspace(0, duration_s, s, dtype=pose.dtype)
+    s = rot.shape[0]
+    t = torch.linspace(0, duration_s, s, dtype=rot.dtype)
     late = t >= duration_s - WINDOW_S
     if not bool(late.any()):
         return None
-    pts, radius = hand_points(pose, transl, joints)                             # (S, 21, 3), (21,)
+    pts, radius = hand_points(rot, transl, joints)                             # (S, 21, 3), (21,)
     wrist = pts[-1, 0]
-    u = (wrist - obj_t.to(pose))[[0, 2]]
+    u = (wrist - obj_t.to(rot))[[0, 2]]
     if float(u.norm()) < 1e-6:
         return None
     u = u / u.norm()
-    way = pose.new_zeros(3)
+    way = rot.new_zeros(3)
     way[0], way[2] = u[0], u[1]
     rows = torch.nonzero(late)[:, 0]
-    steps = torch.arange(0.0, MAX_OUT_M + 1e-9, STEP_M, dtype=pose.dtype)      # (K,)
+    steps = torch.arange(0.0, MAX_OUT_M + 1e-9, STEP_M, dtype=rot.dtype)      # (K,)
     moved = pts[rows][:, None] + steps[None, :, None, None] * way             # (R, K, 21, 3)
     d = sdf.query_posed(moved.float().reshape(1, -1, 3), obj_rot.float()[None], obj_t.float()[None])
-    clear = (d.reshape(len(rows), len(steps), -1).to(pose) >= radius - GRAZE_M).all(-1)   # (R, K)
+    clear = (d.reshape(len(rows), len(steps), -1).to(rot) >= radius - GRAZE_M).all(-1)   # (R, K)
     # the first clear step (the last one where none is), 0 where the hand is already outside
     first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.full_like(rows, len(steps) - 1))
-    need = pose.new_zeros(s)
+    need = rot.new_zeros(s)
     need[rows] = steps[first]
     if not bool((need > 0).any()):
         return None
-    bump, _ = _envelope(s, duration_s, pose.dtype)
+    bump, _ = _envelope(s, duration_s, rot.dtype)
     end = ((duration_s - t) / END_EASE_S).clamp(0, 1)                           # 0 at the grasp
     return _smooth_moves(need[:, None] * u[None], bump, 0.5 * (1 - torch.cos(torch.pi * end)))   # (S, 2)
 
