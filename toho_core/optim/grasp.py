@@ -442,27 +442,19 @@ def _reached(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, su
     """(B, 55, 6) ``pose`` with each right hand that is farther than ``reach.REACH_MIN_M`` from
     where its predicted offsets put it brought there (optim/reach.py); rows the left hand holds
     (a handover: the right hand has let go) are left alone."""
-    from .reach import REACH_MIN_M, hand_move, reach_object
+    from .reach import REACH_MIN_M, hand_move
     with torch.no_grad():
         v0, _, _ = sk(rot6d_to_matrix(pose), transl)
         h = v0[:, sl["rhand99"]]
         move = hand_move(current_offsets(h, surf, nearest_index(h, surf)), pred, w_off)   # (B, 3)
-    far = move.norm(dim=-1) > REACH_MIN_M
-    if left is not None:
-        far = far & ~left
-    if not bool(far.any()):
-        return pose
-    pose = pose.clone()
-    for i in far.nonzero()[:, 0].tolist():
-        pose[i] = reach_object(body, betas[i], pose[i], transl[i], move[i])[0]
-    return pose
+    return _wrists_moved(body, betas, pose, transl, move, REACH_MIN_M, left)
 
 
 def _placed(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, obj, obj_rot: Tensor,
             obj_t: Tensor, pred: Tensor, w_off: Tensor, left: Tensor | None, least: float) -> Tensor:
     """(B, 55, 6) ``pose`` with each right hand whose predicted offsets put it more than ``least``
     lower than it is moved down there by the arm (optim/reach.py); left-holding rows are left alone."""
-    from .reach import placement_move, reach_object
+    from .reach import placement_move
     with torch.no_grad():
         v0, _, _ = sk(rot6d_to_matrix(pose), transl)
     move = placement_move(v0[:, sl["rhand99"]], pred, w_off, obj.sdf, obj_rot, obj_t)   # (B, 3)
@@ -470,6 +462,15 @@ def _placed(body, betas: Tensor, pose: Tensor, transl: Tensor, sk, sl: dict, obj
     # swung arms round the object, and the approaches into them popped more (pop-free 72 -> 66 %)
     move = move * torch.tensor([0.0, 1.0, 0.0])
     move[:, 1] = move[:, 1].clamp(max=0.0)
+    return _wrists_moved(body, betas, pose, transl, move, least, left)
+
+
+def _wrists_moved(body, betas: Tensor, pose: Tensor, transl: Tensor, move: Tensor, least: float,
+                  left: Tensor | None) -> Tensor:
+    """(B, 55, 6) ``pose`` with each right wrist whose ``move`` (B, 3) is longer than ``least``
+    moved by it (``reach.reach_object``: trunk lean, two-bone IK); rows the left hand holds (a
+    handover: the right hand has let go) are left alone."""
+    from .reach import reach_object
     far = move.norm(dim=-1) > least
     if left is not None:
         far = far & ~left
