@@ -836,9 +836,8 @@ class Pipeline:
             man_bounds = torch.tensor([0.0, *np.cumsum(man_s)[:-1] / durations[1], 1.0], dtype=torch.float32)
         manipulation = Segment("manipulation", man_w, durations[1], bounds=man_bounds)
         approach.foot_plan, manipulation.foot_plan = self._foot_plans([approach, manipulation], betas, scene)
-        approach.arm_lift, manipulation.arm_lift = self._arm_lifts([approach, manipulation], betas, scene)
-        if self.way_in:
-            approach.arm_lift = self._way_in(approach, betas, gobj, rot0_w, t0_w, scene)
+        holding = (gobj.sdf, rot0_w, t0_w) if self.way_in else None
+        approach.arm_lift, manipulation.arm_lift = self._arm_lifts([approach, manipulation], betas, scene, holding)
         _add_time(stages, "inbetween_s", t)
         inter = Interaction(
             name=name or variant.name or f"variant {variant.seed}", task=scene.task, body=self.body,
@@ -935,56 +934,61 @@ class Pipeline:
             out.append(plan)
         return out
 
-    def _arm_lifts(self, segments: list[Segment], betas: Tensor, scene: Scene) -> list:
+    def _arm_lifts(self, segments: list[Segment], betas: Tensor, scene: Scene, holding=None) -> list:
         """The hands' lift over the table top of each segment (clearance.py), from its INR sampled
         densely with its feet planted (None where no hand goes into the top, or no table). The
         hands that reach over the table: the right one, and in the offhand task's manipulation the
-        left one too (it takes the object)."""
+        left one too (it takes the object). ``holding``: the object to be grasped (its SDF, world
+        rotation (3, 3) and translation (3,)): the approach's right hand is also kept out of it on
+        its way into the grasp (:meth:`_way_in`), planned on the same samples."""
         from .motion.clearance import TableTop, kept_at, plan_lift
         from .motion.footplant import N_SAMPLES, apply_plan
         top = TableTop.from_scene(scene)
-        if top is None:
+        if top is None and holding is None:
             return [None] * len(segments)
         joints = self.body.rest_joints(betas[None])[0]
         tau = torch.linspace(0, 1, N_SAMPLES)
-        out = []
+        out: list = []
         for seg in segments:
+            obj = holding if seg.name == "approach" else None
+            if top is None and obj is None:
+                out.append(None)
+                continue
             pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
             if seg.foot_plan is not None:
                 pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
-            sides = (0, 1) if scene.task == "offhand" and seg.name == "manipulation" else (0,)
-            # a handover: the right hand lets go after the handover keyframe (it comes down by the
-            # body, out of the top, not onto it), and that keyframe stays exact
-            handover = float(seg.bounds[1]) if seg.name == "manipulation" and seg.bounds is not None else None
-            lift = plan_lift(pose, transl, joints, top, seg.duration_s, sides, let_go=handover)
-            if handover is not None:
-                lift = kept_at(lift, [handover], seg.duration_s)
+            lift = None
+            if top is not None:
+                sides = (0, 1) if scene.task == "offhand" and seg.name == "manipulation" else (0,)
+                # a handover: the right hand lets go after the handover keyframe (it comes down by
+                # the body, out of the top, not onto it), and that keyframe stays exact
+                handover = float(seg.bounds[1]) if seg.name == "manipulation" and seg.bounds is not None else None
+                lift = plan_lift(pose, transl, joints, top, seg.duration_s, sides, let_go=handover)
+                if handover is not None:
+                    lift = kept_at(lift, [handover], seg.duration_s)
+            if obj is not None:
+                lift = self._way_in(lift, tau, pose, transl, joints, top, seg.duration_s, *obj)
             out.append(lift)
         return out
 
-    def _way_in(self, seg: Segment, betas: Tensor, gobj, obj_rot: Tensor, obj_t: Tensor, scene: Scene):
-        """The approach's arm lift with the right hand kept out of the object on its way into the
-        grasp (motion/way_in.py), planned on the approach as rendered (feet planted, table lift);
-        then the table lift once more, on the hand as moved (a wrist moved out over a hammer lying
-        on the top turns the fingers 1-2 cm into it)."""
-        from .motion.clearance import TableTop, add_lift, apply_lift, plan_lift
-        from .motion.footplant import N_SAMPLES, apply_plan
+    @staticmethod
+    def _way_in(lift, tau: Tensor, pose: Tensor, transl: Tensor, joints: Tensor, top, duration_s: float,
+                sdf, obj_rot: Tensor, obj_t: Tensor):
+        """``lift`` (or None) of an approach sampled at ``tau`` (pose (S, 55, 6), transl (S, 3),
+        feet planted) with the right hand kept out of the object on its way into the grasp
+        (motion/way_in.py), planned on the approach as rendered (with the table lift); then the
+        table lift once more, on the hand as moved (a wrist moved out over a hammer lying on the
+        top turns the fingers 1-2 cm into it)."""
+        from .motion.clearance import add_lift, apply_lift, plan_lift
         from .motion.way_in import add_back, plan_way_in
-        joints = self.body.rest_joints(betas[None])[0]
-        tau = torch.linspace(0, 1, N_SAMPLES)
-        pose, transl = query_chain(self.inbetweener, seg.weights, seg.bounds, tau)
-        if seg.foot_plan is not None:
-            pose, transl = apply_plan(seg.foot_plan, tau, pose, transl)
-        lifted = pose if seg.arm_lift is None else apply_lift(seg.arm_lift, tau, pose, transl, joints.to(pose.dtype))
-        back = plan_way_in(rot6d_to_matrix(lifted), transl, joints.to(pose.dtype), gobj.sdf, obj_rot, obj_t,
-                           seg.duration_s)
+        j = joints.to(pose.dtype)
+        lifted = pose if lift is None else apply_lift(lift, tau, pose, transl, j)
+        back = plan_way_in(rot6d_to_matrix(lifted), transl, j, sdf, obj_rot, obj_t, duration_s)
         if back is None:
-            return seg.arm_lift
-        lift = add_back(seg.arm_lift, back)
-        top = TableTop.from_scene(scene)
+            return lift
+        lift = add_back(lift, back)
         if top is not None:
-            more = plan_lift(apply_lift(lift, tau, pose, transl, joints.to(pose.dtype)), transl, joints, top,
-                             seg.duration_s, (0,))
+            more = plan_lift(apply_lift(lift, tau, pose, transl, j), transl, joints, top, duration_s, (0,))
             if more is not None:
                 lift = add_lift(lift, more.lift[:, 0])
         return lift
