@@ -133,8 +133,7 @@ def test_learned_prior_starts_at_the_standard_normal_and_round_trips(fixture_bod
     untrained prior is N(0, I) (the KL is the plain one); a generated latent is mu + sigma z under
     it; the prior's weights travel in the checkpoint; a config without the field (the bundled
     checkpoints) builds no prior net."""
-    from toho_core.models.blocks import kl_normal
-    from toho_core.models.goalnet import kl_between
+    from toho_core.models.blocks import kl_between, kl_normal
     cfg = GoalNetConfig(enc_hidden=32, enc_blocks=1, dec_hidden=48, dec_blocks=1, learned_prior=True)
     ds = ToyGrasps(fixture_body, 16)
     r = ds.rows

@@ -79,6 +79,12 @@ def kl_normal(mu: Tensor, logvar: Tensor) -> Tensor:
     return 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1)
 
 
+def kl_between(mu: Tensor, logvar: Tensor, p_mu: Tensor, p_logvar: Tensor) -> Tensor:
+    """KL(N(mu, e^logvar) || N(p_mu, e^p_logvar)) summed over the latent, (B, L) -> (B,); with
+    p = N(0, I) it is ``kl_normal``."""
+    return 0.5 * (p_logvar - logvar + (logvar.exp() + (mu - p_mu).pow(2)) / p_logvar.exp() - 1.0).sum(-1)
+
+
 def latent_generator(seed: int) -> torch.Generator:
     """A CPU generator for latents: the same seed gives the same latents on any device."""
     return torch.Generator(device="cpu").manual_seed(int(seed))

@@ -23,7 +23,7 @@ from torch import nn
 from ..geometry.bps import N_BPS, N_BPS_SAMPLES
 from ..geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
 from ..tasks import TASKS
-from .blocks import ResMLP, Standardizer, latent_generator
+from .blocks import ResMLP, Standardizer, kl_between, latent_generator
 
 Tensor = torch.Tensor
 N_JOINTS = 55
@@ -255,12 +255,6 @@ def goalnet_loss_fn(body):
         return loss, {k: float(v.detach()) for k, v in logs.items()}
 
     return loss_fn
-
-
-def kl_between(mu: Tensor, logvar: Tensor, p_mu: Tensor, p_logvar: Tensor) -> Tensor:
-    """KL(N(mu, e^logvar) || N(p_mu, e^p_logvar)) summed over the latent, (B, L) -> (B,); with
-    p = N(0, I) it is ``kl_normal``."""
-    return 0.5 * (p_logvar - logvar + (logvar.exp() + (mu - p_mu).pow(2)) / p_logvar.exp() - 1.0).sum(-1)
 
 
 KIND = "goalnet"

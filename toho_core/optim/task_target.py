@@ -149,10 +149,16 @@ def _held_and_head(body, betas: Tensor, pose: Tensor, transl: Tensor, surface: T
                    t: Tensor) -> tuple[Tensor, Tensor]:
     """The keyframe's right hand with the held object ((H + M, 3): the hand's vertices, then the
     object's surface points at (rot, t)) and the head's vertices (N, 3)."""
+    hand, head = _hand_and_head(body, betas, pose, transl)
+    return torch.cat([hand, surface.float() @ rot.float().T + t.float()]), head
+
+
+def _hand_and_head(body, betas: Tensor, pose: Tensor, transl: Tensor) -> tuple[Tensor, Tensor]:
+    """The keyframe's right-hand vertices (H, 3) and head vertices (N, 3)."""
     b, p, tr = betas[None].float(), pose[None].float(), transl[None].float()
     head = body.vertices_at(head_ids(body), b, p, tr)[0]                     # (N, 3)
     hand = body.vertices_at(body.rhand_ids, b, p, tr)[0]                     # (H, 3)
-    return torch.cat([hand, surface.float() @ rot.float().T + t.float()]), head
+    return hand, head
 
 
 def _near(points: Tensor, other: Tensor, margin: float) -> Tensor:
@@ -234,8 +240,6 @@ def off_the_face(body, betas: Tensor, pose: Tensor, transl: Tensor) -> Tensor:
     head's forward axis: the move of the held object (and the carried hand with it) that takes
     the hand out of the face. The hand only, as the quality suite's measure (quality/face.py):
     the object's rim belongs at the lips, and there the sign test reads shallow."""
-    b, p, tr = betas[None].float(), pose[None].float(), transl[None].float()
-    head = body.vertices_at(head_ids(body), b, p, tr)[0]                     # (N, 3)
-    hand = body.vertices_at(body.rhand_ids, b, p, tr)[0]                     # (H, 3)
+    hand, head = _hand_and_head(body, betas, pose, transl)
     normals = vertex_normals(head[None], head_faces(body))[0]
     return back_off(hand, head, normals, _body_points(body, betas, pose, transl)["look"])

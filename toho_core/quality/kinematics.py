@@ -113,7 +113,7 @@ class TakeKinematics:
     index: BodyIndex
     height: float         # body height (m), rest pose
     left_holds: Array | None = None   # (M,) bool over hand_frames: the left hand holds (a handover)
-    reach_frames: Array | None = None  # (R,) the frames of the last APPROACH_S before the grasp
+    reach_frames: Array | None = None  # (R,) the frames of the last REACH_S before the grasp
     reach_hand: Array | None = None    # (R, H, 3) the right hand's vertices over them
 
     @property
