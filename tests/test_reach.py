@@ -84,3 +84,24 @@ def test_placement_move_puts_the_offsets_points_on_the_surface():
     surf = torch.as_tensor(np.asarray(mesh.sample(4000)), dtype=torch.float32)[None]
     near = hand_move(current_offsets(h, surf), pred[None], w)[0]
     assert float(near[1]) > -0.065, near    # ~5 cm: the hand's points just reach the top
+
+
+def test_placement_move_is_the_same_in_any_batch():
+    """Same seed, same bytes: a row's placement move does not depend on the rows beside it (the
+    refinement places every variant's grasps in one batch)."""
+    import trimesh
+
+    from toho_core.geometry.sdf import ObjectSDF
+    from toho_core.optim.reach import placement_move
+    g = torch.Generator().manual_seed(0)
+    sdf = ObjectSDF(trimesh.creation.cylinder(radius=0.04, height=0.1))
+    h = 0.03 * torch.randn(5, 99, 3, generator=g) + torch.tensor([0.0, 0.08, 0.0])
+    pred = 0.01 * torch.randn(5, 99, 3, generator=g)
+    w = torch.rand(5, 99, generator=g)
+    w = w / w.sum(-1, keepdim=True)
+    rot, t = torch.eye(3).expand(5, 3, 3).contiguous(), torch.zeros(5, 3)
+    together = placement_move(h, pred, w, sdf, rot, t)
+    alone = torch.cat([placement_move(h[i:i + 1], pred[i:i + 1], w[i:i + 1], sdf, rot[i:i + 1], t[i:i + 1])
+                       for i in range(5)])
+    assert torch.equal(together, alone)
+    assert float(together[:, 1].min()) < -0.01    # the moves are not all zero
